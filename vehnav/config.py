@@ -1,0 +1,421 @@
+"""Drive configuration: ``drive.toml`` loaded into frozen dataclasses (SI units inside).
+
+The TOML uses the units of data sheets, written in the key name (``gyro_arw_deg_per_sqrt_h``,
+``acc_bias_sigma_mg``, ``mount_deg``); the dataclasses hold SI values with SI names
+(``gyro_arw_rad_per_sqrt_s``, ``acc_bias_sigma_mps2``, ``mount_rad``). Unknown keys, missing
+required keys and values of the wrong type are a `ConfigError` naming the file, the line,
+the table, the key and what was expected. `SCHEMA` is the single description of the format;
+`example_toml` prints a complete, commented example.
+
+Tables (all keys listed in `SCHEMA`)::
+
+    [drive]     name, description
+    [files]     imu, wheels, glyrs, rover_obs, base_obs, nav, gnss_fix, truth
+    [sensors]   imu, wheels, glyrs, gnss, gnss_fix     (true/false: which streams exist)
+    [imu]       rate, white noise (ARW, VRW), Gauss-Markov biases, optional scale factors
+    [glyrs]     rate, Table 1 per-sample sigmas, Gauss-Markov biases, lever arm, mounting
+    [wheels]    rate, Table 1 sigma, scale prior, rear-axle lever arm, mounting
+    [gnss]      antenna lever arm, base position, mask, observation sigmas, rates
+    [[outage]]  start_gps_s, end_gps_s, label      (GNSS dropped by the estimators inside)
+    [estimator] node rate, GL/YRS update interval
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+_DEG = math.pi / 180.0
+_MG = 9.80665e-3
+
+
+class ConfigError(ValueError):
+    """A drive configuration problem, with file, line, table and key in the message."""
+
+
+# --- dataclasses (SI) ------------------------------------------------------------------
+@dataclass(frozen=True)
+class DriveInfo:
+    name: str = ""
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Files:
+    imu: str = "imu.csv"
+    wheels: str = "wheels.csv"
+    glyrs: str = "glyrs.csv"
+    rover_obs: str = "rover.obs"
+    base_obs: str = "base.obs"
+    nav: str = "nav.nav"
+    gnss_fix: str = "gnss_fix.csv"
+    truth: str = "truth.csv"
+
+
+@dataclass(frozen=True)
+class Sensors:
+    imu: bool = True
+    wheels: bool = False
+    glyrs: bool = False
+    gnss: bool = False
+    gnss_fix: bool = False
+
+
+@dataclass(frozen=True)
+class ImuSpec:
+    rate_hz: float
+    gyro_arw_rad_per_sqrt_s: float          # white noise root PSD
+    acc_vrw_mps_per_sqrt_s: float           # white noise root PSD
+    gyro_bias_sigma_radps: float            # first-order Gauss-Markov steady-state sigma
+    gyro_bias_tau_s: float
+    acc_bias_sigma_mps2: float              # first-order Gauss-Markov steady-state sigma
+    acc_bias_tau_s: float
+    gyro_scale_sigma: float = 0.0           # random constant, dimensionless
+    acc_scale_sigma: float = 0.0
+
+
+@dataclass(frozen=True)
+class GlyrsSpec:
+    rate_hz: float
+    gl1_sigma_mps2: float                   # Table 1, per sample
+    gl2_sigma_mps2: float                   # Table 1, per sample
+    yrs_sigma_radps: float                  # Table 1, per sample
+    gl_bias_sigma_mps2: float               # Gauss-Markov
+    gl_bias_tau_s: float
+    yrs_bias_sigma_radps: float             # Gauss-Markov
+    yrs_bias_tau_s: float
+    lever_b_m: tuple[float, float, float]   # IMU -> GL/YRS unit, in b
+    mount_rad: tuple[float, float, float]   # a-priori b->GY misalignment (alpha, beta, gamma), eq (2)
+    mount_sigma_rad: tuple[float, float, float]
+
+    def gl_white_mps2_per_sqrt_hz(self) -> tuple[float, float]:
+        """Root PSD of GL1/GL2 white noise from the per-sample sigma at ``rate_hz``."""
+        return (self.gl1_sigma_mps2 / math.sqrt(self.rate_hz), self.gl2_sigma_mps2 / math.sqrt(self.rate_hz))
+
+
+@dataclass(frozen=True)
+class WheelSpec:
+    rate_hz: float
+    sigma_mps: float                        # Table 1, per sample, each wheel
+    rear_axle_lever_b_m: tuple[float, float, float]  # IMU -> rear-axle centre, in b
+    mount_rad: tuple[float, float, float]   # a-priori b->v misalignment (alpha, beta, gamma), eq (1)
+    mount_sigma_rad: tuple[float, float, float]
+    scale_prior: float = 1.0                # WSS scale S, random constant
+    scale_sigma: float = 0.02
+
+
+@dataclass(frozen=True)
+class GnssSpec:
+    antenna_lever_b_m: tuple[float, float, float]    # IMU -> antenna phase centre, in b
+    base_ecef_m: tuple[float, float, float] | None = None  # None: from the base RINEX header
+    elevation_mask_rad: float = 10.0 * _DEG
+    code_sigma_m: float = 0.5               # undifferenced, zenith
+    phase_sigma_m: float = 0.003            # undifferenced, zenith
+    doppler_sigma_hz: float = 0.1           # undifferenced, zenith
+    rover_rate_hz: float = 1.0
+    base_rate_hz: float = 1.0
+
+
+@dataclass(frozen=True)
+class Outage:
+    start_gps_s: float
+    end_gps_s: float
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    node_rate_hz: float = 1.0
+    glyrs_interval_s: float = 1.0           # the paper's Delta t of eq (16)
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    drive: DriveInfo = DriveInfo()
+    files: Files = Files()
+    sensors: Sensors = Sensors()
+    imu: ImuSpec | None = None
+    glyrs: GlyrsSpec | None = None
+    wheels: WheelSpec | None = None
+    gnss: GnssSpec | None = None
+    outages: tuple[Outage, ...] = ()
+    estimator: EstimatorSpec = EstimatorSpec()
+    source: str = field(default="", compare=False)  # the file it was read from, for messages
+
+
+# --- schema ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Key:
+    """One TOML key: its SI field, expected kind, unit text, and the factor TOML -> SI."""
+
+    toml: str
+    field: str
+    kind: str            # "float", "str", "bool", "vec3", "int"
+    unit: str
+    required: bool = True
+    factor: float = 1.0
+    help: str = ""
+
+
+_SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
+    ("drive", DriveInfo, [
+        Key("name", "name", "str", "text", False),
+        Key("description", "description", "str", "text", False),
+    ]),
+    ("files", Files, [Key(k, k, "str", "file name in the drive directory", False)
+                      for k in ("imu", "wheels", "glyrs", "rover_obs", "base_obs", "nav", "gnss_fix", "truth")]),
+    ("sensors", Sensors, [Key(k, k, "bool", "true/false", False)
+                          for k in ("imu", "wheels", "glyrs", "gnss", "gnss_fix")]),
+    ("imu", ImuSpec, [
+        Key("rate_hz", "rate_hz", "float", "Hz"),
+        Key("gyro_arw_deg_per_sqrt_h", "gyro_arw_rad_per_sqrt_s", "float", "deg/sqrt(h)", factor=_DEG / 60.0),
+        Key("acc_vrw_mps_per_sqrt_h", "acc_vrw_mps_per_sqrt_s", "float", "m/s/sqrt(h)", factor=1.0 / 60.0),
+        Key("gyro_bias_sigma_deg_per_h", "gyro_bias_sigma_radps", "float", "deg/h", factor=_DEG / 3600.0),
+        Key("gyro_bias_tau_s", "gyro_bias_tau_s", "float", "s"),
+        Key("acc_bias_sigma_mg", "acc_bias_sigma_mps2", "float", "mg", factor=_MG),
+        Key("acc_bias_tau_s", "acc_bias_tau_s", "float", "s"),
+        Key("gyro_scale_sigma_ppm", "gyro_scale_sigma", "float", "ppm", False, 1e-6),
+        Key("acc_scale_sigma_ppm", "acc_scale_sigma", "float", "ppm", False, 1e-6),
+    ]),
+    ("glyrs", GlyrsSpec, [
+        Key("rate_hz", "rate_hz", "float", "Hz"),
+        Key("gl1_sigma_mps2", "gl1_sigma_mps2", "float", "m/s^2"),
+        Key("gl2_sigma_mps2", "gl2_sigma_mps2", "float", "m/s^2"),
+        Key("yrs_sigma_deg_per_s", "yrs_sigma_radps", "float", "deg/s", factor=_DEG),
+        Key("gl_bias_sigma_mps2", "gl_bias_sigma_mps2", "float", "m/s^2"),
+        Key("gl_bias_tau_s", "gl_bias_tau_s", "float", "s"),
+        Key("yrs_bias_sigma_deg_per_s", "yrs_bias_sigma_radps", "float", "deg/s", factor=_DEG),
+        Key("yrs_bias_tau_s", "yrs_bias_tau_s", "float", "s"),
+        Key("lever_b_m", "lever_b_m", "vec3", "m, [x, y, z] in b"),
+        Key("mount_deg", "mount_rad", "vec3", "deg, [alpha, beta, gamma]", factor=_DEG),
+        Key("mount_sigma_deg", "mount_sigma_rad", "vec3", "deg", factor=_DEG),
+    ]),
+    ("wheels", WheelSpec, [
+        Key("rate_hz", "rate_hz", "float", "Hz"),
+        Key("sigma_mps", "sigma_mps", "float", "m/s"),
+        Key("rear_axle_lever_b_m", "rear_axle_lever_b_m", "vec3", "m, [x, y, z] in b"),
+        Key("mount_deg", "mount_rad", "vec3", "deg, [alpha, beta, gamma]", factor=_DEG),
+        Key("mount_sigma_deg", "mount_sigma_rad", "vec3", "deg", factor=_DEG),
+        Key("scale_prior", "scale_prior", "float", "dimensionless", False),
+        Key("scale_sigma", "scale_sigma", "float", "dimensionless", False),
+    ]),
+    ("gnss", GnssSpec, [
+        Key("antenna_lever_b_m", "antenna_lever_b_m", "vec3", "m, [x, y, z] in b"),
+        Key("base_ecef_m", "base_ecef_m", "vec3", "m, ECEF [x, y, z]", False),
+        Key("elevation_mask_deg", "elevation_mask_rad", "float", "deg", False, _DEG),
+        Key("code_sigma_m", "code_sigma_m", "float", "m", False),
+        Key("phase_sigma_m", "phase_sigma_m", "float", "m", False),
+        Key("doppler_sigma_hz", "doppler_sigma_hz", "float", "Hz", False),
+        Key("rover_rate_hz", "rover_rate_hz", "float", "Hz", False),
+        Key("base_rate_hz", "base_rate_hz", "float", "Hz", False),
+    ]),
+    ("outage", Outage, [
+        Key("start_gps_s", "start_gps_s", "float", "s of GPS time"),
+        Key("end_gps_s", "end_gps_s", "float", "s of GPS time"),
+        Key("label", "label", "str", "text", False),
+    ]),
+    ("estimator", EstimatorSpec, [
+        Key("node_rate_hz", "node_rate_hz", "float", "Hz", False),
+        Key("glyrs_interval_s", "glyrs_interval_s", "float", "s", False),
+    ]),
+]
+SCHEMA: dict[str, tuple[type, list[Key]]] = {name: (cls, keys) for name, cls, keys in _SCHEMA_LIST}
+_SENSOR_TABLES = {"imu": "imu", "glyrs": "glyrs", "wheels": "wheels", "gnss": "gnss"}
+
+
+def _key_line(text: str, table: str | None, key: str | None, index: int = 0) -> int | None:
+    """Line number (1-based) of ``key`` inside ``[table]`` (the index-th array table), or of the table header."""
+    current, count, header_line = None, -1, None
+    for i, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        m = re.match(r"^\[\[?\s*([A-Za-z0-9_.\-]+)\s*\]\]?", s)
+        if m:
+            current = m.group(1)
+            if current == table:
+                count += 1
+                if count == index:
+                    header_line = i
+            continue
+        if current == table and count == index and key is not None and re.match(rf"^{re.escape(key)}\s*=", s):
+            return i
+    return header_line
+
+
+class _Ctx:
+    def __init__(self, path: str, text: str):
+        self.path, self.text = path, text
+
+    def fail(self, table: str | None, key: str | None, msg: str, index: int = 0) -> ConfigError:
+        line = _key_line(self.text, table, key, index) if table else None
+        where = f"{self.path}" + (f", line {line}" if line else "")
+        tab = f"[{table}]" + (f" #{index + 1}" if table == "outage" else "") if table else "top level"
+        return ConfigError(f"{where}: {tab} {msg}")
+
+
+def _convert(ctx: _Ctx, table: str, k: Key, value: Any, index: int) -> Any:
+    def bad(expected: str):
+        return ctx.fail(table, k.toml, f"key '{k.toml}' must be {expected} ({k.unit}), got {type(value).__name__} {value!r}", index)
+
+    if k.kind == "str":
+        if not isinstance(value, str):
+            raise bad("a string")
+        return value
+    if k.kind == "bool":
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if k.kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("a number")
+        if not math.isfinite(value):
+            raise bad("a finite number")
+        return float(value) * k.factor
+    if k.kind == "vec3":
+        if (not isinstance(value, list) or len(value) != 3
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in value)):
+            raise bad("a list of 3 finite numbers")
+        return tuple(float(x) * k.factor for x in value)
+    raise AssertionError(k.kind)
+
+
+def _build(ctx: _Ctx, table: str, raw: Any, index: int = 0):
+    cls, keys = SCHEMA[table]
+    if not isinstance(raw, dict):
+        raise ctx.fail(table, None, f"must be a table, got {type(raw).__name__}", index)
+    by_toml = {k.toml: k for k in keys}
+    for name in raw:
+        if name not in by_toml:
+            close = difflib.get_close_matches(name, list(by_toml), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else f" (expected one of: {', '.join(by_toml)})"
+            raise ctx.fail(table, name, f"unknown key '{name}'{hint}", index)
+    kwargs = {}
+    for k in keys:
+        if k.toml in raw:
+            kwargs[k.field] = _convert(ctx, table, k, raw[k.toml], index)
+        elif k.required:
+            raise ctx.fail(table, None, f"missing key '{k.toml}' (expected {k.kind}, {k.unit})", index)
+    return cls(**kwargs)
+
+
+def parse_config(text: str, path: str = "<drive.toml>") -> DriveConfig:
+    """Parse and validate the text of a drive.toml."""
+    ctx = _Ctx(path, text)
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    for name in raw:
+        if name not in SCHEMA:
+            close = difflib.get_close_matches(name, list(SCHEMA), n=1)
+            hint = f" (did you mean [{close[0]}]?)" if close else f" (expected one of: {', '.join(SCHEMA)})"
+            raise ConfigError(f"{path}: unknown table [{name}]{hint}")
+    parts: dict[str, Any] = {}
+    for name in ("drive", "files", "sensors", "estimator"):
+        if name in raw:
+            parts[name] = _build(ctx, name, raw[name])
+    sensors: Sensors = parts.get("sensors", Sensors())
+    for name in _SENSOR_TABLES:
+        present = getattr(sensors, name)
+        if name in raw:
+            parts[name] = _build(ctx, name, raw[name])
+        elif present:
+            raise ConfigError(f"{path}: [sensors] {name} = true but the table [{name}] is missing")
+    if "outage" in raw:
+        if not isinstance(raw["outage"], list):
+            raise ctx.fail("outage", None, "must be an array of tables, written [[outage]]")
+        outs = tuple(_build(ctx, "outage", o, i) for i, o in enumerate(raw["outage"]))
+        for i, o in enumerate(outs):
+            if not o.end_gps_s > o.start_gps_s:
+                raise ctx.fail("outage", "end_gps_s", f"end_gps_s ({o.end_gps_s}) must be after start_gps_s ({o.start_gps_s})", i)
+        parts["outages"] = outs
+    for name in ("imu", "glyrs", "wheels"):
+        spec = parts.get(name)
+        if spec is not None and not spec.rate_hz > 0:
+            raise ctx.fail(name, "rate_hz", f"key 'rate_hz' must be > 0 (Hz), got {spec.rate_hz}")
+    return DriveConfig(source=path, **parts)
+
+
+def load_config(path: str | Path) -> DriveConfig:
+    """Load and validate ``drive.toml``; raises `ConfigError` naming file, line and key."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found (a drive directory needs a drive.toml)") from None
+    return parse_config(text, str(path))
+
+
+def config_to_dict(cfg: DriveConfig) -> dict[str, Any]:
+    """The TOML tables of a `DriveConfig` (data-sheet units), the inverse of `parse_config`."""
+    out: dict[str, Any] = {}
+
+    def table(name: str, obj) -> dict[str, Any]:
+        _, keys = SCHEMA[name]
+        d = {}
+        for k in keys:
+            v = getattr(obj, k.field)
+            if v is None:
+                continue
+            if k.kind == "float":
+                v = v / k.factor if k.factor != 1.0 else v
+            elif k.kind == "vec3":
+                v = [x / k.factor if k.factor != 1.0 else x for x in v]
+            d[k.toml] = v
+        return d
+
+    for name in ("drive", "files", "sensors", "imu", "glyrs", "wheels", "gnss", "estimator"):
+        obj = getattr(cfg, name)
+        if obj is not None:
+            out[name] = table(name, obj)
+    if cfg.outages:
+        out["outage"] = [table("outage", o) for o in cfg.outages]
+    return out
+
+
+def dump_config(cfg: DriveConfig) -> str:
+    """TOML text of a configuration (round-trips through `parse_config`)."""
+    return tomli_w.dumps(config_to_dict(cfg))
+
+
+def save_config(cfg: DriveConfig, path: str | Path) -> None:
+    Path(path).write_text(dump_config(cfg), encoding="utf-8")
+
+
+def replace(obj, **changes):
+    """`dataclasses.replace`, re-exported for convenience."""
+    return dataclasses.replace(obj, **changes)
+
+
+def paper_config(**overrides: Any) -> DriveConfig:
+    """The paper's sensor set: HG1700 IMU at 100 Hz, GL/YRS and rear WSS at 20 Hz with the
+    Table 1 accuracies, 1 Hz rover GNSS; lever arms and mounting typical of a roof IMU."""
+    cfg = DriveConfig(
+        drive=DriveInfo(name="paper"),
+        sensors=Sensors(imu=True, wheels=True, glyrs=True, gnss=True, gnss_fix=False),
+        imu=ImuSpec(rate_hz=100.0, gyro_arw_rad_per_sqrt_s=0.125 * _DEG / 60.0,
+                    acc_vrw_mps_per_sqrt_s=0.02 / 60.0, gyro_bias_sigma_radps=1.0 * _DEG / 3600.0,
+                    gyro_bias_tau_s=3600.0, acc_bias_sigma_mps2=1.0 * _MG, acc_bias_tau_s=3600.0),
+        glyrs=GlyrsSpec(rate_hz=20.0, gl1_sigma_mps2=0.065, gl2_sigma_mps2=0.071, yrs_sigma_radps=0.408 * _DEG,
+                        gl_bias_sigma_mps2=0.05, gl_bias_tau_s=600.0, yrs_bias_sigma_radps=0.2 * _DEG,
+                        yrs_bias_tau_s=600.0, lever_b_m=(0.0, 0.3, -1.2), mount_rad=(0.0, 0.0, 0.0),
+                        mount_sigma_rad=(3 * _DEG, 3 * _DEG, 3 * _DEG)),
+        wheels=WheelSpec(rate_hz=20.0, sigma_mps=0.05, rear_axle_lever_b_m=(0.0, -1.3, -1.5),
+                         mount_rad=(0.0, 0.0, 0.0), mount_sigma_rad=(3 * _DEG, 3 * _DEG, 3 * _DEG)),
+        gnss=GnssSpec(antenna_lever_b_m=(0.0, 0.2, 0.25)),
+    )
+    return dataclasses.replace(cfg, **overrides) if overrides else cfg
+
+
+def example_toml() -> str:
+    """A complete example drive.toml (the paper's sensor set)."""
+    return dump_config(paper_config())
+
+
