@@ -1,0 +1,245 @@
+"""Vehicle dynamics: planar bicycle model with saturating tyres on a 3-D road, on WGS84.
+
+Internally the dynamics use the vehicle-dynamics convention (forward speed ``u``, lateral
+speed ``v_left`` positive to the left, yaw rate ``r`` positive counter-clockwise); the
+outputs are converted to the package's frames (v frame X right, Y forward, Z up; azimuth
+clockwise from north). The model:
+
+* longitudinal speed ``u(t)`` is prescribed by the driver's speed schedule; the traction or
+  braking force it needs follows from inverse dynamics (inertia, drag, rolling resistance,
+  grade) and is split rear-drive / 65:35 braking;
+* lateral and yaw motion are integrated (RK4) from Pacejka-like axle forces
+  ``F_y = eta D sin(C atan(B alpha - E (B alpha - atan(B alpha))))`` with ``D = mu F_z``
+  (per-surface friction ``mu(s)``), longitudinal load transfer, and a friction ellipse
+  ``eta = sqrt(1 - (F_x / (mu F_z))^2)``: traction on a low-friction patch takes lateral
+  grip from the rear axle, which is how large rear slip arises (not painted on);
+* longitudinal tyre slip ``kappa`` from inverting the longitudinal curve for the needed
+  force (the wheel-speed sensors see it);
+* suspension roll and pitch as damped second-order responses to lateral and longitudinal
+  acceleration, on top of the road's bank and grade (and its bumps);
+* geodetic position integrated from the ENU velocity (``lat' = v_N / (M + h)``,
+  ``lon' = v_E / ((N + h) cos lat)``), azimuth relative to local north.
+
+The steering driver tracks a heading schedule (feed-forward from the kinematic bicycle
+model plus heading and yaw-rate feedback), plus optional open-loop steering pulses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+from scipy.integrate import cumulative_simpson
+
+from vehnav import frames
+
+G0_MPS2 = 9.80665
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """A mid-size rear-drive sedan."""
+
+    mass_kg: float = 1600.0
+    yaw_inertia_kgm2: float = 2600.0
+    cg_to_front_m: float = 1.2          # l_f
+    cg_to_rear_m: float = 1.6           # l_r
+    cg_height_m: float = 0.55           # above the ground
+    track_m: float = 1.58
+    wheel_radius_m: float = 0.33
+    front_cornering_stiffness_npr: float = 1.2e5   # axle, N/rad
+    rear_cornering_stiffness_npr: float = 1.4e5
+    pacejka_c: float = 1.3
+    pacejka_e: float = -0.5
+    long_stiffness_per_load: float = 20.0           # dF_x/dkappa / F_z
+    long_pacejka_c: float = 1.65
+    drag_coeff_kgpm: float = 0.4        # F = c u^2
+    rolling_resistance: float = 0.012
+    brake_front_share: float = 0.65
+    low_speed_regularization_mps: float = 1.0      # u_eff = sqrt(u^2 + u0^2) in slip angles
+    max_steer_rad: float = math.radians(35.0)
+    roll_gain_rad_per_mps2: float = math.radians(0.6)
+    roll_freq_hz: float = 1.3
+    roll_damping: float = 0.45
+    pitch_gain_rad_per_mps2: float = math.radians(0.35)
+    pitch_freq_hz: float = 1.6
+    pitch_damping: float = 0.5
+    # driver
+    steer_heading_gain: float = 1.2          # rad of steer per rad of heading error
+    steer_yaw_rate_gain_s: float = 0.25      # rad of steer per rad/s of yaw-rate error
+    steer_slip_gain: float = 0.8             # counter-steer: rad of steer per rad of rear slip
+
+    @property
+    def wheelbase_m(self) -> float:
+        return self.cg_to_front_m + self.cg_to_rear_m
+
+
+@dataclass
+class DriverInputs:
+    """Schedules sampled on the integration grid (knots and half steps), see `integrate`."""
+
+    t_s: np.ndarray            # grid times (2n - 1 values: knots and midpoints)
+    u_mps: np.ndarray          # prescribed forward speed
+    du_mps2: np.ndarray        # its rate
+    az_ref_rad: np.ndarray     # heading schedule (clockwise from north)
+    yaw_rate_ref_radps: np.ndarray   # counter-clockwise yaw rate of the heading schedule
+    steer_pulse_rad: np.ndarray      # open-loop steering (positive to the left)
+    mu: np.ndarray             # surface friction under the vehicle
+    grade: np.ndarray          # road slope dh/ds along the path
+    bank: np.ndarray           # road cross slope (roll, positive right side down) [rad]
+
+
+@dataclass
+class DynamicsResult:
+    """Vehicle (CG, v frame) states at the knots."""
+
+    t_s: np.ndarray
+    lat_rad: np.ndarray
+    lon_rad: np.ndarray
+    az_rad: np.ndarray          # v-frame azimuth (Y axis), clockwise from north
+    u_mps: np.ndarray           # forward speed of the CG
+    v_left_mps: np.ndarray      # lateral speed of the CG, positive left
+    yaw_rate_radps: np.ndarray  # counter-clockwise
+    steer_rad: np.ndarray       # front wheel steering angle, positive left
+    roll_susp_rad: np.ndarray   # suspension roll, positive right side down
+    pitch_susp_rad: np.ndarray  # suspension pitch, positive nose up
+    kappa_front: np.ndarray     # longitudinal slip ratio of each front wheel
+    kappa_rear: np.ndarray      # longitudinal slip ratio of each rear wheel
+    alpha_front_rad: np.ndarray  # axle slip angles of the tyre model
+    alpha_rear_rad: np.ndarray
+    mu: np.ndarray
+
+
+def long_slip_ratio(fx_n, fz_n, mu, p: VehicleParams):
+    """Longitudinal slip ratio needed to transmit ``fx_n`` on one wheel (vectorized).
+
+    Inverts ``F_x = mu F_z sin(C atan(B kappa))`` with ``B = K / (C mu F_z)`` below its
+    peak (the force is clipped to 99.9 % of the peak: the wheel spins or locks there).
+    """
+    fx_n, fz_n, mu = np.broadcast_arrays(np.asarray(fx_n, float), np.asarray(fz_n, float), np.asarray(mu, float))
+    d = mu * fz_n
+    rho = np.clip(fx_n / np.maximum(d, 1e-9), -0.999, 0.999)
+    c = p.long_pacejka_c
+    b = p.long_stiffness_per_load / (c * mu)
+    return np.tan(np.arcsin(rho) / c) / b
+
+
+def _make_rhs(p: VehicleParams):
+    """The lateral/yaw right-hand side with the parameters bound as local floats (speed)."""
+    atan, atan2, sin, cos, sqrt, tanh, rem = math.atan, math.atan2, math.sin, math.cos, math.sqrt, math.tanh, \
+        math.remainder
+    m, iz, lf, lr, hcg = p.mass_kg, p.yaw_inertia_kgm2, p.cg_to_front_m, p.cg_to_rear_m, p.cg_height_m
+    L = lf + lr
+    u02 = p.low_speed_regularization_mps**2
+    kpsi, kr, kb, dmax = p.steer_heading_gain, p.steer_yaw_rate_gain_s, p.steer_slip_gain, p.max_steer_rad
+    cdrag, crr, bshare = p.drag_coeff_kgpm, p.rolling_resistance * m * G0_MPS2, p.brake_front_share
+    c, e = p.pacejka_c, p.pacejka_e
+    kf, kr_ = p.front_cornering_stiffness_npr, p.rear_cornering_stiffness_npr
+    mg = m * G0_MPS2
+    two_pi = 2.0 * math.pi
+
+    def rhs(az, vl, r, u, du, az_ref, r_ref, pulse, mu, grade, bank):
+        ueff = sqrt(u * u + u02)
+        gate = u * u / (u * u + 0.25)   # the driver steers only when moving
+        err = rem(az - az_ref, two_pi)  # clockwise heading error -> steer left
+        alpha_r = -atan2(vl - lr * r, ueff)
+        dcmd = pulse + gate * (L * r_ref / ueff + kpsi * err + kr * (r_ref - r) - kb * alpha_r)
+        delta = dmax * tanh(dcmd / dmax)
+        # longitudinal force for the prescribed speed: rear drive, 65:35 braking
+        fx = m * (du - vl * r) + cdrag * u * u + crr * tanh(u / 0.1) + mg * grade / sqrt(1.0 + grade * grade)
+        if fx >= 0.0:
+            fxf, fxr = 0.0, fx
+        else:
+            fxf, fxr = bshare * fx, (1.0 - bshare) * fx
+        ax = du - vl * r
+        fzf = m * (G0_MPS2 * lr - ax * hcg) / L
+        fzr = m * (G0_MPS2 * lf + ax * hcg) / L
+        alpha_f = delta - atan2(vl + lf * r, ueff)
+        df, dr = mu * fzf, mu * fzr
+        qf, qr = fxf / df, fxr / dr
+        eta_f = sqrt(max(1.0 - qf * qf, 1e-4))   # friction ellipse
+        eta_r = sqrt(max(1.0 - qr * qr, 1e-4))
+        ba = kf / (c * df) * alpha_f
+        fyf = eta_f * df * sin(c * atan(ba - e * (ba - atan(ba))))
+        ba = kr_ / (c * dr) * alpha_r
+        fyr = eta_r * dr * sin(c * atan(ba - e * (ba - atan(ba))))
+        fyb = fyf * cos(delta) + fxf * sin(delta)
+        # road bank (positive: right side down) pulls the car to the right; at rest the
+        # tyres hold it by static friction (faded in with the same gate as the steering)
+        dvl = (fyb + fyr - gate * mg * sin(bank)) / m - u * r
+        drr = (lf * fyb - lr * fyr) / iz
+        return -r, dvl, drr, (delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, dvl + u * r, ax)
+
+    return rhs
+
+
+def _second_order(t, x_in, gain, f_hz, zeta):
+    """Response of ``y'' = w^2 (gain x - y) - 2 zeta w y'`` from rest (linear input interpolation)."""
+    w = 2.0 * math.pi * f_hz
+    dt = float(t[1] - t[0])
+    num, den, _ = signal.cont2discrete(([w * w * gain], [1.0, 2.0 * zeta * w, w * w]), dt, method="foh")
+    return signal.lfilter(np.ravel(num), den, x_in)
+
+
+def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad: float, az0_rad: float,
+              h_m: float) -> DynamicsResult:
+    """RK4 of the lateral/yaw dynamics over the knots ``inputs.t_s[::2]`` (inputs given at
+    knots and midpoints); then suspension (linear filters) and geodetic position
+    (cumulative Simpson of ``lat' = v_N / (M + h)``, ``lon' = v_E / ((N + h) cos lat)``)."""
+    t = inputs.t_s
+    n = (t.size + 1) // 2
+    dt = t[2] - t[0]
+    u, du, azr, rr, pul, mu, gr, bk = (a.tolist() for a in (
+        inputs.u_mps, inputs.du_mps2, inputs.az_ref_rad, inputs.yaw_rate_ref_radps, inputs.steer_pulse_rad,
+        inputs.mu, inputs.grade, inputs.bank))
+    rhs = _make_rhs(p)
+    az, vl, r = az0_rad, 0.0, 0.0
+    states = np.empty((n, 3))
+    outs = [None] * n
+    h2, h6 = 0.5 * dt, dt / 6.0
+    for k in range(n):
+        i = 2 * k
+        a1, b1, c1, o = rhs(az, vl, r, u[i], du[i], azr[i], rr[i], pul[i], mu[i], gr[i], bk[i])
+        states[k] = (az, vl, r)
+        outs[k] = o
+        if k == n - 1:
+            break
+        j = i + 1
+        a2, b2, c2, _ = rhs(az + h2 * a1, vl + h2 * b1, r + h2 * c1, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
+                            gr[j], bk[j])
+        a3, b3, c3, _ = rhs(az + h2 * a2, vl + h2 * b2, r + h2 * c2, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
+                            gr[j], bk[j])
+        j = i + 2
+        a4, b4, c4, _ = rhs(az + dt * a3, vl + dt * b3, r + dt * c3, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
+                            gr[j], bk[j])
+        az += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        vl += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        r += h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    tk = t[::2]
+    outs = np.asarray(outs)
+    delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, ay_left, ax = outs.T
+    uk = inputs.u_mps[::2].copy()
+    az_k, vl_k = states[:, 0], states[:, 1]
+    # suspension: roll right-side-down in a left-acceleration, nose up when accelerating
+    roll = _second_order(tk, ay_left, p.roll_gain_rad_per_mps2, p.roll_freq_hz, p.roll_damping)
+    pitch = _second_order(tk, ax, p.pitch_gain_rad_per_mps2, p.pitch_freq_hz, p.pitch_damping)
+    # geodetic position of the CG from the ENU velocity (two passes for the radii)
+    v_e = uk * np.sin(az_k) - vl_k * np.cos(az_k)
+    v_n = uk * np.cos(az_k) + vl_k * np.sin(az_k)
+    lat = np.full(n, lat0_rad)
+    for _ in range(2):
+        sl2 = np.sin(lat) ** 2
+        w = np.sqrt(1.0 - frames.E2 * sl2)
+        lat = lat0_rad + cumulative_simpson(v_n / (frames.A_M * (1.0 - frames.E2) / w**3 + h_m), x=tk, initial=0.0)
+    lon = lon0_rad + cumulative_simpson(v_e / ((frames.A_M / w + h_m) * np.cos(lat)), x=tk, initial=0.0)
+    mu_k = inputs.mu[::2]
+    # per wheel: half the axle force and load
+    kappa_f = long_slip_ratio(0.5 * fxf, 0.5 * fzf, mu_k, p)
+    kappa_r = long_slip_ratio(0.5 * fxr, 0.5 * fzr, mu_k, p)
+    return DynamicsResult(t_s=tk, lat_rad=lat, lon_rad=lon, az_rad=az_k,
+                          u_mps=uk, v_left_mps=vl_k, yaw_rate_radps=states[:, 2],
+                          steer_rad=delta, roll_susp_rad=roll, pitch_susp_rad=pitch,
+                          kappa_front=kappa_f, kappa_rear=kappa_r, alpha_front_rad=alpha_f,
+                          alpha_rear_rad=alpha_r, mu=mu_k)

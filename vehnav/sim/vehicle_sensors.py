@@ -1,0 +1,131 @@
+"""On-board vehicle sensors from the truth: wheel speeds, G sensors (GL1/GL2), yaw rate
+sensor, and the true side-slip angles.
+
+Everything here is computed from the same smooth IMU truth (`Trajectory`) plus the true
+mounting (eq (1) b->v, eq (2) b->GY) and lever arms, so the streams are consistent with
+the IMU and with each other. Samples are instantaneous at their epochs (the automotive
+sensors are sampled, not integrated).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.config import GlyrsSpec, WheelSpec
+from vehnav.sim.imu import gauss_markov
+from vehnav.sim.scenario import BuiltScenario
+from vehnav.sim.trajectory import angular_rate_ib_b, point_kinematics
+
+SQRT_HALF = math.sqrt(0.5)
+
+
+def point_velocity_v(b: BuiltScenario, t_rel_s, point_v_m):
+    """Velocity (w.r.t. the ground) of a body point given in v relative to the CG, in the v frame."""
+    tr = b.trajectory
+    kin = tr.kinematics(t_rel_s)
+    lever_b = b.geometry.lever_b(point_v_m)
+    _, v_p_e, _ = point_kinematics(tr, kin, lever_b)
+    R_v_e = b.geometry.R_v_b() @ np.swapaxes(kin.R_e_b, 1, 2)
+    return np.einsum("nij,nj->ni", R_v_e, v_p_e), kin
+
+
+def side_slip(b: BuiltScenario, t_rel_s):
+    """True side-slip angles [rad]: ``atan2(v_x, v_y)`` of the rear-axle centre (the paper's
+    ``beta_r``, eq (11), positive when the rear axle moves to the right), the front-axle
+    centre and the CG, in the v frame; plus the CG's ground speed [m/s]."""
+    p, g = b.params, b.geometry
+    out = {}
+    for name, pt in (("rear", g.rear_axle_v(p)), ("front", g.rear_axle_v(p) + [0.0, p.wheelbase_m, 0.0]),
+                     ("cg", np.zeros(3))):
+        v_v, _ = point_velocity_v(b, t_rel_s, pt)
+        out[name] = np.arctan2(v_v[:, 0], v_v[:, 1])
+        if name == "cg":
+            out["speed_mps"] = np.hypot(v_v[:, 0], v_v[:, 1])
+    return out
+
+
+# --- wheel speed sensors -----------------------------------------------------------------
+@dataclass(frozen=True)
+class WheelErrorModel:
+    """True wheel-speed errors. ``radius_scale_error``: the ABS converts wheel rotation with
+    a nominal radius, the rolling radius is larger by this fraction, so every wheel reads
+    ``(1 + e)`` times its rolling speed; eq (22)'s ``S`` (``S V_WSS = v``) is ``1 / (1 + e)``.
+    Below ``min_speed_mps`` an ABS sensor produces no pulses: it reads exactly zero."""
+
+    radius_scale_error: float = 0.015
+    quantum_mps: float = 1.0 / 64.0 / 3.6      # 1/64 km/h, a common CAN resolution
+    min_speed_mps: float = 0.15
+
+
+def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Generator,
+                 model: WheelErrorModel = WheelErrorModel()):
+    """Measured (FL, FR, RL, RR) wheel speeds [m/s] and the true rolling speeds.
+
+    Each wheel reads the rolling speed of its own centre: the component of the centre's
+    ground velocity along the wheel's heading (the front wheels turned by the steering
+    angle), times ``1 + kappa`` (longitudinal slip from the tyre model). A laterally sliding
+    wheel therefore reads less than the vehicle's speed; inner and outer wheels differ by
+    yaw rate times half the track.
+    """
+    t = np.asarray(t_rel_s, float)
+    p, g, d = b.params, b.geometry, b.dyn
+    delta = np.interp(t, d.t_s, d.steer_rad)
+    kappa_f = np.interp(t, d.t_s, d.kappa_front)
+    kappa_r = np.interp(t, d.t_s, d.kappa_rear)
+    rolling = np.empty((t.size, 4))
+    for i, c in enumerate(g.wheel_centres_v(p)):
+        v_v, _ = point_velocity_v(b, t, c)
+        if i < 2:
+            rolling[:, i] = (-np.sin(delta) * v_v[:, 0] + np.cos(delta) * v_v[:, 1]) * (1.0 + kappa_f)
+        else:
+            rolling[:, i] = v_v[:, 1] * (1.0 + kappa_r)
+    noise = spec.sigma_mps * rng.standard_normal(rolling.shape)
+    meas = np.round(((1.0 + model.radius_scale_error) * rolling + noise) / model.quantum_mps) * model.quantum_mps
+    meas = np.where(np.abs(rolling) < model.min_speed_mps, 0.0, np.abs(meas))
+    return meas, rolling
+
+
+# --- G sensors and yaw rate sensor ---------------------------------------------------------
+def gl_axes_from_fxy(f_x, f_y):
+    """Eq (4) inverted: GL1 = (f_x - f_y) cos(pi/4), GL2 = (f_x + f_y) cos(pi/4)."""
+    return (f_x - f_y) * SQRT_HALF, (f_x + f_y) * SQRT_HALF
+
+
+def glyrs_truth(b: BuiltScenario, t_rel_s):
+    """True (f_x, f_y) specific force at the GL/YRS unit in the GY frame and the GY z rate
+    (inertial, w_ib projected on GY z), eqs (2)(4)."""
+    tr = b.trajectory
+    kin = tr.kinematics(t_rel_s)
+    lever_b = b.geometry.lever_b(b.geometry.glyrs_v_m)
+    r_p, v_p, a_p = point_kinematics(tr, kin, lever_b)
+    om = frames.OMEGA_IE_E
+    acc_i = a_p + 2.0 * np.cross(om, v_p) + np.cross(om, np.cross(om, r_p)) - frames.gravitation_e(r_p)
+    R_gy_e = b.geometry.R_gy_b() @ np.swapaxes(kin.R_e_b, 1, 2)
+    f_gy = np.einsum("nij,nj->ni", R_gy_e, acc_i)
+    w_gy = angular_rate_ib_b(kin) @ b.geometry.R_gy_b().T
+    return f_gy, w_gy
+
+
+@dataclass
+class GlyrsErrors:
+    gl_bias_mps2: np.ndarray     # (n, 2) Gauss-Markov biases of GL1, GL2
+    yrs_bias_radps: np.ndarray   # (n,)
+
+
+def glyrs(b: BuiltScenario, t_rel_s, spec: GlyrsSpec, rng: np.random.Generator):
+    """Measured (GL1, GL2, YRS) at ``t_rel_s`` (uniform at ``spec.rate_hz``), and the truth."""
+    t = np.asarray(t_rel_s, float)
+    f_gy, w_gy = glyrs_truth(b, t)
+    gl1, gl2 = gl_axes_from_fxy(f_gy[:, 0], f_gy[:, 1])
+    dt = 1.0 / spec.rate_hz
+    bgl = gauss_markov(rng, t.size, 2, dt, spec.gl_bias_sigma_mps2, spec.gl_bias_tau_s)
+    byrs = gauss_markov(rng, t.size, 1, dt, spec.yrs_bias_sigma_radps, spec.yrs_bias_tau_s)[:, 0]
+    meas = np.stack([gl1 + bgl[:, 0] + spec.gl1_sigma_mps2 * rng.standard_normal(t.size),
+                     gl2 + bgl[:, 1] + spec.gl2_sigma_mps2 * rng.standard_normal(t.size),
+                     w_gy[:, 2] + byrs + spec.yrs_sigma_radps * rng.standard_normal(t.size)], axis=-1)
+    truth = np.stack([gl1, gl2, w_gy[:, 2]], axis=-1)
+    return meas, truth, GlyrsErrors(bgl, byrs)
