@@ -1,0 +1,150 @@
+"""Read and write the drive directory of DESIGN.md::
+
+    drive.toml        configuration (`vehnav.config`)
+    imu.csv           t_gps_s, gyro_{x,y,z}_radps, acc_{x,y,z}_mps2
+    wheels.csv        t_gps_s, fl_mps, fr_mps, rl_mps, rr_mps
+    glyrs.csv         t_gps_s, gl1_mps2, gl2_mps2, yaw_rate_radps
+    rover.obs base.obs nav.nav   RINEX (paths only; `vehnav.gnss` reads them)
+    gnss_fix.csv      t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, sigma_u_m
+    truth.csv         t_gps_s, x_m, y_m, z_m, vx_mps, vy_mps, vz_mps, qw, qx, qy, qz, [extras]
+
+File names can be changed in ``[files]``; which streams exist is ``[sensors]``. Every
+problem is a `DriveFormatError` naming the file, the line and what was expected.
+`write_drive` then `read_drive` returns identical arrays.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from vehnav.config import DriveConfig, load_config, save_config
+from vehnav.drive import Drive, GlyrsStream, GnssFixStream, ImuStream, Truth, WheelStream
+from vehnav.io.csvtable import DriveFormatError, check_strictly_increasing, read_table, write_table
+
+IMU_COLUMNS = ("t_gps_s", "gyro_x_radps", "gyro_y_radps", "gyro_z_radps", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2")
+WHEEL_COLUMNS = ("t_gps_s", "fl_mps", "fr_mps", "rl_mps", "rr_mps")
+GLYRS_COLUMNS = ("t_gps_s", "gl1_mps2", "gl2_mps2", "yaw_rate_radps")
+GNSS_FIX_COLUMNS = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
+TRUTH_COLUMNS = ("t_gps_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "qw", "qx", "qy", "qz")
+CONFIG_NAME = "drive.toml"
+
+
+def _read(path: Path, columns, allow_extra=False) -> dict[str, np.ndarray]:
+    tab = read_table(path, columns, allow_extra=allow_extra)
+    check_strictly_increasing(path, tab["t_gps_s"])
+    return tab
+
+
+def read_imu(path) -> ImuStream:
+    t = _read(Path(path), IMU_COLUMNS)
+    return ImuStream(t["t_gps_s"], np.column_stack([t[c] for c in IMU_COLUMNS[1:4]]),
+                     np.column_stack([t[c] for c in IMU_COLUMNS[4:7]]))
+
+
+def read_wheels(path) -> WheelStream:
+    t = _read(Path(path), WHEEL_COLUMNS)
+    return WheelStream(t["t_gps_s"], np.column_stack([t[c] for c in WHEEL_COLUMNS[1:]]))
+
+
+def read_glyrs(path) -> GlyrsStream:
+    t = _read(Path(path), GLYRS_COLUMNS)
+    return GlyrsStream(t["t_gps_s"], t["gl1_mps2"], t["gl2_mps2"], t["yaw_rate_radps"])
+
+
+def read_gnss_fix(path) -> GnssFixStream:
+    path = Path(path)
+    t = _read(path, GNSS_FIX_COLUMNS)
+    for c in ("sigma_e_m", "sigma_n_m", "sigma_u_m"):
+        bad = np.nonzero(~(t[c] > 0))[0]
+        if bad.size:
+            raise DriveFormatError(path, int(bad[0]) + 2, f"{c} must be > 0, got {t[c][bad[0]]!r}")
+    bad = np.nonzero(np.abs(t["lat_deg"]) > 90)[0]
+    if bad.size:
+        raise DriveFormatError(path, int(bad[0]) + 2, f"lat_deg must be within [-90, 90], got {t['lat_deg'][bad[0]]!r}")
+    return GnssFixStream(t["t_gps_s"], t["lat_deg"], t["lon_deg"], t["h_m"],
+                         np.column_stack([t["sigma_e_m"], t["sigma_n_m"], t["sigma_u_m"]]))
+
+
+def read_truth(path) -> Truth:
+    path = Path(path)
+    t = _read(path, TRUTH_COLUMNS, allow_extra=True)
+    q = np.column_stack([t[c] for c in ("qw", "qx", "qy", "qz")])
+    norm = np.linalg.norm(q, axis=1)
+    bad = np.nonzero(np.abs(norm - 1.0) > 1e-6)[0]
+    if bad.size:
+        raise DriveFormatError(path, int(bad[0]) + 2, f"quaternion qw,qx,qy,qz has norm {norm[bad[0]]:.9f}, expected 1")
+    extras = {k: v for k, v in t.items() if k not in TRUTH_COLUMNS}
+    return Truth(t["t_gps_s"], np.column_stack([t["x_m"], t["y_m"], t["z_m"]]),
+                 np.column_stack([t["vx_mps"], t["vy_mps"], t["vz_mps"]]), q, extras)
+
+
+def read_drive(root: str | Path, *, with_truth: bool = True) -> Drive:
+    """Read and validate a drive directory.
+
+    A stream declared in ``[sensors]`` must exist; ``truth.csv`` is read when present and
+    ``with_truth`` (estimators are given drives read with ``with_truth=False``).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise DriveFormatError(root, None, "not a directory (expected a drive directory with drive.toml)")
+    cfg = load_config(root / CONFIG_NAME)  # ConfigError names file, line and key
+    s, f = cfg.sensors, cfg.files
+
+    def need(name: str, fname: str) -> Path:
+        p = root / fname
+        if not p.is_file():
+            raise DriveFormatError(p, None, f"missing: {CONFIG_NAME} declares [sensors] {name} = true "
+                                   f"but the drive directory has no {fname}")
+        return p
+
+    kw: dict[str, object] = {}
+    if s.imu:
+        kw["imu"] = read_imu(need("imu", f.imu))
+    if s.wheels:
+        kw["wheels"] = read_wheels(need("wheels", f.wheels))
+    if s.glyrs:
+        kw["glyrs"] = read_glyrs(need("glyrs", f.glyrs))
+    if s.gnss_fix:
+        kw["gnss_fix"] = read_gnss_fix(need("gnss_fix", f.gnss_fix))
+    if s.gnss:
+        kw["rover_obs"] = need("gnss", f.rover_obs)
+        kw["base_obs"] = need("gnss", f.base_obs)
+        kw["nav"] = need("gnss", f.nav)
+    if with_truth and (root / f.truth).is_file():
+        kw["truth"] = read_truth(root / f.truth)
+    return Drive(config=cfg, root=root, **kw)
+
+
+def write_drive(drive: Drive, root: str | Path) -> Path:
+    """Write a `Drive` as a drive directory (creating it); RINEX files are copied in when
+    they live elsewhere. Returns the directory."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    cfg: DriveConfig = drive.config
+    f = cfg.files
+    save_config(cfg, root / CONFIG_NAME)
+    if drive.imu is not None:
+        i = drive.imu
+        write_table(root / f.imu, IMU_COLUMNS, [i.t_gps_s, *i.gyro_radps.T, *i.acc_mps2.T])
+    if drive.wheels is not None:
+        w = drive.wheels
+        write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s, *w.speed_mps.T])
+    if drive.glyrs is not None:
+        g = drive.glyrs
+        write_table(root / f.glyrs, GLYRS_COLUMNS, [g.t_gps_s, g.gl1_mps2, g.gl2_mps2, g.yaw_rate_radps])
+    if drive.gnss_fix is not None:
+        x = drive.gnss_fix
+        write_table(root / f.gnss_fix, GNSS_FIX_COLUMNS, [x.t_gps_s, x.lat_deg, x.lon_deg, x.h_m, *x.sigma_enu_m.T])
+    if drive.truth is not None:
+        t = drive.truth
+        extra = sorted(t.extras)
+        write_table(root / f.truth, TRUTH_COLUMNS + tuple(extra),
+                    [t.t_gps_s, *t.r_e.T, *t.v_e.T, *t.q_e_b.T, *(t.extras[k] for k in extra)])
+    for attr, fname in (("rover_obs", f.rover_obs), ("base_obs", f.base_obs), ("nav", f.nav)):
+        src = getattr(drive, attr)
+        if src is not None and Path(src).resolve() != (root / fname).resolve():
+            shutil.copyfile(src, root / fname)
+    return root
