@@ -12,7 +12,7 @@ from vehnav.drive import Drive, GlyrsStream, GnssFixStream, ImuStream, Truth, Wh
 from vehnav.io.csvtable import DriveFormatError
 from vehnav.io.drive_dir import read_drive, write_drive
 
-T0 = 1277942400.0  # 2010-07-01 00:00 GPS
+T0 = 961977600.0  # 2010-07-01 00:00 GPS time, in GPS seconds
 
 
 def make_drive(n_imu=500, seed=0) -> Drive:

@@ -14,7 +14,7 @@ def _solution(n=20, seed=0):
     rpa = np.column_stack([rng.uniform(-0.2, 0.2, n), rng.uniform(-0.2, 0.2, n), rng.uniform(0, 6.2, n)])
     llh = frames.ecef_to_llh(r)
     q = frames.quat_from_dcm(frames.R_e_b_from_rpa(llh[:, 0], llh[:, 1], *rpa.T))
-    return Solution(1277942400.0 + np.arange(n), r, rng.normal(size=(n, 3)), q,
+    return Solution(961977600.0 + np.arange(n), r, rng.normal(size=(n, 3)), q,
                     np.full((n, 3), 0.01), np.full((n, 3), 0.02), np.full((n, 3), 1e-3),
                     {"wss_scale": 1.015 + 0 * r[:, 0], "bv_gamma_rad": np.full(n, 0.03)},
                     {"wss_scale": np.full(n, 1e-3), "bv_gamma_rad": np.full(n, 1e-3)},
