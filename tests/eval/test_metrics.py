@@ -1,0 +1,90 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vehnav import frames
+from vehnav.config import Outage, paper_config
+from vehnav.drive import Drive, Truth
+from vehnav.eval import metrics
+from vehnav.io.drive_dir import write_drive
+from vehnav.io.solution_csv import write_solution_csv
+from vehnav.solution import Solution
+
+T0 = 961977600.0
+LLH0 = np.array([np.radians(51.08), np.radians(-114.13), 1100.0])
+
+
+def _truth(duration_s=200.0):
+    t = T0 + np.arange(0, duration_s * 100 + 1) * 0.01
+    enu = np.column_stack([10.0 * (t - T0), 5.0 * np.sin(0.05 * (t - T0)), np.zeros_like(t)])
+    r = frames.enu_to_ecef(enu, LLH0)
+    v = np.gradient(r, t, axis=0)
+    q = np.tile([1.0, 0, 0, 0], (t.size, 1))
+    return Truth(t, r, v, q, {"slip_rear_rad": 0.01 * np.sin(t - T0)})
+
+
+def _solution_with_errors(truth, enu_err, sigma):
+    t = T0 + np.arange(0, 201.0)
+    r_true = np.column_stack([np.interp(t, truth.t_gps_s, truth.r_e[:, j]) for j in range(3)])
+    llh = frames.ecef_to_llh(r_true)
+    Ren = frames.R_e_n(llh[:, 0], llh[:, 1])  # errors are defined in ENU at the true position
+    r_est = r_true + np.einsum("nij,nj->ni", Ren, enu_err)
+    return Solution(t, r_est, np.zeros((t.size, 3)), sigma_pos_enu_m=sigma)
+
+
+def test_horizontal_error_and_outage_metrics():
+    truth = _truth()
+    n = 201
+    err = np.zeros((n, 3))
+    ramp = np.clip(np.arange(n) - 100.0, 0, 40) * 0.05   # drifts 5 cm/s during 100..140 s
+    err[:, 0] = ramp * 0.6
+    err[:, 1] = ramp * 0.8
+    err[140:, :2] = 0.0                                   # GNSS back after the outage
+    err[:, 2] = 7.0                                       # vertical error must not count as horizontal
+    sol = _solution_with_errors(truth, err, np.full((n, 3), 1.0))
+    e = metrics.position_errors(sol, truth)
+    np.testing.assert_allclose(e.horizontal_m, np.hypot(err[:, 0], err[:, 1]), atol=1e-6)
+    np.testing.assert_allclose(e.enu_m[:, 2], 7.0, atol=1e-6)
+    (o,) = metrics.outage_results(e, [Outage(T0 + 100, T0 + 139, "1")])
+    assert o.end_error_m == pytest.approx(39 * 0.05, abs=1e-6)
+    assert o.max_error_m == pytest.approx(39 * 0.05, abs=1e-6)
+    with pytest.raises(ValueError, match="no epoch inside"):
+        metrics.outage_results(e, [Outage(T0 + 300, T0 + 340, "9")])
+
+
+def test_nees_is_one_for_consistent_sigmas_and_detects_overconfidence():
+    truth = _truth()
+    rng = np.random.default_rng(4)
+    sigma = np.tile([0.01, 0.02, 0.05], (201, 1))
+    err = rng.normal(size=(201, 3)) * sigma
+    s = metrics.summarize(_solution_with_errors(truth, err, sigma), truth, [])
+    assert all(0.7 < x < 1.4 for x in s.nees_per_axis)
+    s2 = metrics.summarize(_solution_with_errors(truth, err, sigma / 3), truth, [])
+    assert all(x > 6 for x in s2.nees_per_axis)
+    assert s.rms_horizontal_with_gnss_m == pytest.approx(np.sqrt(np.mean(err[:, 0] ** 2 + err[:, 1] ** 2)), rel=1e-6)
+
+
+def test_table2_layout_and_improvement():
+    md = metrics.table2_markdown({1: [3.0, 1.0, 2.0, 2.0], 2: [0.3, 0.5, 0.6, 0.2]})
+    lines = md.splitlines()
+    assert lines[0].startswith("| outage | S1 vehnav | S1 paper | S2 vehnav | S2 paper |")
+    assert "| 1 | 3.00 | 3.42 | 0.30 | 0.40 |" in lines
+    assert "| average | 2.00 | 2.35 | 0.40 | 0.42 |" in lines
+    assert "| [%] over S1 | — | — | 80.0 | 82.1 |" in lines
+
+
+def test_evaluate_cli_end_to_end(tmp_path, capsys):
+    from vehnav import cli
+
+    truth = _truth()
+    cfg = dataclasses.replace(paper_config(), outages=(Outage(T0 + 100, T0 + 140, "1"),))
+    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, wheels=False, glyrs=False, gnss=False, imu=False))
+    write_drive(Drive(config=cfg, truth=truth), tmp_path / "d")
+    err = np.zeros((201, 3))
+    err[101:141, 0] = np.arange(1, 41) * 0.1
+    write_solution_csv(_solution_with_errors(truth, err, np.full((201, 3), 0.01)), tmp_path / "ekf-s1.csv")
+    assert cli.main(["evaluate", str(tmp_path / "d"), str(tmp_path / "ekf-s1.csv"), "--skip-start-s", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "outage  1: end   4.000 m   max   4.000 m" in out
+    assert (tmp_path / "outages.png").stat().st_size > 10000
