@@ -8,6 +8,7 @@ import pytest
 from vehnav.frames import C_MPS
 from vehnav.gnss import ephemeris as E
 from vehnav.gpstime import SECONDS_PER_WEEK
+from vehnav.io.rinex import RinexError
 
 DATA = Path("/work/shared/data/rinex")
 NAV05 = DATA / "07590920.05n"
@@ -159,17 +160,31 @@ def test_selection_nearest_toe_healthy_and_window(eph05):
 
 
 def test_load_nav_errors(tmp_path):
-    with pytest.raises(E.EphemerisError, match="not found"):
+    with pytest.raises(RinexError, match="not found"):
         E.load_nav(tmp_path / "nope.05n")
     bad = tmp_path / "junk.05n"
     bad.write_text("this is not rinex\n" * 5)
-    with pytest.raises(E.EphemerisError, match="junk.05n"):
+    with pytest.raises(RinexError, match="junk.05n.*line 1"):
         E.load_nav(bad)
     lines = NAV05.read_text().splitlines(keepends=True)
     head = [ln for ln in lines[:20]]
     end = next(i for i, ln in enumerate(lines) if "END OF HEADER" in ln)
     only_header = tmp_path / "hdr.05n"
     only_header.write_text("".join(lines[: end + 1]))
-    with pytest.raises(E.EphemerisError, match="hdr.05n"):
+    with pytest.raises(RinexError, match="hdr.05n: no GPS navigation records"):
         E.load_nav(only_header)
     assert head
+    # truncated inside a record: georinex alone silently drops the partial record
+    trunc = tmp_path / "trunc.05n"
+    trunc.write_text("".join(lines[: end + 1 + 8 * 5 + 3]))
+    with pytest.raises(RinexError, match=r"trunc.05n: line \d+: GPS navigation record .* has 3 "
+                       r"lines, expected 8 \(truncated file\)"):
+        E.load_nav(trunc)
+    # a corrupt number: translated, with its line
+    corrupt = tmp_path / "corrupt.05n"
+    bad_lines = list(lines)
+    k = end + 3
+    bad_lines[k] = bad_lines[k][:10] + "x" + bad_lines[k][11:]
+    corrupt.write_text("".join(bad_lines))
+    with pytest.raises(RinexError, match=rf"corrupt.05n: line {k + 1}:"):
+        E.load_nav(corrupt)

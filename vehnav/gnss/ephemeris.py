@@ -79,6 +79,7 @@ import numpy as np
 from vehnav.frames import C_MPS, OMEGA_IE_RADPS
 from vehnav.gnss.signals import GAMMA_L1_L2
 from vehnav.gpstime import SECONDS_PER_WEEK, t_gps_s_from_datetime64
+from vehnav.io.rinex import read_nav_dataset
 
 log = logging.getLogger(__name__)
 
@@ -189,20 +190,14 @@ class TransmitSolution:
 def load_nav(path) -> Ephemerides:
     """Read the GPS records of a RINEX 2.11 or 3.x navigation file (georinex).
 
-    Raises ``EphemerisError`` naming the file for a missing/unreadable file, a file
-    without GPS records, or records with non-finite Keplerian elements (which a
-    truncated file produces in georinex: they are reported, not used).
+    Raises ``vehnav.io.rinex.RinexError`` naming the file (and line) for a missing,
+    unreadable, corrupt or truncated file (``read_nav_dataset`` validates the record
+    structure first), ``EphemerisError`` for a file without usable GPS records; records
+    with non-finite elements are excluded with a warning naming them. Duplicate records
+    (same satellite and toc) are merged by georinex into one.
     """
-    import georinex
-
     path = Path(path)
-    if not path.is_file():
-        raise EphemerisError(f"{path}: navigation file not found")
-    try:
-        ds = georinex.load(path, use="G")
-    except Exception as exc:  # georinex raises assorted errors on bad input
-        raise EphemerisError(f"{path}: not a readable RINEX GPS navigation file "
-                             f"({type(exc).__name__}: {exc})") from exc
+    ds, n_gps = read_nav_dataset(path)        # RinexError for unreadable/truncated files
     if ds is None or "sv" not in getattr(ds, "dims", {}) or "sqrtA" not in ds:
         raise EphemerisError(f"{path}: no GPS navigation records (expected a RINEX nav "
                              "file with GPS ephemerides)")
@@ -211,6 +206,9 @@ def load_nav(path) -> Ephemerides:
     sqrt_a = ds["sqrtA"].values
     present = np.isfinite(sqrt_a)
     ti, si = np.nonzero(present)
+    if ti.size != n_gps:
+        log.info("%s: %d GPS nav records in the file, %d distinct (sat, toc) after georinex "
+                 "merged duplicates", path, n_gps, ti.size)
     if ti.size == 0:
         raise EphemerisError(f"{path}: no GPS ephemeris records")
     data = {}
