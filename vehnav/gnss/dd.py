@@ -1,0 +1,286 @@
+"""Double differences (DD) between a base and a rover receiver, with full covariance.
+
+Convention (GTSAM 4.3 ``DoubleDifference*FactorArm``, NOTES-gtsam.md): for a reference
+satellite ``ref`` and a target ``j``
+
+    DD_j = (rover_ref - base_ref) - (rover_j - base_j) = SD_ref - SD_j,
+
+phases in metres (cycles x lambda), SD ambiguities in cycles, so that
+``DD_j = DDrange_j + lambda (N_ref - N_j) + noise``. The rows of ``D`` (m x n, n = m+1
+satellites ordered ``[ref, targets...]``) are ``+1`` at the reference and ``-1`` at the
+target. Undifferenced values are also returned (GTSAM's factors take the four raw
+phases, not the DD).
+
+Covariance: per satellite and receiver ``sigma(el) = sigma_zenith / sin(el)`` (a common
+elevation model; the elevation is the receiver's own), SD variance ``s_i^2 = sigma_rov^2
++ sigma_base^2``, and ``Sigma_DD = D diag(s^2) D^T = s_ref^2 11^T + diag(s_j^2)`` — for
+equal elevations ``s^2 (I + 11^T)``: DDs sharing a reference are correlated.
+
+Reference satellite: the highest-elevation (rover) satellite when a reference is
+needed; it is kept as long as it stays in the epoch's usable set (elevation mask, data
+at both receivers, same arc, no slip), so that DD ambiguities do not churn; when it is
+lost the new highest is chosen and ``DDEpoch.ref_changed`` is set. SD ambiguities (per
+satellite arc, ``DDEpoch.arc``) are unaffected by a reference change.
+
+Epoch matching: each rover epoch takes the nearest base epoch within ``max_dt_s``; each
+receiver's satellite positions are computed at its own epoch (pseudorange-based transmit
+time, see ``ephemeris``), so millisecond clock-steering offsets between the receivers
+do not bias the DD. Unmatched epochs, satellites without ephemeris, below the mask, or
+missing an observable at either receiver are excluded and *logged* (and recorded in
+``DDEpoch.excluded`` / ``DDSeries.report``); no common epoch at all raises ``DDError``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vehnav.gnss.ephemeris import Ephemerides, transmit_time_and_position
+from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+from vehnav.gnss.spp import elevation_rad, spp_epoch
+from vehnav.io.rinex import ObsData
+
+log = logging.getLogger(__name__)
+
+_PHASE = {"L1": ("l1_cyc", LAMBDA_L1_M), "L2": ("l2_cyc", LAMBDA_L2_M)}
+_CODE = {"L1": ("c1_m", "p1_m"), "L2": ("p2_m",)}
+_DOPPLER = {"L1": "d1_hz", "L2": "d2_hz"}
+
+
+class DDError(ValueError):
+    """Base and rover data that cannot be double-differenced (e.g. no common epoch)."""
+
+
+@dataclass(frozen=True)
+class DDConfig:
+    freqs: tuple = ("L1", "L2")
+    mask_rad: float = np.radians(15.0)
+    sigma_phase_zenith_m: float = 0.003
+    sigma_code_zenith_m: float = 0.3
+    sigma_doppler_zenith_hz: float = 0.1
+    max_dt_s: float = 0.1
+
+
+@dataclass(frozen=True)
+class DDEpoch:
+    """DDs of one matched epoch (n satellites ``[ref, targets]``, m = n - 1 rows)."""
+
+    t_gps_s: float                      # rover epoch
+    t_base_gps_s: float
+    ref_sat: str
+    ref_changed: bool
+    sats: np.ndarray                    # (m,) targets, DD row order
+    all_sats: np.ndarray                # (n,) ref first
+    arc: np.ndarray                     # (n,) SD ambiguity arc id per satellite
+    D: np.ndarray                       # (m, n)
+    elev_rover_rad: np.ndarray          # (n,)
+    elev_base_rad: np.ndarray
+    r_sat_rover_e_tx: np.ndarray        # (n, 3) ECEF frame of t_tx (what GTSAM factors take)
+    r_sat_base_e_tx: np.ndarray
+    v_sat_rover_e_tx: np.ndarray
+    wavelength_m: dict                  # freq -> lambda
+    phase_rover_m: dict                 # freq -> (n,) undifferenced, metres
+    phase_base_m: dict
+    code_rover_m: dict
+    code_base_m: dict
+    dd_phase_m: dict                    # freq -> (m,)
+    dd_code_m: dict
+    cov_phase_m2: dict                  # freq -> (m, m)
+    cov_code_m2: dict
+    dd_doppler_hz: dict = field(default_factory=dict)   # only if both receivers have D
+    cov_doppler_hz2: dict = field(default_factory=dict)
+    excluded: dict = field(default_factory=dict)        # sat -> reason
+
+
+@dataclass(frozen=True)
+class DDSeries:
+    epochs: list
+    report: dict                        # counts of exclusions by reason
+
+
+def match_epochs(t_rover_s, t_base_s, max_dt_s: float):
+    """Index pairs (i_rover, i_base) of nearest epochs within ``max_dt_s``."""
+    t_rover_s = np.asarray(t_rover_s, float)
+    t_base_s = np.asarray(t_base_s, float)
+    j = np.clip(np.searchsorted(t_base_s, t_rover_s), 1, max(t_base_s.size - 1, 1))
+    cand = np.stack([j - 1, np.minimum(j, t_base_s.size - 1)])
+    d = np.abs(t_base_s[cand] - t_rover_s[None, :])
+    pick = cand[np.argmin(d, axis=0), np.arange(t_rover_s.size)]
+    ok = np.abs(t_base_s[pick] - t_rover_s) <= max_dt_s
+    return np.flatnonzero(ok), pick[ok]
+
+
+def _code(obs: ObsData, freq: str) -> np.ndarray:
+    names = _CODE[freq]
+    out = getattr(obs, names[0]).copy()
+    for extra in names[1:]:
+        v = getattr(obs, extra)
+        out = np.where(np.isfinite(out), out, v)
+    return out
+
+
+def _sat_geometry(obs: ObsData, eph: Ephemerides, rows, r_rx_e, report, who):
+    """Vectorized satellite states for all (epoch row, sat) with code and ephemeris."""
+    p = _code(obs, "L1")[rows]                       # (k, s)
+    t = obs.t_gps_s[rows][:, None] * np.ones(obs.sats.size)
+    sat = np.broadcast_to(obs.sats, p.shape)
+    have = np.isfinite(p)
+    avail = np.zeros_like(have)
+    avail[have] = eph.available(sat[have], t[have])
+    for j, s in enumerate(obs.sats):
+        n_bad = int((have[:, j] & ~avail[:, j]).sum())
+        if n_bad:
+            log.warning("%s: %s excluded at %d epochs: no healthy ephemeris in %s",
+                        obs.path, s, n_bad, eph.path)
+            report[f"{who}: {s} no ephemeris"] = n_bad
+    r = np.full(p.shape + (3,), np.nan)
+    v = np.full(p.shape + (3,), np.nan)
+    el = np.full(p.shape, np.nan)
+    if avail.any():
+        rr = np.broadcast_to(np.asarray(r_rx_e, float)[:, None, :], p.shape + (3,))
+        sol = transmit_time_and_position(eph, sat[avail], t[avail], rr[avail],
+                                         pseudorange_m=p[avail])
+        r[avail], v[avail] = sol.r_sat_e_tx, sol.v_sat_e_tx
+        el[avail] = elevation_rad(sol.r_sat_e_rx, rr[avail])
+    return r, v, el
+
+
+def rover_positions_spp(rover: ObsData, eph: Ephemerides, r0_e=None) -> np.ndarray:
+    """Per-epoch SPP rover positions (NaN rows, logged, where SPP fails)."""
+    out = np.full((rover.n_epochs, 3), np.nan)
+    p = _code(rover, "L1")
+    x0 = r0_e if r0_e is not None else rover.approx_r_e
+    for k in range(rover.n_epochs):
+        fix = spp_epoch(eph, rover.sats, rover.t_gps_s[k], p[k], r0_e=x0)
+        if fix is not None:
+            out[k] = fix.r_e
+            x0 = fix.r_e
+    return out
+
+
+def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e=None,
+            config: DDConfig = DDConfig(), arcs_rover=None, arcs_base=None) -> DDSeries:
+    """Double differences of every matched epoch.
+
+    ``r_rover_e``: (3,), (n_rover_epochs, 3) or None (per-epoch SPP); it only places the
+    rover for elevations and light time. ``arcs_rover/arcs_base``: (n_epoch, n_sat) arc
+    ids from ``slips.detect_slips`` (None: one arc per satellite). A satellite whose arc
+    id changes at either receiver gets a new combined ``DDEpoch.arc`` id.
+    """
+    r_base_e = np.asarray(r_base_e, float)
+    ir, ib = match_epochs(rover.t_gps_s, base.t_gps_s, config.max_dt_s)
+    report: dict = {}
+    if ir.size == 0:
+        raise DDError(
+            f"no common epoch between rover {rover.path} (t_gps_s {rover.t_gps_s[0]:.1f}.."
+            f"{rover.t_gps_s[-1]:.1f}) and base {base.path} ({base.t_gps_s[0]:.1f}.."
+            f"{base.t_gps_s[-1]:.1f}) within {config.max_dt_s} s")
+    if ir.size < rover.n_epochs:
+        n = rover.n_epochs - ir.size
+        log.warning("%d of %d rover epochs have no base epoch within %.3f s: excluded",
+                    n, rover.n_epochs, config.max_dt_s)
+        report["rover epochs without base"] = n
+    if r_rover_e is None:
+        r_rover_e = rover_positions_spp(rover, eph)
+    r_rov = np.broadcast_to(np.asarray(r_rover_e, float), (rover.n_epochs, 3))[ir]
+    bad_pos = ~np.all(np.isfinite(r_rov), axis=1)
+    if bad_pos.any():
+        log.warning("%d matched epochs without a rover position (SPP failed): excluded",
+                    int(bad_pos.sum()))
+        report["epochs without rover position"] = int(bad_pos.sum())
+        ir, ib, r_rov = ir[~bad_pos], ib[~bad_pos], r_rov[~bad_pos]
+    if ir.size == 0:
+        raise DDError("no matched epoch with a rover position")
+    # common satellite columns
+    common = np.array(sorted(set(rover.sats) & set(base.sats)))
+    cr = np.array([list(rover.sats).index(s) for s in common], dtype=int)
+    cb = np.array([list(base.sats).index(s) for s in common], dtype=int)
+    rs_r, vs_r, el_r = _sat_geometry(rover, eph, ir, r_rov, report, "rover")
+    rs_b, _, el_b = _sat_geometry(base, eph, ib, np.broadcast_to(r_base_e, (ib.size, 3)),
+                                  report, "base")
+    rs_r, vs_r, el_r = rs_r[:, cr], vs_r[:, cr], el_r[:, cr]
+    rs_b, el_b = rs_b[:, cb], el_b[:, cb]
+    ph_r = {f: getattr(rover, _PHASE[f][0])[ir][:, cr] * _PHASE[f][1] for f in config.freqs}
+    ph_b = {f: getattr(base, _PHASE[f][0])[ib][:, cb] * _PHASE[f][1] for f in config.freqs}
+    co_r = {f: _code(rover, f)[ir][:, cr] for f in config.freqs}
+    co_b = {f: _code(base, f)[ib][:, cb] for f in config.freqs}
+    dop_r = {f: getattr(rover, _DOPPLER[f])[ir][:, cr] for f in config.freqs}
+    dop_b = {f: getattr(base, _DOPPLER[f])[ib][:, cb] for f in config.freqs}
+    ar = (np.zeros((rover.n_epochs, rover.sats.size), int) if arcs_rover is None
+          else np.asarray(arcs_rover))[ir][:, cr]
+    ab = (np.zeros((base.n_epochs, base.sats.size), int) if arcs_base is None
+          else np.asarray(arcs_base))[ib][:, cb]
+    geo_ok = np.isfinite(el_r) & np.isfinite(el_b)
+    obs_ok = np.ones_like(geo_ok)
+    for f in config.freqs:
+        obs_ok &= (np.isfinite(ph_r[f]) & np.isfinite(ph_b[f]) & np.isfinite(co_r[f])
+                   & np.isfinite(co_b[f]))
+    mask_ok = (el_r >= config.mask_rad) & (el_b >= config.mask_rad)
+    arc_ok = (ar >= 0) & (ab >= 0)
+    usable = geo_ok & obs_ok & mask_ok & arc_ok
+    combined: dict = {}
+    epochs = []
+    ref = None
+    ref_arc = None
+    lam = {f: _PHASE[f][1] for f in config.freqs}
+    for k in range(ir.size):
+        u = np.flatnonzero(usable[k])
+        excluded = {}
+        for j in np.flatnonzero(~usable[k]):
+            if not (np.isfinite(ph_r[config.freqs[0]][k, j]) or np.isfinite(ph_b[config.freqs[0]][k, j])):
+                continue                                       # not tracked at all
+            why = ("no ephemeris/code" if not geo_ok[k, j] else "observable missing"
+                   if not obs_ok[k, j] else "below mask" if not mask_ok[k, j] else "no arc")
+            excluded[common[j]] = why
+            report[why] = report.get(why, 0) + 1
+        if u.size < 2:
+            log.info("t_gps_s=%.3f: %d usable satellites (< 2): no DD", rover.t_gps_s[ir[k]], u.size)
+            report["epochs with < 2 satellites"] = report.get("epochs with < 2 satellites", 0) + 1
+            ref = None
+            continue
+        keys = [(common[j], int(ar[k, j]), int(ab[k, j])) for j in u]
+        arc_ids = np.array([combined.setdefault(key, len(combined)) for key in keys])
+        names = list(common[u])
+        changed = False
+        if ref is None or ref not in names or arc_ids[names.index(ref)] != ref_arc:
+            changed = ref is not None
+            ref = names[int(np.argmax(el_r[k, u]))]
+        iref = names.index(ref)
+        ref_arc = arc_ids[iref]
+        order = np.r_[iref, np.delete(np.arange(u.size), iref)]
+        uo = u[order]
+        n = uo.size
+        D = np.c_[np.ones((n - 1, 1)), -np.eye(n - 1)]
+        s_el_r = 1.0 / np.sin(el_r[k, uo])
+        s_el_b = 1.0 / np.sin(el_b[k, uo])
+        w2 = s_el_r**2 + s_el_b**2                     # SD variance per unit sigma^2
+
+        def dd_and_cov(a, b, sigma):
+            sd = a[k, uo] - b[k, uo]
+            return D @ sd, (D * (sigma**2 * w2)) @ D.T
+
+        ddp, cvp, ddc, cvc, ddd, cvd = {}, {}, {}, {}, {}, {}
+        for f in config.freqs:
+            ddp[f], cvp[f] = dd_and_cov(ph_r[f], ph_b[f], config.sigma_phase_zenith_m)
+            ddc[f], cvc[f] = dd_and_cov(co_r[f], co_b[f], config.sigma_code_zenith_m)
+            if np.all(np.isfinite(dop_r[f][k, uo])) and np.all(np.isfinite(dop_b[f][k, uo])):
+                ddd[f], cvd[f] = dd_and_cov(dop_r[f], dop_b[f], config.sigma_doppler_zenith_hz)
+        epochs.append(DDEpoch(
+            t_gps_s=float(rover.t_gps_s[ir[k]]), t_base_gps_s=float(base.t_gps_s[ib[k]]),
+            ref_sat=str(ref), ref_changed=changed, sats=common[uo[1:]], all_sats=common[uo],
+            arc=arc_ids[order], D=D, elev_rover_rad=el_r[k, uo], elev_base_rad=el_b[k, uo],
+            r_sat_rover_e_tx=rs_r[k, uo], r_sat_base_e_tx=rs_b[k, uo],
+            v_sat_rover_e_tx=vs_r[k, uo], wavelength_m=dict(lam),
+            phase_rover_m={f: ph_r[f][k, uo] for f in config.freqs},
+            phase_base_m={f: ph_b[f][k, uo] for f in config.freqs},
+            code_rover_m={f: co_r[f][k, uo] for f in config.freqs},
+            code_base_m={f: co_b[f][k, uo] for f in config.freqs},
+            dd_phase_m=ddp, dd_code_m=ddc, cov_phase_m2=cvp, cov_code_m2=cvc,
+            dd_doppler_hz=ddd, cov_doppler_hz2=cvd, excluded=excluded))
+        if changed:
+            log.info("t_gps_s=%.3f: reference satellite changed to %s", epochs[-1].t_gps_s, ref)
+    if not epochs:
+        raise DDError(f"no epoch of {rover.path} / {base.path} has two common usable satellites")
+    return DDSeries(epochs=epochs, report=report)
