@@ -36,6 +36,7 @@ from scipy.integrate import cumulative_simpson
 from vehnav import frames
 
 G0_MPS2 = 9.80665
+FAST_MPS = 2.0
 
 
 @dataclass(frozen=True)
@@ -198,25 +199,42 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     az, vl, r = az0_rad, 0.0, 0.0
     states = np.empty((n, 3))
     outs = [None] * n
-    h2, h6 = 0.5 * dt, dt / 6.0
-    for k in range(n):
+    # Knots every dt; RK4 steps of 2 dt where the vehicle is faster than FAST_MPS (the
+    # tyre lag is then slow enough), the knot in between by cubic Hermite interpolation;
+    # steps of dt at low speed, where the regularized tyre model is stiff.
+    fast = np.asarray(inputs.u_mps) >= FAST_MPS
+    k = 0
+    inp = lambda q: (u[q], du[q], azr[q], rr[q], pul[q], mu[q], gr[q], bk[q])   # noqa: E731
+    a1, b1, c1, o = rhs(az, vl, r, *inp(0))
+    while True:
         i = 2 * k
-        a1, b1, c1, o = rhs(az, vl, r, u[i], du[i], azr[i], rr[i], pul[i], mu[i], gr[i], bk[i])
         states[k] = (az, vl, r)
         outs[k] = o
         if k == n - 1:
             break
-        j = i + 1
-        a2, b2, c2, _ = rhs(az + h2 * a1, vl + h2 * b1, r + h2 * c1, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
-                            gr[j], bk[j])
-        a3, b3, c3, _ = rhs(az + h2 * a2, vl + h2 * b2, r + h2 * c2, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
-                            gr[j], bk[j])
-        j = i + 2
-        a4, b4, c4, _ = rhs(az + dt * a3, vl + dt * b3, r + dt * c3, u[j], du[j], azr[j], rr[j], pul[j], mu[j],
-                            gr[j], bk[j])
-        az += h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        vl += h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        r += h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+        if vl == 0.0 and r == 0.0 and inp(i) == inp(i + 1) == inp(i + 2) and u[i] == 0.0 and du[i] == 0.0:
+            k += 1      # at rest with constant inputs: the state and outputs stay exactly the same
+            continue
+        m = 2 if (k + 2 <= n - 1 and fast[i:i + 5].all()) else 1
+        h = m * dt
+        h2, h6 = 0.5 * h, h / 6.0
+        jm, je = i + m, i + 2 * m
+        a2, b2, c2, _ = rhs(az + h2 * a1, vl + h2 * b1, r + h2 * c1, *inp(jm))
+        a3, b3, c3, _ = rhs(az + h2 * a2, vl + h2 * b2, r + h2 * c2, *inp(jm))
+        a4, b4, c4, _ = rhs(az + h * a3, vl + h * b3, r + h * c3, *inp(je))
+        az1 = az + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        vl1 = vl + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        r1 = r + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+        e1, f1, g1, o1 = rhs(az1, vl1, r1, *inp(je))
+        if m == 2:
+            # cubic Hermite at the midpoint: (x0 + x1)/2 + h/8 (x0' - x1')
+            azm = 0.5 * (az + az1) + 0.125 * h * (a1 - e1)
+            vlm = 0.5 * (vl + vl1) + 0.125 * h * (b1 - f1)
+            rm = 0.5 * (r + r1) + 0.125 * h * (c1 - g1)
+            states[k + 1] = (azm, vlm, rm)
+            outs[k + 1] = rhs(azm, vlm, rm, *inp(i + 2))[3]
+        az, vl, r, a1, b1, c1, o = az1, vl1, r1, e1, f1, g1, o1
+        k += m
     tk = t[::2]
     outs = np.asarray(outs)
     delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, ay_left, ax = outs.T

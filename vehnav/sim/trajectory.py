@@ -132,7 +132,7 @@ def angular_rate_ib_b(kin: Kinematics) -> np.ndarray:
     return np.einsum("nji,j->ni", kin.R_e_b, frames.OMEGA_IE_E) + kin.w_eb_b
 
 
-def point_kinematics(traj: Trajectory, kin: Kinematics, lever_b: np.ndarray):
+def point_kinematics(traj: Trajectory, kin: Kinematics, lever_b: np.ndarray, with_acc: bool = True):
     """Position, velocity (w.r.t. e, in e) and acceleration of a point rigidly attached to b.
 
     ``r_p = r + R l``, ``v_p = v + R (w x l)``, ``a_p = v' ... = a + R (w' x l + w x (w x l))``
@@ -140,9 +140,11 @@ def point_kinematics(traj: Trajectory, kin: Kinematics, lever_b: np.ndarray):
     """
     lever_b = np.asarray(lever_b, float)
     w = kin.w_eb_b
-    wd = traj.angular_acceleration_b(kin.t_s)
     wxl = np.cross(w, lever_b)
     r_p = kin.r_e + np.einsum("nij,j->ni", kin.R_e_b, lever_b)
     v_p = kin.v_e + np.einsum("nij,nj->ni", kin.R_e_b, wxl)
+    if not with_acc:
+        return r_p, v_p, None
+    wd = traj.angular_acceleration_b(kin.t_s)
     a_p = kin.a_e + np.einsum("nij,nj->ni", kin.R_e_b, np.cross(wd, lever_b) + np.cross(w, wxl))
     return r_p, v_p, a_p

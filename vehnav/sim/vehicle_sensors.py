@@ -23,12 +23,12 @@ from vehnav.sim.trajectory import angular_rate_ib_b, point_kinematics
 SQRT_HALF = math.sqrt(0.5)
 
 
-def point_velocity_v(b: BuiltScenario, t_rel_s, point_v_m):
+def point_velocity_v(b: BuiltScenario, t_rel_s, point_v_m, kin=None):
     """Velocity (w.r.t. the ground) of a body point given in v relative to the CG, in the v frame."""
     tr = b.trajectory
-    kin = tr.kinematics(t_rel_s)
+    kin = tr.kinematics(t_rel_s) if kin is None else kin
     lever_b = b.geometry.lever_b(point_v_m)
-    _, v_p_e, _ = point_kinematics(tr, kin, lever_b)
+    _, v_p_e, _ = point_kinematics(tr, kin, lever_b, with_acc=False)
     R_v_e = b.geometry.R_v_b() @ np.swapaxes(kin.R_e_b, 1, 2)
     return np.einsum("nij,nj->ni", R_v_e, v_p_e), kin
 
@@ -39,9 +39,10 @@ def side_slip(b: BuiltScenario, t_rel_s):
     centre and the CG, in the v frame; plus the CG's ground speed [m/s]."""
     p, g = b.params, b.geometry
     out = {}
+    kin = b.trajectory.kinematics(t_rel_s)
     for name, pt in (("rear", g.rear_axle_v(p)), ("front", g.rear_axle_v(p) + [0.0, p.wheelbase_m, 0.0]),
                      ("cg", np.zeros(3))):
-        v_v, _ = point_velocity_v(b, t_rel_s, pt)
+        v_v, _ = point_velocity_v(b, t_rel_s, pt, kin)
         out[name] = np.arctan2(v_v[:, 0], v_v[:, 1])
         if name == "cg":
             out["speed_mps"] = np.hypot(v_v[:, 0], v_v[:, 1])
@@ -77,8 +78,9 @@ def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Gene
     kappa_f = np.interp(t, d.t_s, d.kappa_front)
     kappa_r = np.interp(t, d.t_s, d.kappa_rear)
     rolling = np.empty((t.size, 4))
+    kin = b.trajectory.kinematics(t)
     for i, c in enumerate(g.wheel_centres_v(p)):
-        v_v, _ = point_velocity_v(b, t, c)
+        v_v, _ = point_velocity_v(b, t, c, kin)
         if i < 2:
             rolling[:, i] = (-np.sin(delta) * v_v[:, 0] + np.cos(delta) * v_v[:, 1]) * (1.0 + kappa_f)
         else:

@@ -1,0 +1,96 @@
+"""RINEX 2.11 GPS observation writer (the simulator's rover.obs and base.obs).
+
+Observation types ``L1 L2 C1 P1 P2 D1 D2 S1 S2``; each value F14.3 followed by the
+loss-of-lock indicator (LLI, phases only, blank when 0) and the signal-strength indicator
+(phases, 1-9 from the SNR); blanks where a satellite is not tracked. Epoch headers list
+up to 12 satellites per line (continuation lines as the format requires). Navigation
+files are not written: the simulator copies the real broadcast file it used.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+
+import numpy as np
+
+from vehnav import gpstime
+
+OBS_TYPES = ("L1", "L2", "C1", "P1", "P2", "D1", "D2", "S1", "S2")
+_FIELDS = ("l1_cyc", "l2_cyc", "c1_m", "p1_m", "p2_m", "d1_hz", "d2_hz", "snr1_dbhz", "snr2_dbhz")
+
+
+def _hline(content: str, label: str) -> str:
+    if len(content) > 60:
+        raise ValueError(f"RINEX header content too long for {label!r}: {content!r}")
+    return f"{content:<60s}{label:<20s}"
+
+
+def _epoch_fields(t_gps_s: float):
+    d = gpstime.datetime_from_t_gps_s(t_gps_s)
+    sec = d.second + d.microsecond * 1e-6
+    return d, sec
+
+
+def write_obs(path: str | Path, t_gps_s, sats, obs: dict[str, np.ndarray], lli1, lli2, approx_r_e,
+              marker: str, interval_s: float, receiver: str = "VEHNAV SIM", antenna_delta_hen_m=(0.0, 0.0, 0.0),
+              comments: tuple[str, ...] = ()) -> Path:
+    """Write GPS observations ``obs[name]`` (epoch x satellite, NaN = blank) as RINEX 2.11.
+
+    ``obs`` keys are the project's quantity names (``l1_cyc c1_m ...``, see
+    `vehnav.io.rinex`); ``sats`` are ids like ``"G05"``. Epochs with no satellite are skipped.
+    """
+    path = Path(path)
+    t = np.asarray(t_gps_s, float)
+    vals = np.stack([np.asarray(obs[f], float) for f in _FIELDS], axis=-1)  # (ne, ns, 9)
+    lli = np.stack([np.asarray(lli1, int), np.asarray(lli2, int)], axis=-1)
+    d0, s0 = _epoch_fields(t[0])
+    created = gpstime.datetime_from_t_gps_s(t[0])
+    h = [
+        _hline(f"{2.11:9.2f}{'':11s}{'O':<20s}{'G':<20s}", "RINEX VERSION / TYPE"),
+        _hline(f"{'vehnav.sim':<20s}{'vehnav':<20s}{created:%Y%m%d %H%M%S} GPS", "PGM / RUN BY / DATE"),
+        *[_hline(c[:60], "COMMENT") for c in comments],
+        _hline(marker[:60], "MARKER NAME"),
+        _hline(f"{'vehnav':<20s}{'vehnav':<40s}", "OBSERVER / AGENCY"),
+        _hline(f"{'SIM0001':<20s}{receiver[:20]:<20s}{'1.0':<20s}", "REC # / TYPE / VERS"),
+        _hline(f"{'SIM0001':<20s}{'VEHNAV SIM':<20s}", "ANT # / TYPE"),
+        _hline("".join(f"{x:14.4f}" for x in approx_r_e), "APPROX POSITION XYZ"),
+        _hline("".join(f"{x:14.4f}" for x in antenna_delta_hen_m), "ANTENNA: DELTA H/E/N"),
+        _hline(f"{1:6d}{1:6d}", "WAVELENGTH FACT L1/2"),
+        _hline(f"{len(OBS_TYPES):6d}" + "".join(f"{'':4s}{o:>2s}" for o in OBS_TYPES), "# / TYPES OF OBSERV"),
+        _hline(f"{interval_s:10.3f}", "INTERVAL"),
+        _hline(f"{d0.year:6d}{d0.month:6d}{d0.day:6d}{d0.hour:6d}{d0.minute:6d}{s0:13.7f}{'':5s}GPS",
+               "TIME OF FIRST OBS"),
+        _hline("", "END OF HEADER"),
+    ]
+    out = ["\n".join(h)]
+    have = np.isfinite(vals).any(axis=-1)
+    for k in range(t.size):
+        js = np.flatnonzero(have[k])
+        if js.size == 0:
+            continue
+        d, sec = _epoch_fields(t[k])
+        ids = [sats[j] for j in js]
+        head = f" {d.year % 100:02d} {d.month:2d} {d.day:2d} {d.hour:2d} {d.minute:2d}{sec:11.7f}  0{len(ids):3d}"
+        lines = [head + "".join(ids[:12])]
+        for i in range(12, len(ids), 12):
+            lines.append(" " * 32 + "".join(ids[i:i + 12]))
+        for j in js:
+            fields = []
+            for q in range(len(OBS_TYPES)):
+                v = vals[k, j, q]
+                if not np.isfinite(v):
+                    fields.append(" " * 16)
+                    continue
+                if q < 2:   # phases: LLI and signal strength
+                    li = int(lli[k, j, q])
+                    snr = vals[k, j, 7 + q]
+                    ssi = min(max(int(snr // 6), 1), 9) if np.isfinite(snr) else 0
+                    fields.append(f"{v:14.3f}{li if li else ' '}{ssi if ssi else ' '}")
+                else:
+                    fields.append(f"{v:14.3f}  ")
+            for i in range(0, len(fields), 5):
+                lines.append("".join(fields[i:i + 5]).rstrip())
+        out.append("\n".join(lines))
+    path.write_text("\n".join(out) + "\n", encoding="ascii")
+    return path

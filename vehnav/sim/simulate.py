@@ -1,0 +1,226 @@
+"""Simulate a drive and write it as a drive directory (DESIGN.md) plus ``truth.csv`` and
+``truth.toml``.
+
+``simulate(out_dir, scenario, seed)`` runs the scenario through the dynamics, synthesizes
+every sensor from the one smooth truth, and writes with the project's writer
+(`vehnav.io.drive_dir.write_drive`) and RINEX writer. Estimators read ``drive.toml`` and
+the sensor files only; the calibration truth (true WSS scale, b->v and b->GY
+misalignments, biases, cycle slips, receiver clocks) goes to ``truth.toml`` and the
+time series truth to ``truth.csv``. Each sensor draws from its own seeded stream
+(``SeedSequence(seed).spawn``), so the same seed gives byte-identical files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from vehnav import frames
+from vehnav.config import DriveConfig, DriveInfo, Files, Outage, Sensors, paper_config
+from vehnav.drive import Drive, GlyrsStream, GnssFixStream, ImuStream, Truth, WheelStream
+from vehnav.io.drive_dir import write_drive
+from vehnav.io.rinex_write import write_obs
+from vehnav.sim import imu as imu_mod
+from vehnav.sim import vehicle_sensors as vs
+from vehnav.sim.library import SCENARIOS
+from vehnav.sim.scenario import BuiltScenario, Scenario, build, scenario_from_toml
+
+NAV_PATH = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "rinex" / "brdc1820.10n"
+SHARED_NAV = Path("/work/shared/data/rinex/brdc1820.10n")
+BASE_OFFSET_ENU_M = (1800.0, 2200.0, 4.0)     # base pillar relative to the start point
+
+
+@dataclass
+class SimResult:
+    out_dir: Path
+    built: BuiltScenario
+    drive: Drive
+    truth_calibration: dict
+
+
+def nav_file() -> Path:
+    for p in (SHARED_NAV, NAV_PATH):
+        if p.is_file():
+            return p
+    raise FileNotFoundError(f"broadcast ephemeris {SHARED_NAV} not found")
+
+
+def resolve_scenario(scenario: str | Path | Scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if str(scenario) in SCENARIOS:
+        return SCENARIOS[str(scenario)]()
+    p = Path(scenario)
+    if p.suffix == ".toml" or p.is_file():
+        return scenario_from_toml(p)
+    raise ValueError(f"unknown scenario {scenario!r}: expected one of {sorted(SCENARIOS)} or a TOML file")
+
+
+def drive_config(b: BuiltScenario, base_r_e: np.ndarray, gnss: bool) -> DriveConfig:
+    """The drive.toml: the paper's sensor set with this vehicle's surveyed lever arms.
+
+    Lever arms are measured (true) values; the mounting angles are left at the a-priori
+    zero with a 3 deg sigma (the estimators calibrate them); outage windows in GPS time.
+    """
+    cfg = paper_config()
+    p, g = b.params, b.geometry
+    outs = tuple(Outage(start_gps_s=b.t0_gps_s + a, end_gps_s=b.t0_gps_s + e, label=lab)
+                 for (a, e, lab) in b.outages_rel_s)
+    return dataclasses.replace(
+        cfg,
+        drive=DriveInfo(name=b.scenario.name, description=f"vehnav.sim scenario '{b.scenario.name}'"),
+        files=Files(),
+        sensors=Sensors(imu=True, wheels=True, glyrs=True, gnss=gnss, gnss_fix=gnss),
+        glyrs=dataclasses.replace(cfg.glyrs, lever_b_m=tuple(float(x) for x in g.lever_b(g.glyrs_v_m))),
+        wheels=dataclasses.replace(cfg.wheels, rear_axle_lever_b_m=tuple(float(x) for x in g.lever_b(g.rear_axle_v(p)))),
+        gnss=dataclasses.replace(cfg.gnss, antenna_lever_b_m=tuple(float(x) for x in g.lever_b(g.antenna_v_m)),
+                                 base_ecef_m=tuple(float(x) for x in base_r_e)),
+        outages=outs,
+    )
+
+
+def _truth_stream(b: BuiltScenario, t_rel: np.ndarray, extras: dict) -> Truth:
+    kin = b.trajectory.kinematics(t_rel)
+    ss = vs.side_slip(b, t_rel)
+    d = b.dyn
+    ex = {"beta_rear_rad": ss["rear"], "beta_front_rad": ss["front"], "beta_cg_rad": ss["cg"],
+          "speed_mps": ss["speed_mps"], "steer_rad": np.interp(t_rel, d.t_s, d.steer_rad),
+          "mu": np.interp(t_rel, d.t_s, d.mu), "kappa_front": np.interp(t_rel, d.t_s, d.kappa_front),
+          "kappa_rear": np.interp(t_rel, d.t_s, d.kappa_rear)}
+    ex.update(extras)
+    return Truth(t_gps_s=b.t0_gps_s + t_rel, r_e=kin.r_e, v_e=kin.v_e, q_e_b=frames.quat_from_dcm(kin.R_e_b),
+                 extras=ex)
+
+
+def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float):
+    from vehnav.gnss.ephemeris import load_nav
+    from vehnav.sim.gnss_obs import GnssErrorModel, simulate_receiver
+
+    nav = nav_file()
+    eph = load_nav(nav)
+    model = GnssErrorModel()
+    lever = np.asarray(cfg.gnss.antenna_lever_b_m)
+    tr = b.trajectory
+
+    def rover_pos(t_gps):
+        t_rel = np.clip(np.asarray(t_gps) - b.t0_gps_s, tr.t0_s, tr.t_end_s)
+        k = tr.kinematics(t_rel)
+        return k.r_e + np.einsum("nij,j->ni", k.R_e_b, lever)
+
+    base_r_e = np.asarray(cfg.gnss.base_ecef_m)
+
+    def base_pos(t_gps):
+        return np.broadcast_to(base_r_e, (np.size(t_gps), 3)).copy()
+
+    t_ep = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.rover_rate_hz)
+    t_base = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.base_rate_hz)
+    rover = simulate_receiver("ROVER", eph, t_ep, rover_pos, cfg.gnss, rngs[0], model, True, base_r_e)
+    base = simulate_receiver("BASE", eph, t_base, base_pos, cfg.gnss, rngs[1], dataclasses.replace(
+        model, slips_flagged=0, slips_unflagged=0), False, base_r_e, sats=rover.sats)
+    for rx, fname in ((rover, cfg.files.rover_obs), (base, cfg.files.base_obs)):
+        write_obs(out / fname, rx.t_gps_s, rx.sats, {k: getattr(rx, k) for k in (
+            "l1_cyc", "l2_cyc", "c1_m", "p1_m", "p2_m", "d1_hz", "d2_hz", "snr1_dbhz", "snr2_dbhz")},
+            rx.lli1, rx.lli2, rx.approx_r_e, rx.name, 1.0 / (cfg.gnss.rover_rate_hz if rx is rover
+                                                             else cfg.gnss.base_rate_hz),
+            comments=("simulated by vehnav.sim (broadcast orbits brdc1820.10n)",))
+    shutil.copyfile(nav, out / cfg.files.nav)
+    # loose fixes: the true antenna position plus white and Gauss-Markov errors (RTK-like)
+    r_ant = rover_pos(t_ep)
+    llh = frames.ecef_to_llh(r_ant)
+    sig = np.array([0.02, 0.02, 0.04])
+    rng = rngs[2]
+    err_enu = sig * (0.6 * rng.standard_normal((t_ep.size, 3))
+                     + 0.8 * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, 60.0))
+    r_fix = r_ant + np.einsum("nij,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), err_enu)
+    llh_fix = frames.ecef_to_llh(r_fix)
+    fix = GnssFixStream(t_ep, np.degrees(llh_fix[:, 0]), np.degrees(llh_fix[:, 1]), llh_fix[:, 2],
+                        np.broadcast_to(sig, (t_ep.size, 3)).copy())
+    return rover, base, fix
+
+
+def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", seed: int = 0,
+             duration_s: float | None = None, gnss: bool = True) -> SimResult:
+    """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sc = resolve_scenario(scenario)
+    b = build(sc, duration_s=duration_s)
+    T = float(b.dyn.t_s[-1])
+    r0 = b.trajectory.kinematics(np.array([0.0])).r_e[0]
+    base_r_e = frames.enu_to_ecef(np.asarray(BASE_OFFSET_ENU_M), frames.ecef_to_llh(r0))
+    cfg = drive_config(b, base_r_e, gnss)
+    ss = np.random.SeedSequence(seed).spawn(6)
+    rng_imu, rng_wheel, rng_gl, rng_rover, rng_base, rng_fix = (np.random.default_rng(s) for s in ss)
+    # IMU: sample k averages (t_k - dt, t_k]
+    dt = 1.0 / cfg.imu.rate_hz
+    n_imu = int(round(T * cfg.imu.rate_hz))
+    t_imu = np.arange(1, n_imu + 1) * dt
+    f_b, w_b = imu_mod.ideal_imu(b.trajectory, t_imu, dt)
+    err, wa, wg = imu_mod.imu_errors(rng_imu, cfg.imu, n_imu)
+    acc, gyro = imu_mod.corrupt(f_b, w_b, err, wa, wg)
+    # wheels and GL/YRS at 20 Hz
+    t_veh = np.arange(0, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
+    wheel_model = vs.WheelErrorModel()
+    wheels, _ = vs.wheel_speeds(b, t_veh, cfg.wheels, rng_wheel, wheel_model)
+    t_gl = np.arange(0, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
+    gl_meas, _, gl_err = vs.glyrs(b, t_gl, cfg.glyrs, rng_gl)
+    # truth at the IMU rate, with the bias trajectories
+    t_truth = np.arange(0, n_imu + 1) * dt
+    pad = lambda a: np.concatenate([a[:1], a])   # noqa: E731  (no IMU sample at t = 0)
+    extras = {f"acc_bias_{c}_mps2": pad(err.acc_bias_mps2[:, i]) for i, c in enumerate("xyz")}
+    extras.update({f"gyro_bias_{c}_radps": pad(err.gyro_bias_radps[:, i]) for i, c in enumerate("xyz")})
+    extras["gl1_bias_mps2"] = np.interp(t_truth, t_gl, gl_err.gl_bias_mps2[:, 0])
+    extras["gl2_bias_mps2"] = np.interp(t_truth, t_gl, gl_err.gl_bias_mps2[:, 1])
+    extras["yrs_bias_radps"] = np.interp(t_truth, t_gl, gl_err.yrs_bias_radps)
+    truth = _truth_stream(b, t_truth, extras)
+    t0 = b.t0_gps_s
+    drive_kw = {}
+    cal_gnss = {}
+    if gnss:
+        rover, base, fix = _gnss(b, cfg, (rng_rover, rng_base, rng_fix), out, T)
+        drive_kw = dict(gnss_fix=fix, rover_obs=out / cfg.files.rover_obs, base_obs=out / cfg.files.base_obs,
+                        nav=out / cfg.files.nav)
+        cal_gnss = {"rover_cycle_slips": rover.slips,
+                    "rover_clock_bias_first_last_s": [float(rover.clock_s[0]), float(rover.clock_s[-1])],
+                    "base_clock_bias_first_last_s": [float(base.clock_s[0]), float(base.clock_s[-1])]}
+    drive = Drive(config=cfg,
+                  imu=ImuStream(t0 + t_imu, gyro, acc),
+                  wheels=WheelStream(t0 + t_veh, wheels),
+                  glyrs=GlyrsStream(t0 + t_gl, gl_meas[:, 0], gl_meas[:, 1], gl_meas[:, 2]),
+                  truth=truth, root=out, **drive_kw)
+    write_drive(drive, out)
+    g = b.geometry
+    cal = {
+        "scenario": sc.name, "seed": int(seed), "t0_gps_s": t0, "duration_s": T,
+        "wheels": {"radius_scale_error": wheel_model.radius_scale_error,
+                   "S_eq22": 1.0 / (1.0 + wheel_model.radius_scale_error),
+                   "quantum_mps": wheel_model.quantum_mps, "min_speed_mps": wheel_model.min_speed_mps,
+                   "b_to_v_deg": list(g.b_to_v_deg)},
+        "glyrs": {"b_to_gy_deg": list(g.b_to_gy_deg),
+                  "gl_bias_initial_mps2": [float(x) for x in gl_err.gl_bias_mps2[0]],
+                  "yrs_bias_initial_radps": float(gl_err.yrs_bias_radps[0])},
+        "imu": {"acc_bias_initial_mps2": [float(x) for x in err.acc_bias_mps2[0]],
+                "gyro_bias_initial_radps": [float(x) for x in err.gyro_bias_radps[0]],
+                "acc_scale": [float(x) for x in err.acc_scale], "gyro_scale": [float(x) for x in err.gyro_scale],
+                "sample_convention": "average over (t - dt, t]"},
+        "vehicle": {k: float(v) for k, v in dataclasses.asdict(b.params).items()},
+        "lever_arms_b_m": {"glyrs": [float(x) for x in g.lever_b(g.glyrs_v_m)],
+                           "rear_axle": [float(x) for x in g.lever_b(g.rear_axle_v(b.params))],
+                           "antenna": [float(x) for x in g.lever_b(g.antenna_v_m)],
+                           "wheels_fl_fr_rl_rr": [[float(x) for x in g.lever_b(c)]
+                                                  for c in g.wheel_centres_v(b.params)]},
+        "gnss": cal_gnss,
+    }
+    (out / "truth.toml").write_text(tomli_w.dumps(cal), encoding="utf-8")
+    return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)
+
+
+def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> SimResult:
+    """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory."""
+    return simulate(out_dir, "paper", seed, duration_s)
