@@ -72,9 +72,9 @@ class ReceiverObs:
 class GnssErrorModel:
     tropo_zenith_sea_m: float = 2.3
     iono_zenith_l1_m: float = 2.0
-    iono_gradient_per_m: float = 1e-6        # relative change of the zenith delay per metre east/north
-    mp_tau_rover_s: float = 20.0
-    mp_tau_base_s: float = 120.0
+    iono_gradient_per_m: float = 5e-7        # relative change of the zenith delay per metre (1 ppm)
+    mp_tau_rover_s: float = 5.0               # a moving antenna decorrelates multipath quickly
+    mp_tau_base_s: float = 30.0
     white_share: float = 0.36                # of the sigma^2 budget, the rest is multipath
     clock_bias_sigma_s: float = 3e-8
     clock_drift_rw_sps_per_sqrt_s: float = 2e-11

@@ -136,7 +136,7 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
     sig = np.array([0.02, 0.02, 0.04])
     rng = rngs[2]
     err_enu = sig * (0.6 * rng.standard_normal((t_ep.size, 3))
-                     + 0.8 * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, 60.0))
+                     + 0.8 * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, 10.0))
     r_fix = r_ant + np.einsum("nij,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), err_enu)
     llh_fix = frames.ecef_to_llh(r_fix)
     fix = GnssFixStream(t_ep, np.degrees(llh_fix[:, 0]), np.degrees(llh_fix[:, 1]), llh_fix[:, 2],
