@@ -65,6 +65,24 @@ def write_obs(path: str | Path, t_gps_s, sats, obs: dict[str, np.ndarray], lli1,
     ]
     out = ["\n".join(h)]
     have = np.isfinite(vals).any(axis=-1)
+    # per (epoch, sat, type) field text, built column-wise: 14.3f value + LLI + SSI
+    ne, ns, nt = vals.shape
+    flat = vals.reshape(-1, nt)
+    ssi = np.where(np.isfinite(vals[..., 7:9]), np.clip(np.nan_to_num(vals[..., 7:9]) // 6, 1, 9), 0).astype(int)
+    ssi = ssi.reshape(-1, 2)
+    lli_f = lli.reshape(-1, 2)
+    cols = []
+    for q in range(nt):
+        v = flat[:, q]
+        txt = [f"{x:14.3f}" if x == x else " " * 14 for x in v.tolist()]
+        if q < 2:
+            li = [str(a) if a else " " for a in lli_f[:, q].tolist()]
+            si = [str(a) if a else " " for a in ssi[:, q].tolist()]
+            txt = [a + b + c if a[-1] != " " else " " * 16 for a, b, c in zip(txt, li, si)]
+        else:
+            txt = [a + "  " for a in txt]
+        cols.append(txt)
+    rows = ["".join(f) for f in zip(*cols[:5])], ["".join(f) for f in zip(*cols[5:])]
     for k in range(t.size):
         js = np.flatnonzero(have[k])
         if js.size == 0:
@@ -76,21 +94,9 @@ def write_obs(path: str | Path, t_gps_s, sats, obs: dict[str, np.ndarray], lli1,
         for i in range(12, len(ids), 12):
             lines.append(" " * 32 + "".join(ids[i:i + 12]))
         for j in js:
-            fields = []
-            for q in range(len(OBS_TYPES)):
-                v = vals[k, j, q]
-                if not np.isfinite(v):
-                    fields.append(" " * 16)
-                    continue
-                if q < 2:   # phases: LLI and signal strength
-                    li = int(lli[k, j, q])
-                    snr = vals[k, j, 7 + q]
-                    ssi = min(max(int(snr // 6), 1), 9) if np.isfinite(snr) else 0
-                    fields.append(f"{v:14.3f}{li if li else ' '}{ssi if ssi else ' '}")
-                else:
-                    fields.append(f"{v:14.3f}  ")
-            for i in range(0, len(fields), 5):
-                lines.append("".join(fields[i:i + 5]).rstrip())
+            r = k * ns + j
+            lines.append(rows[0][r].rstrip())
+            lines.append(rows[1][r].rstrip())
         out.append("\n".join(lines))
     path.write_text("\n".join(out) + "\n", encoding="ascii")
     return path

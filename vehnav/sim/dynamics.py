@@ -30,8 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
-from scipy.integrate import cumulative_simpson
 
 from vehnav import frames
 
@@ -180,15 +178,36 @@ def _second_order(t, x_in, gain, f_hz, zeta):
     """Response of ``y'' = w^2 (gain x - y) - 2 zeta w y'`` from rest (linear input interpolation)."""
     w = 2.0 * math.pi * f_hz
     dt = float(t[1] - t[0])
-    num, den, _ = signal.cont2discrete(([w * w * gain], [1.0, 2.0 * zeta * w, w * w]), dt, method="foh")
-    return signal.lfilter(np.ravel(num), den, x_in)
+    # bilinear (Tustin) discretization of g w^2 / (s^2 + 2 zeta w s + w^2)
+    k = 2.0 / dt
+    a0 = k * k + 2.0 * zeta * w * k + w * w
+    b0 = gain * w * w / a0
+    a1 = 2.0 * (w * w - k * k) / a0
+    a2 = (k * k - 2.0 * zeta * w * k + w * w) / a0
+    x = np.asarray(x_in, float).tolist()
+    y = [0.0] * len(x)
+    y1 = y2 = x1 = x2 = 0.0
+    for i, xi in enumerate(x):
+        yi = b0 * (xi + 2.0 * x1 + x2) - a1 * y1 - a2 * y2
+        y[i] = yi
+        x2, x1, y2, y1 = x1, xi, y1, yi
+    return np.asarray(y)
+
+
+def _cumulative_integral(f, x):
+    """Cumulative integral on a uniform grid, trapezoid with the Euler-Maclaurin end
+    correction ``- h^2/12 (f'(x) - f'(x0))`` (fourth order)."""
+    h = float(x[1] - x[0])
+    trap = np.concatenate([[0.0], np.cumsum(0.5 * h * (f[1:] + f[:-1]))])
+    df = np.gradient(f, h, edge_order=2)
+    return trap - h * h / 12.0 * (df - df[0])
 
 
 def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad: float, az0_rad: float,
               h_m: float) -> DynamicsResult:
     """RK4 of the lateral/yaw dynamics over the knots ``inputs.t_s[::2]`` (inputs given at
     knots and midpoints); then suspension (linear filters) and geodetic position
-    (cumulative Simpson of ``lat' = v_N / (M + h)``, ``lon' = v_E / ((N + h) cos lat)``)."""
+    (cumulative fourth-order quadrature of ``lat' = v_N / (M + h)``, ``lon' = v_E / ((N + h) cos lat)``)."""
     t = inputs.t_s
     n = (t.size + 1) // 2
     dt = t[2] - t[0]
@@ -250,8 +269,8 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     for _ in range(2):
         sl2 = np.sin(lat) ** 2
         w = np.sqrt(1.0 - frames.E2 * sl2)
-        lat = lat0_rad + cumulative_simpson(v_n / (frames.A_M * (1.0 - frames.E2) / w**3 + h_m), x=tk, initial=0.0)
-    lon = lon0_rad + cumulative_simpson(v_e / ((frames.A_M / w + h_m) * np.cos(lat)), x=tk, initial=0.0)
+        lat = lat0_rad + _cumulative_integral(v_n / (frames.A_M * (1.0 - frames.E2) / w**3 + h_m), tk)
+    lon = lon0_rad + _cumulative_integral(v_e / ((frames.A_M / w + h_m) * np.cos(lat)), tk)
     mu_k = inputs.mu[::2]
     # per wheel: half the axle force and load
     kappa_f = long_slip_ratio(0.5 * fxf, 0.5 * fzf, mu_k, p)

@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from vehnav.config import ImuSpec
 from vehnav.sim.trajectory import Trajectory, angular_rate_ib_b, specific_force_b
@@ -51,13 +50,26 @@ def ideal_imu(traj: Trajectory, t_s: np.ndarray, dt_s: float):
 
 
 def gauss_markov(rng: np.random.Generator, n: int, dim: int, dt_s: float, sigma, tau_s: float) -> np.ndarray:
-    """First-order Gauss-Markov sequence (n, dim), stationary from the start."""
+    """First-order Gauss-Markov sequence (n, dim), stationary from the start.
+
+    ``x_0 ~ N(0, 1)``, ``x_k = phi x_k-1 + sqrt(1 - phi^2) w_k`` with ``phi = exp(-dt/tau)``,
+    scaled by ``sigma``. Evaluated block-wise in closed form, ``x_i = phi^i (phi x_prev +
+    sum_j phi^-j e_j)``, with blocks short enough (10 tau) that ``phi^-j`` stays below e^10.
+    """
     sigma = np.broadcast_to(np.asarray(sigma, float), (dim,))
     phi = np.exp(-dt_s / tau_s)
     q = np.sqrt(1.0 - phi * phi)
-    w = rng.standard_normal((n, dim))
-    w[0] = w[0] / q            # b_0 ~ N(0, sigma^2)
-    return sigma * lfilter([q], [1.0, -phi], w, axis=0)
+    e = q * rng.standard_normal((n, dim))
+    e[0] = e[0] / q            # b_0 ~ N(0, sigma^2)
+    x = np.empty_like(e)
+    prev = np.zeros(dim)
+    block = int(max(1, min(n, 10.0 * tau_s / dt_s)))
+    for k0 in range(0, n, block):
+        blk = e[k0:k0 + block]
+        p = phi ** np.arange(blk.shape[0])
+        x[k0:k0 + blk.shape[0]] = p[:, None] * (phi * prev + np.cumsum(blk / p[:, None], axis=0))
+        prev = x[k0 + blk.shape[0] - 1]
+    return sigma * x
 
 
 @dataclass

@@ -298,3 +298,10 @@ def scenario_from_toml(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: no [[phase]] tables")
     head.setdefault("name", path.stem)
     return _from_dict(Scenario, {**head, "phases": phases}, f"{path} [scenario]")
+
+
+def simulate_paper(out_dir, seed: int = 0, duration_s: float | None = None):
+    """`vehnav.sim.simulate.simulate_paper`, also reachable here (the bench's entry point)."""
+    from vehnav.sim.simulate import simulate_paper as _sim
+
+    return _sim(out_dir, seed, duration_s)

@@ -221,6 +221,7 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)
 
 
-def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> SimResult:
-    """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory."""
-    return simulate(out_dir, "paper", seed, duration_s)
+def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> Path:
+    """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory;
+    returns the directory (`simulate` returns everything)."""
+    return simulate(out_dir, "paper", seed, duration_s).out_dir
