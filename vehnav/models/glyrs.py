@@ -1,0 +1,205 @@
+"""G-sensor / yaw-rate-sensor models: eqs (4)-(8), (16)-(21), with analytic Jacobians.
+
+Conventions (see `vehnav.models`)
+    * attitude perturbation ``R_e_b -> Exp(eps) R_e_b`` (left, in e); misalignment angles
+      ``angles_bGY_rad = (alpha, beta, gamma)`` of eq (2), additive, exact derivatives;
+    * ``gamma_radps`` is the paper's yaw rate, positive clockwise seen from above
+      (``-omega_z`` of GY, Z up): with it eq (5) is the rotating-frame equation
+      ``dV/dt = f + g - omega x V`` in the GY plane;
+    * ``b_gl_mps2 = (b_GL1, b_GL2)`` are the biases of ``f_x`` and ``f_y`` as eq (5) subtracts
+      them (``f_x - b_GL1``), not of the raw GL1/GL2 readings; ``d_yaw_radps`` the YRS bias.
+
+The vertical row
+    Eq (4) sets ``f_z = 0`` and eq (8) then gives ``dV_z/dt = g_z`` (about -9.8 m/s^2):
+    the paper's eq (16) z component falls by ``g dt``. That is what the paper prints
+    (``vertical="paper"``); ``vertical="hold"`` instead applies the vertical
+    non-holonomic constraint as ``dV_z/dt = 0``. The x, y rows are the same in both.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.models import misalignment
+from vehnav.models.gravity import gravity_gradient_e
+
+COS_PI_4 = np.cos(np.pi / 4.0)
+M = np.diag([1.0, 1.0, 0.0])                                          # eq (7)
+J = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])    # eq (7)
+_M_B = M[:, :2]  # maps (b_GL1, b_GL2) into the GY frame
+
+
+def _mv(A, x):
+    return np.einsum("...ij,...j->...i", A, x)
+
+
+# --- eqs (4)(6)(8) -----------------------------------------------------------------------
+def specific_force_gy(gl1_mps2, gl2_mps2) -> np.ndarray:
+    """Eq. (4): ``f = [(GL1 + GL2) cos(pi/4), (GL2 - GL1) cos(pi/4), 0]`` (..., 3)."""
+    g1 = np.asarray(gl1_mps2, dtype=float)
+    g2 = np.asarray(gl2_mps2, dtype=float)
+    return np.stack([(g1 + g2) * COS_PI_4, (g2 - g1) * COS_PI_4, np.zeros(np.broadcast(g1, g2).shape)], -1)
+
+
+def gravity_gy(angles_bGY_rad, R_e_b, g_e) -> np.ndarray:
+    """Eq. (6): ``g^GY = R_GY_b R_e_b^T g^e``."""
+    R_GY_b = misalignment.dcm(angles_bGY_rad)
+    return _mv(R_GY_b @ np.swapaxes(np.asarray(R_e_b, float), -1, -2), g_e)
+
+
+def gravity_gy_jacobians(angles_bGY_rad, R_e_b, g_e) -> dict:
+    """Jacobians of eq (6): ``eps_e``, ``angles_bGY``, ``g_e`` (3x3 each); cf. eq (18)."""
+    R_GY_b = misalignment.dcm(angles_bGY_rad)
+    R_b_e = np.asarray(R_e_b, float).T
+    g_e = np.asarray(g_e, float)
+    A = R_GY_b @ R_b_e
+    return {
+        "eps_e": A @ frames.skew(g_e),
+        "angles_bGY": misalignment.rotate_jacobian(angles_bGY_rad, R_b_e @ g_e),
+        "g_e": A,
+    }
+
+
+def velocity_derivative_gy(V_GY, f_gy, b_gl_mps2, gamma_radps, d_yaw_radps, g_gy, vertical="paper"):
+    """Eq. (8): ``dV/dt = M (f - b_GL) + J V (gamma - d_Yaw) + g^GY`` (vectorized)."""
+    V = np.asarray(V_GY, dtype=float)
+    b3 = _mv(_M_B, np.asarray(b_gl_mps2, dtype=float))
+    w = np.asarray(gamma_radps, dtype=float) - d_yaw_radps
+    out = _mv(M, np.asarray(f_gy, float) - b3) + _mv(J, V) * w[..., None] + np.asarray(g_gy, float)
+    if vertical == "hold":
+        out = out * np.array([1.0, 1.0, 0.0])
+    return out
+
+
+# --- eq (16): propagation over one interval ----------------------------------------------
+def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s=1.0,
+                          method="paper", vertical="paper", jacobians=False):
+    """Eq. (16): the GY velocity ``dt_s`` after ``V0_GY``, from the n GL/YRS samples inside.
+
+    ``f_gy`` (n, 3) from eq (4) and ``gamma_radps`` (n,) are interval averages of n equal
+    sub-intervals covering ``dt_s`` (20 Hz: n = 20 for the paper's 1 s). ``g_gy`` is (3,),
+    constant over the interval as in the paper, or (n, 3) per sample.
+
+    Methods
+        ``"paper"``: eq (16) verbatim, one Euler step of length ``dt_s`` with the *means* of
+            the samples: ``V0 + [M (f_mean - b) + J V0 (gamma_mean - d) + g] dt``. Its error
+            grows with ``dt^2`` (1 s: ~ |dV/dt| |gamma| dt^2 / 2, e.g. 0.1 m/s at 2 m/s^2 and
+            0.1 rad/s).
+        ``"euler"``: the same Euler step sample by sample (first order in h = dt/n).
+        ``"trapezoid"``: sample by sample, implicit trapezoid with the sample held over
+            its sub-interval, ``(I - h w J/2) V+ = (I + h w J/2) V + h u`` (second order,
+            preserves |V| under pure rotation). The better variant; use it when the
+            interval is long.
+
+    Returns ``V_GY`` (3,), and with ``jacobians=True`` also a dict of the derivatives w.r.t.
+    ``V0_GY`` (3x3), ``b_gl`` (3x2), ``d_yaw`` (3,), ``g_gy`` (3x3; a common shift of all
+    samples' gravity).
+    """
+    V0 = np.asarray(V0_GY, dtype=float)
+    f = np.atleast_2d(np.asarray(f_gy, dtype=float))
+    n = f.shape[0]
+    gam = np.broadcast_to(np.asarray(gamma_radps, dtype=float), (n,))
+    g = np.broadcast_to(np.asarray(g_gy, dtype=float), (n, 3))
+    b3 = _M_B @ np.asarray(b_gl_mps2, dtype=float)
+    keep = np.array([1.0, 1.0, 0.0 if vertical == "hold" else 1.0])
+    Mk = keep[:, None] * _M_B          # d u / d b = -Mk
+    Ik = np.diag(keep)                 # d u / d g
+    u = (_mv(M, f - b3) + g) * keep    # input part of eq (8), per sample
+
+    if method == "paper":
+        w = float(np.mean(gam)) - d_yaw_radps
+        u_m = np.mean(u, axis=0)
+        V = V0 + (u_m + J @ V0 * w) * dt_s
+        if not jacobians:
+            return V
+        return V, {"V0_GY": np.eye(3) + J * (w * dt_s), "b_gl": -Mk * dt_s,
+                   "d_yaw": -(J @ V0) * dt_s, "g_gy": Ik * dt_s}
+
+    h = dt_s / n
+    V = V0.copy()
+    dV0 = np.eye(3)
+    db = np.zeros((3, 2))
+    dd = np.zeros(3)
+    dg = np.zeros((3, 3))
+    for j in range(n):
+        w = gam[j] - d_yaw_radps
+        if method == "euler":
+            A = np.eye(3) + (h * w) * J
+            V_new = A @ V + h * u[j]
+            if jacobians:
+                dd = A @ dd - h * (J @ V)
+        elif method == "trapezoid":
+            Binv = np.linalg.inv(np.eye(3) - (0.5 * h * w) * J)
+            A = Binv @ (np.eye(3) + (0.5 * h * w) * J)
+            V_new = A @ V + h * (Binv @ u[j])
+            if jacobians:
+                dd = A @ dd - Binv @ (0.5 * h * (J @ (V_new + V)))
+        else:
+            raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
+        if jacobians:
+            Bh = h * (np.eye(3) if method == "euler" else Binv)
+            dV0 = A @ dV0
+            db = A @ db - Bh @ Mk
+            dg = A @ dg + Bh @ Ik
+        V = V_new
+    if not jacobians:
+        return V
+    return V, {"V0_GY": dV0, "b_gl": db, "d_yaw": dd, "g_gy": dg}
+
+
+# --- eq (17) -----------------------------------------------------------------------------
+def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e) -> np.ndarray:
+    """Eq. (17): ``V^GY = R_GY_b R_e_b^T v_e`` (vectorized)."""
+    R_GY_b = misalignment.dcm(angles_bGY_rad)
+    return _mv(R_GY_b @ np.swapaxes(np.asarray(R_e_b, float), -1, -2), v_e)
+
+
+def predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e) -> dict:
+    """Jacobians of eq (17): ``v_e``, ``eps_e``, ``angles_bGY`` (3x3 each); cf. eq (20)."""
+    R_GY_b = misalignment.dcm(angles_bGY_rad)
+    R_b_e = np.asarray(R_e_b, float).T
+    v_e = np.asarray(v_e, float)
+    A = R_GY_b @ R_b_e
+    return {"v_e": A, "eps_e": A @ frames.skew(v_e),
+            "angles_bGY": misalignment.rotate_jacobian(angles_bGY_rad, R_b_e @ v_e)}
+
+
+# --- eq (21): the GL/YRS velocity residual -----------------------------------------------
+def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_rad, R_e_b, v_e, r_e,
+                   dt_s=1.0, method="paper", vertical="paper", g_e=None, N_e=None):
+    """Eq. (21): ``z = V^GY(eq 16) - R_GY_b R_e_b^T v_e`` and its Jacobians.
+
+    Gravity ``g^GY`` (eq (6)) uses ``R_e_b`` and ``g_e = normal_gravity_e(r_e)`` (pass
+    ``g_e``/``N_e`` to reuse them), i.e. the attitude and position at the update time, as
+    eq (21) has a single ``eps`` and ``dr``. ``V0_GY`` is an input (the paper's "initial
+    velocity from the integrated system"; in the graph a function of the previous node,
+    to be chained through ``J["V0_GY"]``).
+
+    Returns ``(z, J)``, ``J`` keyed ``r_e``, ``v_e``, ``eps_e``, ``angles_bGY`` (3x3),
+    ``b_gl`` (3x2), ``d_yaw`` (3,), ``V0_GY`` (3x3). In the paper's error state
+    (``delta = true - computed``) the innovation is ``-J delta``; that reproduces the
+    printed eq (21) for dr, dv and eps^{b-e}; for b_GL, d_Yaw and eps^{b-GY} the printed
+    signs are those of ``delta = computed - true`` (the paper mixes the two).
+    """
+    if g_e is None:
+        g_e = frames.normal_gravity_e(r_e)
+    if N_e is None:
+        N_e = gravity_gradient_e(r_e)
+    g_gy = gravity_gy(angles_bGY_rad, R_e_b, g_e)
+    V16, Jp = propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s,
+                                    method, vertical, jacobians=True)
+    V17 = predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e)
+    Jg = gravity_gy_jacobians(angles_bGY_rad, R_e_b, g_e)
+    J17 = predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e)
+    Jgg = Jp["g_gy"]
+    out = {
+        "r_e": Jgg @ Jg["g_e"] @ N_e,
+        "v_e": -J17["v_e"],
+        "eps_e": Jgg @ Jg["eps_e"] - J17["eps_e"],
+        "angles_bGY": Jgg @ Jg["angles_bGY"] - J17["angles_bGY"],
+        "b_gl": Jp["b_gl"],
+        "d_yaw": Jp["d_yaw"],
+        "V0_GY": Jp["V0_GY"],
+    }
+    return V16 - V17, out
