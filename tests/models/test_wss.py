@@ -158,3 +158,30 @@ def test_residual_is_zero_at_truth_and_divided_form_estimates_scale_without_bias
     # paper form: S -> S_true w^2 / (w^2 + sigma^2) = 0.979; divided: unbiased (sd 0.003 here)
     assert est["paper"] < 0.99
     assert abs(est["divided"] - S_true) < 0.012
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_eq10_jacobians(seed):
+    p = _point(seed)
+    a_v, a_gy = p["angles"], -0.7 * p["angles"][::-1]
+    J = wss.gy_velocity_in_v_jacobians(p["V"], a_v, a_gy)
+    tol = dict(atol=1e-8)
+    np.testing.assert_allclose(J["V_GY"], nd.jac(lambda x: wss.gy_velocity_in_v(x, a_v, a_gy), p["V"]), **tol)
+    np.testing.assert_allclose(J["angles_bv"], nd.jac(lambda x: wss.gy_velocity_in_v(p["V"], x, a_gy), a_v), **tol)
+    np.testing.assert_allclose(J["angles_bGY"], nd.jac(lambda x: wss.gy_velocity_in_v(p["V"], a_v, x), a_gy), **tol)
+
+
+def test_body_tangent_jacobian_is_J_eps_times_R():
+    """The documented conversion to GTSAM's right (body) perturbation R Exp(theta)."""
+    p = _point(3)
+    f = lambda R: wss.predicted_velocity_v(p["angles"], R, p["v_e"], p["w"], p["lever"])
+    J_eps = wss.predicted_velocity_v_jacobians(p["angles"], p["R_e_b"], p["v_e"], p["w"], p["lever"])["eps_e"]
+    J_theta = nd.jac(lambda th: f(p["R_e_b"] @ nd.so3_exp(th)), np.zeros(3))
+    np.testing.assert_allclose(J_eps @ p["R_e_b"], J_theta, atol=1e-7)
+
+
+def test_omega_eb_b_removes_earth_rate():
+    R = frames.R_e_b_from_rpa(0.9, -2.0, 0.1, -0.05, 2.0)
+    gyro_at_rest = R.T @ frames.earth_rate_e()
+    np.testing.assert_allclose(wss.omega_eb_b(gyro_at_rest, R), 0.0, atol=1e-20)
+    np.testing.assert_allclose(wss.omega_eb_b(gyro_at_rest + [0, 0, 0.2], R), [0, 0, 0.2], atol=1e-18)
