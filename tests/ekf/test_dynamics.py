@@ -22,8 +22,8 @@ def _run(data, dx0):
     one is dx0 = 0 (bias estimates 0). A bias error db means the true bias is -db."""
     t, gyro, acc = data
     R0, v0, r0, _, _ = at.state(np.array(T0))
-    nav = mech.NavState(T0, mech.so3_exp(dx0[6:9]) @ R0, v0 + dx0[3:6], r0 + dx0[0:3])
-    return mech.run_strapdown(t, gyro, acc, nav, 5, gyro_bias_radps=-dx0[12:15], acc_bias_mps2=-dx0[9:12])
+    nav, d_ba, d_bg = dyn.inject_nav_error(mech.NavState(T0, R0, v0, r0), dx0)
+    return mech.run_strapdown(t, gyro, acc, nav, 5, gyro_bias_radps=d_bg, acc_bias_mps2=d_ba)
 
 
 def _err(out, ref):

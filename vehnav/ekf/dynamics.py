@@ -84,6 +84,21 @@ def nav_error_G(R_e_b) -> np.ndarray:
     return G
 
 
+def inject_nav_error(nav, delta):
+    """Apply an estimated error state (15,) to a `NavState`, in this module's convention.
+
+    Returns ``(nav_corrected, d_acc_bias, d_gyro_bias)``: ``r + dr``, ``v + dv``,
+    ``Exp(eps) R_e_b``, and the changes to add to the bias *estimates*, ``-db`` and ``-dd``
+    (``db = b_hat - b_true``). The coning/sculling history of ``nav`` is kept.
+    """
+    from vehnav.ekf.mechanization import NavState, so3_exp
+
+    d = np.asarray(delta, dtype=float)
+    out = NavState(nav.t_s, so3_exp(d[IDX["eps"]]) @ nav.R_e_b, nav.v_e + d[IDX["dv"]], nav.r_e + d[IDX["dr"]],
+                   nav.prev_dtheta_b, nav.prev_dv_b)
+    return out, -d[IDX["db"]], -d[IDX["dd"]]
+
+
 def gauss_markov_psd(sigma, tau_s):
     """Driving-noise PSD ``2 sigma^2 / tau`` of a first-order Gauss-Markov process with
     steady-state ``sigma`` (units^2 / s)."""

@@ -62,7 +62,8 @@ def rear_side_slip(V_GY_v, gamma_radps, L_r_m):
 
     The paper's arctangent of the ratio (not atan2): ``beta_r`` stays in (-pi/2, pi/2)
     when reversing. ``L_r`` [m]: the rear axle lies ``L_r`` metres *behind* the GL/YRS;
-    ``gamma_radps`` is clockwise-positive (module docstring).
+    ``gamma_radps`` is clockwise-positive (module docstring). Undefined at standstill
+    (0/0 gives nan, on purpose): gate on speed, as the paper notes slip is unreliable there.
     """
     V = np.asarray(V_GY_v, dtype=float)
     return np.arctan((V[..., 0] - L_r_m * np.asarray(gamma_radps, dtype=float)) / V[..., 1])
