@@ -27,6 +27,9 @@ def test_eq6_eq17_identity_reduce_to_the_obvious():
     R = nd.random_rotation(rng)
     v = rng.normal(size=3)
     np.testing.assert_allclose(glyrs.predicted_velocity_gy(np.zeros(3), R, v), R.T @ v, atol=1e-14)
+    # zero lever arm changes nothing
+    np.testing.assert_allclose(glyrs.predicted_velocity_gy(np.zeros(3), R, v, [0.1, 0.2, 0.3], np.zeros(3)),
+                               R.T @ v, atol=1e-14)
     np.testing.assert_allclose(glyrs.gravity_gy(np.zeros(3), R, v), R.T @ v, atol=1e-14)
     # level GY frame: gravity is straight down (up to normal gravity's 8.6e-6 m/s^2 north
     # component at 1100 m, the plumb line's curvature)
@@ -152,8 +155,12 @@ def _residual_point(seed):
 
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("method", ["paper", "trapezoid"])
-def test_eq21_residual_jacobians(seed, method):
+@pytest.mark.parametrize("with_lever", [False, True])
+def test_eq21_residual_jacobians(seed, method, with_lever):
     p = _residual_point(seed)
+    if with_lever:
+        rng = np.random.default_rng(100 + seed)
+        p.update(omega_eb_b_radps=0.3 * rng.normal(size=3), lever_b_m=rng.normal(size=3))
 
     def Z(**kw):
         return glyrs.glyrs_residual(**{**p, **kw}, method=method)[0]
@@ -168,6 +175,12 @@ def test_eq21_residual_jacobians(seed, method):
     np.testing.assert_allclose(Jz["d_yaw"], nd.jac(lambda x: Z(d_yaw_radps=x[0]), [p["d_yaw_radps"]])[:, 0],
                                atol=1e-7)
     np.testing.assert_allclose(Jz["V0_GY"], nd.jac(lambda x: Z(V0_GY=x), p["V0_GY"]), atol=1e-8)
+    if with_lever:
+        np.testing.assert_allclose(Jz["omega_eb_b"], nd.jac(lambda x: Z(omega_eb_b_radps=x),
+                                                            p["omega_eb_b_radps"]), atol=1e-8)
+        np.testing.assert_allclose(Jz["lever_b"], nd.jac(lambda x: Z(lever_b_m=x), p["lever_b_m"]), atol=1e-8)
+        # the GL/YRS point moves differently from the IMU
+        assert np.linalg.norm(z - glyrs.glyrs_residual(**{**p, "lever_b_m": None}, method=method)[0]) > 0.05
 
 
 def test_eq21_paper_structure():

@@ -41,9 +41,10 @@ Functions (all vectorized over leading sample axes where natural)
     ``gravity_gy_jacobians``; ``velocity_derivative_gy(V, f, b_gl, gamma, d_yaw, g_gy)``
     eqs (5)(7)(8); ``propagate_velocity_gy(V0, f, gamma, b_gl, d_yaw, g_gy, dt_s=1.0,
     method="paper"|"euler"|"trapezoid", vertical="paper"|"hold", jacobians=False)`` eq (16);
-    ``predicted_velocity_gy(angles_bGY, R_e_b, v_e)`` eq (17) and
-    ``predicted_velocity_gy_jacobians``; ``glyrs_residual(V0, f, gamma, b_gl, d_yaw,
-    angles_bGY, R_e_b, v_e, r_e, dt_s, method, vertical)`` eq (21) -> ``(z, J)``.
+    ``predicted_velocity_gy(angles_bGY, R_e_b, v_e, omega_eb_b=None, lever_b=None)`` eq (17)
+    (optionally at the GL/YRS point) and ``predicted_velocity_gy_jacobians``;
+    ``glyrs_residual(V0, f, gamma, b_gl, d_yaw, angles_bGY, R_e_b, v_e, r_e, dt_s, method,
+    vertical, g_e, N_e, omega_eb_b, lever_b)`` eq (21) -> ``(z, J)``.
 `vehnav.models.wss` — wheel speed sensors
     ``rear_wheel_average`` eq (9); ``gy_velocity_in_v`` (+ ``_jacobians``) eq (10);
     ``rear_side_slip``, ``rear_side_slip_partials`` eq (11); ``wss_vector(case, ...)``,

@@ -149,25 +149,44 @@ def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy
 
 
 # --- eq (17) -----------------------------------------------------------------------------
-def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e) -> np.ndarray:
-    """Eq. (17): ``V^GY = R_GY_b R_e_b^T v_e`` (vectorized)."""
+def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None) -> np.ndarray:
+    """Eq. (17): ``V^GY = R_GY_b R_e_b^T v_e`` (vectorized).
+
+    With ``lever_b_m`` (IMU -> GL/YRS unit, in b) and ``omega_eb_b_radps``, the velocity of
+    the GL/YRS point, ``R_GY_b (R_e_b^T v_e + w_eb_b x lever_b)``, which is what eq (8)
+    integrates when the unit is not at the IMU (the paper omits it; 1 m at 0.3 rad/s is
+    0.3 m/s).
+    """
     R_GY_b = misalignment.dcm(angles_bGY_rad)
-    return _mv(R_GY_b @ np.swapaxes(np.asarray(R_e_b, float), -1, -2), v_e)
+    x_b = _mv(np.swapaxes(np.asarray(R_e_b, float), -1, -2), v_e)
+    if lever_b_m is not None:
+        x_b = x_b + np.cross(omega_eb_b_radps, lever_b_m)
+    return _mv(R_GY_b, x_b)
 
 
-def predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e) -> dict:
-    """Jacobians of eq (17): ``v_e``, ``eps_e``, ``angles_bGY`` (3x3 each); cf. eq (20)."""
+def predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None) -> dict:
+    """Jacobians of eq (17): ``v_e``, ``eps_e``, ``angles_bGY`` [, ``omega_eb_b``,
+    ``lever_b``] (3x3 each); cf. eq (20)."""
     R_GY_b = misalignment.dcm(angles_bGY_rad)
     R_b_e = np.asarray(R_e_b, float).T
     v_e = np.asarray(v_e, float)
     A = R_GY_b @ R_b_e
-    return {"v_e": A, "eps_e": A @ frames.skew(v_e),
-            "angles_bGY": misalignment.rotate_jacobian(angles_bGY_rad, R_b_e @ v_e)}
+    x_b = R_b_e @ v_e
+    out = {"v_e": A, "eps_e": A @ frames.skew(v_e)}
+    if lever_b_m is not None:
+        w = np.asarray(omega_eb_b_radps, float)
+        lev = np.asarray(lever_b_m, float)
+        x_b = x_b + np.cross(w, lev)
+        out["omega_eb_b"] = -R_GY_b @ frames.skew(lev)
+        out["lever_b"] = R_GY_b @ frames.skew(w)
+    out["angles_bGY"] = misalignment.rotate_jacobian(angles_bGY_rad, x_b)
+    return out
 
 
 # --- eq (21): the GL/YRS velocity residual -----------------------------------------------
 def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_rad, R_e_b, v_e, r_e,
-                   dt_s=1.0, method="paper", vertical="paper", g_e=None, N_e=None):
+                   dt_s=1.0, method="paper", vertical="paper", g_e=None, N_e=None,
+                   omega_eb_b_radps=None, lever_b_m=None):
     """Eq. (21): ``z = V^GY(eq 16) - R_GY_b R_e_b^T v_e`` and its Jacobians.
 
     Gravity ``g^GY`` (eq (6)) uses ``R_e_b`` and ``g_e = normal_gravity_e(r_e)`` (pass
@@ -176,8 +195,11 @@ def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_
     velocity from the integrated system"; in the graph a function of the previous node,
     to be chained through ``J["V0_GY"]``).
 
+    Optional ``omega_eb_b_radps``, ``lever_b_m``: the GL/YRS lever arm in eq (17) (see
+    `predicted_velocity_gy`); ``V0_GY`` must then be the GY point's velocity too.
+
     Returns ``(z, J)``, ``J`` keyed ``r_e``, ``v_e``, ``eps_e``, ``angles_bGY`` (3x3),
-    ``b_gl`` (3x2), ``d_yaw`` (3,), ``V0_GY`` (3x3). In the paper's error state
+    ``b_gl`` (3x2), ``d_yaw`` (3,), ``V0_GY`` (3x3) [, ``omega_eb_b``, ``lever_b``]. In the paper's error state
     (``delta = true - computed``) the innovation is ``-J delta``; that reproduces the
     printed eq (21) for dr, dv and eps^{b-e}; for b_GL, d_Yaw and eps^{b-GY} the printed
     signs are those of ``delta = computed - true`` (the paper mixes the two).
@@ -189,9 +211,9 @@ def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_
     g_gy = gravity_gy(angles_bGY_rad, R_e_b, g_e)
     V16, Jp = propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s,
                                     method, vertical, jacobians=True)
-    V17 = predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e)
+    V17 = predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     Jg = gravity_gy_jacobians(angles_bGY_rad, R_e_b, g_e)
-    J17 = predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e)
+    J17 = predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     Jgg = Jp["g_gy"]
     out = {
         "r_e": Jgg @ Jg["g_e"] @ N_e,
@@ -202,4 +224,7 @@ def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_
         "d_yaw": Jp["d_yaw"],
         "V0_GY": Jp["V0_GY"],
     }
+    if lever_b_m is not None:
+        out["omega_eb_b"] = -J17["omega_eb_b"]
+        out["lever_b"] = -J17["lever_b"]
     return V16 - V17, out
