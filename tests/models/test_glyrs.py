@@ -202,3 +202,61 @@ def test_eq21_paper_structure():
     np.testing.assert_allclose(Jz["b_gl"], -M[:, :2] * dt, atol=0)
     np.testing.assert_allclose(Jz["d_yaw"], -Jm @ p["V0_GY"] * dt, atol=1e-15)
     np.testing.assert_allclose(Jz["angles_bGY"], Ggy * dt - Vgy, atol=1e-12)
+
+
+def _between_point(seed):
+    rng = np.random.default_rng(200 + seed)
+    p0 = _residual_point(seed)
+    R1 = nd.so3_exp(0.05 * rng.normal(size=3)) @ p0["R_e_b"]
+    return dict(R_e_b_0=p0["R_e_b"], v_e_0=p0["v_e"], r_e_0=p0["r_e"],
+                R_e_b_1=R1, v_e_1=p0["v_e"] + rng.normal(size=3), r_e_1=p0["r_e"] + p0["v_e"],
+                f_gy=p0["f_gy"], gamma_radps=p0["gamma_radps"], b_gl_mps2=p0["b_gl_mps2"],
+                d_yaw_radps=p0["d_yaw_radps"], angles_bGY_rad=p0["angles_bGY_rad"],
+                omega_eb_b_0=0.3 * rng.normal(size=3), omega_eb_b_1=0.3 * rng.normal(size=3),
+                lever_b_m=rng.normal(size=3))
+
+
+@pytest.mark.parametrize("seed", SEEDS[:3])
+@pytest.mark.parametrize("gravity_at", ["mean", "end"])
+@pytest.mark.parametrize("method", ["paper", "trapezoid"])
+def test_between_residual_jacobians(seed, gravity_at, method):
+    p = _between_point(seed)
+
+    def Z(**kw):
+        return glyrs.glyrs_between_residual(**{**p, **kw}, gravity_at=gravity_at, method=method)[0]
+
+    _, Jz = glyrs.glyrs_between_residual(**p, gravity_at=gravity_at, method=method)
+    for i in ("0", "1"):
+        np.testing.assert_allclose(Jz["eps_e_" + i], nd.jac_left_rot(lambda R: Z(**{"R_e_b_" + i: R}), p["R_e_b_" + i]),
+                                   atol=1e-6)
+        np.testing.assert_allclose(Jz["v_e_" + i], nd.jac(lambda x: Z(**{"v_e_" + i: x}), p["v_e_" + i]), atol=1e-8)
+        np.testing.assert_allclose(Jz["r_e_" + i], nd.jac(lambda x: Z(**{"r_e_" + i: x}), p["r_e_" + i], h=1.0),
+                                   atol=1e-10)
+        np.testing.assert_allclose(Jz["omega_eb_b_" + i],
+                                   nd.jac(lambda x: Z(**{"omega_eb_b_" + i: x}), p["omega_eb_b_" + i]), atol=1e-8)
+    np.testing.assert_allclose(Jz["angles_bGY"], nd.jac(lambda x: Z(angles_bGY_rad=x), p["angles_bGY_rad"]),
+                               atol=1e-6)
+    np.testing.assert_allclose(Jz["b_gl"], nd.jac(lambda x: Z(b_gl_mps2=x), p["b_gl_mps2"]), atol=1e-8)
+    np.testing.assert_allclose(Jz["d_yaw"], nd.jac(lambda x: Z(d_yaw_radps=x[0]), [p["d_yaw_radps"]])[:, 0],
+                               atol=1e-7)
+
+
+def test_between_residual_is_zero_on_a_consistent_motion():
+    """Level, constant yaw rate, constant speed: GL/YRS data generated from the truth give z ~ 0."""
+    llh = np.array([np.radians(51.08), np.radians(-114.13), 1100.0])
+    r0 = frames.llh_to_ecef(llh)
+    speed, gam, T, n = 10.0, 0.2, 1.0, 20
+    az0 = 0.3
+    R0 = frames.R_e_b_from_rpa(llh[0], llh[1], 0.0, 0.0, az0)
+    R1 = frames.R_e_b_from_rpa(llh[0], llh[1], 0.0, 0.0, az0 + gam * T)
+    v0, v1 = R0 @ [0.0, speed, 0.0], R1 @ [0.0, speed, 0.0]
+    # circular motion: centripetal (rightward) specific force speed*gamma in GY, level, vertical hold
+    f = np.tile([speed * gam, 0.0, 0.0], (n, 1))
+    z, _ = glyrs.glyrs_between_residual(R0, v0, r0, R1, v1, r0, f, np.full(n, gam),
+                                        np.zeros(2), 0.0, np.zeros(3), T, "trapezoid", "hold")
+    # gravity's tiny horizontal component (normal gravity at 1100 m) and Earth rate are all that is left
+    assert np.linalg.norm(z) < 2e-5  # measured 8.6e-6
+    # a wrong sign of the yaw rate breaks it
+    z_bad, _ = glyrs.glyrs_between_residual(R0, v0, r0, R1, v1, r0, f, np.full(n, -gam),
+                                            np.zeros(2), 0.0, np.zeros(3), T, "trapezoid", "hold")
+    assert np.linalg.norm(z_bad) > 1.0

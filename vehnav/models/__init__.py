@@ -44,7 +44,10 @@ Functions (all vectorized over leading sample axes where natural)
     ``predicted_velocity_gy(angles_bGY, R_e_b, v_e, omega_eb_b=None, lever_b=None)`` eq (17)
     (optionally at the GL/YRS point) and ``predicted_velocity_gy_jacobians``;
     ``glyrs_residual(V0, f, gamma, b_gl, d_yaw, angles_bGY, R_e_b, v_e, r_e, dt_s, method,
-    vertical, g_e, N_e, omega_eb_b, lever_b)`` eq (21) -> ``(z, J)``.
+    vertical, g_e, N_e, omega_eb_b, lever_b)`` eq (21) -> ``(z, J)`` (the EKF's update);
+    ``glyrs_between_residual(R_e_b_0, v_e_0, r_e_0, R_e_b_1, v_e_1, r_e_1, f, gamma, b_gl,
+    d_yaw, angles_bGY, dt_s, method="trapezoid", vertical="hold", gravity_at="mean", ...)``
+    eqs (16)(17) between two states -> ``(z, J)`` (the graph's GL/YRS factor).
 `vehnav.models.wss` — wheel speed sensors
     ``rear_wheel_average`` eq (9); ``gy_velocity_in_v`` (+ ``_jacobians``) eq (10);
     ``rear_side_slip``, ``rear_side_slip_partials`` eq (11); ``wss_vector(case, ...)``,

@@ -228,3 +228,56 @@ def glyrs_residual(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, angles_bGY_
         out["omega_eb_b"] = -J17["omega_eb_b"]
         out["lever_b"] = -J17["lever_b"]
     return V16 - V17, out
+
+
+def glyrs_between_residual(R_e_b_0, v_e_0, r_e_0, R_e_b_1, v_e_1, r_e_1, f_gy, gamma_radps, b_gl_mps2,
+                           d_yaw_radps, angles_bGY_rad, dt_s=1.0, method="trapezoid", vertical="hold",
+                           gravity_at="mean", omega_eb_b_0=None, omega_eb_b_1=None, lever_b_m=None):
+    """Eqs (16)(17) between two navigation states (the factor graph's GL/YRS factor):
+
+        z = V^GY(eq 16 from V0 = eq 17 at state 0) - (eq 17 at state 1)
+
+    ``gravity_at="mean"`` uses the mean of eq (6) at both states (the attitude changes
+    within the interval; a 10 mrad tilt change is 0.1 m/s over 1 s), ``"end"`` uses state
+    1 as `glyrs_residual` does. ``omega_eb_b_0/1`` and ``lever_b_m`` put both velocities
+    at the GL/YRS point. Noise: `vehnav.models.variances.glyrs_velocity_cov_graph`.
+
+    Returns ``(z, J)`` with ``J`` keyed ``eps_e_0, v_e_0, r_e_0, eps_e_1, v_e_1, r_e_1,
+    angles_bGY`` (3x3), ``b_gl`` (3x2), ``d_yaw`` (3,) [, ``omega_eb_b_0``, ``omega_eb_b_1``].
+    """
+    if gravity_at not in ("mean", "end"):
+        raise ValueError(f"gravity_at must be 'mean' or 'end', got {gravity_at!r}")
+    w0 = 0.5 if gravity_at == "mean" else 0.0
+    w1 = 1.0 - w0
+    g_e_0, g_e_1 = frames.normal_gravity_e(r_e_0), frames.normal_gravity_e(r_e_1)
+    g_gy = w1 * gravity_gy(angles_bGY_rad, R_e_b_1, g_e_1)
+    if w0:
+        g_gy = g_gy + w0 * gravity_gy(angles_bGY_rad, R_e_b_0, g_e_0)
+    V0 = predicted_velocity_gy(angles_bGY_rad, R_e_b_0, v_e_0, omega_eb_b_0, lever_b_m)
+    V16, Jp = propagate_velocity_gy(V0, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s, method,
+                                    vertical, jacobians=True)
+    V17 = predicted_velocity_gy(angles_bGY_rad, R_e_b_1, v_e_1, omega_eb_b_1, lever_b_m)
+    J0 = predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b_0, v_e_0, omega_eb_b_0, lever_b_m)
+    J1 = predicted_velocity_gy_jacobians(angles_bGY_rad, R_e_b_1, v_e_1, omega_eb_b_1, lever_b_m)
+    Jg1 = gravity_gy_jacobians(angles_bGY_rad, R_e_b_1, g_e_1)
+    JV, Jgg = Jp["V0_GY"], Jp["g_gy"]
+    out = {
+        "eps_e_0": JV @ J0["eps_e"],
+        "v_e_0": JV @ J0["v_e"],
+        "r_e_0": np.zeros((3, 3)),
+        "eps_e_1": w1 * Jgg @ Jg1["eps_e"] - J1["eps_e"],
+        "v_e_1": -J1["v_e"],
+        "r_e_1": w1 * Jgg @ Jg1["g_e"] @ gravity_gradient_e(r_e_1),
+        "angles_bGY": JV @ J0["angles_bGY"] + w1 * Jgg @ Jg1["angles_bGY"] - J1["angles_bGY"],
+        "b_gl": Jp["b_gl"],
+        "d_yaw": Jp["d_yaw"],
+    }
+    if w0:
+        Jg0 = gravity_gy_jacobians(angles_bGY_rad, R_e_b_0, g_e_0)
+        out["eps_e_0"] = out["eps_e_0"] + w0 * Jgg @ Jg0["eps_e"]
+        out["r_e_0"] = w0 * Jgg @ Jg0["g_e"] @ gravity_gradient_e(r_e_0)
+        out["angles_bGY"] = out["angles_bGY"] + w0 * Jgg @ Jg0["angles_bGY"]
+    if lever_b_m is not None:
+        out["omega_eb_b_0"] = JV @ J0["omega_eb_b"]
+        out["omega_eb_b_1"] = -J1["omega_eb_b"]
+    return V16 - V17, out
