@@ -1,5 +1,5 @@
 """``vehnav simulate OUT [--scenario paper|straight|circle|figure_eight|stop_and_go|FILE.toml]
-[--seed N] [--duration-s S] [--plot] [--no-gnss]``: write a simulated drive directory."""
+[--seed N] [--duration-s S] [--plot] [--no-gnss] [--zero-noise]``: write a simulated drive directory."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration-s", type=float, default=None, help="cut the drive after this many seconds")
     p.add_argument("--plot", action="store_true", help="also write OUT/simulation.png (track, outages, side slip)")
     p.add_argument("--no-gnss", action="store_true", help="no GNSS observables (IMU, wheels, GL/YRS only)")
+    p.add_argument("--zero-noise", action="store_true", help="no random sensor errors (self-consistency checks)")
 
 
 def slip_peaks_deg(drive) -> list[tuple[str, float]]:
@@ -38,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from vehnav.sim.simulate import simulate
 
     t0 = time.perf_counter()
-    res = simulate(args.out, args.scenario, seed=args.seed, duration_s=args.duration_s, gnss=not args.no_gnss)
+    res = simulate(args.out, args.scenario, seed=args.seed, duration_s=args.duration_s, gnss=not args.no_gnss,
+                   zero_noise=args.zero_noise)
     dt = time.perf_counter() - t0
     d = res.drive
     print(d.summary())

@@ -71,14 +71,15 @@ def straight_scenario() -> Scenario:
 def circle_scenario() -> Scenario:
     return Scenario(name="circle", phases=[
         Phase(20.0, label="static"), Phase(15.0, speed_mps=10.0, label="accelerate"),
-        Phase(8.0, turn_deg=45.0, label="turn in"), Phase(60.0, turn_deg=675.0, label="circle"),
+        Phase(8.0, turn_deg=45.0, label="turn in"), Phase(60.0, turn_deg=675.0, turn_constant_rate=True, label="circle"),
         Phase(15.0, speed_mps=0.0, label="stop"), Phase(20.0, label="static")])
 
 
 def figure_eight_scenario() -> Scenario:
     return Scenario(name="figure_eight", phases=[
         Phase(20.0, label="static"), Phase(15.0, speed_mps=10.0, label="accelerate"),
-        Phase(40.0, turn_deg=360.0, label="right loop"), Phase(40.0, turn_deg=-360.0, label="left loop"),
+        Phase(40.0, turn_deg=360.0, turn_constant_rate=True, label="right loop"),
+        Phase(40.0, turn_deg=-360.0, turn_constant_rate=True, label="left loop"),
         Phase(15.0, speed_mps=0.0, label="stop"), Phase(20.0, label="static")])
 
 

@@ -22,6 +22,7 @@ A scenario TOML (``vehnav simulate OUT --scenario my.toml``)::
     turn_deg = 90.0            # heading change (clockwise positive), smooth
     turn_at_s = 0.0
     turn_s = 30.0
+    turn_constant_rate = false # true: constant rate with 2 s smooth entry/exit (closed loops)
     weave_deg = 4.0            # smooth heading swings (lane keeping), peak to peak, and their period
     weave_period_s = 8.0
     pulses = [[5.0, 1.0, 8.0]] # open-loop steering pulses [start_s, half_length_s, deg (left +)]
@@ -67,6 +68,7 @@ class Phase:
     turn_deg: float = 0.0
     turn_at_s: float = 0.0
     turn_s: float | None = None
+    turn_constant_rate: bool = False   # constant turn rate with 2 s smooth entry/exit (closed loops)
     pulses: list = field(default_factory=list)
     mu: float | None = None
     grade_pct: float | None = None
@@ -173,6 +175,7 @@ class BuiltScenario:
 
 def _driver(sc: Scenario):
     speed, heading, pulse = Schedule(0.0), Schedule(sc.azimuth_deg * _DEG), Schedule(0.0)
+    rate = Schedule(0.0)          # constant-rate turns: heading += integral of this
     u_now, t0 = 0.0, 0.0
     starts = []
     outages = []
@@ -184,7 +187,13 @@ def _driver(sc: Scenario):
             u_now = p.speed_mps
         if p.turn_deg:
             ts = p.turn_s if p.turn_s is not None else p.duration_s - p.turn_at_s
-            heading.add(t0 + p.turn_at_s, ts, p.turn_deg * _DEG)
+            if p.turn_constant_rate:
+                ramp = min(2.0, 0.25 * ts)
+                w = p.turn_deg * _DEG / (ts - ramp)
+                rate.add(t0 + p.turn_at_s, ramp, w)
+                rate.add(t0 + p.turn_at_s + ts - ramp, ramp, -w)
+            else:
+                heading.add(t0 + p.turn_at_s, ts, p.turn_deg * _DEG)
         if p.weave_deg:
             n_half = max(int(p.duration_s // (0.5 * p.weave_period_s)) - 1, 2)
             half = 0.5 * p.weave_period_s
@@ -199,7 +208,7 @@ def _driver(sc: Scenario):
         if p.outage_at_s is not None:
             outages.append((t0 + p.outage_at_s, t0 + p.outage_at_s + p.outage_s, p.outage_label or p.label))
         t0 += p.duration_s
-    return speed, heading, pulse, starts, outages
+    return speed, heading, rate, pulse, starts, outages
 
 
 def _road(sc: Scenario, speed: Schedule, starts: list[float]) -> Road:
@@ -246,14 +255,15 @@ def build(sc: Scenario, rate_hz: float = 100.0, params: VehicleParams | None = N
     dur = sc.duration_s if duration_s is None else min(float(duration_s), sc.duration_s)
     n = int(round(dur * rate_hz)) + 1
     t_half = np.arange(2 * n - 1) * (0.5 * dt)
-    speed, heading, pulse, starts, outages = _driver(sc)
+    speed, heading, rate, pulse, starts, outages = _driver(sc)
     road = _road(sc, speed, starts)
     s_half = speed.integral(t_half)
     u = speed.value(t_half)
     if np.any(u < -1e-12):
         raise ScenarioError(f"scenario {sc.name!r}: the speed schedule goes negative")
     inputs = DriverInputs(t_s=t_half, u_mps=np.maximum(u, 0.0), du_mps2=speed.derivative(t_half),
-                          az_ref_rad=heading.value(t_half), yaw_rate_ref_radps=-heading.derivative(t_half),
+                          az_ref_rad=heading.value(t_half) + rate.integral(t_half),
+                          yaw_rate_ref_radps=-(heading.derivative(t_half) + rate.value(t_half)),
                           steer_pulse_rad=pulse.value(t_half), mu=road.mu.value(s_half),
                           grade=road.slope(s_half), bank=road.roll(s_half))
     lat0, lon0 = sc.lat_deg * _DEG, sc.lon_deg * _DEG

@@ -144,9 +144,24 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
     return rover, base, fix
 
 
+def zero_noise_config(cfg: DriveConfig) -> DriveConfig:
+    """The same sensors without random errors (white noise, biases, multipath set to 0)."""
+    r = dataclasses.replace
+    return r(cfg,
+             imu=r(cfg.imu, gyro_arw_rad_per_sqrt_s=0.0, acc_vrw_mps_per_sqrt_s=0.0, gyro_bias_sigma_radps=0.0,
+                   acc_bias_sigma_mps2=0.0, gyro_scale_sigma=0.0, acc_scale_sigma=0.0),
+             glyrs=r(cfg.glyrs, gl1_sigma_mps2=0.0, gl2_sigma_mps2=0.0, yrs_sigma_radps=0.0, gl_bias_sigma_mps2=0.0,
+                     yrs_bias_sigma_radps=0.0),
+             wheels=r(cfg.wheels, sigma_mps=0.0),
+             gnss=r(cfg.gnss, code_sigma_m=0.0, phase_sigma_m=0.0, doppler_sigma_hz=0.0))
+
+
 def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", seed: int = 0,
-             duration_s: float | None = None, gnss: bool = True) -> SimResult:
-    """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``."""
+             duration_s: float | None = None, gnss: bool = True, zero_noise: bool = False) -> SimResult:
+    """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``.
+
+    ``zero_noise``: no random sensor errors (the deterministic ones stay: wheel radius scale
+    error and quantization, mounting misalignments, receiver clocks, atmosphere, slips)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sc = resolve_scenario(scenario)
@@ -155,6 +170,8 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     r0 = b.trajectory.kinematics(np.array([0.0])).r_e[0]
     base_r_e = frames.enu_to_ecef(np.asarray(BASE_OFFSET_ENU_M), frames.ecef_to_llh(r0))
     cfg = drive_config(b, base_r_e, gnss)
+    if zero_noise:
+        cfg = zero_noise_config(cfg)
     ss = np.random.SeedSequence(seed).spawn(6)
     rng_imu, rng_wheel, rng_gl, rng_rover, rng_base, rng_fix = (np.random.default_rng(s) for s in ss)
     # IMU: sample k averages (t_k - dt, t_k]
