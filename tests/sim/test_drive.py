@@ -222,8 +222,9 @@ def test_dd_carrier_phase_is_integer_cycles(drive, dd_data, cal):
         assert z.size > 1000
         # every DD is an integer number of cycles: the remainder is noise-sized, never half a cycle
         assert np.abs(frac[good]).max() < 0.4 and np.abs(z).max() < 6.0
-        # noise plus multipath as modelled, plus the few-mm residual atmosphere of a 3 km baseline
-        assert 0.85 < z.std() < 1.2
+        # noise plus multipath as modelled (the residual atmosphere of a 3 km baseline, ~2.5 mm
+        # rms in a zero-noise drive, adds under 5 % to sigma_DD); sampling: as for the code below
+        assert abs(z.std() - 1.0) < 0.15
         # the integer only changes at a cycle slip of the pair
         n_int = np.round(x)
         for j in range(x.shape[1]):

@@ -11,10 +11,12 @@ For receiver ``r``, satellite ``s``, epoch (receiver time tag) ``t``:
               L2 = (rho + c (dt_r - dt_s,L2) + T - g I1 + mp_p + e) / lambda2 + N2
     Doppler   D_i = -(d/dt of the L_i range terms) / lambda_i    (RINEX sign: +approaching)
 
-``T``: troposphere, zenith delay scaled by height with a 1/sin-type mapping; ``I1``: L1
-ionosphere, a daytime zenith delay with a thin-shell obliquity and a gentle spatial
-gradient (the base-rover difference is what survives in a double difference: mm over a
-few km); ``g = (f1/f2)^2``. ``mp``: multipath, first-order Gauss-Markov per satellite and
+``T``: the *residual* troposphere left after a standard model (a wet-delay error of a few
+cm at the zenith, 2 km scale height, 1/sin-type mapping: the hydrostatic delay is taken as
+modelled, so height changes along the road leave well under a millimetre in a double
+difference); ``I1``: L1 ionosphere, a daytime 2 m zenith delay with a thin-shell
+obliquity and a 1 ppm spatial gradient (the base-rover difference is what survives in a
+double difference: a few mm over a few km); ``g = (f1/f2)^2``. ``mp``: multipath, first-order Gauss-Markov per satellite and
 receiver. White noise plus multipath have the variance ``(sigma_zenith / sin(el))^2`` of
 the drive's ``[gnss]`` sigmas (the elevation model of `vehnav.gnss.dd`), split 0.36 / 0.64.
 Receiver clocks are steered (offset tens of ns, random-walk drift) so time tags are
@@ -47,7 +49,7 @@ class ReceiverObs:
     name: str
     t_gps_s: np.ndarray            # epochs (receiver time tags)
     sats: list[str]
-    approx_r_e: np.ndarray         # header position (base: exact; rover: first fix)
+    approx_r_e: np.ndarray         # header position (base: surveyed; rover: first fix, ~3 m)
     c1_m: np.ndarray
     p1_m: np.ndarray
     p2_m: np.ndarray
@@ -70,7 +72,8 @@ class ReceiverObs:
 
 @dataclass(frozen=True)
 class GnssErrorModel:
-    tropo_zenith_sea_m: float = 2.3
+    tropo_zenith_sea_m: float = 0.05         # residual (model error) wet delay at sea level
+    tropo_scale_height_m: float = 2000.0
     iono_zenith_l1_m: float = 2.0
     iono_gradient_per_m: float = 5e-7        # relative change of the zenith delay per metre (1 ppm)
     mp_tau_rover_s: float = 5.0               # a moving antenna decorrelates multipath quickly
@@ -83,9 +86,9 @@ class GnssErrorModel:
     slip_after_s: float = 150.0              # no slips during the initial alignment
 
 
-def tropo_delay_m(h_m, el_rad, zenith_sea_m):
-    """Zenith delay ``z0 exp(-h / 8 km)`` with the mapping ``1.001 / sqrt(0.002001 + sin^2 el)``."""
-    return zenith_sea_m * np.exp(-np.asarray(h_m) / 8000.0) * 1.001 / np.sqrt(0.002001 + np.sin(el_rad) ** 2)
+def tropo_delay_m(h_m, el_rad, zenith_sea_m, scale_height_m):
+    """Zenith delay ``z0 exp(-h / H)`` with the mapping ``1.001 / sqrt(0.002001 + sin^2 el)``."""
+    return zenith_sea_m * np.exp(-np.asarray(h_m) / scale_height_m) * 1.001 / np.sqrt(0.002001 + np.sin(el_rad) ** 2)
 
 
 def iono_l1_m(el_rad, zenith_m):
@@ -147,7 +150,7 @@ def simulate_receiver(name: str, eph: Ephemerides, t_epoch_gps_s: np.ndarray, po
     r_ant = pos_fn(t_rx)
     llh = frames.ecef_to_llh(r_ant)
     enu = frames.ecef_to_enu(r_ant, frames.ecef_to_llh(base_r_e))
-    trop = tropo_delay_m(llh[:, 2:3], el_s, model.tropo_zenith_sea_m)
+    trop = tropo_delay_m(llh[:, 2:3], el_s, model.tropo_zenith_sea_m, model.tropo_scale_height_m)
     iz = model.iono_zenith_l1_m * (1.0 + model.iono_gradient_per_m * (enu[:, :1] + 0.5 * enu[:, 1:2]))
     ion1 = iono_l1_m(el_s, iz)
     dt = float(t_epoch_gps_s[1] - t_epoch_gps_s[0]) if ne > 1 else 1.0
@@ -206,7 +209,8 @@ def simulate_receiver(name: str, eph: Ephemerides, t_epoch_gps_s: np.ndarray, po
     d2 = -rate1 / LAMBDA_L2_M + white(sd) / ws
     snr = 35.0 + 15.0 * sin_el
     nan = np.where(tracked, 1.0, np.nan)
-    approx = np.asarray(base_r_e, float) if not rover else r_ant[0]
+    # header position: the surveyed pillar for the base; a code-level first fix for the rover
+    approx = np.asarray(base_r_e, float) if not rover else r_ant[0] + 3.0 * rng.standard_normal(3)
     return ReceiverObs(name=name, t_gps_s=t_epoch_gps_s, sats=list(sats), approx_r_e=approx,
                        c1_m=c1 * nan, p1_m=p1 * nan, p2_m=p2 * nan, l1_cyc=l1 * nan, l2_cyc=l2 * nan,
                        d1_hz=d1 * nan, d2_hz=d2 * nan, snr1_dbhz=snr * nan, snr2_dbhz=(snr - 6.0) * nan,
