@@ -74,7 +74,9 @@ class WheelStream:
 @dataclass(frozen=True, eq=False)
 class GlyrsStream:
     """G-sensor specific forces GL1, GL2 [m/s^2] (45 deg to the GY axes, eq (4)) and the
-    yaw-rate-sensor rate [rad/s] about GY z."""
+    yaw-rate-sensor rate [rad/s]: right-handed about GY z (Z up), i.e. positive when the
+    vehicle turns left (counter-clockwise seen from above). The paper's ``gamma`` is
+    clockwise positive: ``vehnav.models.glyrs.paper_gamma`` converts."""
 
     t_gps_s: np.ndarray
     gl1_mps2: np.ndarray

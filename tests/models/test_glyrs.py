@@ -260,3 +260,15 @@ def test_between_residual_is_zero_on_a_consistent_motion():
     z_bad, _ = glyrs.glyrs_between_residual(R0, v0, r0, R1, v1, r0, f, np.full(n, -gam),
                                             np.zeros(2), 0.0, np.zeros(3), T, "trapezoid", "hold")
     assert np.linalg.norm(z_bad) > 1.0
+
+
+def test_paper_gamma_sign_matches_rotating_frame_kinematics():
+    """A left turn (counter-clockwise, positive right-handed z rate) at forward speed V_y
+    needs a leftward (negative x) specific force f_x = -omega_z V_y to keep V constant; eq (5)
+    with gamma = paper_gamma(omega_z) must then give dV/dt = 0."""
+    from vehnav.models.glyrs import paper_gamma, velocity_derivative_gy
+    omega_z, v_y = 0.2, 10.0
+    V = np.array([0.0, v_y, 0.0])
+    f = np.array([-omega_z * v_y, 0.0, 0.0])
+    dV = velocity_derivative_gy(V, f, np.zeros(2), paper_gamma(omega_z), 0.0, np.zeros(3))
+    np.testing.assert_allclose(dV[:2], 0.0, atol=1e-12)

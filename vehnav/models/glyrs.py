@@ -35,6 +35,15 @@ def _mv(A, x):
 
 
 # --- eqs (4)(6)(8) -----------------------------------------------------------------------
+def paper_gamma(yaw_rate_radps):
+    """The paper's yaw rate ``gamma`` (clockwise positive) from the YRS reading of the drive
+    directory (``glyrs.csv`` column ``yaw_rate_radps``: right-handed rate about GY z, Z up,
+    counter-clockwise positive): ``gamma = -yaw_rate_radps``. The one place the sign
+    changes; estimators pass the CSV value through this function into the models.
+    The same holds for a bias: the paper's ``d_Yaw`` is minus the bias of the CSV rate."""
+    return -np.asarray(yaw_rate_radps, dtype=float)
+
+
 def specific_force_gy(gl1_mps2, gl2_mps2) -> np.ndarray:
     """Eq. (4): ``f = [(GL1 + GL2) cos(pi/4), (GL2 - GL1) cos(pi/4), 0]`` (..., 3)."""
     g1 = np.asarray(gl1_mps2, dtype=float)
