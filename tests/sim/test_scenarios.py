@@ -80,3 +80,13 @@ label = "go"
     bad.write_text("[[phase]]\nduration_s = 5.0\nspeeed_mps = 3.0\n")
     with pytest.raises(ScenarioError, match="speeed_mps"):
         scenario_from_toml(bad)
+
+
+def test_every_builtin_scenario_round_trips_through_toml(tmp_path):
+    from vehnav.sim.scenario import scenario_to_toml
+
+    for name, make in SCENARIOS.items():
+        sc = make()
+        p = tmp_path / f"{name}.toml"
+        p.write_text(scenario_to_toml(sc))
+        assert scenario_from_toml(p) == sc, name

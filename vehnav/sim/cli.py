@@ -1,5 +1,5 @@
 """``vehnav simulate OUT [--scenario paper|straight|circle|figure_eight|stop_and_go|FILE.toml]
-[--seed N] [--duration-s S] [--plot] [--no-gnss] [--zero-noise]``: write a simulated drive directory."""
+[--seed N] [--duration-s S] [--plot] [--no-gnss] [--zero-noise] [--print-scenario]``: write a simulated drive directory."""
 
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", action="store_true", help="also write OUT/simulation.png (track, outages, side slip)")
     p.add_argument("--no-gnss", action="store_true", help="no GNSS observables (IMU, wheels, GL/YRS only)")
     p.add_argument("--zero-noise", action="store_true", help="no random sensor errors (self-consistency checks)")
+    p.add_argument("--print-scenario", action="store_true",
+                   help="print the scenario as TOML (a starting point for --scenario FILE.toml) and exit")
 
 
 def slip_peaks_deg(drive) -> list[tuple[str, float]]:
@@ -36,8 +38,13 @@ def slip_peaks_deg(drive) -> list[tuple[str, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vehnav.sim.simulate import simulate
+    from vehnav.sim.simulate import resolve_scenario, simulate
 
+    if args.print_scenario:
+        from vehnav.sim.scenario import scenario_to_toml
+
+        print(scenario_to_toml(resolve_scenario(args.scenario)), end="")
+        return 0
     t0 = time.perf_counter()
     res = simulate(args.out, args.scenario, seed=args.seed, duration_s=args.duration_s, gnss=not args.no_gnss,
                    zero_noise=args.zero_noise)

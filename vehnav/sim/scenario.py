@@ -5,7 +5,7 @@ A scenario TOML (``vehnav simulate OUT --scenario my.toml``)::
 
     [scenario]
     name = "circle"
-    start_utc = "2010-07-01T16:00:00"     # GPS time scale; must lie in the nav file's day
+    start_gps_time = "2010-07-01T16:00:00" # calendar date in the GPS time scale, inside the nav file's day
     lat_deg = 51.08
     lon_deg = -114.13
     h_m = 1100.0
@@ -89,7 +89,7 @@ class Phase:
 class Scenario:
     name: str
     phases: list[Phase]
-    start_utc: str = "2010-07-01T16:00:00"
+    start_gps_time: str = "2010-07-01T16:00:00"
     lat_deg: float = 51.08
     lon_deg: float = -114.13
     h_m: float = 1100.0
@@ -100,7 +100,7 @@ class Scenario:
 
     @property
     def t0_gps_s(self) -> float:
-        return gpstime.t_gps_s_from_datetime(_dt.datetime.fromisoformat(self.start_utc))
+        return gpstime.t_gps_s_from_datetime(_dt.datetime.fromisoformat(self.start_gps_time))
 
     @property
     def duration_s(self) -> float:
@@ -296,6 +296,23 @@ def _from_dict(cls, d: dict, where: str):
         raise ScenarioError(f"{where}: {exc}") from None
 
 
+def scenario_to_toml(sc: Scenario) -> str:
+    """TOML text of a scenario (the inverse of `scenario_from_toml`; defaults left out)."""
+    import tomli_w
+
+    head = {f.name: getattr(sc, f.name) for f in fields(Scenario) if f.name != "phases"}
+    default = Phase(duration_s=0.0)
+    phases = []
+    for p in sc.phases:
+        d = {}
+        for f in fields(Phase):
+            v = getattr(p, f.name)
+            if f.name == "duration_s" or v != getattr(default, f.name):
+                d[f.name] = [list(x) for x in v] if f.name == "pulses" else v
+        phases.append(d)
+    return tomli_w.dumps({"scenario": head, "phase": phases})
+
+
 def scenario_from_toml(path: str | Path) -> Scenario:
     path = Path(path)
     try:
@@ -304,6 +321,9 @@ def scenario_from_toml(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: {exc}") from None
     head = dict(raw.get("scenario", {}))
     phases = [_from_dict(Phase, ph, f"{path} [[phase]] #{i + 1}") for i, ph in enumerate(raw.get("phase", []))]
+    for i, ph in enumerate(phases):
+        if not (isinstance(ph.duration_s, (int, float)) and ph.duration_s > 0):
+            raise ScenarioError(f"{path} [[phase]] #{i + 1}: duration_s must be a positive number of seconds")
     if not phases:
         raise ScenarioError(f"{path}: no [[phase]] tables")
     head.setdefault("name", path.stem)

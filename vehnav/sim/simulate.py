@@ -120,6 +120,9 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
 
     t_ep = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.rover_rate_hz)
     t_base = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.base_rate_hz)
+    if not eph.available(eph.sats, np.full(len(eph.sats), t_ep[0])).any():
+        raise ValueError(f"the drive starts at GPS second {t_ep[0]:.0f}, outside the broadcast ephemeris {nav}; "
+                         "set the scenario's start_gps_time inside 2010-07-01")
     rover = simulate_receiver("ROVER", eph, t_ep, rover_pos, cfg.gnss, rngs[0], model, True, base_r_e)
     base = simulate_receiver("BASE", eph, t_base, base_pos, cfg.gnss, rngs[1], dataclasses.replace(
         model, slips_flagged=0, slips_unflagged=0), False, base_r_e, sats=rover.sats)
