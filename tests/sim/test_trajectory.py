@@ -60,3 +60,13 @@ def test_side_slip_peaks_in_the_four_outages(paper_built):
     # the first outage starts at rest: the vehicle moves off inside the window
     t0 = b.outages_rel_s[0][0]
     assert ss["speed_mps"][np.searchsorted(t, t0)] == 0.0
+
+
+def test_a_drive_cut_inside_the_static_start_is_at_rest():
+    from vehnav.sim.library import paper_scenario
+    from vehnav.sim.scenario import build
+
+    b = build(paper_scenario(), duration_s=30.0)
+    k = b.trajectory.kinematics(np.linspace(0.0, 30.0, 7))
+    assert np.all(k.v_e == 0.0) and np.all(k.w_eb_b == 0.0) and np.all(k.r_e == k.r_e[0])
+    assert b.outages_rel_s == []

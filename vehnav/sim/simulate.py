@@ -236,6 +236,17 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
                            "wheels_fl_fr_rl_rr": [[float(x) for x in g.lever_b(c)]
                                                   for c in g.wheel_centres_v(b.params)]},
         "gnss": cal_gnss,
+        "truth_csv_extras": {
+            "beta_rear_rad": "side slip of the rear-axle centre, atan2(v_x, v_y) in v (eq (11)'s beta_r; + = moving right)",
+            "beta_front_rad": "the same at the front-axle centre (relative to the vehicle axis, not the wheel)",
+            "beta_cg_rad": "the same at the CG",
+            "speed_mps": "ground speed of the CG",
+            "steer_rad": "front-wheel steering angle, + = left",
+            "mu": "surface friction under the vehicle",
+            "kappa_front": "longitudinal slip ratio of each front wheel", "kappa_rear": "of each rear wheel",
+            "acc_bias_*_mps2, gyro_bias_*_radps": "IMU Gauss-Markov biases (value of the sample ending here)",
+            "gl1_bias_mps2, gl2_bias_mps2, yrs_bias_radps": "GL/YRS biases (20 Hz process, linear in between)",
+        },
     }
     (out / "truth.toml").write_text(tomli_w.dumps(cal), encoding="utf-8")
     return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)

@@ -76,12 +76,14 @@ class Trajectory:
         self.r_ref_e = r_e[0].copy()
         y = np.hstack([r_e - self.r_ref_e, rpa])
         moving = np.any(y != y[0], axis=1)
-        if not moving.any():
-            raise ValueError("the trajectory never moves; a static drive needs no spline")
+        self._static = y[0].copy()
+        if not moving.any():             # at rest throughout
+            self.t_on_s = self.t_end_s + 1.0
+            self._spl = None
+            return
         i_on = max(int(np.argmax(moving)) - 1, 0)      # last static knot
         end_static = not np.any(y[-3:] != y[-1])
         self.t_on_s = float(t_s[i_on])
-        self._static = y[0].copy()
         zero = np.zeros(6)
         bc_end = [(1, zero), (2, zero)] if end_static else [(3, zero), (4, zero)]
         self._spl: BSpline = make_interp_spline(t_s[i_on:], y[i_on:], k=5, bc_type=([(1, zero), (2, zero)], bc_end))
@@ -91,6 +93,8 @@ class Trajectory:
         t = np.asarray(t, float)
         if np.any(t < self.t0_s - 1e-9) or np.any(t > self.t_end_s + 1e-9):
             raise ValueError(f"time outside the trajectory [{self.t0_s}, {self.t_end_s}]")
+        if self._spl is None:
+            return np.broadcast_to(self._static if nu == 0 else np.zeros(6), t.shape + (6,)).copy()
         spl = self._spl if nu == 0 else self._d[nu - 1]
         out = spl(np.maximum(t, self.t_on_s))
         static = t < self.t_on_s
