@@ -245,7 +245,9 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
             "mu": "surface friction under the vehicle",
             "kappa_front": "longitudinal slip ratio of each front wheel", "kappa_rear": "of each rear wheel",
             "acc_bias_*_mps2, gyro_bias_*_radps": "IMU Gauss-Markov biases (value of the sample ending here)",
-            "gl1_bias_mps2, gl2_bias_mps2, yrs_bias_radps": "GL/YRS biases (20 Hz process, linear in between)",
+            "gl1_bias_mps2, gl2_bias_mps2, yrs_bias_radps": "GL/YRS sensor biases (20 Hz process, linear in "
+                                                              "between); eq (5)'s b_GL1, b_GL2 on f_x, f_y are "
+                                                              "(b1 + b2) cos45 and (b2 - b1) cos45 by eq (4)",
         },
     }
     (out / "truth.toml").write_text(tomli_w.dumps(cal), encoding="utf-8")
