@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vehnav import frames
+from vehnav.config import paper_config
 from vehnav.io.drive_dir import read_drive
 from vehnav.sim.simulate import simulate
 
@@ -46,6 +47,15 @@ def _w_eb_b(truth, idx):
     return Rotation.from_matrix(dR).as_rotvec() / h[:, None]
 
 
+def _interval_mean(x_rows, idx, n_sub):
+    """Trapezoid mean of per-truth-row values over rows idx - n_sub .. idx, i.e. over the
+    sample's interval (t - dt, t] (the sample convention of imu, wheels and glyrs)."""
+    w = np.ones(n_sub + 1)
+    w[[0, -1]] = 0.5
+    w /= n_sub
+    return sum(w[m] * x_rows[idx - n_sub + m] for m in range(n_sub + 1))
+
+
 def test_drive_reads_back_and_has_no_calibration_truth(sim_dir, drive, cal):
     cfg = drive.config
     assert drive.imu.t_gps_s.size == int(DURATION_S * 100)
@@ -61,68 +71,118 @@ def test_drive_reads_back_and_has_no_calibration_truth(sim_dir, drive, cal):
     assert 1590 * 604800 + 4 * 86400 <= drive.imu.t_gps_s[0] < 1590 * 604800 + 5 * 86400
 
 
-def test_wheel_speeds_agree_with_truth_within_noise(drive, cal):
+def _instant(x_rows, idx, n_sub):
+    """The value at the sample stamp (for showing that the samples are *not* instantaneous)."""
+    return x_rows[idx]
+
+
+def wheel_residuals(drive, cal, window=_interval_mean):
+    """Per wheel: measured - (1 + e) * rolling speed from truth.csv (moving samples), and
+    the measurements where the truth is exactly at rest."""
     tr, w = drive.truth, drive.wheels
-    idx = _truth_at(tr, w.t_gps_s)[1:-1]
-    meas = w.speed_mps[1:-1]
+    rows = np.arange(1, tr.t_gps_s.size - 1)
     R_v_b = frames.misalignment_dcm(*np.radians(cal["wheels"]["b_to_v_deg"]))
-    w_b = _w_eb_b(tr, idx)
-    R_b_e = np.swapaxes(tr.R_e_b[idx], 1, 2)
+    w_b = _w_eb_b(tr, rows)
+    v_b = np.einsum("nji,nj->ni", tr.R_e_b[rows], tr.v_e[rows])
     e = cal["wheels"]["radius_scale_error"]
-    delta = tr.extras["steer_rad"][idx]
-    sigma = drive.config.wheels.sigma_mps
+    delta = tr.extras["steer_rad"][rows]
+    idx = _truth_at(tr, w.t_gps_s)
+    keep = (idx >= 6) & (idx <= tr.t_gps_s.size - 2)   # interval inside the differentiable rows
+    idx, meas = idx[keep] - 1, w.speed_mps[keep]        # -1: index into `rows`
+    out = []
     for i, lever in enumerate(cal["lever_arms_b_m"]["wheels_fl_fr_rl_rr"]):
-        v_b = np.einsum("nij,nj->ni", R_b_e, tr.v_e[idx]) + np.cross(w_b, lever)
-        v_v = v_b @ R_v_b.T
-        kappa = tr.extras["kappa_front" if i < 2 else "kappa_rear"][idx]
+        v_v = (v_b + np.cross(w_b, lever)) @ R_v_b.T
+        kappa = tr.extras["kappa_front" if i < 2 else "kappa_rear"][rows]
         if i < 2:
-            roll = (-np.sin(delta) * v_v[:, 0] + np.cos(delta) * v_v[:, 1]) * (1 + kappa)
+            roll_rows = (-np.sin(delta) * v_v[:, 0] + np.cos(delta) * v_v[:, 1]) * (1 + kappa)
         else:
-            roll = v_v[:, 1] * (1 + kappa)
+            roll_rows = v_v[:, 1] * (1 + kappa)
+        roll = window(roll_rows, idx, 5)
         moving = roll > 0.5
-        res = meas[moving, i] - (1 + e) * roll[moving]
+        out.append((meas[moving, i] - (1 + e) * roll[moving], meas[np.abs(roll) < 1e-9, i]))
+    return out, meas
+
+
+def glyrs_residuals(drive, cal, window=_interval_mean):
+    """GL1, GL2, YRS: measured - bias (truth.csv) - value from truth.csv (eqs (2)(4))."""
+    tr, g = drive.truth, drive.glyrs
+    dt = 0.01
+    rows = np.arange(1, tr.t_gps_s.size - 1)
+    lever = np.asarray(cal["lever_arms_b_m"]["glyrs"])
+    R = tr.R_e_b
+    r_p = tr.r_e + R @ lever                       # GL/YRS point at every truth row
+    a_p = (r_p[rows + 1] - 2 * r_p[rows] + r_p[rows - 1]) / dt**2
+    v_p = (r_p[rows + 1] - r_p[rows - 1]) / (2 * dt)
+    om = frames.OMEGA_IE_E
+    rp = r_p[rows]
+    f_e = a_p + 2 * np.cross(om, v_p) + np.cross(om, np.cross(om, rp)) - frames.gravitation_e(rp)
+    R_gy_b = frames.misalignment_dcm(*np.radians(cal["glyrs"]["b_to_gy_deg"]))
+    f_gy = np.einsum("ij,njk,nk->ni", R_gy_b, np.swapaxes(R[rows], 1, 2), f_e)
+    gl1_rows = (f_gy[:, 0] - f_gy[:, 1]) * np.cos(np.pi / 4)          # eq (4) inverted
+    gl2_rows = (f_gy[:, 0] + f_gy[:, 1]) * np.cos(np.pi / 4)
+    w_ib_b = np.einsum("nji,j->ni", R[rows], om) + _w_eb_b(tr, rows)
+    yrs_rows = (w_ib_b @ R_gy_b.T)[:, 2]
+    idx = _truth_at(tr, g.t_gps_s)
+    keep = (idx >= 6) & (idx <= tr.t_gps_s.size - 2)
+    i_r = idx[keep] - 1
+    spec = drive.config.glyrs
+    out = {}
+    for name, meas, rows_val, bias, sigma in (
+            ("GL1", g.gl1_mps2[keep], gl1_rows, tr.extras["gl1_bias_mps2"][idx[keep]], spec.gl1_sigma_mps2),
+            ("GL2", g.gl2_mps2[keep], gl2_rows, tr.extras["gl2_bias_mps2"][idx[keep]], spec.gl2_sigma_mps2),
+            ("YRS", g.yaw_rate_radps[keep], yrs_rows, tr.extras["yrs_bias_radps"][idx[keep]], spec.yrs_sigma_radps)):
+        out[name] = (meas - window(rows_val, i_r, 5) - bias, sigma)
+    return out, gl1_rows
+
+
+def test_wheel_speeds_agree_with_truth_within_noise(drive, cal):
+    sigma = drive.config.wheels.sigma_mps
+    q = cal["wheels"]["quantum_mps"]
+    sigma_q = np.sqrt(sigma**2 + q**2 / 12)     # white noise plus rounding to the CAN quantum
+    per_wheel, meas = wheel_residuals(drive, cal)
+    for i, (res, at_rest) in enumerate(per_wheel):
         n = res.size
         print(f"wheel {i}: residual mean {res.mean():+.4f} m/s, sigma {res.std():.4f} m/s (n={n})")
         assert n > 3000
-        q = cal["wheels"]["quantum_mps"]
-        sigma_q = np.sqrt(sigma**2 + q**2 / 12)     # white noise plus rounding to the CAN quantum
         assert abs(res.mean()) < 4 * sigma_q / np.sqrt(n)
         assert abs(res.std() / sigma_q - 1.0) < 4 / np.sqrt(2 * n)
-        # exactly zero at rest
-        assert np.all(meas[np.abs(roll) < 1e-9, i] == 0.0)
+        assert at_rest.size > 1500 and np.all(at_rest == 0.0)     # exactly zero at rest
     assert np.sum(np.all(meas == 0.0, axis=1)) > 1500      # the static start
 
 
 def test_glyrs_agree_with_truth_within_noise(drive, cal):
-    tr, g = drive.truth, drive.glyrs
-    idx = _truth_at(tr, g.t_gps_s)[1:-1]
-    dt = 0.01
-    lever = np.asarray(cal["lever_arms_b_m"]["glyrs"])
-    R = tr.R_e_b
-    r_p = tr.r_e + R @ lever                       # GL/YRS point at every truth row
-    a_p = (r_p[idx + 1] - 2 * r_p[idx] + r_p[idx - 1]) / dt**2
-    v_p = (r_p[idx + 1] - r_p[idx - 1]) / (2 * dt)
-    om = frames.OMEGA_IE_E
-    f_e = a_p + 2 * np.cross(om, v_p) + np.cross(om, np.cross(om, r_p[idx])) - frames.gravitation_e(r_p[idx])
-    R_gy_b = frames.misalignment_dcm(*np.radians(cal["glyrs"]["b_to_gy_deg"]))
-    f_gy = np.einsum("ij,njk,nk->ni", R_gy_b, np.swapaxes(R[idx], 1, 2), f_e)
-    gl1 = (f_gy[:, 0] - f_gy[:, 1]) * np.cos(np.pi / 4)          # eq (4) inverted
-    gl2 = (f_gy[:, 0] + f_gy[:, 1]) * np.cos(np.pi / 4)
-    w_ib_b = np.einsum("nji,j->ni", R[idx], om) + _w_eb_b(tr, idx)
-    yrs = (w_ib_b @ R_gy_b.T)[:, 2]
-    spec = drive.config.glyrs
-    sl = slice(1, -1)
-    for name, meas, true, bias, sigma in (
-            ("GL1", g.gl1_mps2[sl], gl1, tr.extras["gl1_bias_mps2"][idx], spec.gl1_sigma_mps2),
-            ("GL2", g.gl2_mps2[sl], gl2, tr.extras["gl2_bias_mps2"][idx], spec.gl2_sigma_mps2),
-            ("YRS", g.yaw_rate_radps[sl], yrs, tr.extras["yrs_bias_radps"][idx], spec.yrs_sigma_radps)):
-        res = meas - true - bias
-        n = res.size
-        print(f"{name}: residual mean {res.mean():+.5f}, sigma {res.std():.5f} (Table 1: {sigma:.5f}), n={n}")
-        assert abs(res.mean()) < 4 * sigma / np.sqrt(n)
-        assert abs(res.std() / sigma - 1.0) < 4 / np.sqrt(2 * n)
+    res, gl1_rows = glyrs_residuals(drive, cal)
+    for name, (r, sigma) in res.items():
+        n = r.size
+        print(f"{name}: residual mean {r.mean():+.5f}, sigma {r.std():.5f} (Table 1: {sigma:.5f}), n={n}")
+        assert abs(r.mean()) < 4 * sigma / np.sqrt(n)
+        assert abs(r.std() / sigma - 1.0) < 4 / np.sqrt(2 * n)
     # the GL really sense the manoeuvres (lateral force during the launch slide)
-    assert np.abs(gl1).max() > 1.5
+    assert np.abs(gl1_rows).max() > 1.5
+
+
+def test_zero_noise_wheels_and_glyrs_are_exact_interval_averages(tmp_path):
+    """Without noise the residuals are only the quantum (wheels) and the finite differences of
+    the 100 Hz truth; the same data read as instantaneous samples is visibly off (25 ms)."""
+    simulate(tmp_path, "paper", seed=0, duration_s=150.0, gnss=False, zero_noise=True)
+    d = read_drive(tmp_path)
+    cal = tomllib.loads((tmp_path / "truth.toml").read_text())
+    q = cal["wheels"]["quantum_mps"]
+    avg, _ = wheel_residuals(d, cal)
+    inst, _ = wheel_residuals(d, cal, window=_instant)
+    for i, ((ra, _), (ri, _)) in enumerate(zip(avg, inst)):
+        print(f"wheel {i} zero noise: max |res| {np.abs(ra).max():.5f} m/s (as instantaneous {np.abs(ri).max():.4f})")
+        assert np.abs(ra).max() < 0.5 * q + 1e-3
+        assert np.abs(ri).max() > 10 * np.abs(ra).max()
+    avg, _ = glyrs_residuals(d, cal)
+    inst, _ = glyrs_residuals(d, cal, window=_instant)
+    table1 = paper_config().glyrs
+    for name, sigma in (("GL1", table1.gl1_sigma_mps2), ("GL2", table1.gl2_sigma_mps2), ("YRS", table1.yrs_sigma_radps)):
+        ra, ri = np.abs(avg[name][0]).max(), np.abs(inst[name][0]).max()
+        print(f"{name} zero noise: max |res| {ra:.2e} (as instantaneous {ri:.2e}; Table 1 sigma {sigma:.3f})")
+        # the test's own truth (second differences of 100 Hz positions over bumps) is good to ~5e-3
+        assert ra < 0.1 * sigma
+        assert ri > 10 * ra
 
 
 def _dd_setup(sim_dir, drive):

@@ -44,10 +44,10 @@ def test_circle_and_figure_eight_turn_as_scripted():
 
 def test_stop_and_go_wheels_read_zero_at_every_stop():
     b = build(SCENARIOS["stop_and_go"]())
-    t = np.arange(0.0, b.dyn.t_s[-1], 0.05)
+    t = np.arange(1, int(b.dyn.t_s[-1] / 0.05) + 1) * 0.05     # intervals (t - 0.05, t]
     meas, rolling = wheel_speeds(b, t, paper_config().wheels, np.random.default_rng(0))
     speed = np.interp(t, b.dyn.t_s, b.dyn.u_mps)
-    stopped = speed == 0.0
+    stopped = (speed == 0.0) & (np.interp(t - 0.05, b.dyn.t_s, b.dyn.u_mps) == 0.0)
     starts = np.flatnonzero(stopped[1:] & ~stopped[:-1])
     assert starts.size == 4                     # four stops after the static start
     assert np.all(meas[stopped] == 0.0)

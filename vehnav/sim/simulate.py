@@ -185,10 +185,11 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     err, wa, wg = imu_mod.imu_errors(rng_imu, cfg.imu, n_imu)
     acc, gyro = imu_mod.corrupt(f_b, w_b, err, wa, wg)
     # wheels and GL/YRS at 20 Hz
-    t_veh = np.arange(0, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
+    # wheels and GL/YRS: averages over (t - dt, t], first sample at dt (as the IMU)
+    t_veh = np.arange(1, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
     wheel_model = vs.WheelErrorModel()
     wheels, _ = vs.wheel_speeds(b, t_veh, cfg.wheels, rng_wheel, wheel_model)
-    t_gl = np.arange(0, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
+    t_gl = np.arange(1, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
     gl_meas, _, gl_err = vs.glyrs(b, t_gl, cfg.glyrs, rng_gl)
     # truth at the IMU rate, with the bias trajectories
     t_truth = np.arange(0, n_imu + 1) * dt
@@ -245,6 +246,7 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
             "mu": "surface friction under the vehicle",
             "kappa_front": "longitudinal slip ratio of each front wheel", "kappa_rear": "of each rear wheel",
             "acc_bias_*_mps2, gyro_bias_*_radps": "IMU Gauss-Markov biases (value of the sample ending here)",
+            "sample convention": "imu, wheels and glyrs samples stamped t are averages over (t - dt, t]",
             "gl1_bias_mps2, gl2_bias_mps2, yrs_bias_radps": "GL/YRS sensor biases (20 Hz process, linear in "
                                                               "between); eq (5)'s b_GL1, b_GL2 on f_x, f_y are "
                                                               "(b1 + b2) cos45 and (b2 - b1) cos45 by eq (4)",

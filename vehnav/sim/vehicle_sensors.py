@@ -3,8 +3,10 @@ sensor, and the true side-slip angles.
 
 Everything here is computed from the same smooth IMU truth (`Trajectory`) plus the true
 mounting (eq (1) b->v, eq (2) b->GY) and lever arms, so the streams are consistent with
-the IMU and with each other. Samples are instantaneous at their epochs (the automotive
-sensors are sampled, not integrated).
+the IMU and with each other. Like the IMU's, each wheel and GL/YRS sample stamped ``t``
+is the average over ``(t - dt, t]`` (wheel speeds: pulses counted over the interval;
+GL/YRS: anti-alias averaging), the convention of `vehnav.models` (eq (16) integrates
+interval averages); computed by Gauss-Legendre quadrature of the smooth truth.
 """
 
 from __future__ import annotations
@@ -62,11 +64,21 @@ class WheelErrorModel:
     min_speed_mps: float = 0.15
 
 
-def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Generator,
-                 model: WheelErrorModel = WheelErrorModel()):
-    """Measured (FL, FR, RL, RR) wheel speeds [m/s] and the true rolling speeds.
+def interval_average(func, t_end_s, dt_s: float, n_nodes: int = 3) -> np.ndarray:
+    """Average of ``func(t) -> (m, k)`` over ``(t - dt, t]`` for each ``t`` (Gauss-Legendre;
+    3 nodes are exact for polynomials to degree 5: ample over 50 ms of the smooth truth)."""
+    x, w = np.polynomial.legendre.leggauss(n_nodes)
+    te = np.asarray(t_end_s, float)
+    tn = (te[:, None] - 0.5 * dt_s) + (0.5 * dt_s) * x[None, :]
+    vals = np.asarray(func(tn.ravel()))
+    vals = vals.reshape(te.size, n_nodes, -1)
+    return 0.5 * np.einsum("j,njk->nk", w, vals)
 
-    Each wheel reads the rolling speed of its own centre: the component of the centre's
+
+def rolling_speeds(b: BuiltScenario, t_rel_s) -> np.ndarray:
+    """Instantaneous rolling speeds (FL, FR, RL, RR) [m/s] of the four wheels.
+
+    Each wheel's rolling speed is that of its own centre: the component of the centre's
     ground velocity along the wheel's heading (the front wheels turned by the steering
     angle), times ``1 + kappa`` (longitudinal slip from the tyre model). A laterally sliding
     wheel therefore reads less than the vehicle's speed; inner and outer wheels differ by
@@ -85,6 +97,16 @@ def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Gene
             rolling[:, i] = (-np.sin(delta) * v_v[:, 0] + np.cos(delta) * v_v[:, 1]) * (1.0 + kappa_f)
         else:
             rolling[:, i] = v_v[:, 1] * (1.0 + kappa_r)
+    return rolling
+
+
+def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Generator,
+                 model: WheelErrorModel = WheelErrorModel()):
+    """Measured (FL, FR, RL, RR) wheel speeds [m/s] at ``t_rel_s`` (uniform at
+    ``spec.rate_hz``) and the true interval-average rolling speeds: radius scale error,
+    white noise ``spec.sigma_mps``, quantization, exactly zero below ``min_speed_mps``."""
+    dt = 1.0 / spec.rate_hz
+    rolling = interval_average(lambda tq: rolling_speeds(b, tq), t_rel_s, dt)
     noise = spec.sigma_mps * rng.standard_normal(rolling.shape)
     meas = np.round(((1.0 + model.radius_scale_error) * rolling + noise) / model.quantum_mps) * model.quantum_mps
     meas = np.where(np.abs(rolling) < model.min_speed_mps, 0.0, np.abs(meas))
@@ -119,11 +141,13 @@ class GlyrsErrors:
 
 
 def glyrs(b: BuiltScenario, t_rel_s, spec: GlyrsSpec, rng: np.random.Generator):
-    """Measured (GL1, GL2, YRS) at ``t_rel_s`` (uniform at ``spec.rate_hz``), and the truth."""
+    """Measured (GL1, GL2, YRS) at ``t_rel_s`` (uniform at ``spec.rate_hz``; interval
+    averages over ``(t - dt, t]``), the error-free values, and the bias processes."""
     t = np.asarray(t_rel_s, float)
-    f_gy, w_gy = glyrs_truth(b, t)
-    gl1, gl2 = gl_axes_from_fxy(f_gy[:, 0], f_gy[:, 1])
     dt = 1.0 / spec.rate_hz
+    avg = interval_average(lambda tq: np.hstack(glyrs_truth(b, tq)), t, dt)
+    f_gy, w_gy = avg[:, :3], avg[:, 3:]
+    gl1, gl2 = gl_axes_from_fxy(f_gy[:, 0], f_gy[:, 1])
     bgl = gauss_markov(rng, t.size, 2, dt, spec.gl_bias_sigma_mps2, spec.gl_bias_tau_s)
     byrs = gauss_markov(rng, t.size, 1, dt, spec.yrs_bias_sigma_radps, spec.yrs_bias_tau_s)[:, 0]
     meas = np.stack([gl1 + bgl[:, 0] + spec.gl1_sigma_mps2 * rng.standard_normal(t.size),
