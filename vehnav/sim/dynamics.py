@@ -223,7 +223,19 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     # steps of dt at low speed, where the regularized tyre model is stiff.
     fast = np.asarray(inputs.u_mps) >= FAST_MPS
     k = 0
-    inp = lambda q: (u[q], du[q], azr[q], rr[q], pul[q], mu[q], gr[q], bk[q])   # noqa: E731
+    inps = list(zip(u, du, azr, rr, pul, mu, gr, bk))
+    inp = inps.__getitem__
+    # at rest with constant inputs over a step: the state and outputs stay exactly the same
+    arr = np.column_stack([inputs.u_mps, inputs.du_mps2, inputs.az_ref_rad, inputs.yaw_rate_ref_radps,
+                           inputs.steer_pulse_rad, inputs.mu, inputs.grade, inputs.bank])
+    same = np.all(arr[:-1] == arr[1:], axis=1)
+    rest = (arr[:, 0] == 0.0) & (arr[:, 1] == 0.0)
+    hold = np.zeros(arr.shape[0], bool)
+    hold[:-2] = rest[:-2] & same[:-1] & same[1:]
+    hold = hold.tolist()
+    fast2 = np.zeros(arr.shape[0], bool)            # 2-knot step allowed from half-grid index i
+    fast2[:-4] = np.lib.stride_tricks.sliding_window_view(fast, 5).all(axis=1)
+    fast2 = fast2.tolist()
     a1, b1, c1, o = rhs(az, vl, r, *inp(0))
     while True:
         i = 2 * k
@@ -231,10 +243,10 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
         outs[k] = o
         if k == n - 1:
             break
-        if vl == 0.0 and r == 0.0 and inp(i) == inp(i + 1) == inp(i + 2) and u[i] == 0.0 and du[i] == 0.0:
-            k += 1      # at rest with constant inputs: the state and outputs stay exactly the same
+        if hold[i] and vl == 0.0 and r == 0.0:
+            k += 1
             continue
-        m = 2 if (k + 2 <= n - 1 and fast[i:i + 5].all()) else 1
+        m = 2 if (k + 2 <= n - 1 and fast2[i]) else 1
         h = m * dt
         h2, h6 = 0.5 * h, h / 6.0
         jm, je = i + m, i + 2 * m
