@@ -9,7 +9,6 @@ files are not written: the simulator copies the real broadcast file it used.
 
 from __future__ import annotations
 
-import datetime as _dt
 from pathlib import Path
 
 import numpy as np
