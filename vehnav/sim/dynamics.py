@@ -109,6 +109,7 @@ class DynamicsResult:
     alpha_front_rad: np.ndarray  # axle slip angles of the tyre model
     alpha_rear_rad: np.ndarray
     mu: np.ndarray
+    traction_use: np.ndarray     # max over axles of |F_x| / (mu F_z): > 1 would be infeasible
 
 
 def long_slip_ratio(fx_n, fz_n, mu, p: VehicleParams):
@@ -285,10 +286,11 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     lon = lon0_rad + _cumulative_integral(v_e / ((frames.A_M / w + h_m) * np.cos(lat)), tk)
     mu_k = inputs.mu[::2]
     # per wheel: half the axle force and load
+    use = np.maximum(np.abs(fxf) / (mu_k * fzf), np.abs(fxr) / (mu_k * fzr))
     kappa_f = long_slip_ratio(0.5 * fxf, 0.5 * fzf, mu_k, p)
     kappa_r = long_slip_ratio(0.5 * fxr, 0.5 * fzr, mu_k, p)
     return DynamicsResult(t_s=tk, lat_rad=lat, lon_rad=lon, az_rad=az_k,
                           u_mps=uk, v_left_mps=vl_k, yaw_rate_radps=states[:, 2],
                           steer_rad=delta, roll_susp_rad=roll, pitch_susp_rad=pitch,
                           kappa_front=kappa_f, kappa_rear=kappa_r, alpha_front_rad=alpha_f,
-                          alpha_rear_rad=alpha_r, mu=mu_k)
+                          alpha_rear_rad=alpha_r, mu=mu_k, traction_use=use)
