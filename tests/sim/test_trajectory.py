@@ -57,6 +57,13 @@ def test_side_slip_peaks_in_the_four_outages(paper_built):
     assert 5.5 <= peaks[1] <= 8.5
     assert peaks[2] < 1.0
     assert peaks[3] < 2.0
+    # physics, not paint: no axle ever transmits more than the road allows; in outage 1 the
+    # driver demands more than the grip (wheels spin) and the car lags its speed schedule
+    d = b.dyn
+    assert d.traction_use.max() <= 0.95 + 1e-12
+    o1 = (d.t_s >= b.outages_rel_s[0][0]) & (d.t_s <= b.outages_rel_s[0][1])
+    assert d.demand_use[o1].max() > 1.5 and d.lag_distance_m[-1] > 1.0
+    assert d.demand_use[~o1].max() < 0.9          # elsewhere the schedule is followed exactly
     # the first outage starts at rest: the vehicle moves off inside the window
     t0 = b.outages_rel_s[0][0]
     assert ss["speed_mps"][np.searchsorted(t, t0)] == 0.0

@@ -5,9 +5,12 @@ speed ``v_left`` positive to the left, yaw rate ``r`` positive counter-clockwise
 outputs are converted to the package's frames (v frame X right, Y forward, Z up; azimuth
 clockwise from north). The model:
 
-* longitudinal speed ``u(t)`` is prescribed by the driver's speed schedule; the traction or
-  braking force it needs follows from inverse dynamics (inertia, drag, rolling resistance,
-  grade) and is split rear-drive / 65:35 braking;
+* the driver follows a speed schedule ``u_ref(t)``: the longitudinal force it needs
+  (inertia, drag, rolling resistance, grade, plus catching up any lag) is split rear-drive /
+  65:35 braking, and each axle transmits at most 95 % of ``mu F_z`` (beyond 90 % the
+  wheels spin or lock, the force is smoothly capped); what is not transmitted slows the car
+  down against the schedule (state ``eu = u_ref - u``), so the acceleration is always what
+  the tyres can give; below 90 % use the car follows the schedule exactly;
 * lateral and yaw motion are integrated (RK4) from Pacejka-like axle forces
   ``F_y = eta D sin(C atan(B alpha - E (B alpha - atan(B alpha))))`` with ``D = mu F_z``
   (per-surface friction ``mu(s)``), longitudinal load transfer, and a friction ellipse
@@ -69,6 +72,7 @@ class VehicleParams:
     steer_heading_gain: float = 1.2          # rad of steer per rad of heading error
     steer_yaw_rate_gain_s: float = 0.25      # rad of steer per rad/s of yaw-rate error
     steer_slip_gain: float = 0.8             # counter-steer: rad of steer per rad of rear slip
+    speed_gain_per_s: float = 1.0            # how hard the driver catches up a speed lag
 
     @property
     def wheelbase_m(self) -> float:
@@ -109,7 +113,9 @@ class DynamicsResult:
     alpha_front_rad: np.ndarray  # axle slip angles of the tyre model
     alpha_rear_rad: np.ndarray
     mu: np.ndarray
-    traction_use: np.ndarray     # max over axles of |F_x| / (mu F_z): > 1 would be infeasible
+    traction_use: np.ndarray     # max over axles of |F_x| / (mu F_z) transmitted (<= 0.95)
+    demand_use: np.ndarray       # the same for the driver's demand (> 0.9: wheels spin or lock)
+    lag_distance_m: np.ndarray   # distance behind the speed schedule (traction-limited phases)
 
 
 def long_slip_ratio(fx_n, fz_n, mu, p: VehicleParams):
@@ -140,27 +146,45 @@ def _make_rhs(p: VehicleParams):
     mg = m * G0_MPS2
     two_pi = 2.0 * math.pi
 
-    def rhs(az, vl, r, u, du, az_ref, r_ref, pulse, mu, grade, bank):
+    ku = p.speed_gain_per_s
+
+    def sat(rho):
+        """Delivered / available force: the identity up to 0.9, smoothly capped at 0.95
+        (the wheels spin or lock beyond: sliding friction)."""
+        a = abs(rho)
+        if a <= 0.9:
+            return rho
+        v = 0.9 + 0.05 * tanh((a - 0.9) / 0.05)
+        return v if rho > 0.0 else -v
+
+    def rhs(az, vl, r, eu, u_ref, du_ref, az_ref, r_ref, pulse, mu, grade, bank):
+        u = u_ref - eu                  # eu: how far the car lags the driver's speed schedule
         ueff = sqrt(u * u + u02)
         gate = u * u / (u * u + 0.25)   # the driver steers only when moving
         err = rem(az - az_ref, two_pi)  # clockwise heading error -> steer left
         alpha_r = -atan2(vl - lr * r, ueff)
         dcmd = pulse + gate * (L * r_ref / ueff + kpsi * err + kr * (r_ref - r) - kb * alpha_r)
         delta = dmax * tanh(dcmd / dmax)
-        # longitudinal force for the prescribed speed: rear drive, 65:35 braking
-        fx = m * (du - vl * r) + cdrag * u * u + crr * tanh(u / 0.1) + mg * grade / sqrt(1.0 + grade * grade)
+        # the driver's longitudinal demand (schedule + catching up the lag): rear drive,
+        # 65:35 braking; each axle delivers at most 95 % of mu F_z
+        res = cdrag * u * u + crr * tanh(u / 0.1) + mg * grade / sqrt(1.0 + grade * grade)
+        fx = m * (du_ref + ku * eu - vl * r) + res
         if fx >= 0.0:
-            fxf, fxr = 0.0, fx
+            fxf_d, fxr_d = 0.0, fx
         else:
-            fxf, fxr = bshare * fx, (1.0 - bshare) * fx
-        ax = du - vl * r
-        fzf = m * (G0_MPS2 * lr - ax * hcg) / L
-        fzr = m * (G0_MPS2 * lf + ax * hcg) / L
+            fxf_d, fxr_d = bshare * fx, (1.0 - bshare) * fx
+        ax = du_ref + ku * eu - vl * r
+        # load transfer with the demanded acceleration, bounded by what the road can give
+        ax_l = min(max(ax, -mu * G0_MPS2), 0.5 * mu * G0_MPS2)
+        fzf = m * (G0_MPS2 * lr - ax_l * hcg) / L
+        fzr = m * (G0_MPS2 * lf + ax_l * hcg) / L
         alpha_f = delta - atan2(vl + lf * r, ueff)
         df, dr = mu * fzf, mu * fzr
-        qf, qr = fxf / df, fxr / dr
-        eta_f = sqrt(max(1.0 - qf * qf, 1e-4))   # friction ellipse
-        eta_r = sqrt(max(1.0 - qr * qr, 1e-4))
+        qf, qr = sat(fxf_d / df), sat(fxr_d / dr)
+        fxf, fxr = qf * df, qr * dr
+        excess = fx - fxf - fxr          # demanded but not transmitted (0 below 90 % use)
+        eta_f = sqrt(1.0 - qf * qf)      # friction ellipse
+        eta_r = sqrt(1.0 - qr * qr)
         ba = kf / (c * df) * alpha_f
         fyf = eta_f * df * sin(c * atan(ba - e * (ba - atan(ba))))
         ba = kr_ / (c * dr) * alpha_r
@@ -170,7 +194,10 @@ def _make_rhs(p: VehicleParams):
         # tyres hold it by static friction (faded in with the same gate as the steering)
         dvl = (fyb + fyr - gate * mg * sin(bank)) / m - u * r
         drr = (lf * fyb - lr * fyr) / iz
-        return -r, dvl, drr, (delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, dvl + u * r, ax)
+        deu = excess / m - ku * eu
+        demand_use = max(abs(fxf_d) / df, abs(fxr_d) / dr)
+        return -r, dvl, drr, deu, (delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, dvl + u * r, ax - excess / m,
+                                   demand_use)
 
     return rhs
 
@@ -216,8 +243,8 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
         inputs.u_mps, inputs.du_mps2, inputs.az_ref_rad, inputs.yaw_rate_ref_radps, inputs.steer_pulse_rad,
         inputs.mu, inputs.grade, inputs.bank))
     rhs = _make_rhs(p)
-    az, vl, r = az0_rad, 0.0, 0.0
-    states = np.empty((n, 3))
+    az, vl, r, eu = az0_rad, 0.0, 0.0, 0.0
+    states = np.empty((n, 4))
     outs = [None] * n
     # Knots every dt; RK4 steps of 2 dt where the vehicle is faster than FAST_MPS (the
     # tyre lag is then slow enough), the knot in between by cubic Hermite interpolation;
@@ -237,40 +264,45 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     fast2 = np.zeros(arr.shape[0], bool)            # 2-knot step allowed from half-grid index i
     fast2[:-4] = np.lib.stride_tricks.sliding_window_view(fast, 5).all(axis=1)
     fast2 = fast2.tolist()
-    a1, b1, c1, o = rhs(az, vl, r, *inp(0))
+    a1, b1, c1, d1, o = rhs(az, vl, r, eu, *inp(0))
     while True:
         i = 2 * k
-        states[k] = (az, vl, r)
+        states[k] = (az, vl, r, eu)
         outs[k] = o
         if k == n - 1:
             break
-        if hold[i] and vl == 0.0 and r == 0.0:
+        if hold[i] and vl == 0.0 and r == 0.0 and eu == 0.0:
             k += 1
             continue
         m = 2 if (k + 2 <= n - 1 and fast2[i]) else 1
         h = m * dt
         h2, h6 = 0.5 * h, h / 6.0
         jm, je = i + m, i + 2 * m
-        a2, b2, c2, _ = rhs(az + h2 * a1, vl + h2 * b1, r + h2 * c1, *inp(jm))
-        a3, b3, c3, _ = rhs(az + h2 * a2, vl + h2 * b2, r + h2 * c2, *inp(jm))
-        a4, b4, c4, _ = rhs(az + h * a3, vl + h * b3, r + h * c3, *inp(je))
+        a2, b2, c2, d2, _ = rhs(az + h2 * a1, vl + h2 * b1, r + h2 * c1, eu + h2 * d1, *inp(jm))
+        a3, b3, c3, d3, _ = rhs(az + h2 * a2, vl + h2 * b2, r + h2 * c2, eu + h2 * d2, *inp(jm))
+        a4, b4, c4, d4, _ = rhs(az + h * a3, vl + h * b3, r + h * c3, eu + h * d3, *inp(je))
         az1 = az + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         vl1 = vl + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         r1 = r + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-        e1, f1, g1, o1 = rhs(az1, vl1, r1, *inp(je))
+        eu1 = eu + h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        if abs(eu1) < 1e-12:
+            eu1 = 0.0        # the lag has been caught up (flushed, so that stops are exact)
+        e1, f1, g1, q1, o1 = rhs(az1, vl1, r1, eu1, *inp(je))
         if m == 2:
             # cubic Hermite at the midpoint: (x0 + x1)/2 + h/8 (x0' - x1')
             azm = 0.5 * (az + az1) + 0.125 * h * (a1 - e1)
             vlm = 0.5 * (vl + vl1) + 0.125 * h * (b1 - f1)
             rm = 0.5 * (r + r1) + 0.125 * h * (c1 - g1)
-            states[k + 1] = (azm, vlm, rm)
-            outs[k + 1] = rhs(azm, vlm, rm, *inp(i + 2))[3]
-        az, vl, r, a1, b1, c1, o = az1, vl1, r1, e1, f1, g1, o1
+            eum = 0.5 * (eu + eu1) + 0.125 * h * (d1 - q1) if (eu or eu1) else 0.0
+            states[k + 1] = (azm, vlm, rm, eum)
+            outs[k + 1] = rhs(azm, vlm, rm, eum, *inp(i + 2))[4]
+        az, vl, r, eu, a1, b1, c1, d1, o = az1, vl1, r1, eu1, e1, f1, g1, q1, o1
         k += m
     tk = t[::2]
     outs = np.asarray(outs)
-    delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, ay_left, ax = outs.T
-    uk = inputs.u_mps[::2].copy()
+    delta, fxf, fxr, fzf, fzr, alpha_f, alpha_r, ay_left, ax, demand_use = outs.T
+    lag = states[:, 3]
+    uk = inputs.u_mps[::2] - lag
     az_k, vl_k = states[:, 0], states[:, 1]
     # suspension: roll right-side-down in a left-acceleration, nose up when accelerating
     roll = _second_order(tk, ay_left, p.roll_gain_rad_per_mps2, p.roll_freq_hz, p.roll_damping)
@@ -287,10 +319,13 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     mu_k = inputs.mu[::2]
     # per wheel: half the axle force and load
     use = np.maximum(np.abs(fxf) / (mu_k * fzf), np.abs(fxr) / (mu_k * fzr))
+    # distance behind the driver's schedule (the road is laid out along the schedule's s)
+    lag_dist = _cumulative_integral(lag, tk) if np.any(lag) else np.zeros(n)
     kappa_f = long_slip_ratio(0.5 * fxf, 0.5 * fzf, mu_k, p)
     kappa_r = long_slip_ratio(0.5 * fxr, 0.5 * fzr, mu_k, p)
     return DynamicsResult(t_s=tk, lat_rad=lat, lon_rad=lon, az_rad=az_k,
                           u_mps=uk, v_left_mps=vl_k, yaw_rate_radps=states[:, 2],
                           steer_rad=delta, roll_susp_rad=roll, pitch_susp_rad=pitch,
                           kappa_front=kappa_f, kappa_rear=kappa_r, alpha_front_rad=alpha_f,
-                          alpha_rear_rad=alpha_r, mu=mu_k, traction_use=use)
+                          alpha_rear_rad=alpha_r, mu=mu_k, traction_use=use, demand_use=demand_use,
+                          lag_distance_m=lag_dist)

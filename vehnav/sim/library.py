@@ -3,8 +3,10 @@
 `paper_scenario` reproduces the four GNSS-outage situations of the paper (Table 2, Figs 7-15):
 
 1. from standstill on a low-friction lot (mu 0.3, rough parking spot: grade and bank),
-   a hard launch heading south with a turn: the rear axle loses grip under traction
-   (friction ellipse) and slides out, rear side slip ~20 deg;
+   a full-throttle launch heading south with a turn: the rear wheels spin (traction
+   saturates at 95 % of mu F_z, the car accelerates at what the road allows), the rear
+   axle keeps ~30 % of its lateral grip (friction ellipse) and slides out, rear side slip
+   ~21 deg;
 2. high dynamics on a wet road (mu 0.55): acceleration, braking, a hill crest, bumps, a
    sharp turn and a counter-turn; rear slip ~7 deg;
 3. a straight westward cruise on dry asphalt, slip < 1 deg;
@@ -25,10 +27,12 @@ def paper_scenario() -> Scenario:
     phases = [
         # static alignment on a rough low-friction lot, facing south
         P(100.0, label="static", outage_at_s=93.0, outage_label="outage 1: launch with ~20 deg slip"),
-        # outage 1: launch south with a turn on mu 0.3 -> rear slides out (~20 deg)
-        P(30.0, speed_mps=10.0, ramp_s=11.0, turn_deg=55.0, turn_at_s=2.0, turn_s=6.0, bank_deg=0.0,
+        # outage 1: full-throttle launch south with a turn on mu 0.3: the rear wheels spin
+        # (the driver demands ~3x the grip), the rear axle keeps ~30 % of its lateral grip
+        # (friction ellipse) and slides out (~21 deg)
+        P(30.0, speed_mps=10.0, ramp_s=7.5, turn_deg=80.0, turn_at_s=2.0, turn_s=7.0, bank_deg=0.0,
           grade_pct=0.0, bumps=2, bump_height_m=0.02, roll_bumps_deg=1.0, label="S1 launch"),
-        P(40.0, speed_mps=15.0, mu=0.9, turn_deg=-145.0, turn_at_s=10.0, turn_s=20.0, label="to east"),
+        P(40.0, speed_mps=15.0, mu=0.9, turn_deg=-170.0, turn_at_s=10.0, turn_s=20.0, label="to east"),
         P(90.0, grade_pct=3.0, bank_deg=1.0, bumps=4, bump_height_m=0.02, turn_deg=20.0, turn_at_s=20.0,
           turn_s=30.0, label="cruise east, hills"),
         P(20.0, turn_deg=-20.0, grade_pct=0.0, bank_deg=0.0, speed_mps=14.0, label="line up"),

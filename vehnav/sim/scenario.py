@@ -268,7 +268,7 @@ def build(sc: Scenario, rate_hz: float = 100.0, params: VehicleParams | None = N
                           grade=road.slope(s_half), bank=road.roll(s_half))
     lat0, lon0 = sc.lat_deg * _DEG, sc.lon_deg * _DEG
     dyn = integrate(p, inputs, lat0, lon0, sc.azimuth_deg * _DEG, sc.h_m)
-    s_k = s_half[::2]
+    s_k = s_half[::2] - dyn.lag_distance_m      # distance actually travelled
     # CG: height follows the road; v-frame attitude = road (grade, bank, bumps) + suspension
     h_cg = sc.h_m + road.height(s_k) + p.cg_height_m
     roll_v = road.roll(s_k) + dyn.roll_susp_rad
