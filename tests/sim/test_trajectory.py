@@ -34,7 +34,7 @@ def test_static_prefix_is_exactly_at_rest(paper_start):
     # rough parking spot: the vehicle is pitched and rolled
     rpa = frames.rpa_from_R_e_b(k.R_e_b[0], k.r_e[0])
     assert abs(np.degrees(rpa[0])) > 1.0 and abs(np.degrees(rpa[1])) > 0.5
-    assert abs(np.degrees(rpa[2]) - 180.0) < 5.0     # facing south
+    assert abs(np.degrees(rpa[2]) - 140.0) < 5.0     # facing south-east (the launch turns south-west)
 
 
 def test_side_slip_peaks_in_the_four_outages(paper_built):

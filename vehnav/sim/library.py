@@ -25,14 +25,14 @@ OUTAGE_S = 40.0
 def paper_scenario() -> Scenario:
     P = Phase
     phases = [
-        # static alignment on a rough low-friction lot, facing south
+        # static alignment on a rough low-friction lot, facing south-east
         P(100.0, label="static", outage_at_s=93.0, outage_label="outage 1: launch with ~20 deg slip"),
         # outage 1: full-throttle launch south with a turn on mu 0.3: the rear wheels spin
         # (the driver demands ~3x the grip), the rear axle keeps ~30 % of its lateral grip
         # (friction ellipse) and slides out (~21 deg)
         P(30.0, speed_mps=10.0, ramp_s=7.5, turn_deg=80.0, turn_at_s=2.0, turn_s=7.0, bank_deg=0.0,
           grade_pct=0.0, bumps=2, bump_height_m=0.02, roll_bumps_deg=1.0, label="S1 launch"),
-        P(40.0, speed_mps=15.0, mu=0.9, turn_deg=-170.0, turn_at_s=10.0, turn_s=20.0, label="to east"),
+        P(40.0, speed_mps=15.0, mu=0.9, turn_deg=-130.0, turn_at_s=10.0, turn_s=20.0, label="to east"),
         P(90.0, grade_pct=3.0, bank_deg=1.0, bumps=4, bump_height_m=0.02, turn_deg=20.0, turn_at_s=20.0,
           turn_s=30.0, label="cruise east, hills"),
         P(20.0, turn_deg=-20.0, grade_pct=0.0, bank_deg=0.0, speed_mps=14.0, label="line up"),
@@ -63,7 +63,8 @@ def paper_scenario() -> Scenario:
         P(25.0, speed_mps=0.0, ramp_s=20.0, grade_pct=0.0, label="stop"),
         P(70.0, label="static end"),
     ]
-    return Scenario(name="paper", phases=phases, azimuth_deg=180.0, mu=0.3, grade_pct=-1.5, bank_deg=2.0)
+    # parked facing south-east: the launch turns through south to south-west
+    return Scenario(name="paper", phases=phases, azimuth_deg=140.0, mu=0.3, grade_pct=-1.5, bank_deg=2.0)
 
 
 def straight_scenario() -> Scenario:
