@@ -27,7 +27,7 @@ import numpy as np
 from vehnav.config import ImuSpec
 from vehnav.sim.trajectory import Trajectory, angular_rate_ib_b, specific_force_b
 
-GAUSS_NODES = 6
+GAUSS_NODES = 4          # exact for polynomials to degree 7; ample over 10 ms of the smooth truth
 
 
 def ideal_imu(traj: Trajectory, t_s: np.ndarray, dt_s: float):
