@@ -38,6 +38,10 @@ from vehnav import frames
 
 G0_MPS2 = 9.80665
 FAST_MPS = 2.0
+CRUISE_MPS = 8.0
+# cubic Hermite basis (h00, h10, h01, h11) at theta = 1/4, 1/2, 3/4
+_HERMITE_QUARTERS = tuple((2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t, -2 * t**3 + 3 * t**2, t**3 - t**2)
+                          for t in (0.25, 0.5, 0.75))
 
 
 @dataclass(frozen=True)
@@ -264,6 +268,9 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
     fast2 = np.zeros(arr.shape[0], bool)            # 2-knot step allowed from half-grid index i
     fast2[:-4] = np.lib.stride_tricks.sliding_window_view(fast, 5).all(axis=1)
     fast2 = fast2.tolist()
+    fast4 = np.zeros(arr.shape[0], bool)            # 4-knot step (40 ms) at cruising speed
+    fast4[:-8] = np.lib.stride_tricks.sliding_window_view(np.asarray(inputs.u_mps) >= CRUISE_MPS, 9).all(axis=1)
+    fast4 = fast4.tolist()
     a1, b1, c1, d1, o = rhs(az, vl, r, eu, *inp(0))
     while True:
         i = 2 * k
@@ -274,7 +281,12 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
         if hold[i] and vl == 0.0 and r == 0.0 and eu == 0.0:
             k += 1
             continue
-        m = 2 if (k + 2 <= n - 1 and fast2[i]) else 1
+        if k + 4 <= n - 1 and fast4[i] and eu == 0.0 and o[9] < 0.8:
+            m = 4
+        elif k + 2 <= n - 1 and fast2[i]:
+            m = 2
+        else:
+            m = 1
         h = m * dt
         h2, h6 = 0.5 * h, h / 6.0
         jm, je = i + m, i + 2 * m
@@ -296,6 +308,13 @@ def integrate(p: VehicleParams, inputs: DriverInputs, lat0_rad: float, lon0_rad:
             eum = 0.5 * (eu + eu1) + 0.125 * h * (d1 - q1) if (eu or eu1) else 0.0
             states[k + 1] = (azm, vlm, rm, eum)
             outs[k + 1] = rhs(azm, vlm, rm, eum, *inp(i + 2))[4]
+        elif m == 4:
+            # cubic Hermite at the quarter points; outputs (smooth forces, angles) linear
+            for q, (w0, w1, w2, w3) in enumerate(_HERMITE_QUARTERS, start=1):
+                states[k + q] = (w0 * az + w2 * az1 + h * (w1 * a1 + w3 * e1),
+                                 w0 * vl + w2 * vl1 + h * (w1 * b1 + w3 * f1),
+                                 w0 * r + w2 * r1 + h * (w1 * c1 + w3 * g1), 0.0)
+                outs[k + q] = tuple(x0 + 0.25 * q * (x1 - x0) for x0, x1 in zip(o, o1))
         az, vl, r, eu, a1, b1, c1, d1, o = az1, vl1, r1, eu1, e1, f1, g1, q1, o1
         k += m
     tk = t[::2]
