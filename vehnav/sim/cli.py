@@ -28,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def slip_peaks_deg(drive) -> list[tuple[str, float]]:
     """Peak |beta_rear| [deg] inside each outage window (samples with speed > 1 m/s)."""
     tr = drive.truth
-    beta = np.degrees(np.abs(tr.extras["beta_rear_rad"]))
+    beta = np.degrees(np.abs(tr.extras["side_slip_rear_rad"]))
     moving = tr.extras["speed_mps"] > 1.0
     out = []
     for o in drive.config.outages:

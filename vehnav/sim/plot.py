@@ -23,7 +23,7 @@ def plot_drive(drive: Drive, path: str | Path) -> Path:
         raise ValueError("the drive has no truth to plot")
     t_rel = tr.t_gps_s - tr.t_gps_s[0]
     enu = frames.ecef_to_enu(tr.r_e, frames.ecef_to_llh(tr.r_e[0]))
-    beta = np.degrees(tr.extras["beta_rear_rad"]) if "beta_rear_rad" in tr.extras else np.zeros_like(t_rel)
+    beta = np.degrees(tr.extras["side_slip_rear_rad"]) if "side_slip_rear_rad" in tr.extras else np.zeros_like(t_rel)
     speed = tr.extras.get("speed_mps", np.linalg.norm(tr.v_e, axis=1))
     beta = np.where(speed > 1.0, beta, np.nan)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1, 1.4]})

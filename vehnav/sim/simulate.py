@@ -89,7 +89,7 @@ def _truth_stream(b: BuiltScenario, t_rel: np.ndarray, extras: dict) -> Truth:
     kin = b.trajectory.kinematics(t_rel)
     ss = vs.side_slip(b, t_rel)
     d = b.dyn
-    ex = {"beta_rear_rad": ss["rear"], "beta_front_rad": ss["front"], "beta_cg_rad": ss["cg"],
+    ex = {"side_slip_rear_rad": ss["rear"], "side_slip_front_rad": ss["front"], "side_slip_cg_rad": ss["cg"],
           "speed_mps": ss["speed_mps"], "steer_rad": np.interp(t_rel, d.t_s, d.steer_rad),
           "mu": np.interp(t_rel, d.t_s, d.mu), "kappa_front": np.interp(t_rel, d.t_s, d.kappa_front),
           "kappa_rear": np.interp(t_rel, d.t_s, d.kappa_rear)}
@@ -238,9 +238,9 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
                                                   for c in g.wheel_centres_v(b.params)]},
         "gnss": cal_gnss,
         "truth_csv_extras": {
-            "beta_rear_rad": "side slip of the rear-axle centre, atan2(v_x, v_y) in v (eq (11)'s beta_r; + = moving right)",
-            "beta_front_rad": "the same at the front-axle centre (relative to the vehicle axis, not the wheel)",
-            "beta_cg_rad": "the same at the CG",
+            "side_slip_rear_rad": "side slip of the rear-axle centre, atan2(v_x, v_y) in v (eq (11)'s beta_r; + = moving right)",
+            "side_slip_front_rad": "the same at the front-axle centre (relative to the vehicle axis, not the wheel)",
+            "side_slip_cg_rad": "the same at the CG",
             "speed_mps": "ground speed of the CG",
             "steer_rad": "front-wheel steering angle, + = left",
             "mu": "surface friction under the vehicle",
