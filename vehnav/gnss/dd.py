@@ -22,6 +22,20 @@ at both receivers, same arc, no slip), so that DD ambiguities do not churn; when
 lost the new highest is chosen and ``DDEpoch.ref_changed`` is set. SD ambiguities (per
 satellite arc, ``DDEpoch.arc``) are unaffected by a reference change.
 
+Millisecond timing jumps: the satellites are placed with the pseudorange
+(``t_tx = t_stamp - P/c - dt_sv``, ``ephemeris``), exact when the pseudorange and the
+stamp refer to the same clock reading. Clock-steering receivers break that by whole
+milliseconds: the GSI Trimble stations shipped with the project have stamps with
+millisecond jitter (``...:30.004``) and, measured, the DD phase misfit then jumps by
+``range-rate_DD x 1 ms`` (~0.5 m, exactly 1.000 ms) at some stamp changes. With
+``repair_ms_jumps`` each epoch's between-epoch change of the DD phase misfit is fitted
+(rover displacement + one timing change, both frequencies, satellites whose arcs
+continue); a change within 0.2 ms of a nonzero whole millisecond that, rounded, leaves < 5 cm RMS
+is a timing jump: it is
+accumulated, logged, and the rover's satellites of the following epochs are placed with
+the corrected reading ``t_stamp + c``. ``DDEpoch.timing_shift_s`` records ``c``; the
+first epoch is taken as correct (a constant whole-ms offset there would remain).
+
 Epoch matching: each rover epoch takes the nearest base epoch within ``max_dt_s``; each
 receiver's satellite positions are computed at its own epoch (pseudorange-based transmit
 time, see ``ephemeris``), so millisecond clock-steering offsets between the receivers
@@ -37,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vehnav.gnss.ephemeris import Ephemerides, transmit_time_and_position
+from vehnav.gnss.ephemeris import Ephemerides, geometric_range_m, transmit_time_and_position
 from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
 from vehnav.gnss.spp import elevation_rad, spp_epoch
 from vehnav.io.rinex import ObsData
@@ -61,6 +75,7 @@ class DDConfig:
     sigma_code_zenith_m: float = 0.3
     sigma_doppler_zenith_hz: float = 0.1
     max_dt_s: float = 0.1
+    repair_ms_jumps: bool = True
 
 
 @dataclass(frozen=True)
@@ -80,6 +95,7 @@ class DDEpoch:
     r_sat_rover_e_tx: np.ndarray        # (n, 3) ECEF frame of t_tx (what GTSAM factors take)
     r_sat_base_e_tx: np.ndarray
     v_sat_rover_e_tx: np.ndarray
+    timing_shift_s: float               # rover reading correction c (whole ms jumps)
     wavelength_m: dict                  # freq -> lambda
     phase_rover_m: dict                 # freq -> (n,) undifferenced, metres
     phase_base_m: dict
@@ -121,10 +137,13 @@ def _code(obs: ObsData, freq: str) -> np.ndarray:
     return out
 
 
-def _sat_geometry(obs: ObsData, eph: Ephemerides, rows, r_rx_e, report, who):
-    """Vectorized satellite states for all (epoch row, sat) with code and ephemeris."""
+def _sat_geometry(obs: ObsData, eph: Ephemerides, rows, r_rx_e, report, who, shift_s=None):
+    """Vectorized satellite states for all (epoch row, sat) with code and ephemeris; the
+    clock reading of each row is its stamp plus ``shift_s`` (whole-ms jump repair)."""
     p = _code(obs, "L1")[rows]                       # (k, s)
     t = obs.t_gps_s[rows][:, None] * np.ones(obs.sats.size)
+    if shift_s is not None:
+        t = t + np.asarray(shift_s, float)[:, None]
     sat = np.broadcast_to(obs.sats, p.shape)
     have = np.isfinite(p)
     avail = np.zeros_like(have)
@@ -132,9 +151,10 @@ def _sat_geometry(obs: ObsData, eph: Ephemerides, rows, r_rx_e, report, who):
     for j, s in enumerate(obs.sats):
         n_bad = int((have[:, j] & ~avail[:, j]).sum())
         if n_bad:
-            log.warning("%s: %s excluded at %d epochs: no healthy ephemeris in %s",
-                        obs.path, s, n_bad, eph.path)
-            report[f"{who}: {s} no ephemeris"] = n_bad
+            if shift_s is None:
+                log.warning("%s: %s excluded at %d epochs: no healthy ephemeris in %s",
+                            obs.path, s, n_bad, eph.path)
+                report[f"{who}: {s} no ephemeris"] = n_bad
     r = np.full(p.shape + (3,), np.nan)
     v = np.full(p.shape + (3,), np.nan)
     el = np.full(p.shape, np.nan)
@@ -145,6 +165,79 @@ def _sat_geometry(obs: ObsData, eph: Ephemerides, rows, r_rx_e, report, who):
         r[avail], v[avail] = sol.r_sat_e_tx, sol.v_sat_e_tx
         el[avail] = elevation_rad(sol.r_sat_e_rx, rr[avail])
     return r, v, el
+
+
+def _dgps(rs_r, rs_b, r0_e, r_base_e, co_r, co_b, use, n_iter=3):
+    """Code-DD rover position of one epoch (metre level; for the timing fit only)."""
+    r = np.asarray(r0_e, float).copy()
+    j = np.flatnonzero(use)
+    if j.size < 5:
+        return r
+    code_sd = co_r[j] - co_b[j]
+    rho_b = geometric_range_m(rs_b[j], r_base_e)
+    for _ in range(n_iter):
+        los = rs_r[j] - r
+        u = los / np.linalg.norm(los, axis=1, keepdims=True)
+        mis = code_sd - (geometric_range_m(rs_r[j], r) - rho_b)
+        A = -(u[1:] - u[0])
+        dx = np.linalg.lstsq(A, mis[1:] - mis[0], rcond=None)[0]
+        r = r + dx
+    return r
+
+
+def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usable, ar, ab,
+                  t_s):
+    """Accumulated whole-millisecond rover timing corrections per matched epoch [s]."""
+    n_ep = rs_r.shape[0]
+    c = np.zeros(n_ep)
+    f0 = next(iter(co_r))
+    # a metre-level rover position matters: the LOS turns ~3e-3 rad in 30 s, so an SPP
+    # error of tens of metres would leak into the between-epoch change
+    r_rov = np.array([_dgps(rs_r[k], rs_b[k], r_rov[k], r_base_e, co_r[f0][k], co_b[f0][k],
+                            usable[k]) for k in range(n_ep)])
+    prev_mis = None
+
+    def misfit(k, r_e):
+        return {f: (ph_r[f][k] - ph_b[f][k]) - (geometric_range_m(rs_r[k], r_e)
+                                                - geometric_range_m(rs_b[k], r_base_e))
+                for f in ph_r}
+
+    for k in range(n_ep):
+        # both epochs about the same rover point, so SPP noise does not enter the change
+        mis = misfit(k, r_rov[k])
+        prev_mis = misfit(k - 1, r_rov[k]) if k else None
+        c[k] = c[k - 1] if k else 0.0
+        if prev_mis is not None:
+            j = np.flatnonzero(usable[k] & usable[k - 1] & (ar[k] == ar[k - 1]) & (ab[k] == ab[k - 1]))
+            if j.size >= 5:
+                los = rs_r[k, j] - r_rov[k]
+                u = los / np.linalg.norm(los, axis=1, keepdims=True)
+                rdot = np.sum(vs_r[k, j] * u, axis=1)
+                A1 = np.c_[-(u[1:] - u[0]), rdot[1:] - rdot[0]]
+                ys, As = [], []
+                for f in mis:
+                    td = mis[f][j] - prev_mis[f][j]
+                    ys.append(td[1:] - td[0])
+                    As.append(A1)
+                A, yv = np.vstack(As), np.concatenate(ys)
+                x = np.linalg.lstsq(A, yv, rcond=None)[0]
+                d_s = x[3]
+                n_ms = np.round(d_s / 1e-3)
+                # whole ms, with the displacement fixed at the fitted value, must explain
+                # the change to a few centimetres
+                x_int = np.r_[x[:3], n_ms * 1e-3]
+                rms_int = float(np.sqrt(np.mean((yv - A @ x_int) ** 2)))
+                if n_ms != 0 and abs(d_s - n_ms * 1e-3) < 2e-4 and rms_int < 0.05:
+                    c[k] = c[k - 1] + n_ms * 1e-3
+                    log.info("t_gps_s=%.3f: receiver timing jump of %+d ms (fit %.4f ms, "
+                             "residual RMS %.3f m): rover satellites re-placed", t_s[k],
+                             int(n_ms), d_s * 1e3, rms_int)
+                elif abs(d_s) > 3e-4:
+                    log.warning("t_gps_s=%.3f: between-epoch DD timing misfit %.3f ms "
+                                "(whole-ms residual RMS %.3f m, %d satellites) is not a whole "
+                                "millisecond: left uncorrected", t_s[k], d_s * 1e3, rms_int,
+                                j.size)
+    return c
 
 
 def rover_positions_spp(rover: ObsData, eph: Ephemerides, r0_e=None) -> np.ndarray:
@@ -220,6 +313,14 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
     mask_ok = (el_r >= config.mask_rad) & (el_b >= config.mask_rad)
     arc_ok = (ar >= 0) & (ab >= 0)
     usable = geo_ok & obs_ok & mask_ok & arc_ok
+    shift = np.zeros(ir.size)
+    if config.repair_ms_jumps:
+        shift = _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usable,
+                              ar, ab, rover.t_gps_s[ir])
+        if np.any(shift):
+            rs2, vs2, _ = _sat_geometry(rover, eph, ir, r_rov, report, "rover", shift)
+            rs_r, vs_r = rs2[:, cr], vs2[:, cr]
+            report["ms timing jumps repaired"] = int(np.count_nonzero(np.diff(np.r_[0.0, shift])))
     combined: dict = {}
     epochs = []
     ref = None
@@ -273,6 +374,7 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             arc=arc_ids[order], D=D, elev_rover_rad=el_r[k, uo], elev_base_rad=el_b[k, uo],
             r_sat_rover_e_tx=rs_r[k, uo], r_sat_base_e_tx=rs_b[k, uo],
             v_sat_rover_e_tx=vs_r[k, uo], wavelength_m=dict(lam),
+            timing_shift_s=float(shift[k]),
             phase_rover_m={f: ph_r[f][k, uo] for f in config.freqs},
             phase_base_m={f: ph_b[f][k, uo] for f in config.freqs},
             code_rover_m={f: co_r[f][k, uo] for f in config.freqs},
