@@ -30,8 +30,8 @@ millisecond jitter (``...:30.004``) and, measured, the DD phase misfit then jump
 ``range-rate_DD x 1 ms`` (~0.5 m, exactly 1.000 ms) at some stamp changes. With
 ``repair_ms_jumps`` each epoch's between-epoch change of the DD phase misfit is fitted
 (rover displacement + one timing change, both frequencies, satellites whose arcs
-continue); a change within 0.2 ms of a nonzero whole millisecond that, rounded, leaves < 5 cm RMS
-is a timing jump: it is
+continue); a nonzero whole millisecond (-3..3) that leaves < 3 cm RMS and a third of
+the misfit without it is a timing jump: it is
 accumulated, logged, and the rover's satellites of the following epochs are placed with
 the corrected reading ``t_stamp + c``. ``DDEpoch.timing_shift_s`` records ``c``; the
 first epoch is taken as correct (a constant whole-ms offset there would remain).
@@ -220,23 +220,22 @@ def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usa
                     ys.append(td[1:] - td[0])
                     As.append(A1)
                 A, yv = np.vstack(As), np.concatenate(ys)
-                x = np.linalg.lstsq(A, yv, rcond=None)[0]
-                d_s = x[3]
-                n_ms = np.round(d_s / 1e-3)
-                # whole ms, with the displacement fixed at the fitted value, must explain
-                # the change to a few centimetres
-                x_int = np.r_[x[:3], n_ms * 1e-3]
-                rms_int = float(np.sqrt(np.mean((yv - A @ x_int) ** 2)))
-                if n_ms != 0 and abs(d_s - n_ms * 1e-3) < 2e-4 and rms_int < 0.05:
-                    c[k] = c[k - 1] + n_ms * 1e-3
-                    log.info("t_gps_s=%.3f: receiver timing jump of %+d ms (fit %.4f ms, "
-                             "residual RMS %.3f m): rover satellites re-placed", t_s[k],
-                             int(n_ms), d_s * 1e3, rms_int)
-                elif abs(d_s) > 3e-4:
-                    log.warning("t_gps_s=%.3f: between-epoch DD timing misfit %.3f ms "
-                                "(whole-ms residual RMS %.3f m, %d satellites) is not a whole "
-                                "millisecond: left uncorrected", t_s[k], d_s * 1e3, rms_int,
-                                j.size)
+                # whole-ms candidates, the displacement re-fitted for each
+                rms = {}
+                for n in range(-3, 4):
+                    yn = yv - A[:, 3] * n * 1e-3
+                    x = np.linalg.lstsq(A[:, :3], yn, rcond=None)[0]
+                    rms[n] = float(np.sqrt(np.mean((yn - A[:, :3] @ x) ** 2)))
+                best = min(rms, key=rms.get)
+                if best != 0 and rms[best] < 0.03 and rms[0] > 3.0 * rms[best]:
+                    c[k] = c[k - 1] + best * 1e-3
+                    log.info("t_gps_s=%.3f: receiver timing jump of %+d ms (misfit RMS %.3f m, "
+                             "%.3f m without): rover satellites re-placed", t_s[k], best,
+                             rms[best], rms[0])
+                elif rms[best] >= 0.03:
+                    log.warning("t_gps_s=%.3f: between-epoch DD phase change not explained by "
+                                "a whole-ms timing jump (best %+d ms, RMS %.3f m, %d satellites): "
+                                "left uncorrected", t_s[k], best, rms[best], j.size)
     return c
 
 

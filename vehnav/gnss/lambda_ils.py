@@ -158,7 +158,7 @@ class IlsResult:
     ratio: float              # q_second / q_best
 
 
-def ils(a_hat, Q, m: int = 2) -> IlsResult:
+def ils(a_hat, Q, m: int = 2, _reduced=None) -> IlsResult:
     """Integer least-squares solution (LAMBDA reduction + MLAMBDA search).
 
     Integer parts are removed before the search (``a_hat - round(a_hat)``) for
@@ -167,7 +167,7 @@ def ils(a_hat, Q, m: int = 2) -> IlsResult:
     a_hat = np.asarray(a_hat, dtype=float)
     Q = 0.5 * (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T)
     shift = np.round(a_hat)
-    Z, L, d = reduction(Q)
+    Z, L, d = reduction(Q) if _reduced is None else _reduced
     z_hat = Z.T @ (a_hat - shift)
     cz, q = search(z_hat, L, d, m=max(m, 2))
     Zinv_T = np.round(np.linalg.inv(Z.T))
@@ -212,8 +212,8 @@ def resolve(a_hat, Q, ratio_threshold: float = 3.0, p0: float = 0.995, min_fixed
     empty = FixResult(False, 0, 0.0, np.zeros((n, 0), int), np.zeros(0, int), None, 0.0)
     if n < 1:
         return empty
-    full = ils(a_hat, Q)
     Z, L, d = reduction(Q)
+    full = ils(a_hat, Q, _reduced=(Z, L, d))
     sr_full = bootstrap_success_rate(d)
     if full.ratio >= ratio_threshold:
         return FixResult(True, n, full.ratio, np.eye(n, dtype=np.int64), full.best, full.best,

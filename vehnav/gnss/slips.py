@@ -17,7 +17,7 @@ code serves a real-time estimator):
 3. **Doppler-predicted phase** (any single frequency with Doppler): ``L_k`` predicted
    as ``L_{k-1} - (D_{k-1} + D_k)/2 dt`` (RINEX sign: range rate ``= -lambda D``);
    trapezoid error grows as ``dt^3`` so the test runs only for ``dt <= doppler_max_dt_s``.
-4. **Gap**: more than ``max_gap_s`` since the satellite's previous tested epoch starts a
+4. **Gap**: more than ``max_gap_s`` since the satellite's previous phase epoch starts a
    new arc (nothing can vouch for continuity across it).
 
 Epochs that no test covers (single frequency, no Doppler, no LLI slip) keep the arc but
@@ -43,9 +43,9 @@ log = logging.getLogger(__name__)
 class SlipConfig:
     use_lli: bool = True
     gf_window: int = 5
-    gf_min_m: float = 0.03
+    gf_min_m: float = 0.035
     gf_k_sigma: float = 4.0
-    gf_init_sigma_m: float = 0.01
+    gf_init_sigma_m: float = 0.0125
     gf_max_m: float = 0.15
     doppler_threshold_cyc: float = 0.5
     doppler_max_dt_s: float = 2.0
@@ -100,7 +100,6 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
         gf_v: list = []
         gf_res: list = []
         last_k = None           # previous epoch with L1 phase in this arc
-        last_tested_t = None
         n_untested = 0
 
         def new_arc(k, test, stat, thr):
@@ -119,7 +118,7 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
                 continue
             if cur < 0:
                 new_arc(k, "", 0.0, 0.0)
-                last_k, last_tested_t = k, t[k]
+                last_k = k
                 arc[k, j] = cur
                 if np.isfinite(gf_all[k, j]):
                     gf_t, gf_v = [t[k]], [gf_all[k, j]]
@@ -130,7 +129,7 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
             if config.use_lli and (lli & 1):
                 new_arc(k, "lli", float(lli), 1.0)
                 slipped = True
-            gap = t[k] - last_tested_t
+            gap = t[k] - t[last_k]
             if not slipped and gap > max_gap:
                 new_arc(k, "gap", gap, max_gap)
                 slipped = True
@@ -162,8 +161,6 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
                     gf_res.append(r)
             if not slipped and not tested:
                 n_untested += 1
-            if slipped or tested:
-                last_tested_t = t[k]
             arc[k, j] = cur
             last_k = k
             if np.isfinite(gf_all[k, j]):

@@ -1,0 +1,112 @@
+"""GNSS-only RTK on the real short baseline, on exact synthetic DDs, and its CLI entry."""
+
+import argparse
+import csv
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vehnav.gnss import rtk
+from vehnav.gnss.ephemeris import geometric_range_m
+
+DATA = Path("/work/shared/data/rinex")
+ROVER, BASE, NAV = (DATA / "07590920.05o", DATA / "30400920.05o", DATA / "07590920.05n")
+
+
+@pytest.fixture(scope="module")
+def run():
+    return rtk.solve_files(ROVER, BASE, NAV)
+
+
+def test_static_fix_on_real_baseline(run):
+    st = run.static
+    assert st.status == "fixed" and st.n_fixed == st.n_amb == 12
+    assert st.ratio > 10.0
+    assert st.rms_phase_fixed_m < 0.008          # mm-level phase residuals once fixed
+    assert np.linalg.norm(st.r_float_e - st.r_fixed_e) < 0.05
+    # the header APPROX POSITION of 0759 is within a few decimetres of the fix
+    assert np.linalg.norm(st.r_fixed_e - np.array([-3976219.5082, 3382372.5671, 3652512.9849])) < 0.3
+    assert run.summary["baseline_m"] == pytest.approx(3335.39, abs=0.05)
+
+
+def test_kinematic_fix_rate_and_scatter(run):
+    s = run.summary
+    assert s["kin_epochs"] == 120
+    assert s["kin_fix_rate"] >= 0.95
+    assert s["kin_fixed_horiz_rms_m"] < 0.02
+    assert s["kin_fixed_up_rms_m"] < 0.04
+
+
+def test_gtsam_dd_phase_factor_agrees_at_the_fix(run):
+    """The DDEpoch outputs fed to GTSAM's factor give mm errors at the fixed solution."""
+    gtsam = pytest.importorskip("gtsam")
+    st = run.static
+    ep = run.series.epochs[60]
+    key = gtsam.symbol("x", 0)
+    v = gtsam.Values()
+    v.insert(key, gtsam.Pose3(gtsam.Rot3(), st.r_fixed_e))
+    lam = ep.wavelength_m["L1"]
+    sd = ep.phase_rover_m["L1"] - ep.phase_base_m["L1"]
+    rr = (geometric_range_m(ep.r_sat_rover_e_tx, st.r_fixed_e)
+          - geometric_range_m(ep.r_sat_base_e_tx, run.r_base_e))
+    errs = []
+    for i in range(1, ep.all_sats.size):
+        # integer DD ambiguity from the fix (ref minus target), as SD keys N_ref=0, N_tgt=-n
+        n = round(((sd[0] - sd[i]) - (rr[0] - rr[i])) / lam)
+        ka, kb = gtsam.symbol("a", 0), gtsam.symbol("b", i)
+        v2 = gtsam.Values(v)
+        v2.insert(ka, 0.0)
+        v2.insert(kb, float(-n))
+        f = gtsam.DoubleDifferenceCarrierPhaseFactorArm(
+            key, ka, kb, ep.phase_rover_m["L1"][0], ep.phase_base_m["L1"][0],
+            ep.phase_rover_m["L1"][i], ep.phase_base_m["L1"][i], ep.r_sat_rover_e_tx[0],
+            ep.r_sat_rover_e_tx[i], ep.r_sat_base_e_tx[0], ep.r_sat_base_e_tx[i], run.r_base_e,
+            lam, np.zeros(3), gtsam.noiseModel.Isotropic.Sigma(1, 0.003))
+        errs.append(f.unwhitenedError(v2)[0])
+    assert np.max(np.abs(errs)) < 0.02
+
+
+def test_static_recovers_exact_synthetic_integers(run):
+    """DDs generated from the model itself: the fix is exact, every ambiguity right."""
+    rng = np.random.default_rng(4)
+    r_true = run.static.r_fixed_e + np.array([0.31, -0.12, 0.05])
+    cfg = rtk.RtkConfig()
+    n_sd = {}
+    eps = []
+    for ep in run.series.epochs:
+        m = rtk._Model(ep, run.r_base_e, r_true, cfg)
+        rho = (geometric_range_m(ep.r_sat_rover_e_tx, r_true) + m.trop_r
+               - geometric_range_m(ep.r_sat_base_e_tx, run.r_base_e) - m.trop_b)
+        ph, co, phr, zero = {}, {}, {}, {}
+        for f in cfg.dd.freqs:
+            N = np.array([n_sd.setdefault((int(a), f), int(rng.integers(-10**6, 10**6)))
+                          for a in ep.arc])
+            ph[f] = ep.D @ (rho + ep.wavelength_m[f] * N) + 0.002 * rng.standard_normal(ep.sats.size)
+            co[f] = ep.D @ rho + 0.3 * rng.standard_normal(ep.sats.size)
+            phr[f] = ep.wavelength_m[f] * N          # code-phase prior guess: exact SD
+            zero[f] = np.zeros(ep.arc.size)
+        eps.append(dataclasses.replace(ep, dd_phase_m=ph, dd_code_m=co, phase_rover_m=phr,
+                                       phase_base_m=zero, code_rover_m=zero, code_base_m=zero))
+    series = dataclasses.replace(run.series, epochs=eps)
+    st = rtk.solve_static(series, run.r_base_e, r_true + np.array([4.0, -3.0, 2.0]), cfg)
+    assert st.status == "fixed" and st.n_fixed == st.n_amb
+    assert np.linalg.norm(st.r_fixed_e - r_true) < 0.003
+    for ((arc, f), (piv, _)), val in st.fixed_dd.items():
+        assert val == n_sd[(piv, f)] - n_sd[(arc, f)]
+
+
+def test_cli_run_prints_and_writes_csv(tmp_path, capsys):
+    p = argparse.ArgumentParser()
+    rtk.add_arguments(p)
+    out = tmp_path / "sol.csv"
+    args = p.parse_args(["--rover", str(ROVER), "--base", str(BASE), "--nav", str(NAV),
+                         "--rtk-mode", "kinematic", "--out", str(out)])
+    assert rtk.run(args) == 0
+    text = capsys.readouterr().out
+    assert "kinematic: 120 epochs" in text and "fix rate" in text
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 120
+    assert set(rows[0]) >= {"t_gps_s", "x_m", "lat_deg", "status", "ratio", "n_fixed"}
+    assert sum(r["status"] in ("fixed", "partial") for r in rows) >= 114
