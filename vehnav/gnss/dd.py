@@ -30,8 +30,10 @@ millisecond jitter (``...:30.004``) and, measured, the DD phase misfit then jump
 ``range-rate_DD x 1 ms`` (~0.5 m, exactly 1.000 ms) at some stamp changes. With
 ``repair_ms_jumps`` each epoch's between-epoch change of the DD phase misfit is fitted
 (rover displacement + one timing change, both frequencies, satellites whose arcs
-continue); a nonzero whole millisecond (-3..3) that leaves < 3 cm RMS and a third of
-the misfit without it is a timing jump: it is
+continue) at the epochs where a receiver's millisecond stamp changed (only there: the
+jumps come with the stamps); the whole millisecond (-3..3) that fits best is a timing jump if it is
+nonzero, leaves < 3 cm RMS and under a third of the misfit without it; an undecidable
+change is logged as a warning and left uncorrected: it is
 accumulated, logged, and the rover's satellites of the following epochs are placed with
 the corrected reading ``t_stamp + c``. ``DDEpoch.timing_shift_s`` records ``c``; the
 first epoch is taken as correct (a constant whole-ms offset there would remain).
@@ -180,16 +182,28 @@ def _dgps(rs_r, rs_b, r0_e, r_base_e, co_r, co_b, use, n_iter=3):
         u = los / np.linalg.norm(los, axis=1, keepdims=True)
         mis = code_sd - (geometric_range_m(rs_r[j], r) - rho_b)
         A = -(u[1:] - u[0])
-        dx = np.linalg.lstsq(A, mis[1:] - mis[0], rcond=None)[0]
+        dx = np.linalg.solve(A.T @ A, A.T @ (mis[1:] - mis[0]))
         r = r + dx
+        if dx @ dx < 1e-4:
+            break
     return r
 
 
+def _stamp_ms(t_gps_s):
+    """Millisecond part of epoch stamps off the 10 ms grid (integers; 0 on the grid)."""
+    t = np.asarray(t_gps_s, float)
+    off = np.round((t - np.round(t, 2)) * 1e3)
+    return np.where(np.abs(off) <= 5, off, 0).astype(int)
+
+
 def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usable, ar, ab,
-                  t_s):
-    """Accumulated whole-millisecond rover timing corrections per matched epoch [s]."""
+                  t_s, stamp_change):
+    """Accumulated whole-millisecond rover timing corrections per matched epoch [s];
+    jumps are looked for only where a receiver's millisecond stamp changed."""
     n_ep = rs_r.shape[0]
     c = np.zeros(n_ep)
+    if not np.any(stamp_change):
+        return c
     f0 = next(iter(co_r))
     # a metre-level rover position matters: the LOS turns ~3e-3 rad in 30 s, so an SPP
     # error of tens of metres would leak into the between-epoch change
@@ -207,7 +221,7 @@ def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usa
         mis = misfit(k, r_rov[k])
         prev_mis = misfit(k - 1, r_rov[k]) if k else None
         c[k] = c[k - 1] if k else 0.0
-        if prev_mis is not None:
+        if prev_mis is not None and stamp_change[k]:
             j = np.flatnonzero(usable[k] & usable[k - 1] & (ar[k] == ar[k - 1]) & (ab[k] == ab[k - 1]))
             if j.size >= 5:
                 los = rs_r[k, j] - r_rov[k]
@@ -220,19 +234,19 @@ def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usa
                     ys.append(td[1:] - td[0])
                     As.append(A1)
                 A, yv = np.vstack(As), np.concatenate(ys)
-                # whole-ms candidates, the displacement re-fitted for each
-                rms = {}
-                for n in range(-3, 4):
-                    yn = yv - A[:, 3] * n * 1e-3
-                    x = np.linalg.lstsq(A[:, :3], yn, rcond=None)[0]
-                    rms[n] = float(np.sqrt(np.mean((yn - A[:, :3] @ x) ** 2)))
+                # whole-ms candidates, the displacement re-fitted for each: residuals are
+                # P (y - n a_t) with P the projector orthogonal to the displacement columns
+                A3 = A[:, :3]
+                P = np.eye(yv.size) - A3 @ np.linalg.solve(A3.T @ A3, A3.T)
+                py, pa = P @ yv, P @ A[:, 3] * 1e-3
+                rms = {n: float(np.sqrt(np.mean((py - n * pa) ** 2))) for n in range(-3, 4)}
                 best = min(rms, key=rms.get)
                 if best != 0 and rms[best] < 0.03 and rms[0] > 3.0 * rms[best]:
                     c[k] = c[k - 1] + best * 1e-3
                     log.info("t_gps_s=%.3f: receiver timing jump of %+d ms (misfit RMS %.3f m, "
                              "%.3f m without): rover satellites re-placed", t_s[k], best,
                              rms[best], rms[0])
-                elif rms[best] >= 0.03:
+                elif rms[best] >= 0.03 or (best != 0 and rms[0] <= 3.0 * rms[best]):
                     log.warning("t_gps_s=%.3f: between-epoch DD phase change not explained by "
                                 "a whole-ms timing jump (best %+d ms, RMS %.3f m, %d satellites): "
                                 "left uncorrected", t_s[k], best, rms[best], j.size)
@@ -314,8 +328,10 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
     usable = geo_ok & obs_ok & mask_ok & arc_ok
     shift = np.zeros(ir.size)
     if config.repair_ms_jumps:
+        sr, sb = _stamp_ms(rover.t_gps_s[ir]), _stamp_ms(base.t_gps_s[ib])
+        change = np.r_[False, (np.diff(sr) != 0) | (np.diff(sb) != 0)]
         shift = _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usable,
-                              ar, ab, rover.t_gps_s[ir])
+                              ar, ab, rover.t_gps_s[ir], change)
         if np.any(shift):
             rs2, vs2, _ = _sat_geometry(rover, eph, ir, r_rov, report, "rover", shift)
             rs_r, vs_r = rs2[:, cr], vs2[:, cr]
