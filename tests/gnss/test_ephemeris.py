@@ -188,3 +188,37 @@ def test_load_nav_errors(tmp_path):
     corrupt.write_text("".join(bad_lines))
     with pytest.raises(RinexError, match=rf"corrupt.05n: line {k + 1}:"):
         E.load_nav(corrupt)
+
+
+def _nav2_to_nav3(lines, n_records):
+    """Test fixture: the first GPS records of a RINEX 2 nav file rewritten as RINEX 3.04."""
+    end = next(i for i, ln in enumerate(lines) if "END OF HEADER" in ln)
+    out = [f"{'3.04':>9}{'':11}{'N: GNSS NAV DATA':20}{'G: GPS':20}RINEX VERSION / TYPE\n",
+           f"{'':60}END OF HEADER\n"]
+    body = lines[end + 1: end + 1 + 8 * n_records]
+    for i, ln in enumerate(body):
+        if i % 8 == 0:
+            f = ln[:22].split()
+            prn, yy, mo, dd, hh, mi, ss = int(f[0]), int(f[1]), *map(int, f[2:6]), float(f[6])
+            out.append(f"G{prn:02d} {2000 + yy:4d} {mo:02d} {dd:02d} {hh:02d} {mi:02d} "
+                       f"{int(ss):02d}{ln[22:].rstrip()}\n")
+        else:
+            out.append(" " + ln.rstrip() + "\n")
+    return out
+
+
+def test_rinex3_nav_gives_the_same_orbits(tmp_path, eph05):
+    lines = NAV05.read_text().splitlines(keepends=True)
+    p = tmp_path / "nav3.rnx"
+    p.write_text("".join(_nav2_to_nav3(lines, 12)))
+    e3 = E.load_nav(p)
+    assert len(e3) == 12
+    t = T0_05 + 1800.0
+    sats = np.array(e3.sats)[e3.available(e3.sats, t)]
+    assert sats.size >= 5
+    a = E.sat_pos_vel_clock(e3, sats, t)
+    b = E.sat_pos_vel_clock(eph05, sats, t)
+    same = np.array([e3.toe_gps_s[i] == eph05.toe_gps_s[j] for i, j in zip(a.record, b.record)])
+    assert same.all()
+    np.testing.assert_allclose(a.r_e, b.r_e, atol=1e-6)
+    np.testing.assert_allclose(a.clock_bias_s, b.clock_bias_s, atol=1e-15)
