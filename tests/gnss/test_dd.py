@@ -129,3 +129,59 @@ def test_missing_ephemeris_is_logged_exclusion(data, caplog):
     assert any("G20" in ep.excluded for ep in s.epochs)
     assert "G20 excluded at 120 epochs: no healthy ephemeris in nav-without-G20" in caplog.text
     assert s.report["rover: G20 no ephemeris"] == 120
+
+
+def _synthetic_receiver(eph, r_e, t, sats, seed):
+    from vehnav.frames import C_MPS
+    from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+    from vehnav.io.rinex import QUANTITIES, ObsData
+    rng = np.random.default_rng(seed)
+    shape = (t.size, sats.size)
+    obs = {q: np.full(shape, np.nan) for q in QUANTITIES}
+    for j, s in enumerate(sats):
+        sol = E.transmit_time_and_position(eph, s, t, r_e)
+        los = sol.r_sat_e_rx - r_e
+        rdot = np.sum(sol.v_sat_e_rx * los, axis=1) / np.linalg.norm(los, axis=1)
+        rho = sol.range_m - C_MPS * sol.state.clock_for_signal_s("L1")
+        n1 = rng.integers(-10**6, 10**6)
+        obs["c1_m"][:, j] = rho
+        obs["p2_m"][:, j] = rho
+        obs["l1_cyc"][:, j] = rho / LAMBDA_L1_M + n1
+        obs["l2_cyc"][:, j] = rho / LAMBDA_L2_M + n1
+        obs["d1_hz"][:, j] = -rdot / LAMBDA_L1_M
+    z = np.zeros(shape, dtype=np.int8)
+    return ObsData(path=f"syn{seed}", version=3.03, marker="S", approx_r_e=r_e, interval_s=1.0,
+                   t_gps_s=t, sats=sats, obs=obs, lli1=z, lli2=z.copy())
+
+
+def test_doppler_dd_sign_and_covariance():
+    """DD Doppler (RINEX sign: range rate = -lambda D), with its D Sigma D^T covariance."""
+    eph = E.load_nav(DATA / "brdc1820.10n")
+    t = 1590 * 604800.0 + 4 * 86400.0 + 3600.0 + np.arange(5.0)
+    r_b = np.array([-2430697.0, -4704189.0, 3544329.0])
+    r_r = r_b + np.array([1500.0, 800.0, -900.0])
+    sats = np.array(eph.sats)[eph.available(eph.sats, t[0])]
+    from vehnav.gnss.spp import elevation_rad
+    el = np.degrees(elevation_rad(
+        E.transmit_time_and_position(eph, sats, t[0], r_b).r_sat_e_rx, r_b))
+    sats = sats[el > 20.0]
+    rover, base = _synthetic_receiver(eph, r_r, t, sats, 1), _synthetic_receiver(eph, r_b, t, sats, 2)
+    s = form_dd(rover, base, eph, r_b, r_rover_e=r_r)
+    ep = s.epochs[2]
+    assert set(ep.dd_doppler_hz) == {"L1"} and ep.sats.size >= 3
+    from vehnav.gnss.signals import LAMBDA_L1_M
+    rr = []
+    for r_e, o in ((r_r, rover), (r_b, base)):
+        sol = E.transmit_time_and_position(eph, ep.all_sats, t[2], r_e)
+        los = sol.r_sat_e_rx - r_e
+        rr.append(np.sum(sol.v_sat_e_rx * los, axis=1) / np.linalg.norm(los, axis=1))
+    dd_rate = ep.D @ (rr[0] - rr[1])
+    np.testing.assert_allclose(-LAMBDA_L1_M * ep.dd_doppler_hz["L1"], dd_rate, atol=1e-6)
+    assert np.max(np.abs(dd_rate)) > 1e-3          # not trivially zero
+    s2 = 0.1**2 * (1 / np.sin(ep.elev_rover_rad) ** 2 + 1 / np.sin(ep.elev_base_rad) ** 2)
+    np.testing.assert_allclose(ep.cov_doppler_hz2["L1"], s2[0] + np.diag(s2[1:]), rtol=1e-12)
+    # exact synthetic phases: the DD phase minus the DD range is a whole number of cycles
+    rng_dd = ep.D @ (E.geometric_range_m(ep.r_sat_rover_e_tx, r_r)
+                     - E.geometric_range_m(ep.r_sat_base_e_tx, r_b))
+    cyc = (ep.dd_phase_m["L1"] - rng_dd) / LAMBDA_L1_M
+    assert np.max(np.abs(cyc - np.round(cyc))) < 1e-3
