@@ -110,3 +110,17 @@ def test_cli_run_prints_and_writes_csv(tmp_path, capsys):
     assert len(rows) == 120
     assert set(rows[0]) >= {"t_gps_s", "x_m", "lat_deg", "status", "ratio", "n_fixed"}
     assert sum(r["status"] in ("fixed", "partial") for r in rows) >= 114
+
+
+def test_cli_errors_are_messages_not_tracebacks(tmp_path, capsys):
+    p = argparse.ArgumentParser()
+    rtk.add_arguments(p)
+    assert rtk.run(p.parse_args(["--rover", str(ROVER)])) == 2
+    assert "missing --base, --nav" in capsys.readouterr().err
+    bad = tmp_path / "bad.05o"
+    bad.write_text(ROVER.read_text()[:30000])
+    args = p.parse_args(["--rover", str(bad), "--base", str(BASE), "--nav", str(NAV),
+                         "--out", str(tmp_path / "x.csv")])
+    assert rtk.run(args) == 1
+    err = capsys.readouterr().err
+    assert "RinexError" in err and "bad.05o" in err and "truncated" in err

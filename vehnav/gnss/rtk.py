@@ -402,9 +402,11 @@ def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "bot
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``vehnav solve --mode rtk`` (GNSS-only RTK)."""
     g = parser.add_argument_group("rtk (GNSS-only)")
-    g.add_argument("--rover", required=True, help="rover RINEX observation file")
-    g.add_argument("--base", required=True, help="base RINEX observation file")
-    g.add_argument("--nav", required=True, help="RINEX GPS navigation file")
+    # not argparse-required: the parser may be shared with other ``solve`` modes; run()
+    # checks them and says which is missing
+    g.add_argument("--rover", help="rover RINEX observation file (rtk)")
+    g.add_argument("--base", help="base RINEX observation file (rtk)")
+    g.add_argument("--nav", help="RINEX GPS navigation file (rtk)")
     g.add_argument("--base-pos", nargs=3, type=float, metavar=("X_M", "Y_M", "Z_M"),
                    help="base ECEF position [m] (default: base header APPROX POSITION)")
     g.add_argument("--rtk-mode", choices=("static", "kinematic", "both"), default="both")
@@ -416,7 +418,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    """Run RTK from parsed ``args`` (``add_arguments``); prints the summary; 0 on success."""
+    """Run RTK from parsed ``args`` (``add_arguments``); prints the summary; 0 on success,
+    2 for missing arguments, 1 for unreadable or unusable input (message on stderr)."""
+    import sys
+
+    missing = [n for n in ("rover", "base", "nav") if not getattr(args, n, None)]
+    if missing:
+        print(f"rtk: missing --{', --'.join(missing)}", file=sys.stderr)
+        return 2
+    try:
+        return _run(args)
+    except (ValueError, OSError) as exc:       # RinexError, EphemerisError, DDError ...
+        print(f"rtk: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+
+
+def _run(args) -> int:
     freqs = ("L1",) if args.freqs == "L1" else ("L1", "L2")
     cfg = RtkConfig(dd=replace(DDConfig(), freqs=freqs, mask_rad=np.radians(args.mask_deg)),
                     ratio_threshold=args.ratio, hold=args.hold)

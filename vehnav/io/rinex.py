@@ -22,8 +22,12 @@ structure (epoch header lines, declared satellite counts and the number of data 
 each must have; nav records of 8 lines) and raise ``RinexError`` naming the file, line
 and epoch; after it runs, the epoch count is compared with the structure; georinex
 errors are translated, with the line of the offending text when it can be found.
-Speed: georinex reads the 1 h / 30 s station files in ~0.05 s; ``meas=`` restricts it to
-the observables the project uses and ``use="G"`` to GPS.
+Speed (measured, georinex 1.16.2): the 1 h / 30 s station files read in ~0.05 s; a
+synthetic 1 h / 1 Hz / 10-satellite file reads in 1.1 s as RINEX 2.11 but 33 s as
+RINEX 3.03 (georinex's obs3 reader builds one xarray Dataset per epoch, ~6 ms each, and
+concatenates; chunking does not remove the per-epoch floor): write 1 Hz drives as
+RINEX 2.11. ``meas=`` restricts georinex to the observables the project uses and
+``use="G"`` to GPS; its ``fast=`` option only exists for RINEX 2.
 """
 
 from __future__ import annotations
