@@ -393,8 +393,12 @@ def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "bot
             fixed = np.array([s.status != "float" for s in kin])
             if fixed.any():
                 hz = np.hypot(enu[fixed, 0], enu[fixed, 1])
+                n_sats = np.array([s.n_sats for s in kin])[fixed]
+                ge6 = hz[n_sats >= 6]
                 summary.update(kin_fixed_horiz_rms_m=float(np.sqrt(np.mean(hz**2))),
                                kin_fixed_horiz_max_m=float(hz.max()),
+                               kin_fixed_horiz_max_ge6sat_m=float(ge6.max()) if ge6.size else np.nan,
+                               kin_fixed_n_lt6sat=int((n_sats < 6).sum()),
                                kin_fixed_up_rms_m=float(np.sqrt(np.mean(enu[fixed, 2] ** 2))))
     return RtkRun(static, kin or [], series, r_base_e, sr.events + sb.events, summary)
 
@@ -457,7 +461,9 @@ def _run(args) -> int:
             print(f"  fixed epochs vs static fix: horizontal RMS "
                   f"{s['kin_fixed_horiz_rms_m'] * 100:.2f} cm, max "
                   f"{s['kin_fixed_horiz_max_m'] * 100:.2f} cm, up RMS "
-                  f"{s['kin_fixed_up_rms_m'] * 100:.2f} cm")
+                  f"{s['kin_fixed_up_rms_m'] * 100:.2f} cm; max over epochs with >= 6 satellites "
+                  f"{s['kin_fixed_horiz_max_ge6sat_m'] * 100:.2f} cm ({s['kin_fixed_n_lt6sat']} "
+                  "fixed epochs have fewer)")
         write_csv(args.out, res.kinematic)
         print(f"  solution CSV: {args.out}")
     return 0
