@@ -1,7 +1,7 @@
 """Benchmark: DD formation + satellite orbits for 1 h of 1 Hz data, 10 satellites.
 
 Synthetic base and rover observations (L1/L2 phase and code from the broadcast orbits of
-brdc1820.10n, static receivers 3 km apart) are built first (not timed); then
+brdc1820.10n, static receivers 2.6 km apart, no atmosphere) are built first (not timed); then
 ``form_dd`` is timed: epoch matching, satellite positions at transmission for both
 receivers (light time, Sagnac, clocks), elevations, slip-arc bookkeeping, the
 millisecond-jump check, DDs and their covariances. Target < 10 s. Prints the seconds
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vehnav.frames import C_MPS
+from vehnav.frames import C_MPS, ecef_to_llh, enu_to_ecef
 from vehnav.gnss.dd import DDConfig, form_dd
 from vehnav.gnss.ephemeris import load_nav, transmit_time_and_position
 from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
@@ -39,14 +39,15 @@ def synthetic(eph, r_e, t, n_sat=10, seed=0):
     el = elevation_rad(mid.r_sat_e_rx, r_e)
     sats = cand[np.argsort(-el)[:n_sat]]
     L1 = np.empty((t.size, sats.size))
+    L2 = np.empty_like(L1)
     C1 = np.empty_like(L1)
     for j, s in enumerate(sats):
         sol = transmit_time_and_position(eph, s, t, r_e)
         clk = sol.state.clock_for_signal_s("L1")
         rho = sol.range_m - C_MPS * clk
         C1[:, j] = rho + 0.3 * rng.standard_normal(t.size)
-        L1[:, j] = rho / LAMBDA_L1_M + rng.integers(-10**6, 10**6)
-    L2 = L1 * (LAMBDA_L1_M / LAMBDA_L2_M)
+        L1[:, j] = (rho + 0.002 * rng.standard_normal(t.size)) / LAMBDA_L1_M + rng.integers(-10**6, 10**6)
+        L2[:, j] = (rho + 0.002 * rng.standard_normal(t.size)) / LAMBDA_L2_M + rng.integers(-10**6, 10**6)
     obs = {q: np.full(L1.shape, np.nan) for q in QUANTITIES}
     obs.update(l1_cyc=L1, l2_cyc=L2, c1_m=C1, p2_m=C1.copy())
     z = np.zeros(L1.shape, dtype=np.int8)
@@ -58,7 +59,7 @@ def main() -> int:
     eph = load_nav(NAV)
     t = T0 + np.arange(3600.0)
     r_base = np.array([-2430697.0, -4704189.0, 3544329.0])
-    r_rover = r_base + np.array([2100.0, -1500.0, 1700.0])
+    r_rover = enu_to_ecef(np.array([2100.0, -1500.0, 5.0]), ecef_to_llh(r_base))   # ~2.6 km
     base = synthetic(eph, r_base, t, seed=1)
     rover = synthetic(eph, r_rover, t, seed=2)
     t0 = time.perf_counter()

@@ -418,6 +418,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--mask-deg", type=float, default=15.0)
     g.add_argument("--ratio", type=float, default=3.0, help="ratio-test threshold")
     g.add_argument("--hold", action="store_true", help="fix-and-hold in kinematic mode")
+    g.add_argument("--no-tropo", action="store_true",
+                   help="no troposphere model (for simulated data generated without one)")
     g.add_argument("--out", type=Path, default=Path("out/rtk.csv"), help="solution CSV")
 
 
@@ -440,7 +442,8 @@ def run(args) -> int:
 def _run(args) -> int:
     freqs = ("L1",) if args.freqs == "L1" else ("L1", "L2")
     cfg = RtkConfig(dd=replace(DDConfig(), freqs=freqs, mask_rad=np.radians(args.mask_deg)),
-                    ratio_threshold=args.ratio, hold=args.hold)
+                    ratio_threshold=args.ratio, hold=args.hold,
+                    tropo=not getattr(args, "no_tropo", False))
     res = solve_files(args.rover, args.base, args.nav, args.base_pos, args.rtk_mode, cfg)
     s = res.summary
     if res.static is not None:
