@@ -124,3 +124,50 @@ def test_cli_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert rtk.run(args) == 1
     err = capsys.readouterr().err
     assert "RinexError" in err and "bad.05o" in err and "truncated" in err
+
+
+def _sim_pair(n_s=60, seed=3):
+    """1 Hz base/rover observations without atmosphere (as a simulator writes them)."""
+    from vehnav.frames import C_MPS, ecef_to_llh, enu_to_ecef
+    from vehnav.gnss import ephemeris as E
+    from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+    from vehnav.gnss.spp import elevation_rad
+    from vehnav.io.rinex import QUANTITIES, ObsData
+    eph = E.load_nav(DATA / "brdc1820.10n")
+    t = 1590 * 604800.0 + 4 * 86400.0 + 6 * 3600.0 + np.arange(float(n_s))
+    r_b = np.array([-2430697.0, -4704189.0, 3544329.0])
+    r_r = enu_to_ecef(np.array([1800.0, -900.0, 3.0]), ecef_to_llh(r_b))   # 2 km, same height
+    sats = np.array(eph.sats)[eph.available(eph.sats, t[0]) & eph.available(eph.sats, t[-1])]
+    el = elevation_rad(E.transmit_time_and_position(eph, sats, t[0], r_b).r_sat_e_rx, r_b)
+    sats = sats[el > np.radians(20.0)]
+    rng = np.random.default_rng(seed)
+    out = []
+    for r_e in (r_r, r_b):
+        obs = {q: np.full((t.size, sats.size), np.nan) for q in QUANTITIES}
+        for j, s in enumerate(sats):
+            sol = E.transmit_time_and_position(eph, s, t, r_e)
+            rho = sol.range_m - C_MPS * sol.state.clock_for_signal_s("L1")
+            obs["c1_m"][:, j] = rho + 0.3 * rng.standard_normal(t.size)
+            obs["p2_m"][:, j] = rho + 0.3 * rng.standard_normal(t.size)
+            obs["l1_cyc"][:, j] = (rho + 0.002 * rng.standard_normal(t.size)) / LAMBDA_L1_M + rng.integers(-10**6, 10**6)
+            obs["l2_cyc"][:, j] = (rho + 0.002 * rng.standard_normal(t.size)) / LAMBDA_L2_M + rng.integers(-10**6, 10**6)
+        z = np.zeros((t.size, sats.size), dtype=np.int8)
+        out.append(ObsData(path="sim", version=2.11, marker="S", approx_r_e=r_e, interval_s=1.0,
+                           t_gps_s=t, sats=sats, obs=obs, lli1=z, lli2=z.copy()))
+    return eph, out[0], out[1], r_r, r_b
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_kinematic_on_simulated_1hz(hold):
+    from vehnav.gnss.dd import form_dd
+    eph, rover, base, r_r, r_b = _sim_pair()
+    s = form_dd(rover, base, eph, r_b, r_rover_e=r_r + 3.0)
+    sols = rtk.solve_kinematic(s, r_b, r_r + 3.0, rtk.RtkConfig(tropo=False, hold=hold))
+    fixed = np.array([x.status == "fixed" for x in sols])
+    err = np.linalg.norm(np.array([x.r_e for x in sols]) - r_r, axis=1)
+    assert fixed[5:].all()                          # fixed within a few seconds, then always
+    # 2 mm phase noise per receiver gives ~1.5 cm 3-D scatter; one wrong integer would add
+    # a good fraction of a 19/24 cm wavelength: < 5 cm means every fixed integer is right
+    assert np.sqrt(np.mean(err[fixed][5:] ** 2)) < 0.02
+    assert np.max(err[fixed][5:]) < 0.05
+    assert np.max(err[~fixed], initial=0.0) < 3.0   # float epochs: metre level at worst
