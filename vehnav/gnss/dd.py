@@ -28,15 +28,16 @@ stamp refer to the same clock reading. Clock-steering receivers break that by wh
 milliseconds: the GSI Trimble stations shipped with the project have stamps with
 millisecond jitter (``...:30.004``) and, measured, the DD phase misfit then jumps by
 ``range-rate_DD x 1 ms`` (~0.5 m, exactly 1.000 ms) at some stamp changes. With
-``repair_ms_jumps`` each epoch's between-epoch change of the DD phase misfit is fitted
-(rover displacement + one timing change, both frequencies, satellites whose arcs
-continue) at the epochs where a receiver's millisecond stamp changed (only there: the
-jumps come with the stamps); the whole millisecond (-3..3) that fits best is a timing jump if it is
-nonzero, leaves < 3 cm RMS and under a third of the misfit without it; an undecidable
-change is logged as a warning and left uncorrected: it is
-accumulated, logged, and the rover's satellites of the following epochs are placed with
-the corrected reading ``t_stamp + c``. ``DDEpoch.timing_shift_s`` records ``c``; the
-first epoch is taken as correct (a constant whole-ms offset there would remain).
+``repair_ms_jumps``, at each epoch where a receiver's millisecond stamp changed (only
+there: the jumps come with the stamps), the between-epoch change of the DD phase misfit
+(satellites whose arcs continue, both frequencies, rover placed by code DGPS) is fitted
+with a rover displacement plus a whole-millisecond timing change n in -3..3. The best n
+is a timing jump if it is nonzero, leaves < 3 cm RMS and under a third of the misfit
+without it; it is accumulated into ``c`` (logged), and the rover's satellites from that
+epoch on are placed with the corrected reading ``t_stamp + c`` (``DDEpoch.timing_shift_s``).
+A change that no whole millisecond explains is logged as a warning and left
+uncorrected. The first epoch is taken as correct (a constant whole-ms offset there would
+remain; it shows as a slowly varying DD misfit of ``range-rate_DD x 1 ms``).
 
 Epoch matching: each rover epoch takes the nearest base epoch within ``max_dt_s``; each
 receiver's satellite positions are computed at its own epoch (pseudorange-based transmit
