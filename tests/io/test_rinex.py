@@ -148,3 +148,33 @@ def test_empty_header_only_and_not_rinex(tmp_path, rover_lines):
         read_obs(n)
     with pytest.raises(RinexError, match="not found"):
         read_obs(tmp_path / "missing.05o")
+
+
+def test_rinex2_many_satellites_and_types(tmp_path):
+    """14 satellites (epoch record continues on a 2nd line) and 7 types (2 lines each)."""
+    types = ["L1", "C1", "L2", "P2", "D1", "S1", "S2"]
+    sats = [f"G{p:02d}" for p in range(1, 15)]
+    hdr = [f"{'2.11':>9}{'':11}{'OBSERVATION DATA':20}{'G (GPS)':20}RINEX VERSION / TYPE",
+           f"{len(types):6d}" + "".join(f"{t:>6}" for t in types).ljust(54) + "# / TYPES OF OBSERV",
+           f"{'  2010     7     1     6     0    0.0000000     GPS':60}TIME OF FIRST OBS",
+           f"{'':60}END OF HEADER"]
+    out = list(hdr)
+    for k in range(3):
+        sat_list = "".join(sats)
+        out.append(f" 10  7  1  6  0{k:11.7f}  0{len(sats):3d}{sat_list[:36]}")
+        out.append(f"{'':32}{sat_list[36:]}")
+        for j in range(len(sats)):
+            vals = [1e7 + j + k, 2e7 + j, 8e6 + j, 2e7 + j + 0.5, -1000.0 - j, 45.0, 40.0]
+            fields = [f"{v:14.3f}  " for v in vals]
+            out.append("".join(fields[:5]))
+            out.append("".join(fields[5:]))
+    p = tmp_path / "many.10o"
+    p.write_text("\n".join(out) + "\n")
+    d = read_obs(p)
+    assert d.n_epochs == 3 and list(d.sats) == sats
+    assert d.d1_hz[2, 13] == pytest.approx(-1013.0) and d.snr2_dbhz[1, 0] == pytest.approx(40.0)
+    assert d.l1_cyc[2, 13] == pytest.approx(1e7 + 15)
+    # drop one data line of the last epoch: truncated, named
+    p.write_text("\n".join(out[:-1]) + "\n")
+    with pytest.raises(RinexError, match="many.10o: line .*epoch '10  7  1  6  0  2.*truncated"):
+        read_obs(p)
