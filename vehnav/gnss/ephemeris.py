@@ -62,6 +62,13 @@ A simulator must generate ranges with ``geometric_range_m(r_sat_e_tx, r_rx_e)`` 
 that its observations are exactly the factors' model. The light-time iteration solves
 ``t_tx = t_rx - rho(t_tx)/c`` with the same Sagnac-corrected ``rho``.
 
+For simulators writing RINEX: the epoch stamp is the receiver clock reading, so a
+receiver clock offset ``dt_r`` must appear both in the stamp (``t_true + dt_r``) and in
+the observables (``P = rho + c (dt_r - dt_sv)``), as in real files; ``vehnav.gnss.dd``
+places satellites with the pseudorange and would otherwise be off by ``v_sat x dt_r``
+(4 mm per microsecond, ~0.5 m in a DD per millisecond). Stamping true time with
+``dt_r = 0`` (no receiver clock) is also consistent.
+
 Receiver clock: with ``pseudorange_m`` given, the transmit time is taken from the
 measurement, ``t_tx = t_rx - P/c - dt_sv`` (it already contains the receiver clock
 offset, so the satellite is placed correctly whatever that offset is); without it,
