@@ -171,3 +171,12 @@ def test_kinematic_on_simulated_1hz(hold):
     assert np.sqrt(np.mean(err[fixed][5:] ** 2)) < 0.02
     assert np.max(err[fixed][5:]) < 0.05
     assert np.max(err[~fixed], initial=0.0) < 3.0   # float epochs: metre level at worst
+
+
+def test_add_arguments_coexists_with_a_shared_parser(tmp_path):
+    p = argparse.ArgumentParser()
+    p.add_argument("--mode", choices=("batch", "incremental", "ekf", "rtk"))
+    p.add_argument("--out", type=Path)               # the CLI's own, shared option
+    rtk.add_arguments(p)                             # must not raise a conflict
+    a = p.parse_args(["--mode", "rtk", "--out", str(tmp_path), "--rover", "r.obs"])
+    assert a.out == tmp_path and a.rover == "r.obs" and a.rtk_mode == "both"

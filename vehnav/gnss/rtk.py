@@ -404,23 +404,32 @@ def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "bot
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``vehnav solve --mode rtk`` (GNSS-only RTK)."""
+    """Options of ``vehnav solve --mode rtk`` (GNSS-only RTK).
+
+    An option the parser already has (e.g. a shared ``--out``) is left as it is and
+    reused (same ``dest``); none is argparse-required, ``run`` checks what it needs.
+    """
     g = parser.add_argument_group("rtk (GNSS-only)")
-    # not argparse-required: the parser may be shared with other ``solve`` modes; run()
-    # checks them and says which is missing
-    g.add_argument("--rover", help="rover RINEX observation file (rtk)")
-    g.add_argument("--base", help="base RINEX observation file (rtk)")
-    g.add_argument("--nav", help="RINEX GPS navigation file (rtk)")
-    g.add_argument("--base-pos", nargs=3, type=float, metavar=("X_M", "Y_M", "Z_M"),
-                   help="base ECEF position [m] (default: base header APPROX POSITION)")
-    g.add_argument("--rtk-mode", choices=("static", "kinematic", "both"), default="both")
-    g.add_argument("--freqs", choices=("L1", "L1L2"), default="L1L2")
-    g.add_argument("--mask-deg", type=float, default=15.0)
-    g.add_argument("--ratio", type=float, default=3.0, help="ratio-test threshold")
-    g.add_argument("--hold", action="store_true", help="fix-and-hold in kinematic mode")
-    g.add_argument("--no-tropo", action="store_true",
-                   help="no troposphere model (for simulated data generated without one)")
-    g.add_argument("--out", type=Path, default=Path("out/rtk.csv"), help="solution CSV")
+
+    def opt(*flags, **kw):
+        try:
+            g.add_argument(*flags, **kw)
+        except argparse.ArgumentError:
+            pass                                   # defined by the caller: reuse it
+
+    opt("--rover", help="rover RINEX observation file (rtk)")
+    opt("--base", help="base RINEX observation file (rtk)")
+    opt("--nav", help="RINEX GPS navigation file (rtk)")
+    opt("--base-pos", nargs=3, type=float, metavar=("X_M", "Y_M", "Z_M"),
+        help="base ECEF position [m] (default: base header APPROX POSITION)")
+    opt("--rtk-mode", choices=("static", "kinematic", "both"), default="both")
+    opt("--freqs", choices=("L1", "L1L2"), default="L1L2")
+    opt("--mask-deg", type=float, default=15.0)
+    opt("--ratio", type=float, default=3.0, help="ratio-test threshold")
+    opt("--hold", action="store_true", help="fix-and-hold in kinematic mode")
+    opt("--no-tropo", action="store_true",
+        help="no troposphere model (for simulated data generated without one)")
+    opt("--out", type=Path, default=Path("out/rtk.csv"), help="solution CSV")
 
 
 def run(args) -> int:
@@ -444,6 +453,9 @@ def _run(args) -> int:
     cfg = RtkConfig(dd=replace(DDConfig(), freqs=freqs, mask_rad=np.radians(args.mask_deg)),
                     ratio_threshold=args.ratio, hold=args.hold,
                     tropo=not getattr(args, "no_tropo", False))
+    out = Path(args.out) if getattr(args, "out", None) else Path("out/rtk.csv")
+    if out.is_dir() or out.suffix == "":
+        out = out / "rtk.csv"                    # a shared --out may name a directory
     res = solve_files(args.rover, args.base, args.nav, args.base_pos, args.rtk_mode, cfg)
     s = res.summary
     if res.static is not None:
@@ -467,8 +479,8 @@ def _run(args) -> int:
                   f"{s['kin_fixed_up_rms_m'] * 100:.2f} cm; max over epochs with >= 6 satellites "
                   f"{s['kin_fixed_horiz_max_ge6sat_m'] * 100:.2f} cm ({s['kin_fixed_n_lt6sat']} "
                   "fixed epochs have fewer)")
-        write_csv(args.out, res.kinematic)
-        print(f"  solution CSV: {args.out}")
+        write_csv(out, res.kinematic)
+        print(f"  solution CSV: {out}")
     return 0
 
 
