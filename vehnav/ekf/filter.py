@@ -1,0 +1,247 @@
+"""The paper's centralized error-state Kalman filter: prediction with eq (3), updates with
+eq (15), closed-loop feedback.
+
+Prediction (every mechanization step, 20 Hz from 100 Hz IMU data as in the paper)
+    The whole state is propagated by `vehnav.ekf.mechanization.strapdown_step` on IMU
+    increments corrected by the estimated biases; the error covariance by the discrete
+    form of eq (3) ``d(dx)/dt = F dx + G w``:
+
+    * ``Phi = I + F T + (F T)^2 / 2 + (F T)^3 / 6`` for the 15 INS states, with ``F`` evaluated with
+      the mean of the step's first and last ``R_e_b`` (in ``R_b^e`` and in
+      ``f_e = R_e_b f_b``, ``f_b`` the mean specific force of the step) and ``N^e`` at
+      the step's start (tested against a numerical linearization of the mechanization);
+    * ``Q_d = Q_c T + (F Q_c + Q_c F^T) T^2/2 + F Q_c F^T T^3/3`` with
+      ``Q_c = G Q G^T`` (accelerometer VRW into dv, gyro ARW into eps through ``R_b^e``,
+      which is isotropic for isotropic noise);
+    * the Gauss-Markov bias states (IMU, and YRS/G-sensor for strategies 2-4) use the
+      exact discrete process: transition ``exp(-T/tau)`` and variance
+      ``sigma^2 (1 - exp(-2T/tau))`` (`state.gauss_markov_discrete`), so that any number
+      of filter steps between two graph nodes composes to the factor graph's
+      ``Q = sigma^2 (1 - exp(-2 dt/tau))`` exactly; the estimated biases decay by the
+      same ``exp(-T/tau)``, so the residual biases follow the same process;
+    * WSS scale and the two misalignment triples are random constants (no process noise,
+      as the paper); DD ambiguities are constants per arc.
+
+Update (eq (15)): residual ``z = y - h(x_hat) = H dx + w``, the Joseph form for ``P``,
+then feedback: the estimated error is applied to the whole state by `state.retract` and
+the error state reset to zero (closed loop).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.config import DriveConfig
+from vehnav.ekf import state as S
+from vehnav.ekf.mechanization import NavState, strapdown_step
+from vehnav.ekf.state import Estimate
+
+_OMEGA = frames.skew(frames.earth_rate_e())
+_I3 = np.eye(3)
+
+
+def gravity_gradient_e(r_e) -> np.ndarray:
+    """``N^e = d g_e / d r_e``: point-mass gravitation plus centrifugal term [1/s^2].
+
+    (J2 changes it by ~0.1 %, far below what the filter can see.)
+    """
+    r = np.asarray(r_e, float)
+    rn = np.linalg.norm(r)
+    u = r / rn
+    w2 = frames.OMEGA_IE_RADPS ** 2
+    return frames.GM_M3PS2 / rn ** 3 * (3.0 * np.outer(u, u) - _I3) + np.diag([w2, w2, 0.0])
+
+
+def ins_dynamics_matrix(R_e_b, f_e, r_e, tau_acc_s, tau_gyro_s) -> np.ndarray:
+    """Eq (3), INS block (15 x 15): rows/columns dr, dv, eps, db, dd."""
+    F = np.zeros((15, 15))
+    F[S.R_, S.V_] = _I3
+    F[S.V_, S.R_] = gravity_gradient_e(r_e)
+    F[S.V_, S.V_] = -2.0 * _OMEGA
+    F[S.V_, S.EPS] = -frames.skew(f_e)
+    F[S.V_, S.BA] = R_e_b
+    F[S.EPS, S.EPS] = -_OMEGA
+    F[S.EPS, S.BG] = R_e_b
+    F[S.BA, S.BA] = -np.diag(1.0 / np.broadcast_to(tau_acc_s, 3))
+    F[S.BG, S.BG] = -np.diag(1.0 / np.broadcast_to(tau_gyro_s, 3))
+    return F
+
+
+class ErrorStateEKF:
+    """Error state, covariance and whole-state estimate; see the module docstring.
+
+    ``P0_diag``: initial variances of the base states (length `state.n_base(strategy)`).
+    Ambiguity states are added with `add_ambiguity` and removed with `remove_ambiguities`.
+    """
+
+    def __init__(self, config: DriveConfig, strategy: int, est: Estimate, P0_diag):
+        self.strategy = int(strategy)
+        self.nb = S.n_base(self.strategy)
+        self.est = est
+        P0_diag = np.asarray(P0_diag, float)
+        if P0_diag.shape != (self.nb,):
+            raise ValueError(f"P0_diag: expected {self.nb} variances, got shape {P0_diag.shape}")
+        self.P = np.diag(P0_diag)
+        imu = config.imu
+        self.q_acc = imu.acc_vrw_mps_per_sqrt_s ** 2      # (m/s^2)^2 / Hz
+        self.q_gyro = imu.gyro_arw_rad_per_sqrt_s ** 2    # (rad/s)^2 / Hz
+        self.acc_gm = (imu.acc_bias_sigma_mps2, imu.acc_bias_tau_s)
+        self.gyro_gm = (imu.gyro_bias_sigma_radps, imu.gyro_bias_tau_s)
+        if self.nb == S.N_VEHICLE:
+            g = config.glyrs
+            self.yrs_gm = (g.yrs_bias_sigma_radps, g.yrs_bias_tau_s)
+            self.gl_gm = (g.gl_bias_sigma_mps2, g.gl_bias_tau_s)
+        self.amb_keys: list = []          # key per ambiguity state, in state order
+        self.amb_index: dict = {}         # key -> position in amb_keys
+        self.last_gyro_radps = np.zeros(3)  # bias-corrected angular rate of the last step (lever-arm velocity)
+        self.last_f_b_mps2 = np.zeros(3)
+        self._cache_T = None
+
+    # --- sizes -----------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.P.shape[0]
+
+    @property
+    def nav(self) -> NavState:
+        return self.est.nav
+
+    # --- prediction --------------------------------------------------------------------
+    def _discrete_ins(self, F, T):
+        """Phi and Q_d of the INS block over ``T`` (see the module docstring)."""
+        FT = F * T
+        FT2 = FT @ FT
+        Phi = np.eye(15) + FT + 0.5 * FT2 + (FT2 @ FT) / 6.0
+        Qc = np.zeros((15, 15))
+        Qc[S.V_, S.V_] = self.q_acc * _I3
+        Qc[S.EPS, S.EPS] = self.q_gyro * _I3
+        sa, ta = self.acc_gm
+        sg, tg = self.gyro_gm
+        Qc[S.BA, S.BA] = 2.0 * sa * sa / ta * _I3
+        Qc[S.BG, S.BG] = 2.0 * sg * sg / tg * _I3
+        FQ = F @ Qc
+        Qd = Qc * T + (FQ + FQ.T) * (0.5 * T * T) + (FQ @ F.T) * (T ** 3 / 3.0)
+        pa, qa = S.gauss_markov_discrete(sa, ta, T)
+        pg, qg = S.gauss_markov_discrete(sg, tg, T)
+        Phi[S.BA, S.BA] = pa * _I3
+        Phi[S.BG, S.BG] = pg * _I3
+        Qd[S.BA, S.BA] = qa * _I3
+        Qd[S.BG, S.BG] = qg * _I3
+        return Phi, Qd, pa, pg
+
+    def predict(self, dtheta_b, dv_b, h_s) -> None:
+        """One mechanization step on raw IMU increments (m, 3) with sample durations ``h_s``."""
+        dth = np.atleast_2d(dtheta_b)
+        dv = np.atleast_2d(dv_b)
+        h = np.broadcast_to(np.asarray(h_s, float), (dth.shape[0],))
+        T = float(h.sum())
+        e = self.est
+        dth_c = dth - np.outer(h, e.gyro_bias_radps)
+        dv_c = dv - np.outer(h, e.acc_bias_mps2)
+        nav0 = e.nav
+        f_b = dv_c.sum(axis=0) / T
+        nav1 = strapdown_step(nav0, dth_c, dv_c, h)
+        R_mid = 0.5 * (nav0.R_e_b + nav1.R_e_b)   # F at the step's mid-attitude (f_e, R_b^e)
+        F = ins_dynamics_matrix(R_mid, R_mid @ f_b, nav0.r_e, self.acc_gm[1], self.gyro_gm[1])
+        Phi, Qd, pa, pg = self._discrete_ins(F, T)
+        e.nav = nav1
+        self.last_gyro_radps = dth_c[-1] / h[-1]
+        self.last_f_b_mps2 = f_b
+        e.acc_bias_mps2 = pa * e.acc_bias_mps2
+        e.gyro_bias_radps = pg * e.gyro_bias_radps
+        # covariance: block-diagonal transition, INS block full, the rest diagonal
+        P = self.P
+        n = self.n
+        d_rest = np.ones(n - 15)
+        q_rest = np.zeros(n - 15)
+        if self.nb == S.N_VEHICLE:
+            py, qy = S.gauss_markov_discrete(self.yrs_gm[0], self.yrs_gm[1], T)
+            pgl, qgl = S.gauss_markov_discrete(self.gl_gm[0], self.gl_gm[1], T)
+            d_rest[S.DYAW - 15] = py
+            q_rest[S.DYAW - 15] = qy
+            d_rest[S.BGL.start - 15:S.BGL.stop - 15] = pgl
+            q_rest[S.BGL.start - 15:S.BGL.stop - 15] = qgl
+            e.yrs_bias_radps *= py
+            e.gl_bias_mps2 = pgl * e.gl_bias_mps2
+        Pii = P[:15, :15]
+        P[:15, :15] = Phi @ Pii @ Phi.T + Qd
+        if n > 15:
+            Pir = (Phi @ P[:15, 15:]) * d_rest[None, :]
+            P[:15, 15:] = Pir
+            P[15:, :15] = Pir.T
+            P[15:, 15:] *= np.outer(d_rest, d_rest)
+            P[15:, 15:] += np.diag(q_rest)
+
+    # --- update --------------------------------------------------------------------------
+    def update(self, z, H, R, gate_chi2: float | None = None):
+        """Eq (15) update with residual ``z`` (m,), design ``H`` (m, n), covariance ``R``.
+
+        Returns the normalized innovation squared, or None if rejected by ``gate_chi2``
+        (a threshold on it). Applies the feedback before returning.
+        """
+        z = np.atleast_1d(np.asarray(z, float))
+        H = np.atleast_2d(H)
+        R = np.atleast_2d(R)
+        P = self.P
+        PHt = P @ H.T
+        Sm = H @ PHt + R
+        try:
+            L = np.linalg.cholesky(Sm)
+        except np.linalg.LinAlgError:
+            return None
+        w = np.linalg.solve(L, z)
+        nis = float(w @ w)
+        if gate_chi2 is not None and nis > gate_chi2:
+            return None
+        K = np.linalg.solve(L.T, np.linalg.solve(L, PHt.T)).T   # P H^T S^-1
+        dx = K @ z
+        IKH = np.eye(self.n) - K @ H
+        P = IKH @ P @ IKH.T + K @ R @ K.T
+        self.P = 0.5 * (P + P.T)
+        self.feedback(dx)
+        return nis
+
+    def feedback(self, dx) -> None:
+        """Closed loop: apply the estimated error to the whole state; error state -> 0."""
+        self.est = S.retract(self.est, np.asarray(dx, float), self.nb)
+
+    # --- ambiguity states --------------------------------------------------------------------
+    def add_ambiguity(self, key, value_cyc: float, J=None, var_extra: float = 0.0) -> int:
+        """Append an ambiguity state ``N = value`` whose error is ``J @ dx + e``, ``var(e) =
+        var_extra`` (``J`` None: independent). Returns its index in the error state."""
+        n = self.n
+        P = np.zeros((n + 1, n + 1))
+        P[:n, :n] = self.P
+        if J is not None:
+            PJ = self.P @ J
+            P[:n, n] = PJ
+            P[n, :n] = PJ
+            P[n, n] = J @ PJ + var_extra
+        else:
+            P[n, n] = var_extra
+        self.P = P
+        self.amb_index[key] = len(self.amb_keys)
+        self.amb_keys.append(key)
+        self.est.amb_cyc = np.append(self.est.amb_cyc, float(value_cyc))
+        return n
+
+    def amb_state(self, key) -> int:
+        """Position of the ambiguity ``key`` in the error state."""
+        return self.nb + self.amb_index[key]
+
+    def remove_ambiguities(self, keys) -> None:
+        keys = [k for k in keys if k in self.amb_index]
+        if not keys:
+            return
+        drop = {self.amb_index[k] for k in keys}
+        keep_amb = [i for i in range(len(self.amb_keys)) if i not in drop]
+        keep = np.r_[np.arange(self.nb), self.nb + np.array(keep_amb, dtype=int)]
+        self.P = self.P[np.ix_(keep, keep)]
+        self.est.amb_cyc = self.est.amb_cyc[keep_amb]
+        self.amb_keys = [self.amb_keys[i] for i in keep_amb]
+        self.amb_index = {k: i for i, k in enumerate(self.amb_keys)}
+
+    # --- reporting ------------------------------------------------------------------------
+    def sigma(self, sl) -> np.ndarray:
+        return np.sqrt(np.diag(self.P)[sl])
