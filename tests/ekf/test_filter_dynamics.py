@@ -7,7 +7,8 @@ import pytest
 import analytic_trajectory as at
 from vehnav.config import paper_config
 from vehnav.ekf import state as S
-from vehnav.ekf.filter import ErrorStateEKF, gravity_gradient_e, ins_dynamics_matrix
+from vehnav.ekf.dynamics import gauss_markov_discrete
+from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.ekf.mechanization import NavState, so3_log, strapdown_step
 from vehnav import frames
 
@@ -54,9 +55,8 @@ def test_transition_matches_numerical_linearization_of_mechanization():
     kf.predict(dth, dv, h)
     # recover Phi from P: propagate unit covariance columns instead -> use internal pieces
     R_mid = 0.5 * (est.nav.R_e_b + kf.est.nav.R_e_b)
-    f_e = R_mid @ ((dv - np.outer(h, est.acc_bias_mps2)).sum(0) / h.sum())
-    F = ins_dynamics_matrix(R_mid, f_e, est.nav.r_e, cfg.imu.acc_bias_tau_s, cfg.imu.gyro_bias_tau_s)
-    Phi, Qd, _, _ = kf._discrete_ins(F, h.sum())
+    f_b = (dv - np.outer(h, est.acc_bias_mps2)).sum(0) / h.sum()
+    Phi, Qd = kf._discrete_ins(R_mid, f_b, est.nav.r_e, h.sum())
     tau = cfg.imu.acc_bias_tau_s
     base = _propagate(est, dth, dv, h, tau)
     steps = np.r_[np.full(3, 1.0), np.full(3, 0.1), np.full(3, 1e-4), np.full(3, 1e-3), np.full(3, 1e-5)]
@@ -99,26 +99,14 @@ def test_transition_matches_numerical_linearization_of_mechanization():
     assert np.max(np.abs(Phi_num[0:3, 6:9])) > 5e-3
 
 
-def test_gravity_gradient_matches_numerical_derivative_of_normal_gravity():
-    r = frames.llh_to_ecef(np.array([np.radians(51.0), np.radians(-114.0), 1100.0]))
-    N = gravity_gradient_e(r)
-    Nn = np.zeros((3, 3))
-    for j in range(3):
-        d = np.zeros(3)
-        d[j] = 10.0
-        Nn[:, j] = (frames.normal_gravity_e(r + d) - frames.normal_gravity_e(r - d)) / 20.0
-    assert np.max(np.abs(N - Nn)) < 0.01 * np.max(np.abs(Nn))
-    assert np.max(np.abs(Nn)) > 2e-6
-
-
 def test_gauss_markov_discrete_composes_to_graph_interval():
     sigma, tau = 0.05, 600.0
-    phi, q = S.gauss_markov_discrete(sigma, tau, 0.05)
+    phi, q = gauss_markov_discrete(sigma, tau, 0.05)
     # 20 filter steps == one 1 s graph interval: phi^20 and the accumulated variance
     var = 0.0
     for _ in range(20):
         var = phi * phi * var + q
-    phi1, q1 = S.gauss_markov_discrete(sigma, tau, 1.0)
+    phi1, q1 = gauss_markov_discrete(sigma, tau, 1.0)
     assert abs(phi ** 20 - phi1) < 1e-15
     assert abs(var - sigma ** 2 * (1 - np.exp(-2.0 / tau))) < 1e-15 * 1e3
     assert abs(var - q1) / q1 < 1e-12

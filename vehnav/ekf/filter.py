@@ -6,19 +6,17 @@ Prediction (every mechanization step, 20 Hz from 100 Hz IMU data as in the paper
     increments corrected by the estimated biases; the error covariance by the discrete
     form of eq (3) ``d(dx)/dt = F dx + G w``:
 
-    * ``Phi = I + F T + (F T)^2 / 2 + (F T)^3 / 6`` for the 15 INS states, with ``F`` evaluated with
-      the mean of the step's first and last ``R_e_b`` (in ``R_b^e`` and in
-      ``f_e = R_e_b f_b``, ``f_b`` the mean specific force of the step) and ``N^e`` at
-      the step's start (tested against a numerical linearization of the mechanization);
-    * ``Q_d = Q_c T + (F Q_c + Q_c F^T) T^2/2 + F Q_c F^T T^3/3`` with
-      ``Q_c = G Q G^T`` (accelerometer VRW into dv, gyro ARW into eps through ``R_b^e``,
-      which is isotropic for isotropic noise);
-    * the Gauss-Markov bias states (IMU, and YRS/G-sensor for strategies 2-4) use the
-      exact discrete process: transition ``exp(-T/tau)`` and variance
-      ``sigma^2 (1 - exp(-2T/tau))`` (`state.gauss_markov_discrete`), so that any number
-      of filter steps between two graph nodes composes to the factor graph's
-      ``Q = sigma^2 (1 - exp(-2 dt/tau))`` exactly; the estimated biases decay by the
-      same ``exp(-T/tau)``, so the residual biases follow the same process;
+    * ``F`` and ``G`` of eq (3) from `vehnav.ekf.dynamics` (the models' one copy), with
+      the mean of the step's first and last ``R_e_b`` and ``f_b`` the mean bias-corrected
+      specific force of the step; ``Phi = expm(F T)`` and
+      ``Q_d = int_0^T expm(F s) G Q_c G^T expm(F s)^T ds`` by Van Loan's method
+      (`dynamics.discretize(..., "van_loan")`), which makes the Gauss-Markov bias blocks
+      exactly ``exp(-T/tau)`` and ``sigma^2 (1 - exp(-2T/tau))``; the YRS/G-sensor biases
+      (strategies 2-4) use the same exact discrete process
+      (`dynamics.gauss_markov_discrete`). Any number of filter steps between two graph
+      nodes therefore composes to the graph's ``Q = sigma^2 (1 - exp(-2 dt/tau))``; the
+      estimated biases decay by the same ``exp(-T/tau)``, so the residual biases follow
+      the same process;
     * WSS scale and the two misalignment triples are random constants (no process noise,
       as the paper); DD ambiguities are constants per arc.
 
@@ -33,6 +31,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.config import DriveConfig
+from vehnav.ekf import dynamics as D
 from vehnav.ekf import state as S
 from vehnav.ekf.mechanization import NavState, strapdown_step
 from vehnav.ekf.state import Estimate
@@ -41,37 +40,11 @@ _OMEGA = frames.skew(frames.earth_rate_e())
 _I3 = np.eye(3)
 
 
-def gravity_gradient_e(r_e) -> np.ndarray:
-    """``N^e = d g_e / d r_e``: point-mass gravitation plus centrifugal term [1/s^2].
-
-    (J2 changes it by ~0.1 %, far below what the filter can see.)
-    """
-    r = np.asarray(r_e, float)
-    rn = np.linalg.norm(r)
-    u = r / rn
-    w2 = frames.OMEGA_IE_RADPS ** 2
-    return frames.GM_M3PS2 / rn ** 3 * (3.0 * np.outer(u, u) - _I3) + np.diag([w2, w2, 0.0])
-
-
-def ins_dynamics_matrix(R_e_b, f_e, r_e, tau_acc_s, tau_gyro_s) -> np.ndarray:
-    """Eq (3), INS block (15 x 15): rows/columns dr, dv, eps, db, dd."""
-    F = np.zeros((15, 15))
-    F[S.R_, S.V_] = _I3
-    F[S.V_, S.R_] = gravity_gradient_e(r_e)
-    F[S.V_, S.V_] = -2.0 * _OMEGA
-    F[S.V_, S.EPS] = -frames.skew(f_e)
-    F[S.V_, S.BA] = R_e_b
-    F[S.EPS, S.EPS] = -_OMEGA
-    F[S.EPS, S.BG] = R_e_b
-    F[S.BA, S.BA] = -np.diag(1.0 / np.broadcast_to(tau_acc_s, 3))
-    F[S.BG, S.BG] = -np.diag(1.0 / np.broadcast_to(tau_gyro_s, 3))
-    return F
-
-
 class ErrorStateEKF:
     """Error state, covariance and whole-state estimate; see the module docstring.
 
-    ``P0_diag``: initial variances of the base states (length `state.n_base(strategy)`).
+    ``P0_diag``: initial variances of the base states (length `state.n_base(strategy)`)
+    or their full covariance matrix.
     Ambiguity states are added with `add_ambiguity` and removed with `remove_ambiguities`.
     """
 
@@ -79,22 +52,26 @@ class ErrorStateEKF:
         self.strategy = int(strategy)
         self.nb = S.n_base(self.strategy)
         self.est = est
-        P0_diag = np.asarray(P0_diag, float)
-        if P0_diag.shape != (self.nb,):
-            raise ValueError(f"P0_diag: expected {self.nb} variances, got shape {P0_diag.shape}")
-        self.P = np.diag(P0_diag)
+        P0 = np.asarray(P0_diag, float)
+        if P0.shape == (self.nb,):
+            P0 = np.diag(P0)
+        if P0.shape != (self.nb, self.nb):
+            raise ValueError(f"P0: expected {self.nb} variances or a {self.nb}x{self.nb} matrix, got {P0.shape}")
+        self.P = P0.copy()
         imu = config.imu
-        self.q_acc = imu.acc_vrw_mps_per_sqrt_s ** 2      # (m/s^2)^2 / Hz
-        self.q_gyro = imu.gyro_arw_rad_per_sqrt_s ** 2    # (rad/s)^2 / Hz
         self.acc_gm = (imu.acc_bias_sigma_mps2, imu.acc_bias_tau_s)
         self.gyro_gm = (imu.gyro_bias_sigma_radps, imu.gyro_bias_tau_s)
+        self.Qc = D.nav_process_noise_psd(imu.acc_vrw_mps_per_sqrt_s, imu.gyro_arw_rad_per_sqrt_s,
+                                          imu.acc_bias_sigma_mps2, imu.acc_bias_tau_s,
+                                          imu.gyro_bias_sigma_radps, imu.gyro_bias_tau_s)
         if self.nb == S.N_VEHICLE:
             g = config.glyrs
             self.yrs_gm = (g.yrs_bias_sigma_radps, g.yrs_bias_tau_s)
             self.gl_gm = (g.gl_bias_sigma_mps2, g.gl_bias_tau_s)
         self.amb_keys: list = []          # key per ambiguity state, in state order
         self.amb_index: dict = {}         # key -> position in amb_keys
-        self.last_gyro_radps = np.zeros(3)  # bias-corrected angular rate of the last step (lever-arm velocity)
+        self.last_gyro_radps = np.zeros(3)  # bias-corrected angular rate of the last sample (lever arms)
+        self.last_gyro_raw_radps = np.zeros(3)
         self.last_f_b_mps2 = np.zeros(3)
         self._cache_T = None
 
@@ -108,27 +85,11 @@ class ErrorStateEKF:
         return self.est.nav
 
     # --- prediction --------------------------------------------------------------------
-    def _discrete_ins(self, F, T):
-        """Phi and Q_d of the INS block over ``T`` (see the module docstring)."""
-        FT = F * T
-        FT2 = FT @ FT
-        Phi = np.eye(15) + FT + 0.5 * FT2 + (FT2 @ FT) / 6.0
-        Qc = np.zeros((15, 15))
-        Qc[S.V_, S.V_] = self.q_acc * _I3
-        Qc[S.EPS, S.EPS] = self.q_gyro * _I3
-        sa, ta = self.acc_gm
-        sg, tg = self.gyro_gm
-        Qc[S.BA, S.BA] = 2.0 * sa * sa / ta * _I3
-        Qc[S.BG, S.BG] = 2.0 * sg * sg / tg * _I3
-        FQ = F @ Qc
-        Qd = Qc * T + (FQ + FQ.T) * (0.5 * T * T) + (FQ @ F.T) * (T ** 3 / 3.0)
-        pa, qa = S.gauss_markov_discrete(sa, ta, T)
-        pg, qg = S.gauss_markov_discrete(sg, tg, T)
-        Phi[S.BA, S.BA] = pa * _I3
-        Phi[S.BG, S.BG] = pg * _I3
-        Qd[S.BA, S.BA] = qa * _I3
-        Qd[S.BG, S.BG] = qg * _I3
-        return Phi, Qd, pa, pg
+    def _discrete_ins(self, R_e_b, f_b, r_e, T):
+        """Phi and Q_d of the INS block over ``T`` (eq (3), `vehnav.ekf.dynamics`)."""
+        F = D.nav_error_F(R_e_b, f_b, r_e, self.acc_gm[1], self.gyro_gm[1])
+        Phi, Qd = D.discretize(F, D.nav_error_G(R_e_b), self.Qc, T, method="van_loan")
+        return Phi, Qd
 
     def predict(self, dtheta_b, dv_b, h_s) -> None:
         """One mechanization step on raw IMU increments (m, 3) with sample durations ``h_s``."""
@@ -143,10 +104,12 @@ class ErrorStateEKF:
         f_b = dv_c.sum(axis=0) / T
         nav1 = strapdown_step(nav0, dth_c, dv_c, h)
         R_mid = 0.5 * (nav0.R_e_b + nav1.R_e_b)   # F at the step's mid-attitude (f_e, R_b^e)
-        F = ins_dynamics_matrix(R_mid, R_mid @ f_b, nav0.r_e, self.acc_gm[1], self.gyro_gm[1])
-        Phi, Qd, pa, pg = self._discrete_ins(F, T)
+        Phi, Qd = self._discrete_ins(R_mid, f_b, nav0.r_e, T)
+        pa = D.gauss_markov_discrete(1.0, self.acc_gm[1], T)[0]
+        pg = D.gauss_markov_discrete(1.0, self.gyro_gm[1], T)[0]
         e.nav = nav1
         self.last_gyro_radps = dth_c[-1] / h[-1]
+        self.last_gyro_raw_radps = dth[-1] / h[-1]
         self.last_f_b_mps2 = f_b
         e.acc_bias_mps2 = pa * e.acc_bias_mps2
         e.gyro_bias_radps = pg * e.gyro_bias_radps
@@ -156,8 +119,8 @@ class ErrorStateEKF:
         d_rest = np.ones(n - 15)
         q_rest = np.zeros(n - 15)
         if self.nb == S.N_VEHICLE:
-            py, qy = S.gauss_markov_discrete(self.yrs_gm[0], self.yrs_gm[1], T)
-            pgl, qgl = S.gauss_markov_discrete(self.gl_gm[0], self.gl_gm[1], T)
+            py, qy = D.gauss_markov_discrete(self.yrs_gm[0], self.yrs_gm[1], T)
+            pgl, qgl = D.gauss_markov_discrete(self.gl_gm[0], self.gl_gm[1], T)
             d_rest[S.DYAW - 15] = py
             q_rest[S.DYAW - 15] = qy
             d_rest[S.BGL.start - 15:S.BGL.stop - 15] = pgl

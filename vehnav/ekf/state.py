@@ -97,11 +97,3 @@ def retract(est: Estimate, dx: np.ndarray, nb: int) -> Estimate:
     if est.amb_cyc.size:
         out.amb_cyc = est.amb_cyc - dx[nb:nb + est.amb_cyc.size]
     return out
-
-
-def gauss_markov_discrete(sigma, tau_s, dt_s):
-    """First-order Gauss-Markov ``x' = -x/tau + w`` over ``dt_s``: transition
-    ``exp(-dt/tau)`` and discrete variance ``sigma^2 (1 - exp(-2 dt/tau))`` (exact; the
-    factor graph's bias factors use the same two numbers)."""
-    phi = np.exp(-np.asarray(dt_s, float) / np.asarray(tau_s, float))
-    return phi, np.asarray(sigma, float) ** 2 * (1.0 - phi * phi)

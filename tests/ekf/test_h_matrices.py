@@ -1,0 +1,149 @@
+"""Every H equals the numerical derivative of its measurement model, evaluated at the true
+state ``retract(x_hat, dx)``, with respect to the error state dx (central differences).
+
+Convention (`vehnav.ekf.state`): ``z = y - h(x_hat) = H dx``; for the residual-form models
+(eqs (21), (24): ``r(x) = 0`` at the truth) ``h = -r``.
+"""
+
+import numpy as np
+import pytest
+
+from vehnav import frames
+
+import car_drive as cd
+from vehnav.config import paper_config
+from vehnav.ekf import state as S
+from vehnav.ekf.dd_updates import dd_range_model, dd_rate_model
+from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.ekf.mechanization import NavState
+from vehnav.ekf.updates import VehicleUpdater
+from vehnav.models import glyrs as G
+
+# steps per state block: position 1e-2 m... (ranges are 2e7 m: round-off needs large steps)
+STEP = np.r_[np.full(3, 1e-2), np.full(3, 1e-3), np.full(3, 1e-6), np.full(3, 1e-4), np.full(3, 1e-6),
+             1e-5, np.full(3, 1e-6), 1e-6, np.full(2, 1e-5), np.full(3, 1e-6)]
+
+# ranges of 2e7 m: larger steps for the range models (round-off ~ 1e-8 m)
+STEP_RANGE = np.r_[np.full(3, 1.0), np.full(3, 0.1), np.full(3, 1e-3), np.full(3, 1e-3), np.full(3, 1e-3)]
+
+
+def _estimate(rng, strategy=4):
+    R, v, r, _, _ = cd.truth(cd.Profile(), np.array([45.0]), paper_config().wheels.rear_axle_lever_b_m)
+    est = S.Estimate(NavState(cd.T_GPS0 + 45.0, R[0], v[0] + rng.normal(0, 0.3, 3), r[0]))
+    est.acc_bias_mps2 = rng.normal(0, 0.01, 3)
+    est.gyro_bias_radps = rng.normal(0, 1e-4, 3)
+    if strategy > 1:
+        est.wss_scale = 1.0 + rng.normal(0, 0.02)
+        est.bv_rad = rng.normal(0, 0.03, 3)
+        est.yrs_bias_radps = rng.normal(0, 0.003)
+        est.gl_bias_mps2 = rng.normal(0, 0.05, 2)
+        est.bgy_rad = rng.normal(0, 0.03, 3)
+    return est
+
+
+def _numerical(h, est, nb, n, steps=STEP):
+    cols = []
+    for j in range(n):
+        d = np.zeros(n)
+        step = steps[j] if j < nb else 1e-3
+        d[j] = step
+        hp = h(S.retract(est, d, nb))
+        d[j] = -step
+        hm = h(S.retract(est, d, nb))
+        cols.append((hp - hm) / (2 * step))
+    return np.column_stack(cols)
+
+
+def _check(H, Hn, rel=1e-5, abs_=1e-9):
+    err = np.abs(H - Hn)
+    scale = np.max(np.abs(Hn), axis=0, keepdims=True)
+    assert np.all(err <= rel * scale + abs_), (np.max(err / (scale + 1e-30)), np.argmax(np.max(err / (scale + 1e-30), axis=0)))
+
+
+@pytest.fixture(scope="module")
+def epoch():
+    _, gnss, _ = cd.make_drive(seed=4, duration_s=50.0)
+    return gnss.epochs[44], gnss.base_r_e
+
+
+def test_dd_range_and_phase_H(epoch):
+    ep, base = epoch
+    rng = np.random.default_rng(0)
+    est = _estimate(rng, 1)
+    n_amb = ep.all_sats.size
+    est.amb_cyc = rng.normal(0, 100, n_amb)
+    nb, n = 15, 15 + n_amb
+    lever = np.array([0.1, 0.4, 1.2])
+    lam = ep.wavelength_m["L1"]
+    A = np.zeros((ep.D.shape[0], n))
+    A[:, nb:] = ep.D
+
+    def h(e):
+        rho, _ = dd_range_model(e, ep, lever, base, n, dt_s=0.02)
+        return rho + lam * A[:, nb:] @ e.amb_cyc
+
+    _, Hpos = dd_range_model(est, ep, lever, base, n, dt_s=0.02)
+    H = Hpos - lam * A
+    Hn = _numerical(h, est, nb, n, STEP_RANGE)
+    _check(H, Hn, rel=1e-5, abs_=1e-7)
+    assert np.max(np.abs(H[:, S.EPS])) > 0.1          # lever-arm term present
+
+
+def test_dd_rate_H(epoch):
+    ep, base = epoch
+    rng = np.random.default_rng(1)
+    est = _estimate(rng, 1)
+    nb = n = 15
+    lever = np.array([0.1, 0.4, 1.2])
+    w_raw = np.array([0.05, -0.1, 0.3])
+    h = lambda e: dd_rate_model(e, ep, lever, base, w_raw, n)[0]
+    H = dd_rate_model(est, ep, lever, base, w_raw, n)[1]
+    Hn = _numerical(h, est, nb, n, STEP_RANGE)
+    _check(H, Hn, rel=1e-5, abs_=1e-9)
+    assert np.max(np.abs(H[:, S.R_])) > 1e-5          # line-of-sight change
+    assert np.max(np.abs(H[:, S.BG])) > 0.1 and np.max(np.abs(H[:, S.EPS])) > 0.05
+
+
+def _updater(est, strategy):
+    cfg = paper_config()
+    kf = ErrorStateEKF(cfg, strategy, est, np.full(25, 1e-4))
+    return kf, VehicleUpdater(kf, cfg, strategy)
+
+
+@pytest.mark.parametrize("case_strategy", [2, 4])
+def test_wss_H_eq24(case_strategy):
+    rng = np.random.default_rng(2)
+    est = _estimate(rng)
+    kf, vu = _updater(est, case_strategy)
+    w_raw = np.array([0.02, -0.05, 0.4])
+    V_WSS = np.array([0.3, 11.0, 0.0])
+    h = lambda e: -vu.wss_residual(e, V_WSS, w_raw)[0]
+    z, J = vu.wss_residual(est, V_WSS, w_raw)
+    H = np.zeros((3, 25))
+    H[:, S.S_] = J["S"]
+    H[:, S.V_] = J["v_e"]
+    H[:, S.EPS] = J["eps_e"]
+    H[:, S.BV] = J["angles_bv"]
+    H[:, S.BG] = J["omega_eb_b"]
+    H[:, S.EPS] -= J["omega_eb_b"] @ est.nav.R_e_b.T @ frames.skew(frames.earth_rate_e())
+    Hn = _numerical(h, est, 25, 25)
+    _check(H, Hn, rel=1e-5, abs_=1e-7)
+    # the design the updater actually uses is this one
+    kf.last_gyro_raw_radps = w_raw
+    assert np.abs(H[:, S.S_]).max() > 10 and np.abs(H[:, S.BV]).max() > 5
+
+
+def test_glyrs_H_eq21():
+    rng = np.random.default_rng(3)
+    est = _estimate(rng)
+    kf, vu = _updater(est, 3)
+    vu.start_interval()
+    vu.V0_GY = vu.V0_GY + np.array([0.4, -0.8, 0.0])
+    f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
+    gamma = 0.2 + rng.normal(0, 0.05, 20)
+    z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
+    h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0)[0]
+    Hn = _numerical(h, est, 25, 25)
+    _check(H, Hn, rel=1e-5, abs_=1e-8)
+    assert np.abs(H[:, S.BGL]).max() > 0.5 and np.abs(H[:, S.DYAW]).max() > 1.0
+    assert np.all(np.linalg.eigvalsh(R) > 0)

@@ -1,0 +1,146 @@
+"""Initialization from the data (never from truth).
+
+Static start (the paper's drive starts parked): the first seconds whose IMU data are
+static (per 1 s window: gyro std < 0.02 rad/s... see `static_span`) give
+
+* coarse leveling from the mean specific force (``f_b = R_b_n [0, 0, g]``): the up axis
+  in b; roll/pitch sigma = accelerometer bias sigma / g (+ noise of the mean);
+* gyrocompassing from the mean angular rate (``w_b = R_b_n [0, W cos(lat), W sin(lat)]``):
+  north = the horizontal part of ``w_b``; heading sigma = (gyro bias sigma + ARW /
+  sqrt(T)) / (W cos(lat)) (~6 deg for an HG1700 over 60 s at 51 deg N).
+
+Otherwise (moving at the start, or a static span shorter than ``MIN_STATIC_S``): in-motion
+alignment at the first GNSS epoch pair whose code positions give a horizontal speed above
+``MIN_SPEED_MPS``: heading = course over ground (b's Y axis forward, no side slip), roll =
+pitch = 0 with a 2 deg sigma, velocity from the position difference.
+
+Position: the GNSS code position (SPP) of the rover antenna nearest the start, minus the
+lever arm, sigma 10 m (the first DD code update brings it to decimetres).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.config import DriveConfig
+from vehnav.ekf import state as S
+from vehnav.ekf.mechanization import NavState
+
+MIN_STATIC_S = 10.0
+MIN_SPEED_MPS = 3.0
+POS_SIGMA_M = 10.0
+
+
+def static_span(t_s, gyro_radps, acc_mps2, max_s: float = 300.0, window_s: float = 1.0,
+                gyro_std_radps: float = 2e-3, acc_std_mps2: float = 0.05) -> float:
+    """Length [s] of the static span at the start of the IMU data (0 if moving)."""
+    t = np.asarray(t_s)
+    t0 = t[0]
+    end = t0
+    while end - t0 < max_s:
+        sel = (t > end) & (t <= end + window_s)
+        if sel.sum() < 5:
+            break
+        if np.max(np.std(gyro_radps[sel], axis=0)) > gyro_std_radps or np.max(np.std(acc_mps2[sel], axis=0)) > acc_std_mps2:
+            break
+        end += window_s
+    return float(end - t0)
+
+
+def level_and_gyrocompass(gyro_mean_b, acc_mean_b, lat_rad) -> np.ndarray:
+    """``R_n_b`` from mean static gyro and accelerometer outputs (leveling + gyrocompassing)."""
+    u_b = acc_mean_b / np.linalg.norm(acc_mean_b)
+    w_h = gyro_mean_b - (gyro_mean_b @ u_b) * u_b
+    n_b = w_h / np.linalg.norm(w_h)
+    e_b = np.cross(n_b, u_b)
+    del lat_rad
+    return np.vstack([e_b, n_b, u_b])   # rows: n axes in b, i.e. R_n_b
+
+
+def initial_covariance(config: DriveConfig, strategy: int, sig_pos_m, sig_vel_mps, sig_att_rad) -> np.ndarray:
+    """Initial variances of the base states."""
+    nb = S.n_base(strategy)
+    P = np.zeros(nb)
+    P[S.R_] = np.broadcast_to(sig_pos_m, 3) ** 2
+    P[S.V_] = np.broadcast_to(sig_vel_mps, 3) ** 2
+    P[S.EPS] = np.broadcast_to(sig_att_rad, 3) ** 2
+    P[S.BA] = config.imu.acc_bias_sigma_mps2 ** 2
+    P[S.BG] = config.imu.gyro_bias_sigma_radps ** 2
+    if nb == S.N_VEHICLE:
+        w, g = config.wheels, config.glyrs
+        P[S.S_] = w.scale_sigma ** 2
+        P[S.BV] = np.asarray(w.mount_sigma_rad) ** 2
+        P[S.DYAW] = g.yrs_bias_sigma_radps ** 2
+        P[S.BGL] = g.gl_bias_sigma_mps2 ** 2
+        P[S.BGY] = np.asarray(g.mount_sigma_rad) ** 2
+    return P
+
+
+def _att_cov_e(R_e_n, sig_level_rad, sig_heading_rad):
+    """Attitude-error covariance in e from level (E, N axes) and heading (U axis) sigmas."""
+    C_n = np.diag([sig_level_rad ** 2, sig_level_rad ** 2, sig_heading_rad ** 2])
+    return R_e_n @ C_n @ R_e_n.T
+
+
+def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e):
+    """Alignment from the data. ``gnss_t_s`` / ``gnss_r_ant_e``: GNSS code (SPP) antenna
+    positions (NaN rows allowed). Returns ``(i0, Estimate, P0 (nb, nb), info)``: the
+    filter starts at IMU sample ``i0``."""
+    t, w, f = imu.t_gps_s, imu.gyro_radps, imu.acc_mps2
+    lever = np.asarray(config.gnss.antenna_lever_b_m, float)
+    ok = np.all(np.isfinite(gnss_r_ant_e), axis=1)
+    gt, gr = np.asarray(gnss_t_s)[ok], np.asarray(gnss_r_ant_e)[ok]
+    if gt.size < 2:
+        raise ValueError("initialization needs at least two GNSS code positions")
+    T_static = static_span(t, w, f)
+    imu_spec = config.imu
+    if T_static >= MIN_STATIC_S:
+        sel = t <= t[0] + T_static
+        i0 = int(np.nonzero(sel)[0][-1])
+        k = int(np.argmin(np.abs(gt - t[i0])))
+        r_ant = gr[k]
+        llh = frames.ecef_to_llh(r_ant)
+        R_n_b = level_and_gyrocompass(w[sel].mean(0), f[sel].mean(0), llh[0])
+        R_e_n = frames.R_e_n(llh[0], llh[1])
+        R_e_b = R_e_n @ R_n_b
+        v_e = np.zeros(3)
+        g = frames.normal_gravity_magnitude(llh[0], llh[2])
+        sig_level = imu_spec.acc_bias_sigma_mps2 / g + 1e-3
+        sig_head = (imu_spec.gyro_bias_sigma_radps + imu_spec.gyro_arw_rad_per_sqrt_s / np.sqrt(T_static)) / (
+            frames.OMEGA_IE_RADPS * np.cos(llh[0]))
+        sig_head = float(np.clip(sig_head, np.radians(1.0), np.radians(30.0)))
+        sig_vel = 0.05
+        mode = "static"
+    else:
+        vel = np.diff(gr, axis=0) / np.diff(gt)[:, None]
+        llh_all = frames.ecef_to_llh(gr[:-1])
+        Ren = frames.R_e_n(llh_all[:, 0], llh_all[:, 1])
+        v_n = np.einsum("nji,nj->ni", Ren, vel)
+        fast = np.nonzero(np.hypot(v_n[:, 0], v_n[:, 1]) > MIN_SPEED_MPS)[0]
+        if fast.size == 0:
+            raise ValueError("in-motion alignment: the GNSS positions never show motion")
+        k = int(fast[0]) + 1
+        i0 = int(np.argmin(np.abs(t - gt[k])))
+        r_ant = gr[k]
+        llh = frames.ecef_to_llh(r_ant)
+        az = np.arctan2(v_n[k - 1, 0], v_n[k - 1, 1])
+        R_e_n = frames.R_e_n(llh[0], llh[1])
+        R_e_b = frames.R_e_b_from_rpa(llh[0], llh[1], 0.0, 0.0, az)
+        v_e = vel[k - 1]
+        sig_level, sig_head, sig_vel = np.radians(2.0), np.radians(5.0), 1.0
+        mode = "in-motion"
+    r_e = r_ant - R_e_b @ lever
+    nav = NavState(float(t[i0]), R_e_b, v_e, r_e)
+    h0 = t[i0] - t[i0 - 1] if i0 > 0 else t[1] - t[0]
+    nav.prev_dtheta_b, nav.prev_dv_b = w[i0] * h0, f[i0] * h0
+    est = S.Estimate(nav)
+    if strategy != 1:
+        est.wss_scale = config.wheels.scale_prior
+        est.bv_rad = np.asarray(config.wheels.mount_rad, float)
+        est.bgy_rad = np.asarray(config.glyrs.mount_rad, float)
+    P = np.diag(initial_covariance(config, strategy, POS_SIGMA_M, sig_vel, 0.0))
+    P[S.EPS, S.EPS] = _att_cov_e(R_e_n, sig_level, sig_head)
+    info = {"mode": mode, "static_s": T_static, "t0_gps_s": float(t[i0]),
+            "sigma_heading_deg": float(np.degrees(sig_head))}
+    return i0, est, P, info

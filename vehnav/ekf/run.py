@@ -1,0 +1,205 @@
+"""The filter loop over a drive: mechanization at 20 Hz (5 IMU samples per step at 100 Hz),
+DD GNSS updates at each GNSS epoch outside the outage windows, GL/YRS then WSS updates
+every ``glyrs_interval_s`` (1 s) for strategies 2-4, one `Solution` row per step.
+
+The drive is read without truth (`read_drive(root, with_truth=False)`); the observations
+inside ``drive.config.outages`` stay in the files and are dropped here.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.drive import Drive
+from vehnav.ekf import state as S
+from vehnav.ekf.dd_updates import DDProcessor
+from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.ekf.init import initialize
+from vehnav.ekf.updates import VehicleUpdater
+from vehnav.solution import Solution
+
+log = logging.getLogger(__name__)
+SAMPLES_PER_STEP = 5
+
+
+@dataclass
+class GnssData:
+    epochs: list            # DDEpoch, time ordered
+    spp_t_s: np.ndarray     # rover epochs with code positions
+    spp_r_e: np.ndarray     # (n, 3) antenna, NaN where SPP failed
+    base_r_e: np.ndarray
+
+
+def load_gnss(drive: Drive) -> GnssData:
+    """Read RINEX, form DD epochs with full covariance (`vehnav.gnss.dd`)."""
+    from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
+    from vehnav.gnss.ephemeris import load_nav
+    from vehnav.io.rinex import read_obs
+
+    g = drive.config.gnss
+    rover = read_obs(drive.rover_obs)
+    base = read_obs(drive.base_obs)
+    eph = load_nav(drive.nav)
+    base_r = np.asarray(g.base_ecef_m if g.base_ecef_m is not None else base.approx_r_e, float)
+    spp = rover_positions_spp(rover, eph)
+    cfg = DDConfig(mask_rad=g.elevation_mask_rad, sigma_phase_zenith_m=g.phase_sigma_m,
+                   sigma_code_zenith_m=g.code_sigma_m, sigma_doppler_zenith_hz=g.doppler_sigma_hz)
+    series = form_dd(rover, base, eph, base_r, spp, cfg)
+    return GnssData(series.epochs, np.asarray(rover.t_gps_s, float), spp, base_r)
+
+
+def in_outage(t_s: float, outages) -> bool:
+    return any(o.start_gps_s <= t_s < o.end_gps_s for o in outages)
+
+
+class _Recorder:
+    def __init__(self, n, nb):
+        self.t = np.empty(n)
+        self.r = np.empty((n, 3))
+        self.v = np.empty((n, 3))
+        self.q = np.empty((n, 4))
+        self.Rs = np.empty((n, 3, 3))
+        self.Prr = np.empty((n, 3, 3))
+        self.Pvv = np.empty((n, 3, 3))
+        self.Pee = np.empty((n, 3, 3))
+        self.cal = np.empty((n, nb - 9))
+        self.cal_var = np.empty((n, nb - 9))
+        self.fix = np.zeros(n)
+        self.ratio = np.zeros(n)
+        self.n_sat = np.zeros(n)
+        self.gnss = np.zeros(n)
+        self.beta = np.full(n, np.nan)
+        self.k = 0
+
+    def add(self, kf: ErrorStateEKF, fix, ratio, n_sat, gnss, beta):
+        k = self.k
+        e, nav, P = kf.est, kf.est.nav, kf.P
+        self.t[k] = nav.t_s
+        self.r[k] = nav.r_e
+        self.v[k] = nav.v_e
+        self.Rs[k] = nav.R_e_b
+        self.Prr[k] = P[S.R_, S.R_]
+        self.Pvv[k] = P[S.V_, S.V_]
+        self.Pee[k] = P[S.EPS, S.EPS]
+        vals = [e.acc_bias_mps2, e.gyro_bias_radps]
+        if kf.nb == S.N_VEHICLE:
+            vals += [[e.wss_scale], e.bv_rad, [e.yrs_bias_radps], e.gl_bias_mps2, e.bgy_rad]
+        self.cal[k] = np.concatenate(vals)
+        self.cal_var[k] = np.diag(P)[9:kf.nb]
+        self.fix[k], self.ratio[k], self.n_sat[k], self.gnss[k], self.beta[k] = fix, ratio, n_sat, gnss, beta
+        self.k += 1
+
+    def solution(self, nb: int, label: str) -> Solution:
+        n = self.k
+        r = self.r[:n]
+        llh = frames.ecef_to_llh(r)
+        Ren = frames.R_e_n(llh[:, 0], llh[:, 1])
+        def enu_sigma(P):
+            C = np.einsum("nji,njk,nkl->nil", Ren, P[:n], Ren)
+            return np.sqrt(np.clip(np.einsum("nii->ni", C), 0, None))
+        sig_pos, sig_vel = enu_sigma(self.Prr), enu_sigma(self.Pvv)
+        # attitude: pitch about b X, roll about b Y (rotate eps into b), azimuth about up
+        Rs = self.Rs[:n]
+        Cb = np.einsum("nji,njk,nkl->nil", Rs, self.Pee[:n], Rs)
+        Cn = np.einsum("nji,njk,nkl->nil", Ren, self.Pee[:n], Ren)
+        sig_rpa = np.sqrt(np.clip(np.column_stack([Cb[:, 1, 1], Cb[:, 0, 0], Cn[:, 2, 2]]), 0, None))
+        names = ["acc_bias_x_mps2", "acc_bias_y_mps2", "acc_bias_z_mps2",
+                 "gyro_bias_x_radps", "gyro_bias_y_radps", "gyro_bias_z_radps"]
+        if nb == S.N_VEHICLE:
+            names += ["wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "yrs_bias_radps",
+                      "gl1_bias_mps2", "gl2_bias_mps2", "bgy_alpha_rad", "bgy_beta_rad", "bgy_gamma_rad"]
+        cal = {nm: self.cal[:n, i].copy() for i, nm in enumerate(names)}
+        cal_sig = {nm: np.sqrt(np.clip(self.cal_var[:n, i], 0, None)) for i, nm in enumerate(names)}
+        status = {"fix": self.fix[:n].copy(), "ratio": self.ratio[:n].copy(), "n_sat": self.n_sat[:n].copy(),
+                  "gnss_used": self.gnss[:n].copy()}
+        if nb == S.N_VEHICLE:
+            status["beta_r_rad"] = np.nan_to_num(self.beta[:n], nan=0.0)
+        return Solution(self.t[:n].copy(), r.copy(), self.v[:n].copy(), frames.quat_from_dcm(Rs),
+                        sig_pos, sig_vel, sig_rpa, cal, cal_sig, status, label=label)
+
+
+def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=None, t_end_s=None):
+    """Run the paper's filter over a drive; returns ``(Solution, info)``.
+
+    ``progress(fraction)`` is called about once per simulated minute; ``t_end_s`` stops early.
+    """
+    cfg = drive.config
+    if drive.imu is None:
+        raise ValueError("the EKF needs an IMU stream")
+    if strategy != 1 and (drive.wheels is None or drive.glyrs is None):
+        raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
+    if gnss is None:
+        gnss = load_gnss(drive)
+    imu = drive.imu
+    i0, est, P0, info = initialize(cfg, strategy, imu, gnss.spp_t_s, gnss.spp_r_e)
+    kf = ErrorStateEKF(cfg, strategy, est, P0)
+    ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e)
+    veh = VehicleUpdater(kf, cfg, strategy) if strategy != 1 else None
+    t = imu.t_gps_s
+    h_all = np.empty_like(t)
+    h_all[1:] = np.diff(t)
+    h_all[0] = h_all[1]
+    dth_all = imu.gyro_radps * h_all[:, None]
+    dv_all = imu.acc_mps2 * h_all[:, None]
+    n_steps = (t.size - 1 - i0) // SAMPLES_PER_STEP
+    if t_end_s is not None:
+        n_steps = min(n_steps, int(np.searchsorted(t, t_end_s) - 1 - i0) // SAMPLES_PER_STEP)
+    rec = _Recorder(n_steps + 1, kf.nb)
+    epochs = [ep for ep in gnss.epochs if ep.t_gps_s > t[i0]]
+    n_out = sum(in_outage(ep.t_gps_s, cfg.outages) for ep in epochs)
+    k_ep = 0
+    dT_v = cfg.estimator.glyrs_interval_s
+    if veh is not None:
+        veh.start_interval()
+        gl = drive.glyrs
+        wh = drive.wheels
+        t_v0 = t[i0]
+    fix, ratio, n_sat, gnss_used, beta = 0, 0.0, 0, 0, np.nan
+    rec.add(kf, fix, ratio, n_sat, gnss_used, beta)
+    wall0 = time.perf_counter()
+    next_prog = 0
+    for k in range(n_steps):
+        s = slice(i0 + 1 + k * SAMPLES_PER_STEP, i0 + 1 + (k + 1) * SAMPLES_PER_STEP)
+        kf.predict(dth_all[s], dv_all[s], h_all[s])
+        kf.nav.t_s = t[s.stop - 1]
+        t_now = kf.nav.t_s
+        half = 0.5 * SAMPLES_PER_STEP * h_all[s.stop - 1]
+        gnss_used = 0
+        while k_ep < len(epochs) and epochs[k_ep].t_gps_s <= t_now + half:
+            ep = epochs[k_ep]
+            k_ep += 1
+            if in_outage(ep.t_gps_s, cfg.outages):
+                fix, n_sat = 0, 0
+                continue
+            st = ddp.process(ep, dt_s=ep.t_gps_s - t_now)
+            gnss_used = 1
+            n_sat = st.get("n_dd", 0) + 1
+            fix = 2 if st.get("fixed") else 1
+            ratio = st.get("ratio", 0.0)
+        if veh is not None and t_now >= t_v0 + dT_v - 1e-6:
+            sel = slice(np.searchsorted(gl.t_gps_s, t_v0, side="right"), np.searchsorted(gl.t_gps_s, t_now, side="right"))
+            if sel.stop - sel.start >= 2:
+                veh.glyrs_update(gl.gl1_mps2[sel], gl.gl2_mps2[sel], gl.yaw_rate_radps[sel], t_now - t_v0)
+                v_rl = np.interp(t_now, wh.t_gps_s, wh.speed_mps[:, 2])
+                v_rr = np.interp(t_now, wh.t_gps_s, wh.speed_mps[:, 3])
+                veh.wss_update(v_rl, v_rr)
+                beta = veh.last.get("beta_r", np.nan)
+            veh.start_interval()
+            t_v0 = t_now
+        rec.add(kf, fix, ratio, n_sat, gnss_used, beta)
+        if progress is not None and k >= next_prog:
+            progress(k / max(n_steps, 1))
+            next_prog += 1200
+    wall = time.perf_counter() - wall0
+    span = float(rec.t[rec.k - 1] - rec.t[0])
+    info.update({"strategy": strategy, "wall_s": wall, "span_s": span,
+                 "x_realtime": span / wall if wall > 0 else np.inf,
+                 "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected})
+    if progress is not None:
+        progress(1.0)
+    return rec.solution(kf.nb, f"ekf-s{strategy}"), info

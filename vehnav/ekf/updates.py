@@ -1,0 +1,186 @@
+"""Vehicle-sensor updates: GL/YRS velocity update eq (21) every Delta t (1 s), then the
+WSS update eq (24) with the case of the strategy (sequential, as the paper), variances
+from eqs (25)-(29). The physics is `vehnav.models` (eqs (4)-(29)); this module only maps
+it onto the filter's error state.
+
+Error-state mapping: the models' Jacobians ``J`` are derivatives w.r.t. a perturbation of
+each argument (attitude ``R_e_b -> Exp(eps) R_e_b``, everything else additive); with the
+filter's computed-minus-true error state (`vehnav.ekf.state`) a residual ``r(x)`` that
+vanishes (up to noise) at the truth gives ``r(x_hat) = J dx + noise``, i.e. ``H = J``
+column by column; for the gyro bias (``dd = d - d_hat``) through the body rate
+``w = w_meas - d`` the same holds, ``H_dd = J_omega``.
+
+Strategies -> WSS case: 1 no vehicle sensors; 2 case I (eq (12), two non-holonomic
+constraints); 3 case II (eq (13), lateral from GL/YRS); 4 case III (eq (14), decomposed by
+the rear side-slip angle of eq (11)).
+
+Choices the paper leaves open (documented, constants below):
+
+* GL/YRS integration: eq (16) over the 20 samples of the interval with the trapezoid
+  method (the paper: "using the Euler or trapezoid method"); ``GLYRS_METHOD = "paper"``
+  gives eq (16) as one Euler step. The vertical row uses ``vertical="hold"`` (the vertical
+  non-holonomic constraint ``dV_z/dt = 0``): eq (16) as printed makes ``V_z`` fall by
+  ``g dt`` (9.8 m/s per update), which no filter survives.
+* ``V0`` is the integrated system's GY velocity at the start of the interval, its
+  covariance the filter's (eq (26)'s ``sigma_V0``) and treated as independent of the
+  current error state, as the paper does; sensor sigmas are Table 1's per-sample values
+  (the paper's, conservative).
+* WSS: the rear-axle velocity (IMU lever arm to the rear-axle centre, models'
+  `predicted_velocity_v`), v_WSS from eq (9) at the update time, its sigma the per-wheel
+  sigma / sqrt(2) (eq (9) variance propagation); non-holonomic constraint sigma
+  ``NHC_SIGMA_MPS`` (the paper gives none). Case II uses the rear-axle lateral velocity
+  ``(V_GY^v)_x - L_r gamma`` (the point eq (11) refers to) when ``CASE2_LATERAL = "rear"``;
+  ``"paper"`` uses ``(V_GY^v)_x`` as eq (13) prints. Case III falls back to beta = 0 with
+  a large variance when ``|(V_GY^v)_y| < 0.5 m/s`` (eq (11) is undefined at standstill).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.config import DriveConfig
+from vehnav.ekf import state as S
+from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.models import glyrs as G
+from vehnav.models import variances as VAR
+from vehnav.models import wss as W
+
+GLYRS_METHOD = "trapezoid"
+GLYRS_VERTICAL = "hold"
+NHC_SIGMA_MPS = 0.1
+CASE2_LATERAL = "rear"
+SLOW_MPS = 0.5
+_OMEGA_SKEW = frames.skew(frames.earth_rate_e())
+
+
+class VehicleUpdater:
+    """GL/YRS (eq (21)) then WSS (eq (24)) updates for strategies 2-4."""
+
+    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, strategy: int):
+        if strategy not in (2, 3, 4):
+            raise ValueError("vehicle-sensor updates exist for strategies 2, 3 and 4")
+        self.kf = kf
+        self.case = {2: 1, 3: 2, 4: 3}[strategy]
+        g, w = config.glyrs, config.wheels
+        self.var_f = VAR.specific_force_cov_gy(g.gl1_sigma_mps2, g.gl2_sigma_mps2)   # eq (25)
+        self.var_gamma = g.yrs_sigma_radps ** 2
+        self.var_wss = w.sigma_mps ** 2 / 2.0                                          # eq (9)
+        self.var_nhc = NHC_SIGMA_MPS ** 2
+        self.lever_rear_b = np.asarray(w.rear_axle_lever_b_m, float)
+        self.L_r_m = float(g.lever_b_m[1] - w.rear_axle_lever_b_m[1])  # rear axle behind the GL/YRS
+        self.V0_GY = None
+        self.cov_V0 = None
+        self.last = {}
+
+    # --- start of an interval: V0 of eq (16) ---------------------------------------------
+    def start_interval(self) -> None:
+        kf = self.kf
+        e = kf.est
+        nav = e.nav
+        self.V0_GY = G.predicted_velocity_gy(e.bgy_rad, nav.R_e_b, nav.v_e)
+        Jv = G.predicted_velocity_gy_jacobians(e.bgy_rad, nav.R_e_b, nav.v_e)
+        H = np.zeros((3, kf.n))
+        H[:, S.V_] = Jv["v_e"]
+        H[:, S.EPS] = Jv["eps_e"]
+        H[:, S.BGY] = Jv["angles_bGY"]
+        self.cov_V0 = H @ kf.P @ H.T
+
+    # --- eq (21) -------------------------------------------------------------------------------
+    def glyrs_residual(self, est: S.Estimate, f_gy, gamma, dt_s):
+        """Eq (21) residual ``V^GY(16) - R_GY_b R_b_e v_e`` at ``est`` and the models' Jacobians."""
+        nav = est.nav
+        return G.glyrs_residual(self.V0_GY, f_gy, gamma, est.gl_bias_mps2, est.yrs_bias_radps, est.bgy_rad,
+                                nav.R_e_b, nav.v_e, nav.r_e, dt_s, GLYRS_METHOD, GLYRS_VERTICAL)
+
+    def glyrs_design(self, f_gy, gamma, dt_s):
+        """``(z, H, R)`` of the eq (21) update (``z = r(x_hat) = H dx + w``)."""
+        kf = self.kf
+        e = kf.est
+        z, J = self.glyrs_residual(e, f_gy, gamma, dt_s)
+        H = np.zeros((3, kf.n))
+        H[:, S.R_] = J["r_e"]
+        H[:, S.V_] = J["v_e"]
+        H[:, S.EPS] = J["eps_e"]
+        H[:, S.BGY] = J["angles_bGY"]
+        H[:, S.BGL] = J["b_gl"]
+        H[:, S.DYAW] = J["d_yaw"]
+        var_b = np.zeros((3, 3))
+        var_b[:2, :2] = kf.P[S.BGL, S.BGL]
+        R = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
+                                   kf.P[S.DYAW, S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
+        if GLYRS_VERTICAL == "hold":
+            R[2, 2] = max(R[2, 2], self.var_nhc)
+        return z, H, R
+
+    def glyrs_update(self, gl1_mps2, gl2_mps2, yaw_rate_radps, dt_s: float):
+        """GL/YRS samples of the interval (n,) -> eq (21) update. Returns the NIS."""
+        kf = self.kf
+        if self.V0_GY is None:
+            return None
+        f_gy = G.specific_force_gy(gl1_mps2, gl2_mps2)                                # eq (4)
+        gamma = -np.asarray(yaw_rate_radps, float)     # the paper's clockwise yaw rate
+        z, H, R = self.glyrs_design(f_gy, gamma, dt_s)
+        nis = kf.update(z, H, R)
+        # eq (16) again with the biases just estimated: the velocity the WSS cases use
+        e = kf.est
+        g_gy = G.gravity_gy(e.bgy_rad, e.nav.R_e_b, frames.normal_gravity_e(e.nav.r_e))
+        V_GY = G.propagate_velocity_gy(self.V0_GY, f_gy, gamma, e.gl_bias_mps2, e.yrs_bias_radps, g_gy, dt_s,
+                                       GLYRS_METHOD, GLYRS_VERTICAL)
+        var_b[:2, :2] = kf.P[S.BGL, S.BGL]
+        cov_V = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
+                                       kf.P[S.DYAW, S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
+        g_now = float(np.mean(gamma[-2:])) - e.yrs_bias_radps
+        self.last = {"V_GY": V_GY, "cov_V_GY": cov_V, "gamma": g_now, "nis_glyrs": nis}
+        return nis
+
+    # --- eq (24) -----------------------------------------------------------------------------
+    def wss_vector(self, v_wss_mps):
+        """V_WSS (eqs (12)-(14)) and its covariance for this strategy's case."""
+        e = self.kf.est
+        if self.case == 1 or not self.last:
+            return W.wss_vector_case1(v_wss_mps), VAR.wss_measurement_cov(1, self.var_wss, self.var_nhc), np.nan
+        V_v = W.gy_velocity_in_v(self.last["V_GY"], e.bv_rad, e.bgy_rad)                 # eq (10)
+        C_v = VAR.gy_velocity_cov_in_v(self.last["cov_V_GY"], e.bv_rad, e.bgy_rad)        # eq (27)
+        gam = self.last["gamma"]
+        if self.case == 2:
+            lat = V_v[0] - (self.L_r_m * gam if CASE2_LATERAL == "rear" else 0.0)
+            var_lat = C_v[0, 0] + (self.L_r_m ** 2 * self.var_gamma if CASE2_LATERAL == "rear" else 0.0)
+            return (W.wss_vector_case2(v_wss_mps, lat),
+                    VAR.wss_measurement_cov(2, self.var_wss, self.var_nhc, var_lateral=var_lat), np.nan)
+        if abs(V_v[1]) < SLOW_MPS:
+            beta, var_beta = 0.0, 1.0
+        else:
+            beta = float(W.rear_side_slip(V_v, gam, self.L_r_m))                       # eq (11)
+            var_beta = float(VAR.side_slip_variance(V_v, gam, self.L_r_m, C_v[0, 0], C_v[1, 1],
+                                                    self.var_gamma))                     # eq (28)
+        return (W.wss_vector_case3(v_wss_mps, beta),
+                VAR.wss_measurement_cov(3, self.var_wss, self.var_nhc, v_wss_mps=v_wss_mps, beta_r_rad=beta,
+                                        var_beta=var_beta), beta)                        # eq (29)
+
+    def wss_residual(self, est: S.Estimate, V_WSS, gyro_raw_radps):
+        """Eq (24) residual (paper form ``S V_WSS - R_v_b R_b_e v``, rear-axle point) at
+        ``est``; the body rate is the raw gyro rate corrected by ``est``'s bias."""
+        nav = est.nav
+        w_eb = W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, nav.R_e_b)
+        return W.wss_residual(est.wss_scale, V_WSS, est.bv_rad, nav.R_e_b, nav.v_e, w_eb, self.lever_rear_b, "paper")
+
+    def wss_update(self, v_rl_mps: float, v_rr_mps: float):
+        """Eq (24) update at the current state, V_WSS by the strategy's case."""
+        kf = self.kf
+        e = kf.est
+        v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
+        V_WSS, C_WSS, beta = self.wss_vector(v_wss)
+        z, J = self.wss_residual(e, V_WSS, kf.last_gyro_raw_radps)
+        H = np.zeros((3, kf.n))
+        H[:, S.S_] = J["S"]
+        H[:, S.V_] = J["v_e"]
+        H[:, S.EPS] = J["eps_e"]
+        H[:, S.BV] = J["angles_bv"]
+        H[:, S.BG] = J["omega_eb_b"]
+        H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
+        R = e.wss_scale ** 2 * C_WSS
+        nis = kf.update(z, H, R)
+        self.last["beta_r"] = beta
+        self.last["nis_wss"] = nis
+        return nis
