@@ -8,15 +8,18 @@ Prediction (every mechanization step, 20 Hz from 100 Hz IMU data as in the paper
 
     * ``F`` and ``G`` of eq (3) from `vehnav.ekf.dynamics` (the models' one copy), with
       the mean of the step's first and last ``R_e_b`` and ``f_b`` the mean bias-corrected
-      specific force of the step; ``Phi = expm(F T)`` and
-      ``Q_d = int_0^T expm(F s) G Q_c G^T expm(F s)^T ds`` by Van Loan's method
-      (`dynamics.discretize(..., "van_loan")`), which makes the Gauss-Markov bias blocks
-      exactly ``exp(-T/tau)`` and ``sigma^2 (1 - exp(-2T/tau))``; the YRS/G-sensor biases
-      (strategies 2-4) use the same exact discrete process
-      (`dynamics.gauss_markov_discrete`). Any number of filter steps between two graph
-      nodes therefore composes to the graph's ``Q = sigma^2 (1 - exp(-2 dt/tau))``; the
-      estimated biases decay by the same ``exp(-T/tau)``, so the residual biases follow
-      the same process;
+      specific force of the step; ``dynamics.discretize(..., "second_order")``:
+      ``Q_d = Q_c T + (F Q_c + Q_c F^T) T^2/2 + F Q_c F^T T^3/3`` (``Q_c = G Q G^T``),
+      ``Phi = I + F T + (F T)^2/2`` plus the cubic term ``(F T)^3/6`` (it carries the
+      position <- gyro-bias coupling; tested against a numerical linearization of the
+      mechanization). Van Loan's exact method (``"van_loan"``) costs 7 ms per 20 Hz step
+      here (a 30x30 expm), 100x the rest of the step, for no visible difference;
+    * the Gauss-Markov bias blocks (IMU, and YRS/G-sensor for strategies 2-4) use the
+      exact discrete process, transition ``exp(-T/tau)`` and variance
+      ``sigma^2 (1 - exp(-2T/tau))`` (`dynamics.gauss_markov_discrete`), so that any
+      number of filter steps between two graph nodes composes to the factor graph's
+      ``Q = sigma^2 (1 - exp(-2 dt/tau))`` exactly; the estimated biases decay by the same
+      ``exp(-T/tau)``, so the residual biases follow the same process;
     * WSS scale and the two misalignment triples are random constants (no process noise,
       as the paper); DD ambiguities are constants per arc.
 
@@ -36,7 +39,10 @@ from vehnav.ekf import state as S
 from vehnav.ekf.mechanization import NavState, strapdown_step
 from vehnav.ekf.state import Estimate
 
+from vehnav.models.gravity import gravity_gradient_e
+
 _OMEGA = frames.skew(frames.earth_rate_e())
+GRADIENT_REUSE_M = 100.0   # N^e changes by ~5e-10 s^-2 per 100 m: recompute after this much travel
 _I3 = np.eye(3)
 
 
@@ -73,7 +79,9 @@ class ErrorStateEKF:
         self.last_gyro_radps = np.zeros(3)  # bias-corrected angular rate of the last sample (lever arms)
         self.last_gyro_raw_radps = np.zeros(3)
         self.last_f_b_mps2 = np.zeros(3)
-        self._cache_T = None
+        self._N_r = None          # gravity gradient, recomputed every GRADIENT_REUSE_M of travel
+        self._N_e = None
+        self._gm_cache: dict = {}
 
     # --- sizes -----------------------------------------------------------------------
     @property
@@ -87,9 +95,24 @@ class ErrorStateEKF:
     # --- prediction --------------------------------------------------------------------
     def _discrete_ins(self, R_e_b, f_b, r_e, T):
         """Phi and Q_d of the INS block over ``T`` (eq (3), `vehnav.ekf.dynamics`)."""
-        F = D.nav_error_F(R_e_b, f_b, r_e, self.acc_gm[1], self.gyro_gm[1])
-        Phi, Qd = D.discretize(F, D.nav_error_G(R_e_b), self.Qc, T, method="van_loan")
+        if self._N_r is None or np.sum((r_e - self._N_r) ** 2) > GRADIENT_REUSE_M ** 2:
+            self._N_r, self._N_e = np.array(r_e, float), gravity_gradient_e(r_e)
+        F = D.nav_error_F(R_e_b, f_b, r_e, self.acc_gm[1], self.gyro_gm[1], N_e=self._N_e)
+        Phi, Qd = D.discretize(F, D.nav_error_G(R_e_b), self.Qc, T, method="second_order")
+        FT = F * T
+        Phi += FT @ FT @ FT / 6.0
+        for sl, (phi, q) in ((S.BA, self._gm(T, *self.acc_gm)), (S.BG, self._gm(T, *self.gyro_gm))):
+            Phi[sl, sl] = phi * _I3
+            Qd[sl, sl] = q * _I3
         return Phi, Qd
+
+    def _gm(self, T, sigma, tau):
+        """`dynamics.gauss_markov_discrete`, cached per (T, sigma, tau)."""
+        key = (T, sigma, tau)
+        out = self._gm_cache.get(key)
+        if out is None:
+            out = self._gm_cache[key] = D.gauss_markov_discrete(sigma, tau, T)
+        return out
 
     def predict(self, dtheta_b, dv_b, h_s) -> None:
         """One mechanization step on raw IMU increments (m, 3) with sample durations ``h_s``."""
@@ -105,8 +128,8 @@ class ErrorStateEKF:
         nav1 = strapdown_step(nav0, dth_c, dv_c, h)
         R_mid = 0.5 * (nav0.R_e_b + nav1.R_e_b)   # F at the step's mid-attitude (f_e, R_b^e)
         Phi, Qd = self._discrete_ins(R_mid, f_b, nav0.r_e, T)
-        pa = D.gauss_markov_discrete(1.0, self.acc_gm[1], T)[0]
-        pg = D.gauss_markov_discrete(1.0, self.gyro_gm[1], T)[0]
+        pa = self._gm(T, *self.acc_gm)[0]
+        pg = self._gm(T, *self.gyro_gm)[0]
         e.nav = nav1
         self.last_gyro_radps = dth_c[-1] / h[-1]
         self.last_gyro_raw_radps = dth[-1] / h[-1]
@@ -119,8 +142,8 @@ class ErrorStateEKF:
         d_rest = np.ones(n - 15)
         q_rest = np.zeros(n - 15)
         if self.nb == S.N_VEHICLE:
-            py, qy = D.gauss_markov_discrete(self.yrs_gm[0], self.yrs_gm[1], T)
-            pgl, qgl = D.gauss_markov_discrete(self.gl_gm[0], self.gl_gm[1], T)
+            py, qy = self._gm(T, *self.yrs_gm)
+            pgl, qgl = self._gm(T, *self.gl_gm)
             d_rest[S.DYAW - 15] = py
             q_rest[S.DYAW - 15] = qy
             d_rest[S.BGL.start - 15:S.BGL.stop - 15] = pgl

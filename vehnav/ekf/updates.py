@@ -127,6 +127,7 @@ class VehicleUpdater:
         g_gy = G.gravity_gy(e.bgy_rad, e.nav.R_e_b, frames.normal_gravity_e(e.nav.r_e))
         V_GY = G.propagate_velocity_gy(self.V0_GY, f_gy, gamma, e.gl_bias_mps2, e.yrs_bias_radps, g_gy, dt_s,
                                        GLYRS_METHOD, GLYRS_VERTICAL)
+        var_b = np.zeros((3, 3))
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
         cov_V = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
                                        kf.P[S.DYAW, S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
