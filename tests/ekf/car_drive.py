@@ -117,9 +117,11 @@ def _constellation(rng, n_sat=8):
     return r_s0, v_s, el
 
 
-def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=()):
+def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=(), slips=()):
     """Returns ``(drive, gnss, truth_fn)``: a `Drive` (no truth), `GnssData`-like
-    DD epochs, and ``truth_fn(t_gps_s) -> (R_e_b, v_e, r_e)``."""
+    DD epochs, and ``truth_fn(t_gps_s) -> (R_e_b, v_e, r_e)``. ``slips``: (t_rel_s,
+    satellite index, cycles): from then on that satellite's rover phase jumps by the cycles
+    on both frequencies and its arc id changes (what `vehnav.gnss.slips` reports)."""
     from vehnav.config import Outage, replace
     from vehnav.ekf.run import GnssData
 
@@ -178,10 +180,16 @@ def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=
         u_r = (r_s - r_ant) / np.linalg.norm(r_s - r_ant, axis=1)[:, None]
         u_b = (r_s - base_r) / np.linalg.norm(r_s - base_r, axis=1)[:, None]
         rr = np.einsum("ij,ij->i", u_r, v_s - v_ant) - np.einsum("ij,ij->i", u_b, v_s)
+        arc = np.zeros(n, int)
+        jump = np.zeros(n)
+        for (ts, js, cyc) in slips:
+            if tr >= ts:
+                arc[js] += 1
+                jump[js] += cyc
         sd_noise = lambda sig: rng.normal(0, sig / np.sin(el)) + rng.normal(0, sig / np.sin(el))
         ph, co, dop, cph, cco, cdo = {}, {}, {}, {}, {}, {}
         for f in ("L1", "L2"):
-            sd_ph = rho_r - rho_b + lam[f] * N[f] + sd_noise(gs.phase_sigma_m)
+            sd_ph = rho_r - rho_b + lam[f] * (N[f] + jump) + sd_noise(gs.phase_sigma_m)
             sd_co = rho_r - rho_b + sd_noise(gs.code_sigma_m)
             sd_do = -rr / lam[f] + sd_noise(gs.doppler_sigma_hz)
             ph[f], co[f], dop[f] = D @ sd_ph, D @ sd_co, D @ sd_do
@@ -190,7 +198,7 @@ def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=
             cdo[f] = (D * (gs.doppler_sigma_hz ** 2 * s2)) @ D.T
         sats = np.array([f"G{j + 1:02d}" for j in range(n)])
         epochs.append(SimpleNamespace(
-            t_gps_s=T_GPS0 + tr, ref_sat=sats[0], sats=sats[1:], all_sats=sats, arc=np.zeros(n, int), D=D,
+            t_gps_s=T_GPS0 + tr, ref_sat=sats[0], sats=sats[1:], all_sats=sats, arc=arc, D=D,
             r_sat_rover_e_tx=r_s, r_sat_base_e_tx=r_s, v_sat_rover_e_tx=v_s, wavelength_m=lam,
             dd_phase_m=ph, dd_code_m=co, cov_phase_m2=cph, cov_code_m2=cco,
             dd_doppler_hz=dop, cov_doppler_hz2=cdo))

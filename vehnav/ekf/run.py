@@ -36,9 +36,11 @@ class GnssData:
 
 
 def load_gnss(drive: Drive) -> GnssData:
-    """Read RINEX, form DD epochs with full covariance (`vehnav.gnss.dd`)."""
+    """Read RINEX, detect cycle slips (`vehnav.gnss.slips`: a slip starts a new arc, hence
+    a new ambiguity state), form DD epochs with full covariance (`vehnav.gnss.dd`)."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
+    from vehnav.gnss.slips import detect_slips
     from vehnav.io.rinex import read_obs
 
     g = drive.config.gnss
@@ -49,7 +51,9 @@ def load_gnss(drive: Drive) -> GnssData:
     spp = rover_positions_spp(rover, eph)
     cfg = DDConfig(mask_rad=g.elevation_mask_rad, sigma_phase_zenith_m=g.phase_sigma_m,
                    sigma_code_zenith_m=g.code_sigma_m, sigma_doppler_zenith_hz=g.doppler_sigma_hz)
-    series = form_dd(rover, base, eph, base_r, spp, cfg)
+    # cycle slips on the whole files (the outages are the estimator's, not the data's)
+    arcs_r, arcs_b = detect_slips(rover).arc, detect_slips(base).arc
+    series = form_dd(rover, base, eph, base_r, spp, cfg, arcs_rover=arcs_r, arcs_base=arcs_b)
     return GnssData(series.epochs, np.asarray(rover.t_gps_s, float), spp, base_r)
 
 

@@ -119,7 +119,7 @@ class VehicleUpdater:
         if self.V0_GY is None:
             return None
         f_gy = G.specific_force_gy(gl1_mps2, gl2_mps2)                                # eq (4)
-        gamma = -np.asarray(yaw_rate_radps, float)     # the paper's clockwise yaw rate
+        gamma = G.paper_gamma(yaw_rate_radps)     # the paper's clockwise yaw rate
         z, H, R = self.glyrs_design(f_gy, gamma, dt_s)
         nis = kf.update(z, H, R)
         # eq (16) again with the biases just estimated: the velocity the WSS cases use
