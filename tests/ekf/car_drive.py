@@ -90,8 +90,7 @@ def truth(prof, t_rel, lever_rear_b):
     return R_e_b, v_e, r_e, a_e, w
 
 
-def imu_increments(prof, t_rel_stamps, lever_rear_b, nodes=8):
-    h = t_rel_stamps[1] - t_rel_stamps[0]
+def imu_increments(prof, t_rel_stamps, lever_rear_b, h, nodes=8):
     x, wq = np.polynomial.legendre.leggauss(nodes)
     tq = (t_rel_stamps[:, None] - h) + 0.5 * h * (x[None, :] + 1.0)
     tq = np.clip(tq, 0.0, None)
@@ -134,7 +133,8 @@ def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=
     lever_rear = np.asarray(cfg.wheels.rear_axle_lever_b_m)
     h = 1.0 / imu.rate_hz
     t_rel = h * np.arange(int(round(duration_s / h)) + 1)
-    gyro, acc, f_mean, w_mean = imu_increments(prof, t_rel, lever_rear)
+    parts = [imu_increments(prof, t_rel[i:i + 6000], lever_rear, h) for i in range(0, t_rel.size, 6000)]
+    gyro, acc, f_mean, w_mean = (np.concatenate([p[j] for p in parts]) for j in range(4))
     b_a = rng.normal(0, imu.acc_bias_sigma_mps2, 3)
     b_g = rng.normal(0, imu.gyro_bias_sigma_radps, 3)
     gyro = gyro + b_g + rng.normal(0, imu.gyro_arw_rad_per_sqrt_s / np.sqrt(h), gyro.shape)

@@ -1,7 +1,8 @@
 """Initialization from the data (never from truth).
 
 Static start (the paper's drive starts parked): the first seconds whose IMU data are
-static (per 1 s window: gyro std < 0.02 rad/s... see `static_span`) give
+static (per 1 s window, `static_span`; at most ``MAX_ALIGN_S``, ending ``OUTAGE_MARGIN_S``
+before the first outage) give
 
 * coarse leveling from the mean specific force (``f_b = R_b_n [0, 0, g]``): the up axis
   in b; roll/pitch sigma = accelerometer bias sigma / g (+ noise of the mean);
@@ -28,6 +29,8 @@ from vehnav.ekf import state as S
 from vehnav.ekf.mechanization import NavState
 
 MIN_STATIC_S = 10.0
+MAX_ALIGN_S = 60.0
+OUTAGE_MARGIN_S = 20.0
 MIN_SPEED_MPS = 3.0
 POS_SIGMA_M = 10.0
 
@@ -85,17 +88,28 @@ def _att_cov_e(R_e_n, sig_level_rad, sig_heading_rad):
 
 def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e):
     """Alignment from the data. ``gnss_t_s`` / ``gnss_r_ant_e``: GNSS code (SPP) antenna
-    positions (NaN rows allowed). Returns ``(i0, Estimate, P0 (nb, nb), info)``: the
-    filter starts at IMU sample ``i0``."""
+    positions (NaN rows allowed; those inside the drive's outage windows are not used).
+    Returns ``(i0, Estimate, P0 (nb, nb), info)``: the filter starts at IMU sample ``i0``.
+
+    Causal: the static alignment averages the first ``min(static span, MAX_ALIGN_S)``
+    seconds, ending at least ``OUTAGE_MARGIN_S`` before the first outage, so that the
+    filter has GNSS between alignment and outage."""
     t, w, f = imu.t_gps_s, imu.gyro_radps, imu.acc_mps2
     lever = np.asarray(config.gnss.antenna_lever_b_m, float)
+    gt = np.asarray(gnss_t_s, float)
     ok = np.all(np.isfinite(gnss_r_ant_e), axis=1)
-    gt, gr = np.asarray(gnss_t_s)[ok], np.asarray(gnss_r_ant_e)[ok]
+    for o in config.outages:
+        ok &= ~((gt >= o.start_gps_s) & (gt < o.end_gps_s))
+    gt, gr = gt[ok], np.asarray(gnss_r_ant_e)[ok]
     if gt.size < 2:
-        raise ValueError("initialization needs at least two GNSS code positions")
+        raise ValueError("initialization needs at least two GNSS code positions outside the outages")
     T_static = static_span(t, w, f)
+    T_align = min(T_static, MAX_ALIGN_S)
+    if config.outages:
+        T_align = min(T_align, min(o.start_gps_s for o in config.outages) - t[0] - OUTAGE_MARGIN_S)
     imu_spec = config.imu
-    if T_static >= MIN_STATIC_S:
+    if T_align >= MIN_STATIC_S:
+        T_static = T_align
         sel = t <= t[0] + T_static
         i0 = int(np.nonzero(sel)[0][-1])
         k = int(np.argmin(np.abs(gt - t[i0])))
@@ -117,7 +131,7 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e):
         llh_all = frames.ecef_to_llh(gr[:-1])
         Ren = frames.R_e_n(llh_all[:, 0], llh_all[:, 1])
         v_n = np.einsum("nji,nj->ni", Ren, vel)
-        fast = np.nonzero(np.hypot(v_n[:, 0], v_n[:, 1]) > MIN_SPEED_MPS)[0]
+        fast = np.nonzero((np.hypot(v_n[:, 0], v_n[:, 1]) > MIN_SPEED_MPS) & (np.diff(gt) < 1.5))[0]
         if fast.size == 0:
             raise ValueError("in-motion alignment: the GNSS positions never show motion")
         k = int(fast[0]) + 1
@@ -141,6 +155,6 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e):
         est.bgy_rad = np.asarray(config.glyrs.mount_rad, float)
     P = np.diag(initial_covariance(config, strategy, POS_SIGMA_M, sig_vel, 0.0))
     P[S.EPS, S.EPS] = _att_cov_e(R_e_n, sig_level, sig_head)
-    info = {"mode": mode, "static_s": T_static, "t0_gps_s": float(t[i0]),
+    info = {"mode": mode, "align_s": T_static, "t0_gps_s": float(t[i0]),
             "sigma_heading_deg": float(np.degrees(sig_head))}
     return i0, est, P, info
