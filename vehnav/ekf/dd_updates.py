@@ -121,6 +121,7 @@ class DDProcessor:
         self.n_fixed = 0
         self.n_amb = 0
         self.rejected = 0
+        self.inflations = 0
 
     def _gate(self, m):
         return float(chi2.ppf(self.gate_prob, m))
@@ -189,8 +190,7 @@ class DDProcessor:
         z = np.concatenate([ep.dd_code_m[f] - dd_rho for f in freqs])
         H = np.vstack([Hpos] * len(freqs))
         R = _block_diag([ep.cov_code_m2[f] for f in freqs])
-        if kf.update(z, H, R, self._gate(z.size)) is None:
-            self.rejected += 1
+        self._update_or_inflate(z, H, R)
         # Doppler (range rate), after the code update
         if self.use_doppler and ep.dd_doppler_hz:
             zs, Hs, Rs = [], [], []
@@ -220,13 +220,30 @@ class DDProcessor:
             Rs.append(ep.cov_phase_m2[f])
             As.append(A)
         z = np.concatenate(zs)
-        nis = kf.update(z, np.vstack(Hs), _block_diag(Rs), self._gate(z.size))
-        if nis is None:
-            self.rejected += 1
-        status["nis_phase"] = np.nan if nis is None else nis
+        status["nis_phase"] = self._update_or_inflate(z, np.vstack(Hs), _block_diag(Rs))
         if fix:
             status.update(self.fix(np.vstack(As)))
         return status
+
+    def _update_or_inflate(self, z, H, R) -> float:
+        """Gated update; on a gate failure the *filter* is taken to be inconsistent (after an
+        outage with violated constraints, the held integers and the code are right and the
+        propagated covariance is too small): the covariance of the base states is scaled by
+        ``NIS / m`` (which makes this innovation consistent) and the update is made.
+        Returns the NIS before inflation."""
+        kf = self.kf
+        PHt = kf.P @ H.T
+        Sm = H @ PHt + R
+        nis = float(z @ np.linalg.solve(Sm, z))
+        if nis > self._gate(z.size):
+            self.rejected += 1
+            self.inflations += 1
+            a = nis / z.size
+            nb = kf.nb
+            kf.P[:nb, :] *= np.sqrt(a)
+            kf.P[:, :nb] *= np.sqrt(a)
+        kf.update(z, H, R)
+        return nis
 
     def fix(self, A) -> dict:
         """LAMBDA on the epoch's DD ambiguities ``a = A N`` with the filter covariance."""

@@ -27,6 +27,11 @@ log = logging.getLogger(__name__)
 SAMPLES_PER_STEP = 5
 
 
+def _slip_config():
+    from vehnav.gnss.slips import SlipConfig
+    return SlipConfig(doppler_threshold_cyc=np.inf)
+
+
 @dataclass
 class GnssData:
     epochs: list            # DDEpoch, time ordered
@@ -41,6 +46,8 @@ def load_gnss(drive: Drive) -> GnssData:
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
     from vehnav.gnss.slips import detect_slips
+
+    SLIP_CONFIG = _slip_config()
     from vehnav.io.rinex import read_obs
 
     g = drive.config.gnss
@@ -51,8 +58,12 @@ def load_gnss(drive: Drive) -> GnssData:
     spp = rover_positions_spp(rover, eph)
     cfg = DDConfig(mask_rad=g.elevation_mask_rad, sigma_phase_zenith_m=g.phase_sigma_m,
                    sigma_code_zenith_m=g.code_sigma_m, sigma_doppler_zenith_hz=g.doppler_sigma_hz)
-    # cycle slips on the whole files (the outages are the estimator's, not the data's)
-    arcs_r, arcs_b = detect_slips(rover).arc, detect_slips(base).arc
+    # cycle slips on the whole files (the outages are the estimator's, not the data's);
+    # the Doppler-predicted-phase test is off (SLIP_CONFIG): on the simulated drives it
+    # flags ~1 false slip per second (0.5-1 cycle disagreements on quiet satellites),
+    # each of which would cost a fixed ambiguity; LLI + geometry-free + gap find the
+    # simulator's slips
+    arcs_r, arcs_b = detect_slips(rover, SLIP_CONFIG).arc, detect_slips(base, SLIP_CONFIG).arc
     series = form_dd(rover, base, eph, base_r, spp, cfg, arcs_rover=arcs_r, arcs_base=arcs_b)
     return GnssData(series.epochs, np.asarray(rover.t_gps_s, float), spp, base_r)
 
@@ -203,7 +214,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     span = float(rec.t[rec.k - 1] - rec.t[0])
     info.update({"strategy": strategy, "wall_s": wall, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
-                 "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected})
+                 "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,
+                 "covariance_inflations": ddp.inflations})
     if progress is not None:
         progress(1.0)
     return rec.solution(kf.nb, f"ekf-s{strategy}"), info
