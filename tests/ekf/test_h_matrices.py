@@ -141,9 +141,12 @@ def test_glyrs_H_eq21():
     vu.V0_GY = vu.V0_GY + np.array([0.4, -0.8, 0.0])
     f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
     gamma = 0.2 + rng.normal(0, 0.05, 20)
+    kf.last_gyro_raw_radps = np.array([0.05, -0.08, 0.3])
+    assert vu.lever_gy_b is not None                  # the GL/YRS lever arm is in the model
     z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
-    h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0)[0]
+    h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0]
     Hn = _numerical(h, est, 25, 25)
     _check(H, Hn, rel=1e-5, abs_=1e-8)
     assert np.abs(H[:, S.BGL]).max() > 0.5 and np.abs(H[:, S.DYAW]).max() > 1.0
+    assert np.abs(H[:, S.BG]).max() > 0.3            # lever-arm rate term
     assert np.all(np.linalg.eigvalsh(R) > 0)

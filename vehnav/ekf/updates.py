@@ -21,6 +21,10 @@ Choices the paper leaves open (documented, constants below):
   gives eq (16) as one Euler step. The vertical row uses ``vertical="hold"`` (the vertical
   non-holonomic constraint ``dV_z/dt = 0``): eq (16) as printed makes ``V_z`` fall by
   ``g dt`` (9.8 m/s per update), which no filter survives.
+* ``GLYRS_LEVER``: eqs (16)/(17) at the GL/YRS point (``R_GY_b (R_b_e v_e + w_eb_b x
+  lever_b)``, models' optional lever arm), which is what the G sensors integrate; the
+  paper has no lever arm. Off, roll/pitch rates of 0.1 rad/s with the 1.3 m vertical
+  lever arm of a roof IMU put 0.13 m/s into the lateral residual.
 * ``V0`` is the integrated system's GY velocity at the start of the interval, its
   covariance the filter's (eq (26)'s ``sigma_V0``) and treated as independent of the
   current error state, as the paper does; sensor sigmas are Table 1's per-sample values
@@ -48,6 +52,7 @@ from vehnav.models import wss as W
 
 GLYRS_METHOD = "trapezoid"
 GLYRS_VERTICAL = "hold"
+GLYRS_LEVER = True
 NHC_SIGMA_MPS = 0.1
 CASE2_LATERAL = "rear"
 SLOW_MPS = 0.5
@@ -69,17 +74,22 @@ class VehicleUpdater:
         self.var_nhc = NHC_SIGMA_MPS ** 2
         self.lever_rear_b = np.asarray(w.rear_axle_lever_b_m, float)
         self.L_r_m = float(g.lever_b_m[1] - w.rear_axle_lever_b_m[1])  # rear axle behind the GL/YRS
+        self.lever_gy_b = np.asarray(g.lever_b_m, float) if GLYRS_LEVER else None
         self.V0_GY = None
         self.cov_V0 = None
         self.last = {}
 
     # --- start of an interval: V0 of eq (16) ---------------------------------------------
+    def _w_eb(self, est, gyro_raw_radps):
+        return W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, est.nav.R_e_b)
+
     def start_interval(self) -> None:
         kf = self.kf
         e = kf.est
         nav = e.nav
-        self.V0_GY = G.predicted_velocity_gy(e.bgy_rad, nav.R_e_b, nav.v_e)
-        Jv = G.predicted_velocity_gy_jacobians(e.bgy_rad, nav.R_e_b, nav.v_e)
+        w, lev = (self._w_eb(e, kf.last_gyro_raw_radps), self.lever_gy_b) if self.lever_gy_b is not None else (None, None)
+        self.V0_GY = G.predicted_velocity_gy(e.bgy_rad, nav.R_e_b, nav.v_e, w, lev)
+        Jv = G.predicted_velocity_gy_jacobians(e.bgy_rad, nav.R_e_b, nav.v_e, w, lev)
         H = np.zeros((3, kf.n))
         H[:, S.V_] = Jv["v_e"]
         H[:, S.EPS] = Jv["eps_e"]
@@ -87,17 +97,21 @@ class VehicleUpdater:
         self.cov_V0 = H @ kf.P @ H.T
 
     # --- eq (21) -------------------------------------------------------------------------------
-    def glyrs_residual(self, est: S.Estimate, f_gy, gamma, dt_s):
-        """Eq (21) residual ``V^GY(16) - R_GY_b R_b_e v_e`` at ``est`` and the models' Jacobians."""
+    def glyrs_residual(self, est: S.Estimate, f_gy, gamma, dt_s, gyro_raw_radps):
+        """Eq (21) residual ``V^GY(16) - R_GY_b R_b_e v_e`` (at the GL/YRS point when
+        ``GLYRS_LEVER``) at ``est`` and the models' Jacobians."""
         nav = est.nav
+        kw = {}
+        if self.lever_gy_b is not None:
+            kw = {"omega_eb_b_radps": self._w_eb(est, gyro_raw_radps), "lever_b_m": self.lever_gy_b}
         return G.glyrs_residual(self.V0_GY, f_gy, gamma, est.gl_bias_mps2, est.yrs_bias_radps, est.bgy_rad,
-                                nav.R_e_b, nav.v_e, nav.r_e, dt_s, GLYRS_METHOD, GLYRS_VERTICAL)
+                                nav.R_e_b, nav.v_e, nav.r_e, dt_s, GLYRS_METHOD, GLYRS_VERTICAL, **kw)
 
     def glyrs_design(self, f_gy, gamma, dt_s):
         """``(z, H, R)`` of the eq (21) update (``z = r(x_hat) = H dx + w``)."""
         kf = self.kf
         e = kf.est
-        z, J = self.glyrs_residual(e, f_gy, gamma, dt_s)
+        z, J = self.glyrs_residual(e, f_gy, gamma, dt_s, kf.last_gyro_raw_radps)
         H = np.zeros((3, kf.n))
         H[:, S.R_] = J["r_e"]
         H[:, S.V_] = J["v_e"]
@@ -105,6 +119,9 @@ class VehicleUpdater:
         H[:, S.BGY] = J["angles_bGY"]
         H[:, S.BGL] = J["b_gl"]
         H[:, S.DYAW] = J["d_yaw"]
+        if "omega_eb_b" in J:
+            H[:, S.BG] = J["omega_eb_b"]
+            H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW
         var_b = np.zeros((3, 3))
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
         R = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
