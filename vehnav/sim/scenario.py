@@ -5,7 +5,7 @@ A scenario TOML (``vehnav simulate OUT --scenario my.toml``)::
 
     [scenario]
     name = "circle"
-    start_utc = "2010-07-01T16:00:00"     # GPS time scale; must lie in the nav file's day
+    start_gps_time = "2010-07-01T16:00:00" # calendar date in the GPS time scale, inside the nav file's day
     lat_deg = 51.08
     lon_deg = -114.13
     h_m = 1100.0
@@ -22,6 +22,7 @@ A scenario TOML (``vehnav simulate OUT --scenario my.toml``)::
     turn_deg = 90.0            # heading change (clockwise positive), smooth
     turn_at_s = 0.0
     turn_s = 30.0
+    turn_constant_rate = false # true: constant rate with 2 s smooth entry/exit (closed loops)
     weave_deg = 4.0            # smooth heading swings (lane keeping), peak to peak, and their period
     weave_period_s = 8.0
     pulses = [[5.0, 1.0, 8.0]] # open-loop steering pulses [start_s, half_length_s, deg (left +)]
@@ -67,6 +68,7 @@ class Phase:
     turn_deg: float = 0.0
     turn_at_s: float = 0.0
     turn_s: float | None = None
+    turn_constant_rate: bool = False   # constant turn rate with 2 s smooth entry/exit (closed loops)
     pulses: list = field(default_factory=list)
     mu: float | None = None
     grade_pct: float | None = None
@@ -87,7 +89,7 @@ class Phase:
 class Scenario:
     name: str
     phases: list[Phase]
-    start_utc: str = "2010-07-01T16:00:00"
+    start_gps_time: str = "2010-07-01T16:00:00"
     lat_deg: float = 51.08
     lon_deg: float = -114.13
     h_m: float = 1100.0
@@ -98,7 +100,7 @@ class Scenario:
 
     @property
     def t0_gps_s(self) -> float:
-        return gpstime.t_gps_s_from_datetime(_dt.datetime.fromisoformat(self.start_utc))
+        return gpstime.t_gps_s_from_datetime(_dt.datetime.fromisoformat(self.start_gps_time))
 
     @property
     def duration_s(self) -> float:
@@ -173,6 +175,7 @@ class BuiltScenario:
 
 def _driver(sc: Scenario):
     speed, heading, pulse = Schedule(0.0), Schedule(sc.azimuth_deg * _DEG), Schedule(0.0)
+    rate = Schedule(0.0)          # constant-rate turns: heading += integral of this
     u_now, t0 = 0.0, 0.0
     starts = []
     outages = []
@@ -184,7 +187,13 @@ def _driver(sc: Scenario):
             u_now = p.speed_mps
         if p.turn_deg:
             ts = p.turn_s if p.turn_s is not None else p.duration_s - p.turn_at_s
-            heading.add(t0 + p.turn_at_s, ts, p.turn_deg * _DEG)
+            if p.turn_constant_rate:
+                ramp = min(2.0, 0.25 * ts)
+                w = p.turn_deg * _DEG / (ts - ramp)
+                rate.add(t0 + p.turn_at_s, ramp, w)
+                rate.add(t0 + p.turn_at_s + ts - ramp, ramp, -w)
+            else:
+                heading.add(t0 + p.turn_at_s, ts, p.turn_deg * _DEG)
         if p.weave_deg:
             n_half = max(int(p.duration_s // (0.5 * p.weave_period_s)) - 1, 2)
             half = 0.5 * p.weave_period_s
@@ -199,7 +208,7 @@ def _driver(sc: Scenario):
         if p.outage_at_s is not None:
             outages.append((t0 + p.outage_at_s, t0 + p.outage_at_s + p.outage_s, p.outage_label or p.label))
         t0 += p.duration_s
-    return speed, heading, pulse, starts, outages
+    return speed, heading, rate, pulse, starts, outages
 
 
 def _road(sc: Scenario, speed: Schedule, starts: list[float]) -> Road:
@@ -246,14 +255,15 @@ def build(sc: Scenario, rate_hz: float = 100.0, params: VehicleParams | None = N
     dur = sc.duration_s if duration_s is None else min(float(duration_s), sc.duration_s)
     n = int(round(dur * rate_hz)) + 1
     t_half = np.arange(2 * n - 1) * (0.5 * dt)
-    speed, heading, pulse, starts, outages = _driver(sc)
+    speed, heading, rate, pulse, starts, outages = _driver(sc)
     road = _road(sc, speed, starts)
     s_half = speed.integral(t_half)
     u = speed.value(t_half)
     if np.any(u < -1e-12):
         raise ScenarioError(f"scenario {sc.name!r}: the speed schedule goes negative")
     inputs = DriverInputs(t_s=t_half, u_mps=np.maximum(u, 0.0), du_mps2=speed.derivative(t_half),
-                          az_ref_rad=heading.value(t_half), yaw_rate_ref_radps=-heading.derivative(t_half),
+                          az_ref_rad=heading.value(t_half) + rate.integral(t_half),
+                          yaw_rate_ref_radps=-(heading.derivative(t_half) + rate.value(t_half)),
                           steer_pulse_rad=pulse.value(t_half), mu=road.mu.value(s_half),
                           grade=road.slope(s_half), bank=road.roll(s_half))
     lat0, lon0 = sc.lat_deg * _DEG, sc.lon_deg * _DEG
@@ -286,6 +296,23 @@ def _from_dict(cls, d: dict, where: str):
         raise ScenarioError(f"{where}: {exc}") from None
 
 
+def scenario_to_toml(sc: Scenario) -> str:
+    """TOML text of a scenario (the inverse of `scenario_from_toml`; defaults left out)."""
+    import tomli_w
+
+    head = {f.name: getattr(sc, f.name) for f in fields(Scenario) if f.name != "phases"}
+    default = Phase(duration_s=0.0)
+    phases = []
+    for p in sc.phases:
+        d = {}
+        for f in fields(Phase):
+            v = getattr(p, f.name)
+            if f.name == "duration_s" or v != getattr(default, f.name):
+                d[f.name] = [list(x) for x in v] if f.name == "pulses" else v
+        phases.append(d)
+    return tomli_w.dumps({"scenario": head, "phase": phases})
+
+
 def scenario_from_toml(path: str | Path) -> Scenario:
     path = Path(path)
     try:
@@ -294,7 +321,17 @@ def scenario_from_toml(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: {exc}") from None
     head = dict(raw.get("scenario", {}))
     phases = [_from_dict(Phase, ph, f"{path} [[phase]] #{i + 1}") for i, ph in enumerate(raw.get("phase", []))]
+    for i, ph in enumerate(phases):
+        if not (isinstance(ph.duration_s, (int, float)) and ph.duration_s > 0):
+            raise ScenarioError(f"{path} [[phase]] #{i + 1}: duration_s must be a positive number of seconds")
     if not phases:
         raise ScenarioError(f"{path}: no [[phase]] tables")
     head.setdefault("name", path.stem)
     return _from_dict(Scenario, {**head, "phases": phases}, f"{path} [scenario]")
+
+
+def simulate_paper(out_dir, seed: int = 0, duration_s: float | None = None):
+    """`vehnav.sim.simulate.simulate_paper`, also reachable here (the bench's entry point)."""
+    from vehnav.sim.simulate import simulate_paper as _sim
+
+    return _sim(out_dir, seed, duration_s)

@@ -120,6 +120,9 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
 
     t_ep = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.rover_rate_hz)
     t_base = b.t0_gps_s + np.arange(0.0, math.floor(t_end_rel - 0.02) + 1.0, 1.0 / cfg.gnss.base_rate_hz)
+    if not eph.available(eph.sats, np.full(len(eph.sats), t_ep[0])).any():
+        raise ValueError(f"the drive starts at GPS second {t_ep[0]:.0f}, outside the broadcast ephemeris {nav}; "
+                         "set the scenario's start_gps_time inside 2010-07-01")
     rover = simulate_receiver("ROVER", eph, t_ep, rover_pos, cfg.gnss, rngs[0], model, True, base_r_e)
     base = simulate_receiver("BASE", eph, t_base, base_pos, cfg.gnss, rngs[1], dataclasses.replace(
         model, slips_flagged=0, slips_unflagged=0), False, base_r_e, sats=rover.sats)
@@ -144,9 +147,24 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
     return rover, base, fix
 
 
+def zero_noise_config(cfg: DriveConfig) -> DriveConfig:
+    """The same sensors without random errors (white noise, biases, multipath set to 0)."""
+    r = dataclasses.replace
+    return r(cfg,
+             imu=r(cfg.imu, gyro_arw_rad_per_sqrt_s=0.0, acc_vrw_mps_per_sqrt_s=0.0, gyro_bias_sigma_radps=0.0,
+                   acc_bias_sigma_mps2=0.0, gyro_scale_sigma=0.0, acc_scale_sigma=0.0),
+             glyrs=r(cfg.glyrs, gl1_sigma_mps2=0.0, gl2_sigma_mps2=0.0, yrs_sigma_radps=0.0, gl_bias_sigma_mps2=0.0,
+                     yrs_bias_sigma_radps=0.0),
+             wheels=r(cfg.wheels, sigma_mps=0.0),
+             gnss=r(cfg.gnss, code_sigma_m=0.0, phase_sigma_m=0.0, doppler_sigma_hz=0.0))
+
+
 def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", seed: int = 0,
-             duration_s: float | None = None, gnss: bool = True) -> SimResult:
-    """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``."""
+             duration_s: float | None = None, gnss: bool = True, zero_noise: bool = False) -> SimResult:
+    """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``.
+
+    ``zero_noise``: no random sensor errors (the deterministic ones stay: wheel radius scale
+    error and quantization, mounting misalignments, receiver clocks, atmosphere, slips)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sc = resolve_scenario(scenario)
@@ -155,6 +173,8 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     r0 = b.trajectory.kinematics(np.array([0.0])).r_e[0]
     base_r_e = frames.enu_to_ecef(np.asarray(BASE_OFFSET_ENU_M), frames.ecef_to_llh(r0))
     cfg = drive_config(b, base_r_e, gnss)
+    if zero_noise:
+        cfg = zero_noise_config(cfg)
     ss = np.random.SeedSequence(seed).spawn(6)
     rng_imu, rng_wheel, rng_gl, rng_rover, rng_base, rng_fix = (np.random.default_rng(s) for s in ss)
     # IMU: sample k averages (t_k - dt, t_k]
@@ -165,10 +185,11 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     err, wa, wg = imu_mod.imu_errors(rng_imu, cfg.imu, n_imu)
     acc, gyro = imu_mod.corrupt(f_b, w_b, err, wa, wg)
     # wheels and GL/YRS at 20 Hz
-    t_veh = np.arange(0, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
+    # wheels and GL/YRS: averages over (t - dt, t], first sample at dt (as the IMU)
+    t_veh = np.arange(1, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
     wheel_model = vs.WheelErrorModel()
     wheels, _ = vs.wheel_speeds(b, t_veh, cfg.wheels, rng_wheel, wheel_model)
-    t_gl = np.arange(0, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
+    t_gl = np.arange(1, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
     gl_meas, _, gl_err = vs.glyrs(b, t_gl, cfg.glyrs, rng_gl)
     # truth at the IMU rate, with the bias trajectories
     t_truth = np.arange(0, n_imu + 1) * dt
@@ -216,11 +237,26 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
                            "wheels_fl_fr_rl_rr": [[float(x) for x in g.lever_b(c)]
                                                   for c in g.wheel_centres_v(b.params)]},
         "gnss": cal_gnss,
+        "truth_csv_extras": {
+            "beta_rear_rad": "side slip of the rear-axle centre, atan2(v_x, v_y) in v (eq (11)'s beta_r; + = moving right)",
+            "beta_front_rad": "the same at the front-axle centre (relative to the vehicle axis, not the wheel)",
+            "beta_cg_rad": "the same at the CG",
+            "speed_mps": "ground speed of the CG",
+            "steer_rad": "front-wheel steering angle, + = left",
+            "mu": "surface friction under the vehicle",
+            "kappa_front": "longitudinal slip ratio of each front wheel", "kappa_rear": "of each rear wheel",
+            "acc_bias_*_mps2, gyro_bias_*_radps": "IMU Gauss-Markov biases (value of the sample ending here)",
+            "sample convention": "imu, wheels and glyrs samples stamped t are averages over (t - dt, t]",
+            "gl1_bias_mps2, gl2_bias_mps2, yrs_bias_radps": "GL/YRS sensor biases (20 Hz process, linear in "
+                                                              "between); eq (5)'s b_GL1, b_GL2 on f_x, f_y are "
+                                                              "(b1 + b2) cos45 and (b2 - b1) cos45 by eq (4)",
+        },
     }
     (out / "truth.toml").write_text(tomli_w.dumps(cal), encoding="utf-8")
     return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)
 
 
-def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> SimResult:
-    """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory."""
-    return simulate(out_dir, "paper", seed, duration_s)
+def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> Path:
+    """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory;
+    returns the directory (`simulate` returns everything)."""
+    return simulate(out_dir, "paper", seed, duration_s).out_dir
