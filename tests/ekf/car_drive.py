@@ -9,7 +9,7 @@ Gauss-Markov biases (drawn from their steady-state sigma, held constant over the
 drive) and white noise at the config's ARW/VRW. GNSS: a synthetic constellation (fixed
 az/el at the start, moving 3 km/s), DD epochs at 1 Hz duck-typed like
 `vehnav.gnss.dd.DDEpoch`, with undifferenced noise sigma/sin(el) at rover and base, integer
-SD ambiguities, L1 and L2. Wheels: rear-wheel speeds (+ white noise); GL/YRS: specific
+SD ambiguities, L1 and L2, no atmosphere. Wheels: rear-wheel speeds (+ white noise); GL/YRS: specific
 force of the GL/YRS point in GY (= b) through the inverse of eq (4), and the yaw rate.
 """
 
@@ -144,7 +144,7 @@ def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=
         g, wcfg = cfg.glyrs, cfg.wheels
         k = 5
         tv = t_rel[::k][1:]
-        s, _ = prof.speed(tv)
+        s, _ = prof.speed(tv - 0.5 * h * k)      # interval averages over (t - dt, t]: mid value
         wheels = np.column_stack([s, s, s, s]) + rng.normal(0, wcfg.sigma_mps, (tv.size, 4))
         # GL/YRS: mean f_b over the 5 IMU samples of each 20 Hz interval (GY = b, lever ignored)
         fb = f_mean[1:].reshape(-1, k, 3).mean(1)[: tv.size]
@@ -201,7 +201,7 @@ def make_drive(seed=1, duration_s=120.0, prof=None, with_vehicle=False, outages=
             t_gps_s=T_GPS0 + tr, ref_sat=sats[0], sats=sats[1:], all_sats=sats, arc=arc, D=D,
             r_sat_rover_e_tx=r_s, r_sat_base_e_tx=r_s, v_sat_rover_e_tx=v_s, wavelength_m=lam,
             dd_phase_m=ph, dd_code_m=co, cov_phase_m2=cph, cov_code_m2=cco,
-            dd_doppler_hz=dop, cov_doppler_hz2=cdo))
+            dd_doppler_hz=dop, cov_doppler_hz2=cdo, elev_rover_rad=el, elev_base_rad=el))
     spp = r_e + np.einsum("nij,j->ni", R_e_b, lever_ant) + rng.normal(0, 3.0, r_e.shape)
     gnss = GnssData(epochs, T_GPS0 + t_ep, spp, base_r)
 

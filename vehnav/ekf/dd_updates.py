@@ -8,7 +8,12 @@ targets]`` and the epoch's ``D`` (+1 at the reference, -1 at the target)::
     DD code    = D (rho_rov - rho_base)                     [m]
     DD Doppler = -D (rhodot_rov - rhodot_base) / lambda     [Hz]  (RINEX sign)
 
-``rho`` the Sagnac-corrected range (`vehnav.gnss.ephemeris.geometric_range_m`) to the
+optionally (``DDProcessor(tropo=True)``, off by default as in the paper's short-baseline
+model) plus the DD of a Saastamoinen troposphere at rover and base (`vehnav.gnss.rtk`). On
+the simulator's drives (its own height-scaled troposphere, not Saastamoinen) it moved the
+130-s test drive from 1.4 to 2.0 cm horizontal RMS, so it stays off. Ionosphere is not
+modelled (short baseline). ``rho`` the Sagnac-corrected range
+(`vehnav.gnss.ephemeris.geometric_range_m`) to the
 antenna ``r_ant = r_e + R_e_b lever_b``; ``N`` single-difference (base-rover) ambiguities
 in cycles, one filter state per (frequency, satellite, arc). The SD parametrisation has
 one unobservable common mode per frequency; it is pinned by a tight prior on the first
@@ -107,7 +112,8 @@ class DDProcessor:
     """DD updates and ambiguity management for one filter."""
 
     def __init__(self, kf: ErrorStateEKF, lever_b, base_r_e, freqs=("L1", "L2"), use_doppler=True,
-                 ratio_threshold: float = 3.0, gate_prob: float = 1 - 1e-6, stale_s: float = 120.0):
+                 ratio_threshold: float = 3.0, gate_prob: float = 1 - 1e-6, stale_s: float = 120.0,
+                 tropo: bool = False):
         self.kf = kf
         self.lever_b = np.asarray(lever_b, float)
         self.base_r_e = np.asarray(base_r_e, float)
@@ -116,6 +122,7 @@ class DDProcessor:
         self.ratio_threshold = ratio_threshold
         self.gate_prob = gate_prob
         self.stale_s = stale_s
+        self.tropo = tropo
         self.last_seen: dict = {}
         self.last_ratio = 0.0
         self.n_fixed = 0
@@ -185,6 +192,8 @@ class DDProcessor:
         freqs = [f for f in self.freqs if f in ep.dd_phase_m]
         keys = {f: self.ensure_ambiguities(ep, f) for f in freqs}
         dd_rho, Hpos = dd_range_model(kf.est, ep, self.lever_b, self.base_r_e, kf.n, dt_s)
+        dd_trop = self._dd_tropo(ep)
+        dd_rho = dd_rho + dd_trop
         status = {"n_dd": m}
         # pseudorange (all frequencies stacked)
         z = np.concatenate([ep.dd_code_m[f] - dd_rho for f in freqs])
@@ -209,6 +218,7 @@ class DDProcessor:
                     self.rejected += 1
         # carrier phase
         dd_rho, Hpos = dd_range_model(kf.est, ep, self.lever_b, self.base_r_e, kf.n, dt_s)
+        dd_rho = dd_rho + dd_trop
         zs, Hs, Rs, As = [], [], [], []
         for f in freqs:
             lam = ep.wavelength_m[f]
@@ -224,6 +234,17 @@ class DDProcessor:
         if fix:
             status.update(self.fix(np.vstack(As)))
         return status
+
+    def _dd_tropo(self, ep):
+        """DD of the Saastamoinen slant delays (`vehnav.gnss.rtk.tropo_saastamoinen_m`) at
+        the rover (current height) and the base: a known correction (its dependence on the
+        state, ~3e-4 m per metre of height, is left out of H)."""
+        if not self.tropo:
+            return 0.0
+        from vehnav.gnss.rtk import tropo_saastamoinen_m
+        t_r = tropo_saastamoinen_m(self.kf.nav.r_e, ep.elev_rover_rad)
+        t_b = tropo_saastamoinen_m(self.base_r_e, ep.elev_base_rad)
+        return ep.D @ (t_r - t_b)
 
     def _update_or_inflate(self, z, H, R) -> float:
         """Gated update; on a gate failure the *filter* is taken to be inconsistent (after an

@@ -173,6 +173,7 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
         veh.start_interval()
         gl = drive.glyrs
         wh = drive.wheels
+        t_wheel_mid = wh.t_gps_s - 0.5 * np.median(np.diff(wh.t_gps_s))
         t_v0 = t[i0]
     fix, ratio, n_sat, gnss_used, beta = 0, 0.0, 0, 0, np.nan
     rec.add(kf, fix, ratio, n_sat, gnss_used, beta)
@@ -200,8 +201,10 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
             sel = slice(np.searchsorted(gl.t_gps_s, t_v0, side="right"), np.searchsorted(gl.t_gps_s, t_now, side="right"))
             if sel.stop - sel.start >= 2:
                 veh.glyrs_update(gl.gl1_mps2[sel], gl.gl2_mps2[sel], gl.yaw_rate_radps[sel], t_now - t_v0)
-                v_rl = np.interp(t_now, wh.t_gps_s, wh.speed_mps[:, 2])
-                v_rr = np.interp(t_now, wh.t_gps_s, wh.speed_mps[:, 3])
+                # wheel samples are averages over (t - dt, t] (the models' / simulator's
+                # convention): they are values at mid-interval
+                v_rl = np.interp(t_now, t_wheel_mid, wh.speed_mps[:, 2])
+                v_rr = np.interp(t_now, t_wheel_mid, wh.speed_mps[:, 3])
                 veh.wss_update(v_rl, v_rr)
                 beta = veh.last.get("beta_r", np.nan)
             veh.start_interval()
