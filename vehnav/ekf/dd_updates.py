@@ -189,6 +189,7 @@ class DDProcessor:
         m = ep.D.shape[0]
         if m < 1:
             return {"n_dd": 0}
+        kf.propagate_covariance()
         freqs = [f for f in self.freqs if f in ep.dd_phase_m]
         keys = {f: self.ensure_ambiguities(ep, f) for f in freqs}
         dd_rho, Hpos = dd_range_model(kf.est, ep, self.lever_b, self.base_r_e, kf.n, dt_s)
@@ -253,6 +254,7 @@ class DDProcessor:
         ``NIS / m`` (which makes this innovation consistent) and the update is made.
         Returns the NIS before inflation."""
         kf = self.kf
+        kf.propagate_covariance()
         PHt = kf.P @ H.T
         Sm = H @ PHt + R
         nis = float(z @ np.linalg.solve(Sm, z))

@@ -4,7 +4,9 @@ eq (15), closed-loop feedback.
 Prediction (every mechanization step, 20 Hz from 100 Hz IMU data as in the paper)
     The whole state is propagated by `vehnav.ekf.mechanization.strapdown_step` on IMU
     increments corrected by the estimated biases; the error covariance by the discrete
-    form of eq (3) ``d(dx)/dt = F dx + G w``:
+    form of eq (3) ``d(dx)/dt = F dx + G w``, over ``COV_STEPS`` mechanization steps at a
+    time (0.2 s; and always up to the time of an update), which is 4x cheaper and, with
+    the cubic term below, indistinguishable:
 
     * ``F`` and ``G`` of eq (3) from `vehnav.ekf.dynamics` (the models' one copy), with
       the mean of the step's first and last ``R_e_b`` and ``f_b`` the mean bias-corrected
@@ -82,6 +84,9 @@ class ErrorStateEKF:
         self._N_r = None          # gravity gradient, recomputed every GRADIENT_REUSE_M of travel
         self._N_e = None
         self._gm_cache: dict = {}
+        self._acc_T = 0.0         # steps accumulated since the last covariance propagation
+        self._acc_dv = np.zeros(3)
+        self._acc_R0 = self._acc_r0 = None
 
     # --- sizes -----------------------------------------------------------------------
     @property
@@ -114,8 +119,13 @@ class ErrorStateEKF:
             out = self._gm_cache[key] = D.gauss_markov_discrete(sigma, tau, T)
         return out
 
-    def predict(self, dtheta_b, dv_b, h_s) -> None:
-        """One mechanization step on raw IMU increments (m, 3) with sample durations ``h_s``."""
+    def predict(self, dtheta_b, dv_b, h_s, propagate: bool = True) -> None:
+        """One mechanization step on raw IMU increments (m, 3) with sample durations ``h_s``.
+
+        The covariance is propagated when ``propagate`` (over all the steps since the last
+        propagation, with their mean specific force and the mean of the first and last
+        attitude); the loop propagates every `run.COV_STEPS` steps and before every update.
+        """
         dth = np.atleast_2d(dtheta_b)
         dv = np.atleast_2d(dv_b)
         h = np.broadcast_to(np.asarray(h_s, float), (dth.shape[0],))
@@ -124,19 +134,32 @@ class ErrorStateEKF:
         dth_c = dth - np.outer(h, e.gyro_bias_radps)
         dv_c = dv - np.outer(h, e.acc_bias_mps2)
         nav0 = e.nav
-        f_b = dv_c.sum(axis=0) / T
-        nav1 = strapdown_step(nav0, dth_c, dv_c, h)
-        R_mid = 0.5 * (nav0.R_e_b + nav1.R_e_b)   # F at the step's mid-attitude (f_e, R_b^e)
-        Phi, Qd = self._discrete_ins(R_mid, f_b, nav0.r_e, T)
-        pa = self._gm(T, *self.acc_gm)[0]
-        pg = self._gm(T, *self.gyro_gm)[0]
-        e.nav = nav1
+        if self._acc_T == 0.0:
+            self._acc_R0, self._acc_r0 = nav0.R_e_b, nav0.r_e
+        self._acc_T += T
+        self._acc_dv += dv_c.sum(axis=0)
+        e.nav = strapdown_step(nav0, dth_c, dv_c, h)
         self.last_gyro_radps = dth_c[-1] / h[-1]
         self.last_gyro_raw_radps = dth[-1] / h[-1]
-        self.last_f_b_mps2 = f_b
-        e.acc_bias_mps2 = pa * e.acc_bias_mps2
-        e.gyro_bias_radps = pg * e.gyro_bias_radps
-        # covariance: block-diagonal transition, INS block full, the rest diagonal
+        self.last_f_b_mps2 = dv_c.sum(axis=0) / T
+        e.acc_bias_mps2 = self._gm(T, *self.acc_gm)[0] * e.acc_bias_mps2
+        e.gyro_bias_radps = self._gm(T, *self.gyro_gm)[0] * e.gyro_bias_radps
+        if self.nb == S.N_VEHICLE:
+            e.yrs_bias_radps *= self._gm(T, *self.yrs_gm)[0]
+            e.gl_bias_mps2 = self._gm(T, *self.gl_gm)[0] * e.gl_bias_mps2
+        if propagate:
+            self.propagate_covariance()
+
+    def propagate_covariance(self) -> None:
+        """Covariance over the steps accumulated since the last call (module docstring)."""
+        T = self._acc_T
+        if T == 0.0:
+            return
+        R_mid = 0.5 * (self._acc_R0 + self.est.nav.R_e_b)   # F at the mid-attitude (f_e, R_b^e)
+        Phi, Qd = self._discrete_ins(R_mid, self._acc_dv / T, self._acc_r0, T)
+        self._acc_T = 0.0
+        self._acc_dv = np.zeros(3)
+        # block-diagonal transition: INS block full, the rest diagonal
         P = self.P
         n = self.n
         d_rest = np.ones(n - 15)
@@ -148,8 +171,6 @@ class ErrorStateEKF:
             q_rest[S.DYAW - 15] = qy
             d_rest[S.BGL.start - 15:S.BGL.stop - 15] = pgl
             q_rest[S.BGL.start - 15:S.BGL.stop - 15] = qgl
-            e.yrs_bias_radps *= py
-            e.gl_bias_mps2 = pgl * e.gl_bias_mps2
         Pii = P[:15, :15]
         P[:15, :15] = Phi @ Pii @ Phi.T + Qd
         if n > 15:
@@ -161,11 +182,13 @@ class ErrorStateEKF:
 
     # --- update --------------------------------------------------------------------------
     def update(self, z, H, R, gate_chi2: float | None = None):
-        """Eq (15) update with residual ``z`` (m,), design ``H`` (m, n), covariance ``R``.
+        """Eq (15) update with residual ``z`` (m,), design ``H`` (m, n), covariance ``R``
+        (propagates the covariance first if steps are pending).
 
         Returns the normalized innovation squared, or None if rejected by ``gate_chi2``
         (a threshold on it). Applies the feedback before returning.
         """
+        self.propagate_covariance()
         z = np.atleast_1d(np.asarray(z, float))
         H = np.atleast_2d(H)
         R = np.atleast_2d(R)

@@ -25,6 +25,7 @@ from vehnav.solution import Solution
 
 log = logging.getLogger(__name__)
 SAMPLES_PER_STEP = 5
+COV_STEPS = 4          # covariance propagated every 4 steps (0.2 s) and before each update
 
 
 def _slip_config():
@@ -92,6 +93,8 @@ class _Recorder:
         self.k = 0
 
     def add(self, kf: ErrorStateEKF, fix, ratio, n_sat, gnss, beta):
+        """One row; the covariance is the last propagated one (at most COV_STEPS - 1
+        steps, 0.15 s, old)."""
         k = self.k
         e, nav, P = kf.est, kf.est.nav, kf.P
         self.t[k] = nav.t_s
@@ -181,7 +184,7 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     next_prog = 0
     for k in range(n_steps):
         s = slice(i0 + 1 + k * SAMPLES_PER_STEP, i0 + 1 + (k + 1) * SAMPLES_PER_STEP)
-        kf.predict(dth_all[s], dv_all[s], h_all[s])
+        kf.predict(dth_all[s], dv_all[s], h_all[s], propagate=(k + 1) % COV_STEPS == 0)
         kf.nav.t_s = t[s.stop - 1]
         t_now = kf.nav.t_s
         half = 0.5 * SAMPLES_PER_STEP * h_all[s.stop - 1]

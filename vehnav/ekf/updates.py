@@ -85,6 +85,7 @@ class VehicleUpdater:
 
     def start_interval(self) -> None:
         kf = self.kf
+        kf.propagate_covariance()
         e = kf.est
         nav = e.nav
         w, lev = (self._w_eb(e, kf.last_gyro_raw_radps), self.lever_gy_b) if self.lever_gy_b is not None else (None, None)
@@ -122,6 +123,7 @@ class VehicleUpdater:
         if "omega_eb_b" in J:
             H[:, S.BG] = J["omega_eb_b"]
             H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW
+        kf.propagate_covariance()
         var_b = np.zeros((3, 3))
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
         R = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
