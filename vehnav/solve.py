@@ -25,18 +25,43 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the paper's integration strategy: 1 GPS/INS, 2 +GL/YRS/WSS with two non-holonomic "
                         "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip (default 1)")
     p.add_argument("--out", "-o", default=None, help="output directory (default: DRIVE/solution-MODE-sN)")
-    p.add_argument("--rover", help="rtk without a drive directory: rover RINEX observation file")
-    p.add_argument("--base", help="rtk without a drive directory: base RINEX observation file")
-    p.add_argument("--nav", help="rtk without a drive directory: RINEX GPS navigation file")
-    p.add_argument("--static", action="store_true", help="rtk: one static position for the whole file")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+    from vehnav.gnss import rtk  # light: its heavy imports are inside its functions
+
+    rtk.add_arguments(p)  # --rover --base --nav (default: the drive's RINEX files), --rtk-mode, ...
 
 
 def run(args: argparse.Namespace) -> int:
     module_name, issue = MODES[args.mode]
+    if args.mode == "rtk":
+        from pathlib import Path
+
+        from vehnav.gnss import rtk
+
+        if args.drive is not None:
+            _rtk_from_drive(args)
+        if args.out is None:
+            args.out = Path("out/rtk.csv")
+        return int(rtk.run(args) or 0)
     module = import_optional(module_name)
     if module is None or not hasattr(module, "run_solve"):
         return not_implemented(f"vehnav solve --mode {args.mode}", issue)
     if args.drive is None and args.mode != "rtk":
         raise SystemExit(f"vehnav solve --mode {args.mode}: a drive directory is required")
     return int(module.run_solve(args) or 0)
+
+
+def _rtk_from_drive(args: argparse.Namespace) -> None:
+    """For ``--mode rtk DRIVE``: take the RINEX files and base position from the drive."""
+    from pathlib import Path
+
+    from vehnav.io.drive_dir import read_drive
+
+    drive = read_drive(args.drive, with_truth=False)
+    for name in ("rover", "base", "nav"):
+        if getattr(args, name, None) is None:
+            setattr(args, name, getattr(drive, {"rover": "rover_obs", "base": "base_obs", "nav": "nav"}[name]))
+    if getattr(args, "base_pos", None) is None and drive.config.gnss and drive.config.gnss.base_ecef_m:
+        args.base_pos = list(drive.config.gnss.base_ecef_m)
+    if args.out is None:
+        args.out = Path(args.drive) / "solution-rtk.csv"
