@@ -60,7 +60,8 @@ class ImuStream:
 
 @dataclass(frozen=True, eq=False)
 class WheelStream:
-    """Wheel speeds [m/s], columns front-left, front-right, rear-left, rear-right."""
+    """Wheel speeds [m/s], columns front-left, front-right, rear-left, rear-right; like every
+    sensor stream, each sample is the average over the interval ending at ``t_gps_s``."""
 
     t_gps_s: np.ndarray
     speed_mps: np.ndarray    # (n, 4): fl, fr, rl, rr
@@ -74,7 +75,8 @@ class WheelStream:
 @dataclass(frozen=True, eq=False)
 class GlyrsStream:
     """G-sensor specific forces GL1, GL2 [m/s^2] (45 deg to the GY axes, eq (4)) and the
-    yaw-rate-sensor rate [rad/s]: right-handed about GY z (Z up), i.e. positive when the
+    yaw rate, each the average over the interval ending at ``t_gps_s``. The
+    yaw-rate-sensor rate [rad/s] is right-handed about GY z (Z up), i.e. positive when the
     vehicle turns left (counter-clockwise seen from above). The paper's ``gamma`` is
     clockwise positive: ``vehnav.models.glyrs.paper_gamma`` converts."""
 
@@ -180,6 +182,6 @@ class Drive:
             if p is not None:
                 lines.append(f"  {name:9s} {p}")
         for o in self.config.outages:
-            lines.append(f"  outage {o.label or '?':>3s} {o.start_gps_s:.1f} .. {o.end_gps_s:.1f} GPS s "
+            lines.append(f"  {o.label or 'outage'}: {o.start_gps_s:.1f} .. {o.end_gps_s:.1f} GPS s "
                          f"({o.end_gps_s - o.start_gps_s:.0f} s)")
         return "\n".join(lines)

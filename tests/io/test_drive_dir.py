@@ -53,7 +53,7 @@ def test_round_trip_is_exact(tmp_path):
             else:
                 assert np.array_equal(va, vb), (name, f.name)
     assert r.truth is not None and read_drive(tmp_path / "d", with_truth=False).truth is None
-    assert "outage   1" in r.summary()
+    assert "1: 961977601.0 .. 961977603.0 GPS s (2 s)" in r.summary()
 
 
 @pytest.fixture()

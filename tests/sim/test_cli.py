@@ -6,7 +6,7 @@ from vehnav.cli import main
 def test_vehnav_simulate_cli_writes_a_drive_and_a_plot(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     out = tmp_path / "d"
-    assert main(["simulate", str(out), "--scenario", "paper", "--seed", "2", "--duration-s", "140", "--plot"]) == 0
+    assert main(["simulate", str(out), "--scenario", "paper", "--seed", "2", "--duration-s", "340", "--plot"]) == 0
     text = capsys.readouterr().out
     assert "peak rear side slip in 'outage 1" in text
     png = out / "simulation.png"

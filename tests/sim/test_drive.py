@@ -12,7 +12,7 @@ from vehnav.config import paper_config
 from vehnav.io.drive_dir import read_drive
 from vehnav.sim.simulate import simulate
 
-DURATION_S = 400.0
+DURATION_S = 600.0  # covers outages 1 and 2 (after the 288 s static start + warm-up loop)
 
 
 @pytest.fixture(scope="module")

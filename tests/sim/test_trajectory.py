@@ -64,9 +64,12 @@ def test_side_slip_peaks_in_the_four_outages(paper_built):
     o1 = (d.t_s >= b.outages_rel_s[0][0]) & (d.t_s <= b.outages_rel_s[0][1])
     assert d.demand_use[o1].max() > 1.5 and d.lag_distance_m[-1] > 1.0
     assert d.demand_use[~o1].max() < 0.9          # elsewhere the schedule is followed exactly
-    # the first outage starts at rest: the vehicle moves off inside the window
+    # the first outage starts at rest: the vehicle moves off inside the window. It starts
+    # after the GNSS-aided warm-up loop, at a later stop, which the dynamics reach to
+    # ~1e-11 m/s (only the initial standstill is bitwise at rest; wheels read exactly 0)
     t0 = b.outages_rel_s[0][0]
-    assert ss["speed_mps"][np.searchsorted(t, t0)] == 0.0
+    assert abs(ss["speed_mps"][np.searchsorted(t, t0)]) < 1e-9
+    assert ss["speed_mps"][np.searchsorted(t, t0 + 10.0)] > 1.0
 
 
 def test_a_drive_cut_inside_the_static_start_is_at_rest():

@@ -12,7 +12,8 @@
 3. a straight westward cruise on dry asphalt, slip < 1 deg;
 4. northward, intermittent acceleration and deceleration, slip < 2 deg.
 
-Each outage window is 40 s; the drive lasts about 16 minutes and starts and ends at rest.
+Each outage window is 40 s; the drive lasts about 19 minutes and starts and ends at rest;
+before outage 1 a 2.5-minute GNSS-aided warm-up loop makes the heading observable.
 """
 
 from __future__ import annotations
@@ -25,8 +26,16 @@ OUTAGE_S = 40.0
 def paper_scenario() -> Scenario:
     P = Phase
     phases = [
-        # static alignment on a rough low-friction lot, facing south-east
-        P(100.0, label="static", outage_at_s=93.0, outage_label="outage 1: launch with ~20 deg slip"),
+        # static alignment on dry asphalt, then a GNSS-aided warm-up loop: heading is not
+        # observable at rest (gyrocompassing with a 1 deg/h gyro leaves degrees of azimuth
+        # error), and the paper's vehicle had been driven before its first outage
+        P(100.0, mu=0.9, grade_pct=0.0, bank_deg=0.0, label="static alignment"),
+        P(45.0, speed_mps=10.0, ramp_s=10.0, turn_deg=90.0, turn_at_s=15.0, turn_s=10.0, label="warm-up: drive off"),
+        P(45.0, speed_mps=12.0, turn_deg=-180.0, turn_at_s=10.0, turn_s=20.0, label="warm-up: U-turn"),
+        P(40.0, turn_deg=90.0, turn_at_s=10.0, turn_s=12.0, label="warm-up: back to the lot"),
+        # stop on the rough low-friction lot, facing south-east, and wait
+        P(25.0, speed_mps=0.0, ramp_s=15.0, mu=0.3, grade_pct=-1.5, bank_deg=2.0, label="warm-up: park"),
+        P(40.0, label="parked", outage_at_s=33.0, outage_label="outage 1: launch with ~20 deg slip"),
         # outage 1: full-throttle launch south with a turn on mu 0.3: the rear wheels spin
         # (the driver demands ~3x the grip), the rear axle keeps ~30 % of its lateral grip
         # (friction ellipse) and slides out (~21 deg)
