@@ -50,7 +50,8 @@ def test_bench_aggregates_and_writes_report(tmp_path):
     assert ekf["1"]["n_seeds"] == 2
     md = (tmp_path / "report.md").read_text()
     assert "| 1 | 0.40 (max 0.40) | 3.42 | 0.80 (max 0.80) | 0.40 |" in md
-    assert "| [%] over S1 | — | — | -100.0 | 82.1 |" in md
+    # two outages: the paper's improvement recomputed over its outages 1-2 (not the published 82.1)
+    assert f"| [%] over S1 | — | — | -100.0 | {100 * (1 - (0.40 + 0.45) / (3.42 + 1.20)):.1f} |" in md
     assert (tmp_path / "results.json").exists() and (tmp_path / "outages_seed1.png").exists()
 
 

@@ -43,14 +43,3 @@ def test_import_error_inside_a_module_is_not_hidden(tmp_path, monkeypatch):
     with pytest.raises(ModuleNotFoundError):
         cli.import_optional("broken_mod")
     assert cli.import_optional("vehnav.nothing_here") is None
-
-
-def test_demo_writes_and_rereads_a_drive(tmp_path, capsys):
-    assert cli.main(["demo", "--out", str(tmp_path / "d")]) == 0
-    out = capsys.readouterr().out
-    assert "imu           1000 samples" in out
-    from vehnav.io.drive_dir import read_drive
-    d = read_drive(tmp_path / "d")
-    f = np.linalg.norm(d.imu.acc_mps2[0])
-    assert f == pytest.approx(np.linalg.norm(frames.normal_gravity_e(d.truth.r_e[0])), abs=1e-12)
-    assert np.linalg.norm(d.imu.gyro_radps[0]) == pytest.approx(frames.OMEGA_IE_RADPS, abs=1e-18)

@@ -25,7 +25,7 @@ import numpy as np
 # mode -> "module:function" implementing solve_drive(drive, strategy, progress=None)
 ESTIMATORS: dict[str, str] = {
     "ekf": "vehnav.ekf.cli:solve_drive",
-    "incremental": "vehnav.graph.cli:solve_incremental",
+    "incremental": "vehnav.graph.online:solve_incremental",
     "batch": "vehnav.graph.cli:solve_batch",
 }
 SIMULATOR = "vehnav.sim.scenario:simulate_paper"   # simulate_paper(out_dir, seed, duration_s=None) -> Path

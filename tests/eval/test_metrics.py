@@ -88,3 +88,10 @@ def test_evaluate_cli_end_to_end(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "outage  1: end   4.000 m   max   4.000 m" in out
     assert (tmp_path / "outages.png").stat().st_size > 10000
+
+
+def test_table2_partial_outages_compare_like_with_like():
+    md = metrics.table2_markdown({1: [2.0], 3: [0.5]})
+    # the paper's columns are averaged over the same outage (1 only), not its 4-outage average
+    assert "| average of outage 1 | 2.00 | 3.42 | 0.50 | 0.09 |" in md
+    assert f"| [%] over S1 | — | — | 75.0 | {100 * (1 - 0.09 / 3.42):.1f} |" in md

@@ -152,17 +152,26 @@ def table2_markdown(end_errors_m: dict[int, list[float]], title: str = "vehnav",
                 cells.append(cell(PAPER_TABLE2_M.get(s, (None,) * 4)[i] if i < 4 else None))
         rows.append(f"| {i + 1} | " + " | ".join(cells) + " |")
     avg = {s: float(np.mean(end_errors_m[s])) for s in strategies}
+    full = n_out == 4
+    # the paper's average over the same outages as ours (its published figures when all four)
+    paper_avg = {s: (PAPER_TABLE2_AVG_M[s] if full else float(np.mean(PAPER_TABLE2_M[s][:n_out])))
+                 for s in strategies if s in PAPER_TABLE2_M}
     cells = []
     for s in strategies:
         cells.append(cell(avg[s]))
         if with_paper:
-            cells.append(cell(PAPER_TABLE2_AVG_M.get(s)))
-    rows.append("| average | " + " | ".join(cells) + " |")
+            cells.append(cell(paper_avg.get(s)))
+    label = "average" if full else f"average of outage{'s' if n_out > 1 else ''} 1{'-' + str(n_out) if n_out > 1 else ''}"
+    rows.append(f"| {label} | " + " | ".join(cells) + " |")
     if 1 in avg:
         cells = []
         for s in strategies:
             cells.append("—" if s == 1 else f"{100.0 * (1.0 - avg[s] / avg[1]):.1f}")
             if with_paper:
-                cells.append("—" if s == 1 else f"{PAPER_TABLE2_IMPROVEMENT_PCT.get(s, float('nan')):.1f}")
+                if s == 1 or s not in paper_avg:
+                    cells.append("—")
+                else:
+                    pct = PAPER_TABLE2_IMPROVEMENT_PCT[s] if full else 100.0 * (1.0 - paper_avg[s] / paper_avg[1])
+                    cells.append(f"{pct:.1f}")
         rows.append("| [%] over S1 | " + " | ".join(cells) + " |")
     return "\n".join(rows)
