@@ -18,8 +18,9 @@ Drive-wide random constants (the paper's):
 =========  =========================  ==========================================
 
 Ambiguities: one single-difference (rover - base) carrier-phase ambiguity in cycles per
-satellite *arc* (a new arc starts after a cycle slip or loss of lock), a 1-vector
-``N(arc)``; arcs are numbered by the caller (`AmbiguityArcs` hands out the numbers).
+satellite *arc* and frequency (a new arc starts after a cycle slip or loss of lock), a
+``double`` as in GTSAM's DD factors, ``N(arc, "L1")`` / ``N(arc, "L2")``; arcs are
+numbered by the caller (`AmbiguityArcs`, or `vehnav.gnss.dd`'s ``DDEpoch.arc``).
 Keys are `gtsam.Symbol` integers; node indices and arc numbers are non-negative and
 below 2**56.
 """
@@ -30,7 +31,7 @@ import gtsam
 
 _NODE_CHARS = {"X": "x", "V": "v", "B": "b", "G": "g"}
 _CONST_CHAR = "c"
-_AMB_CHAR = "n"
+_AMB_CHARS = {"L1": "n", "L2": "o", "L5": "p"}
 
 
 def X(k: int) -> int:
@@ -58,9 +59,9 @@ M_BV = gtsam.symbol(_CONST_CHAR, 1)    # b -> v misalignment, eq (1)
 M_BGY = gtsam.symbol(_CONST_CHAR, 2)   # b -> GY misalignment, eq (2)
 
 
-def N(arc: int) -> int:
-    """Single-difference ambiguity [cycles] of satellite arc ``arc``."""
-    return gtsam.symbol(_AMB_CHAR, arc)
+def N(arc: int, freq: str = "L1") -> int:
+    """Single-difference ambiguity [cycles] of satellite arc ``arc`` on ``freq``."""
+    return gtsam.symbol(_AMB_CHARS[freq], int(arc))
 
 
 def describe(key: int) -> str:
@@ -72,8 +73,9 @@ def describe(key: int) -> str:
             return f"{name}({i})"
     if c == _CONST_CHAR:
         return {0: "S", 1: "M_BV", 2: "M_BGY"}.get(i, f"C({i})")
-    if c == _AMB_CHAR:
-        return f"N({i})"
+    for freq, ch in _AMB_CHARS.items():
+        if c == ch:
+            return f"N({i}, {freq})"
     return str(s)
 
 

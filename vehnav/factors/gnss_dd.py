@@ -1,0 +1,149 @@
+"""Multi-row double-difference (DD) carrier-phase and pseudorange factors, one per epoch.
+
+GTSAM's ``DoubleDifferenceCarrierPhaseFactorArm`` is one DD pair: it cannot carry the
+correlation between DDs that share the reference satellite (``Sigma_DD = D S D^T`` is
+full). These factors take all ``m`` DDs of one epoch and frequency, with the full
+covariance (``noiseModel.Gaussian.Covariance(Sigma_DD)``), and GTSAM's conventions
+(NOTES-gtsam.md, `vehnav.gnss.dd`):
+
+* the DD operator ``D`` (m x n; satellites ``[ref, targets...]``, rows ``+1`` at the
+  reference and ``-1`` at the target): ``DD = D (SD)``, ``SD = rover - base``;
+* phases in metres (cycles x lambda); single-difference ambiguities ``N_i`` in cycles
+  per satellite arc, `double` keys; the model is
+  ``DD_phase = D (rho_rover - rho_base) + lambda D N``;
+* ranges Sagnac-corrected, ``rho = |s - r| + omega/c (x_s y_r - y_s x_r)`` with the
+  satellite position ``s`` in the ECEF frame of transmission
+  (`vehnav.gnss.ephemeris.geometric_range_m`);
+* the antenna at ``r_ant_e = t_e_b + R_e_b lever_b`` (``lever_b``: IMU -> antenna, in b).
+
+Residual ``e = model - observed`` [m], one row per DD. Pose Jacobian in GTSAM's Pose3
+tangent ``(omega, v)`` (``T Exp(xi)``): ``d r_ant = R v - R [lever_b x] omega``, so the
+row block is ``D U [-R [lever_b x], R]`` with ``U`` the rows ``d rho_i / d r``. Ambiguity
+Jacobian: ``lambda D[:, i]``.
+
+Built on plain arrays; `phase_factor_from_epoch` / `code_factor_from_epoch` take a
+`vehnav.gnss.dd.DDEpoch`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import gtsam
+import numpy as np
+
+from vehnav import frames
+from vehnav.gnss.ephemeris import geometric_range_m
+
+_W_OVER_C = frames.OMEGA_IE_RADPS / frames.C_MPS
+
+
+def ranges_and_gradients(r_sat_e_tx: np.ndarray, r_rx_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sagnac-corrected ranges ``rho`` (n,) and ``d rho / d r_rx`` (n, 3)."""
+    s = np.asarray(r_sat_e_tx, dtype=float)
+    r = np.asarray(r_rx_e, dtype=float)
+    rho = geometric_range_m(s, r)
+    d = s - r
+    U = -d / np.linalg.norm(d, axis=-1, keepdims=True)
+    U[:, 0] += -_W_OVER_C * s[:, 1]
+    U[:, 1] += _W_OVER_C * s[:, 0]
+    return rho, U
+
+
+def dd_operator(n: int) -> np.ndarray:
+    """``D`` (n-1, n) for satellites ordered ``[ref, targets...]``."""
+    return np.hstack([np.ones((n - 1, 1)), -np.eye(n - 1)])
+
+
+def _antenna(T_e_b: gtsam.Pose3, lever_b: np.ndarray):
+    R = T_e_b.rotation().matrix()
+    r_ant = np.asarray(T_e_b.translation(), dtype=float) + R @ lever_b
+    J = np.hstack([-R @ frames.skew(lever_b), R])       # d r_ant / d (omega, v)
+    return r_ant, J
+
+
+class _DDGeometry:
+    """Per-epoch constants shared by the phase and code factors."""
+
+    def __init__(self, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D):
+        self.sat_rover = np.ascontiguousarray(sat_rover_e_tx, dtype=float)
+        self.sat_base = np.ascontiguousarray(sat_base_e_tx, dtype=float)
+        n = self.sat_rover.shape[0]
+        if self.sat_rover.shape != (n, 3) or self.sat_base.shape != (n, 3) or n < 2:
+            raise ValueError(f"need (n>=2, 3) satellite positions, got {self.sat_rover.shape}, {self.sat_base.shape}")
+        self.D = dd_operator(n) if D is None else np.asarray(D, dtype=float)
+        if self.D.shape != (n - 1, n):
+            raise ValueError(f"D must be ({n - 1}, {n}), got {self.D.shape}")
+        self.lever_b = np.asarray(lever_b, dtype=float).reshape(3)
+        base_e = np.asarray(base_e, dtype=float).reshape(3)
+        self.dd_base = self.D @ geometric_range_m(self.sat_base, base_e)   # constant
+
+    def dd_range(self, T_e_b: gtsam.Pose3, want_jac: bool):
+        r_ant, J_ant = _antenna(T_e_b, self.lever_b)
+        rho, U = ranges_and_gradients(self.sat_rover, r_ant)
+        dd = self.D @ rho - self.dd_base
+        return dd, ((self.D @ U) @ J_ant if want_jac else None)
+
+
+def _noise(cov_m2) -> gtsam.noiseModel.Base:
+    cov = np.asarray(cov_m2, dtype=float)
+    if cov.ndim == 1:
+        return gtsam.noiseModel.Diagonal.Variances(cov)
+    return gtsam.noiseModel.Gaussian.Covariance(cov)
+
+
+def dd_phase_factor(pose_key: int, amb_keys: Sequence[int], sat_rover_e_tx, sat_base_e_tx, base_e,
+                    dd_phase_m, cov_m2, wavelength_m: float, lever_b, D=None) -> gtsam.CustomFactor:
+    """All DD carrier phases of one epoch and frequency; keys ``[pose, N_0..N_{n-1}]``
+    (SD ambiguities [cycles], ``double``, in the satellite order of the positions)."""
+    geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
+    obs = np.asarray(dd_phase_m, dtype=float)
+    amb_keys = [int(k) for k in amb_keys]
+    if obs.shape != (geo.D.shape[0],) or len(amb_keys) != geo.D.shape[1]:
+        raise ValueError("dd_phase_m must have one value per DD and amb_keys one key per satellite")
+    lam = float(wavelength_m)
+    lamD = lam * geo.D
+    amb_cols = [lamD[:, [i]] for i in range(len(amb_keys))]
+
+    def error(this, values, H):
+        T = values.atPose3(pose_key)
+        N = np.array([values.atDouble(k) for k in amb_keys])
+        dd, J = geo.dd_range(T, H is not None)
+        if H is not None:
+            H[0] = J
+            for i, col in enumerate(amb_cols):
+                H[i + 1] = col
+        return dd + lamD @ N - obs
+
+    return gtsam.CustomFactor(_noise(cov_m2), [pose_key] + amb_keys, error)
+
+
+def dd_code_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, dd_code_m, cov_m2, lever_b,
+                   D=None) -> gtsam.CustomFactor:
+    """All DD pseudoranges of one epoch and frequency [m], full covariance; key ``pose``."""
+    geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
+    obs = np.asarray(dd_code_m, dtype=float)
+    if obs.shape != (geo.D.shape[0],):
+        raise ValueError("dd_code_m must have one value per DD")
+
+    def error(this, values, H):
+        dd, J = geo.dd_range(values.atPose3(pose_key), H is not None)
+        if H is not None:
+            H[0] = J
+        return dd - obs
+
+    return gtsam.CustomFactor(_noise(cov_m2), [pose_key], error)
+
+
+def phase_factor_from_epoch(ep, freq: str, pose_key: int, amb_key_of_arc, base_e, lever_b) -> gtsam.CustomFactor:
+    """`dd_phase_factor` for one `vehnav.gnss.dd.DDEpoch` and frequency;
+    ``amb_key_of_arc(arc_id) -> key`` names the SD ambiguity of each satellite arc."""
+    keys = [amb_key_of_arc(int(a)) for a in ep.arc]
+    return dd_phase_factor(pose_key, keys, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e,
+                           ep.dd_phase_m[freq], ep.cov_phase_m2[freq], ep.wavelength_m[freq], lever_b, ep.D)
+
+
+def code_factor_from_epoch(ep, freq: str, pose_key: int, base_e, lever_b) -> gtsam.CustomFactor:
+    """`dd_code_factor` for one `vehnav.gnss.dd.DDEpoch` and frequency."""
+    return dd_code_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, ep.dd_code_m[freq],
+                          ep.cov_code_m2[freq], lever_b, ep.D)
