@@ -1,0 +1,105 @@
+"""Multi-row double-difference Doppler factor (velocity), one per epoch and frequency.
+
+Doppler with the RINEX sign: range rate ``rho_dot = -lambda D`` [m/s]. For a receiver at
+``r`` moving with ``v_r`` and a satellite at ``s`` (ECEF frame of transmission) moving
+with ``v_s``, the rate of the Sagnac-corrected range of `vehnav.factors.gnss_dd` is::
+
+    rho_dot = u . (v_s - v_r) + omega/c (vx_s y_r + x_s vy_r - vy_s x_r - y_s vx_r),
+    u = (s - r) / |s - r|
+
+The base is static. The rover antenna moves with ``v_ant_e = v_e + R_e_b (w_eb_b x
+lever_b)``, ``w_eb_b = w_ib_b - R_e_b^T w_ie_e``; the gyro sample at the epoch gives
+``w_ib_b`` (a constant of the factor: its noise, ~1e-4 rad/s, is negligible against the
+Doppler noise for a lever arm of decimetres). Residual, one row per DD [m/s]::
+
+    e = D (rho_dot_rover - rho_dot_base) - (-lambda DD_doppler_hz),   Sigma = lambda^2 Sigma_D
+
+Keys ``[X(k), V(k)]``. Jacobians: velocity ``D G_v`` with ``G_v`` rows
+``-u + omega/c (-y_s, x_s, 0)``; pose through the antenna position (``u`` and the Sagnac
+rate depend on it) and through the lever-arm velocity (``d(R a)/d omega = -R [a x]``).
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from vehnav import frames
+from vehnav.factors.gnss_dd import dd_operator
+
+_W = frames.OMEGA_IE_RADPS
+_W_OVER_C = _W / frames.C_MPS
+_W_IE_E = frames.earth_rate_e()
+
+
+def range_rates(sat_e, v_sat_e, r_rx_e, v_rx_e):
+    """``rho_dot`` (n,), ``d rho_dot / d r_rx`` (n, 3), ``d rho_dot / d v_rx`` (n, 3)."""
+    s = np.asarray(sat_e, dtype=float)
+    vs = np.asarray(v_sat_e, dtype=float)
+    r = np.asarray(r_rx_e, dtype=float)
+    vr = np.asarray(v_rx_e, dtype=float)
+    d = s - r
+    L = np.linalg.norm(d, axis=-1, keepdims=True)
+    u = d / L
+    dv = vs - vr
+    rate = np.sum(u * dv, axis=-1) + _W_OVER_C * (vs[:, 0] * r[1] + s[:, 0] * vr[1] - vs[:, 1] * r[0] - s[:, 1] * vr[0])
+    udv = np.sum(u * dv, axis=-1, keepdims=True)
+    G_r = -(dv - udv * u) / L                               # -dv^T (I - u u^T) / L
+    G_r[:, 0] += -_W_OVER_C * vs[:, 1]
+    G_r[:, 1] += _W_OVER_C * vs[:, 0]
+    G_v = -u.copy()
+    G_v[:, 0] += -_W_OVER_C * s[:, 1]
+    G_v[:, 1] += _W_OVER_C * s[:, 0]
+    return rate, G_r, G_v
+
+
+def dd_doppler_factor(pose_key: int, vel_key: int, sat_rover_e, v_sat_rover_e, sat_base_e, v_sat_base_e,
+                      base_e, dd_doppler_hz, cov_hz2, wavelength_m: float, lever_b, w_ib_b,
+                      D=None) -> gtsam.CustomFactor:
+    """All DD Dopplers of one epoch and frequency; satellites ``[ref, targets...]``."""
+    sat_r = np.asarray(sat_rover_e, dtype=float)
+    vs_r = np.asarray(v_sat_rover_e, dtype=float)
+    sat_b = np.asarray(sat_base_e, dtype=float)
+    vs_b = np.asarray(v_sat_base_e, dtype=float)
+    n = sat_r.shape[0]
+    D = dd_operator(n) if D is None else np.asarray(D, dtype=float)
+    lam = float(wavelength_m)
+    obs_mps = -lam * np.asarray(dd_doppler_hz, dtype=float)
+    cov = np.asarray(cov_hz2, dtype=float) * lam**2
+    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    lever_b = np.asarray(lever_b, dtype=float).reshape(3)
+    w_ib_b = np.asarray(w_ib_b, dtype=float).reshape(3)
+    base_e = np.asarray(base_e, dtype=float).reshape(3)
+    rate_b, _, _ = range_rates(sat_b, vs_b, base_e, np.zeros(3))
+    dd_base = D @ rate_b
+    S_lever = frames.skew(lever_b)
+
+    def error(this, values, H):
+        T = values.atPose3(pose_key)
+        v_e = values.atVector(vel_key)
+        R = T.rotation().matrix()
+        r_ant = np.asarray(T.translation(), dtype=float) + R @ lever_b
+        w_eb_b = w_ib_b - R.T @ _W_IE_E
+        a_b = np.cross(w_eb_b, lever_b)
+        v_ant = v_e + R @ a_b
+        rate, G_r, G_v = range_rates(sat_r, vs_r, r_ant, v_ant)
+        if H is not None:
+            J_r = np.hstack([-R @ S_lever, R])                       # d r_ant / d(omega, v)
+            # d v_ant / d omega = -R [a x] + R da/domega; a = w_eb x lever = -[lever x] w_eb,
+            # w_eb = w_ib - R^T W and d(R^T W)/d omega = [R^T W x]
+            dw_eb = -frames.skew(R.T @ _W_IE_E)                      # d w_eb_b / d omega
+            J_v_rot = -R @ frames.skew(a_b) + R @ (-S_lever @ dw_eb)
+            J_v = np.hstack([J_v_rot, np.zeros((3, 3))])
+            H[0] = D @ (G_r @ J_r + G_v @ J_v)
+            H[1] = D @ G_v
+        return D @ rate - dd_base - obs_mps
+
+    return gtsam.CustomFactor(noise, [pose_key, vel_key], error)
+
+
+def doppler_factor_from_epoch(ep, freq: str, pose_key: int, vel_key: int, base_e, lever_b, w_ib_b):
+    """`dd_doppler_factor` for a `vehnav.gnss.dd.DDEpoch` (base satellite velocities taken
+    equal to the rover's: same satellites, epochs within milliseconds)."""
+    return dd_doppler_factor(pose_key, vel_key, ep.r_sat_rover_e_tx, ep.v_sat_rover_e_tx, ep.r_sat_base_e_tx,
+                             ep.v_sat_rover_e_tx, base_e, ep.dd_doppler_hz[freq], ep.cov_doppler_hz2[freq],
+                             ep.wavelength_m[freq], lever_b, w_ib_b, ep.D)
