@@ -55,15 +55,9 @@ def dd_operator(n: int) -> np.ndarray:
     return np.hstack([np.ones((n - 1, 1)), -np.eye(n - 1)])
 
 
-def _antenna(T_e_b: gtsam.Pose3, lever_b: np.ndarray):
-    R = T_e_b.rotation().matrix()
-    r_ant = np.asarray(T_e_b.translation(), dtype=float) + R @ lever_b
-    J = np.hstack([-R @ frames.skew(lever_b), R])       # d r_ant / d (omega, v)
-    return r_ant, J
-
-
 class _DDGeometry:
-    """Per-epoch constants shared by the phase and code factors."""
+    """Per-epoch constants shared by the phase and code factors (inner loop kept lean:
+    it runs once per factor per LM trial)."""
 
     def __init__(self, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D):
         self.sat_rover = np.ascontiguousarray(sat_rover_e_tx, dtype=float)
@@ -75,14 +69,30 @@ class _DDGeometry:
         if self.D.shape != (n - 1, n):
             raise ValueError(f"D must be ({n - 1}, {n}), got {self.D.shape}")
         self.lever_b = np.asarray(lever_b, dtype=float).reshape(3)
+        self.minus_skew_lever = -frames.skew(self.lever_b)
         base_e = np.asarray(base_e, dtype=float).reshape(3)
         self.dd_base = self.D @ geometric_range_m(self.sat_base, base_e)   # constant
+        # Sagnac gradient rows omega/c (-y_s, x_s, 0), constant per satellite
+        self.sagnac_grad = np.zeros((n, 3))
+        self.sagnac_grad[:, 0] = -_W_OVER_C * self.sat_rover[:, 1]
+        self.sagnac_grad[:, 1] = _W_OVER_C * self.sat_rover[:, 0]
 
     def dd_range(self, T_e_b: gtsam.Pose3, want_jac: bool):
-        r_ant, J_ant = _antenna(T_e_b, self.lever_b)
-        rho, U = ranges_and_gradients(self.sat_rover, r_ant)
+        R = T_e_b.rotation().matrix()
+        r = T_e_b.translation() + R @ self.lever_b
+        s = self.sat_rover
+        d = s - r
+        L = np.sqrt(np.einsum("ij,ij->i", d, d))
+        rho = L + _W_OVER_C * (s[:, 0] * r[1] - s[:, 1] * r[0])   # = geometric_range_m(s, r), tested
         dd = self.D @ rho - self.dd_base
-        return dd, ((self.D @ U) @ J_ant if want_jac else None)
+        if not want_jac:
+            return dd, None
+        U = self.sagnac_grad - d / L[:, None]
+        DU = self.D @ U
+        J = np.empty((dd.size, 6))
+        J[:, :3] = DU @ (R @ self.minus_skew_lever)
+        J[:, 3:] = DU @ R
+        return dd, J
 
 
 def _noise(cov_m2) -> gtsam.noiseModel.Base:
