@@ -1,0 +1,122 @@
+"""WSS (eqs (22)/(24)) and GL/YRS (eqs (16)/(17)) factors: zero at truth, Jacobians."""
+
+import gtsam
+import numpy as np
+import pytest
+
+from factor_check import worst_relative_difference
+from vehnav import frames
+from vehnav.factors import glyrs as fgl
+from vehnav.factors import wss as fwss
+from vehnav.graph.keys import G, M_BGY, M_BV, S, V, X
+from vehnav.models import wss as mwss
+
+LLH = np.array([np.radians(51.08), np.radians(-114.13), 1100.0])
+LEVER_RA = np.array([0.0, -1.3, -1.5])
+
+
+def _wss_truth(seed):
+    rng = np.random.default_rng(seed)
+    R = frames.R_e_b_from_rpa(LLH[0], LLH[1], *rng.normal(0, 0.05, 2), rng.uniform(0, 6))
+    v_e = R @ np.array([0.3, 12.0, 0.05]) + rng.normal(0, 0.1, 3)
+    ang = rng.normal(0, 0.02, 3)
+    scale = 1.0 + rng.normal(0, 0.01)
+    gyro = rng.normal(0, 0.2, 3)
+    w_eb = gyro - R.T @ frames.earth_rate_e()
+    pred = frames.misalignment_dcm(*ang) @ (R.T @ v_e + np.cross(w_eb, LEVER_RA))   # independent of models
+    return R, v_e, ang, scale, gyro, pred / scale
+
+
+def _wss_values(R, v_e, ang, scale):
+    vals = gtsam.Values()
+    vals.insert(X(0), gtsam.Pose3(gtsam.Rot3(R), frames.llh_to_ecef(LLH)))
+    vals.insert(V(0), v_e)
+    vals.insert(S, scale)
+    vals.insert(M_BV, ang)
+    return vals
+
+
+@pytest.mark.parametrize("form", ["divided", "paper"])
+def test_wss_factor_zero_at_truth(form):
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(1)
+    f = fwss.wss_factor(X(0), V(0), S, M_BV, V_WSS, [0.05**2, 0.05**2, 0.05**2], LEVER_RA, gyro, form=form)
+    e = f.unwhitenedError(_wss_values(R, v_e, ang, scale))
+    assert np.max(np.abs(e)) < 1e-12
+    # the lever-arm term is real: without it the residual is tenths of m/s at 0.2 rad/s
+    f0 = fwss.wss_factor(X(0), V(0), S, M_BV, V_WSS, [0.05**2] * 3, form=form)
+    assert np.max(np.abs(f0.unwhitenedError(_wss_values(R, v_e, ang, scale)))) > 0.1
+
+
+@pytest.mark.parametrize("seed", [2, 3, 4])
+def test_wss_factor_jacobians(seed):
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(seed)
+    rng = np.random.default_rng(seed + 10)
+    cov = np.diag([0.1, 0.05, 0.1]) ** 2
+    for form in ("divided", "paper"):
+        f = fwss.wss_factor(X(0), V(0), S, M_BV, V_WSS + rng.normal(0, 0.05, 3), cov, LEVER_RA, gyro, form=form)
+        vals = _wss_values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
+                           ang + rng.normal(0, 0.01, 3), scale + 0.01)
+        d = worst_relative_difference(f, vals, step=1e-6)
+        print(f"\nWSS factor ({form}) Jacobians vs central differences: {d:.1e}")
+        assert d < 1e-6
+
+
+def _glyrs_truth(b_gl=(0.0, 0.0), d_yaw=0.0):
+    """Level, constant yaw rate and speed (as the models' consistency test), biased sensors."""
+    r0 = frames.llh_to_ecef(LLH)
+    speed, gam, T, n = 10.0, 0.2, 1.0, 20
+    R0 = frames.R_e_b_from_rpa(LLH[0], LLH[1], 0.0, 0.0, 0.3)
+    R1 = frames.R_e_b_from_rpa(LLH[0], LLH[1], 0.0, 0.0, 0.3 + gam * T)
+    v0, v1 = R0 @ [0.0, speed, 0.0], R1 @ [0.0, speed, 0.0]
+    f = np.tile([speed * gam + b_gl[0], b_gl[1], 0.0], (n, 1))
+    gamma = np.full(n, gam + d_yaw)
+    vals = gtsam.Values()
+    vals.insert(X(0), gtsam.Pose3(gtsam.Rot3(R0), r0))
+    vals.insert(V(0), v0)
+    vals.insert(X(1), gtsam.Pose3(gtsam.Rot3(R1), r0))
+    vals.insert(V(1), v1)
+    vals.insert(G(0), np.array([b_gl[0], b_gl[1], d_yaw]))
+    vals.insert(M_BGY, np.zeros(3))
+    return vals, f, gamma, T
+
+
+def test_glyrs_factor_zero_at_truth_with_biases():
+    vals, f, gamma, T = _glyrs_truth(b_gl=(0.04, -0.03), d_yaw=0.003)
+    cov = np.diag([0.07**2, 0.07**2, 0.01**2])
+    fac = fgl.glyrs_factor(X(0), V(0), X(1), V(1), G(0), M_BGY, f, gamma, T, cov)
+    e = fac.unwhitenedError(vals)
+    print(f"\nGL/YRS factor at truth: |e| {np.linalg.norm(e):.1e} m/s")
+    assert np.linalg.norm(e) < 2e-5
+    # the biases are estimated, not ignored: the same data with zero biases in G is off
+    vals.update(G(0), np.zeros(3))
+    assert np.linalg.norm(fac.unwhitenedError(vals)) > 0.02
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_glyrs_factor_jacobians(seed):
+    rng = np.random.default_rng(seed)
+    vals, f, gamma, T = _glyrs_truth()
+    cov = np.diag([0.07**2, 0.07**2, 0.01**2])
+    gyro0, gyro1 = rng.normal(0, 0.2, 3), rng.normal(0, 0.2, 3)
+    for lever in (None, np.array([0.0, 0.3, -1.2])):
+        kw = {} if lever is None else dict(lever_b=lever, gyro_i_radps=gyro0, gyro_j_radps=gyro1)
+        fac = fgl.glyrs_factor(X(0), V(0), X(1), V(1), G(0), M_BGY, f + rng.normal(0, 0.05, f.shape), gamma,
+                               T, cov, **kw)
+        p = gtsam.Values()
+        for k in (0, 1):
+            p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 1.0, 3)]))
+            p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
+        p.insert(G(0), rng.normal(0, [0.05, 0.05, 0.003]))
+        p.insert(M_BGY, rng.normal(0, 0.02, 3))
+        d = worst_relative_difference(fac, p, step=1e-5)
+        print(f"\nGL/YRS factor (lever {lever is not None}) Jacobians vs central differences: {d:.1e}")
+        assert d < 1e-5
+
+
+def test_wss_factor_calls_the_shared_model():
+    # the factor's residual is the model's eq (24) residual (no second copy of the physics)
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(9)
+    Vm = V_WSS + 0.05
+    f = fwss.wss_factor(X(0), V(0), S, M_BV, Vm, [1.0, 1.0, 1.0], LEVER_RA, gyro)
+    z, _ = mwss.wss_residual(scale, Vm, ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA, form="divided")
+    np.testing.assert_allclose(f.unwhitenedError(_wss_values(R, v_e, ang, scale)), z, rtol=0, atol=1e-14)

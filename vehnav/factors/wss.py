@@ -1,0 +1,67 @@
+"""Wheel-speed-sensor factor: eqs (22)/(24), cases I/II/III, rear-axle lever arm.
+
+A unary factor at node k on ``[X(k), V(k), S, M_BV]``; the physics is
+`vehnav.models.wss.wss_residual` (not repeated here). The measurement is the eqs
+(12)-(14) vector ``V_WSS`` in v, built by the caller from the rear-wheel average (eq (9))
+and, for cases II/III, the lateral velocity / rear side-slip angle from GL/YRS (eqs
+(10)(11)), with its covariance (`vehnav.models.variances.wss_measurement_cov`, eqs (27)-
+(29)). The predicted velocity is that of the rear-axle centre,
+``R_v_b (R_e_b^T v_e + w_eb_b x lever_b)``, with ``w_eb_b`` from the gyro sample at the
+epoch (bias-corrected by the caller; a constant of the factor).
+
+Residual form ``"divided"`` by default, ``z = V_WSS - pred / S``: its noise is exactly
+that of ``V_WSS`` (the paper's ``S V_WSS - pred`` with a fixed sigma biases ``S`` toward
+zero when the wheel speeds scatter; NOTES-gtsam.md, "modelling trap"). ``form="paper"``
+is available. Both vanish at the truth.
+
+Jacobians from the model, converted to GTSAM's tangents: pose ``(theta_b, v)`` with
+``d/dtheta_b = J_eps R_e_b`` (the model's attitude perturbation is left, in e) and no
+translation dependence; ``S`` is a ``double`` key; ``M_BV`` a 3-vector (alpha, beta,
+gamma) of eq (1).
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from vehnav import frames
+from vehnav.models import wss as mwss
+
+_W_IE_E = frames.earth_rate_e()
+
+
+def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WSS, cov_V_WSS,
+               lever_b=None, gyro_radps=None, form: str = "divided") -> gtsam.CustomFactor:
+    """Eq (24) at one epoch. ``V_WSS`` (3,) [m/s] in v, ``cov_V_WSS`` (3,) or (3, 3);
+    ``lever_b`` IMU -> rear-axle centre in b [m] and ``gyro_radps`` (``w_ib_b``) together,
+    or neither (the paper's IMU-point form)."""
+    V_WSS = np.asarray(V_WSS, dtype=float).reshape(3)
+    cov = np.asarray(cov_V_WSS, dtype=float)
+    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    if (lever_b is None) != (gyro_radps is None):
+        raise ValueError("give both lever_b and gyro_radps, or neither")
+    lever = None if lever_b is None else np.asarray(lever_b, dtype=float).reshape(3)
+    gyro = None if gyro_radps is None else np.asarray(gyro_radps, dtype=float).reshape(3)
+    zeros33 = np.zeros((3, 3))
+
+    def error(this, values, H):
+        T = values.atPose3(pose_key)
+        R = T.rotation().matrix()
+        v_e = values.atVector(vel_key)
+        S = values.atDouble(scale_key)
+        ang = values.atVector(mount_key)
+        w = None if gyro is None else mwss.omega_eb_b(gyro, R)
+        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form)
+        if H is not None:
+            d_rot = J["eps_e"] @ R
+            if w is not None:
+                # w_eb_b = w_ib_b - R^T w_ie: d/dtheta_b = -[R^T w_ie x] (the model treats w as an input)
+                d_rot = d_rot - J["omega_eb_b"] @ frames.skew(R.T @ _W_IE_E)
+            H[0] = np.hstack([d_rot, zeros33])
+            H[1] = J["v_e"]
+            H[2] = J["S"].reshape(3, 1)
+            H[3] = J["angles_bv"]
+        return z
+
+    return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key], error)
