@@ -11,8 +11,10 @@ values are perturbed (metres, dm/s, float ambiguities off by cycles) so LM works
 
 For comparison, a native-only graph of equal size: the same factors but each DD factor
 replaced by GTSAM's single-pair native ``DoubleDifference*FactorArm`` factors (same rows,
-diagonal noise). Reported: build time, LM time, iterations, time per node and per node
-per iteration, and the custom/native ratio. Prints a table; writes
+diagonal noise). Reported: build time, LM wall time, iterations, time per node, and the
+process CPU time per node per linearization (the scaling measure: on this shared 2-core
+machine wall-clock time per node varied by 1.5x between runs of the same graph), and the
+custom/native ratio. Prints a table; writes
 ``benchmarks/results/batch_scaling.json``.
 """
 
@@ -123,7 +125,9 @@ def build(minutes: float, n_sat: int, native: bool, seed: int = 0):
 
 def run(minutes, n_sat, native):
     g, vals, truth_T, t_build, n_nodes = build(minutes, n_sat, native)
+    cpu0 = time.process_time()
     res = batch.optimize(g, vals, batch.LMParams(max_iterations=30))
+    cpu = time.process_time() - cpu0
     t_marg = time.perf_counter()
     m = batch.marginals(res)
     s_last = m.sigma(X(n_nodes - 1))
@@ -131,9 +135,9 @@ def run(minutes, n_sat, native):
     err = max(np.linalg.norm(res.values.atPose3(X(k)).translation() - truth_T[k].translation())
               for k in range(0, n_nodes, 10))
     return dict(minutes=minutes, nodes=n_nodes, factors=g.size(), native=native, build_s=t_build,
-                solve_s=res.time_s, iterations=res.iterations, linearizations=res.linearizations,
+                solve_s=res.time_s, solve_cpu_s=cpu, iterations=res.iterations, linearizations=res.linearizations,
                 solve_per_node_ms=1e3 * res.time_s / n_nodes,
-                per_node_per_lin_us=1e6 * res.time_s / n_nodes / res.linearizations,
+                per_node_per_lin_us=1e6 * cpu / n_nodes / res.linearizations,
                 marginal_one_key_s=t_marg, final_error=res.error, max_pos_error_m=err,
                 sigma_last_pos_m=float(np.max(s_last[3:])), reason=res.reason)
 
@@ -145,19 +149,19 @@ def main() -> int:
     args = ap.parse_args()
     rows = []
     print(f"{'min':>4} {'nodes':>6} {'graph':>7} {'build s':>8} {'solve s':>8} {'it':>3} {'lin':>4} "
-          f"{'ms/node':>8} {'us/node/lin':>11} {'max|dr| m':>10}")
+          f"{'ms/node':>8} {'cpu us/node/lin':>15} {'max|dr| m':>10}")
     for minutes in args.minutes:
         for native in (False, True):
             r = run(minutes, args.sats, native)
             rows.append(r)
             print(f"{minutes:4.0f} {r['nodes']:6d} {'native' if native else 'custom':>7} {r['build_s']:8.2f} "
                   f"{r['solve_s']:8.2f} {r['iterations']:3d} {r['linearizations']:4d} {r['solve_per_node_ms']:8.3f} "
-                  f"{r['per_node_per_lin_us']:11.1f} {r['max_pos_error_m']:10.2e}", flush=True)
+                  f"{r['per_node_per_lin_us']:15.1f} {r['max_pos_error_m']:10.2e}", flush=True)
     custom = [r for r in rows if not r["native"]]
     per = [r["per_node_per_lin_us"] for r in custom]
     ratio = [c["per_node_per_lin_us"] / n["per_node_per_lin_us"]
              for c, n in zip(custom, [r for r in rows if r["native"]])]
-    print(f"time per node per linearization, custom graph: {min(per):.1f} .. {max(per):.1f} us "
+    print(f"CPU time per node per linearization, custom graph: {min(per):.1f} .. {max(per):.1f} us "
           f"(max/min {max(per) / min(per):.2f}); custom/native ratio {', '.join(f'{x:.2f}' for x in ratio)}")
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)

@@ -190,3 +190,18 @@ def marginals(result: LMResult) -> MarginalCovariances:
     if lin is None:
         raise ValueError("result has no final linearization")
     return MarginalCovariances(lin, result.values)
+
+
+def smooth(builder, params: LMParams | None = None, recompensations: int = 1) -> LMResult:
+    """Batch smoothing of a `vehnav.graph.builder.GraphBuilder`'s graph: LM from its
+    initial values, then ``recompensations`` times: rebuild the IMU compensation about the
+    solution (`GraphBuilder.recompensate_imu`) and re-solve from it."""
+    res = optimize(builder.graph, builder.initial, params)
+    for _ in range(recompensations):
+        builder.recompensate_imu(res.values)
+        res2 = optimize(builder.graph, res.values, params)
+        res2.initial_error = res.initial_error
+        res2.iterations += res.iterations
+        res2.time_s += res.time_s
+        res = res2
+    return res

@@ -1,0 +1,210 @@
+"""Builder: drive data + DD epochs + strategy -> factor graph and initial values.
+
+Shared by batch (`vehnav.graph.batch`) and incremental mode: `GraphBuilder` adds one node
+at a time (`add_node`), so an incremental solver can take the new factors of each epoch
+(``GraphBuilder.new_factors()`` since the last call) and the batch solver the whole graph.
+
+Per node ``k`` at ``t_k`` (an IMU stamp; nodes at the estimator's node rate, aligned to
+GNSS epochs):
+
+* ``X(k)``, ``V(k)``, ``B(k)`` with the IMU factor from ``k-1`` (`vehnav.factors.imu`,
+  compensated about the initial estimate) and the IMU-bias Gauss-Markov factor;
+* the epoch's DD carrier-phase and pseudorange factors per frequency
+  (`vehnav.factors.gnss_dd`, full DD covariance), with SD ambiguities per satellite arc
+  and frequency;
+* strategies 2-4: ``G(k)`` with its Gauss-Markov factor and the vehicle factors the
+  caller adds through `add_wss` / `add_glyrs` (the builder provides keys and priors).
+
+Initial values come from data, never from truth: the caller passes the initial estimate
+of each node (the KF's output, or IMU propagation between GNSS solutions). Ambiguities
+start from ``(DD phase - DD code) / lambda`` relative to an arc whose value is known; the
+SD ambiguities' common null space is pinned by one prior per connected set of arcs (a
+new reference with no known arc in its epoch), and nothing else.
+
+Priors: the drive-wide constants and first biases from the TOML (`vehnav.factors.priors`);
+the first node's pose and velocity with the (weak) sigmas of `BuildOptions`, centred on
+the initial estimate (data).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from vehnav.config import DriveConfig
+from vehnav.factors import bias as fbias
+from vehnav.factors import gnss_dd as fdd
+from vehnav.factors import imu as fimu
+from vehnav.factors import priors as fpriors
+from vehnav.graph import keys as K
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class BuildOptions:
+    strategy: int = 1
+    freqs: tuple = ("L1", "L2")
+    use_code: bool = True
+    first_pose_sigma: tuple = (0.5, 0.5, 0.5, 10.0, 10.0, 10.0)   # rad (body), m
+    first_velocity_sigma_mps: float = 1.0
+    ambiguity_pin_sigma_cyc: float = 1e-2
+    epoch_match_tol_s: float = 1e-4
+
+
+@dataclass
+class AmbiguityBook:
+    """Which SD ambiguity keys exist, their first estimate, and the pinned ones."""
+
+    value: dict = field(default_factory=dict)        # key -> float cycles
+    pinned: list = field(default_factory=list)       # keys with a pinning prior
+    arc_of_key: dict = field(default_factory=dict)   # key -> (arc id, freq)
+
+    def initialise(self, ep, freq: str) -> tuple[list[int], list[tuple[int, float]]]:
+        """Keys of this epoch's satellites (order of ``ep.arc``), and new (key, value) pairs;
+        adds a pin when none of the epoch's arcs is known yet."""
+        keys = [K.N(int(a), freq) for a in ep.arc]
+        for k, a in zip(keys, ep.arc):
+            self.arc_of_key[k] = (int(a), freq)
+        lam = ep.wavelength_m[freq]
+        # N_ref - N_j = (DD phase_j - DD code_j) / lambda   (rows of D: +ref, -target)
+        a_dd = (np.asarray(ep.dd_phase_m[freq]) - np.asarray(ep.dd_code_m[freq])) / lam
+        D = np.asarray(ep.D)
+        ref_col = int(np.flatnonzero(np.all(D > 0, axis=0))[0]) if np.any(np.all(D > 0, axis=0)) else 0
+        tgt_col = [int(np.flatnonzero(D[i] < 0)[0]) for i in range(D.shape[0])]
+        new: list[tuple[int, float]] = []
+        ref_key = keys[ref_col]
+        if ref_key not in self.value:
+            known = [(i, keys[c]) for i, c in enumerate(tgt_col) if keys[c] in self.value]
+            if known:
+                i, kj = known[0]
+                self.value[ref_key] = self.value[kj] + a_dd[i]
+            else:
+                self.value[ref_key] = 0.0
+                self.pinned.append(ref_key)
+            new.append((ref_key, self.value[ref_key]))
+        for i, c in enumerate(tgt_col):
+            kj = keys[c]
+            if kj not in self.value:
+                self.value[kj] = self.value[ref_key] - a_dd[i]
+                new.append((kj, self.value[kj]))
+        return keys, new
+
+
+class GraphBuilder:
+    """Grows the graph node by node. ``imu``: a `vehnav.drive.ImuStream` (or arrays via
+    `vehnav.factors.imu.ImuData`); ``base_e``: base antenna ECEF position [m]."""
+
+    def __init__(self, cfg: DriveConfig, imu_data: fimu.ImuData, base_e, options: BuildOptions | None = None):
+        self.cfg = cfg
+        self.opt = options or BuildOptions()
+        self.imu = imu_data
+        self.base_e = np.asarray(base_e, dtype=float).reshape(3)
+        self.lever_ant_b = np.asarray(cfg.gnss.antenna_lever_b_m if cfg.gnss else (0.0, 0.0, 0.0), dtype=float)
+        self.graph = gtsam.NonlinearFactorGraph()
+        self.initial = gtsam.Values()
+        self.t_nodes: list[float] = []
+        self.imu_intervals: list[fimu.ImuInterval] = []
+        self.imu_factor_index: list[int] = []
+        self.amb = AmbiguityBook()
+        self.epoch_of_node: dict[int, object] = {}
+        self._n_taken = 0
+        self._new_values = gtsam.Values()
+        if self.opt.strategy not in (1, 2, 3, 4):
+            raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
+
+    @property
+    def vehicle(self) -> bool:
+        return self.opt.strategy >= 2
+
+    def _add(self, f) -> int:
+        self.graph.add(f)
+        return self.graph.size() - 1
+
+    def _insert(self, key, value) -> None:
+        self.initial.insert(key, value)
+        self._new_values.insert(key, value)
+
+    def add_node(self, t_gps_s: float, T_e_b: gtsam.Pose3, v_e, dd_epoch=None,
+                 bias: gtsam.imuBias.ConstantBias | None = None) -> int:
+        """Node at ``t_gps_s`` with its initial estimate; ``dd_epoch`` (a
+        `vehnav.gnss.dd.DDEpoch` at this time) or None (no GNSS: outage, masked)."""
+        k = len(self.t_nodes)
+        if k and not t_gps_s > self.t_nodes[-1]:
+            raise ValueError("nodes must be added in time order")
+        self.t_nodes.append(float(t_gps_s))
+        bias = bias or gtsam.imuBias.ConstantBias()
+        self._insert(K.X(k), T_e_b)
+        self._insert(K.V(k), np.asarray(v_e, dtype=float))
+        self._insert(K.B(k), bias)
+        if self.vehicle:
+            self._insert(K.G(k), np.zeros(3))
+        if k == 0:
+            self._first_node_priors(T_e_b, v_e)
+        else:
+            dt = self.t_nodes[k] - self.t_nodes[k - 1]
+            iv = self.imu.preintegrate(k - 1, self.t_nodes[k - 1], self.t_nodes[k],
+                                       self.initial.atPose3(K.X(k - 1)), self.initial.atVector(K.V(k - 1)),
+                                       self.initial.atConstantBias(K.B(k - 1)))
+            self.imu_intervals.append(iv)
+            self.imu_factor_index.append(self._add(fimu.imu_factor(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k),
+                                                                   K.B(k - 1), iv)))
+            self._add(fbias.imu_bias_factor(K.B(k - 1), K.B(k), self.cfg.imu, dt))
+            if self.vehicle and self.cfg.glyrs is not None:
+                self._add(fbias.glyrs_bias_factor(K.G(k - 1), K.G(k), self.cfg.glyrs, dt))
+        if dd_epoch is not None:
+            if abs(dd_epoch.t_gps_s - t_gps_s) > self.opt.epoch_match_tol_s:
+                raise ValueError(f"DD epoch at {dd_epoch.t_gps_s} given for node at {t_gps_s}")
+            self._add_gnss(k, dd_epoch)
+        return k
+
+    def _first_node_priors(self, T_e_b, v_e) -> None:
+        o = self.opt
+        self._add(gtsam.PriorFactorPose3(K.X(0), T_e_b, gtsam.noiseModel.Diagonal.Sigmas(np.asarray(o.first_pose_sigma))))
+        self._add(gtsam.PriorFactorVector(K.V(0), np.asarray(v_e, dtype=float),
+                                          gtsam.noiseModel.Isotropic.Sigma(3, o.first_velocity_sigma_mps)))
+        facs, init = fpriors.calibration_priors(self.cfg, K, 0, wheels=self.vehicle, glyrs=self.vehicle)
+        for f in facs:
+            self._add(f)
+        for key in init.keys():
+            if not self.initial.exists(key):
+                self._insert(key, init.atDouble(key) if key == K.S else init.atVector(key))
+
+    def _add_gnss(self, k: int, ep) -> None:
+        self.epoch_of_node[k] = ep
+        for freq in self.opt.freqs:
+            if freq not in ep.dd_phase_m:
+                continue
+            keys, new = self.amb.initialise(ep, freq)
+            for key, val in new:
+                self._insert(key, float(val))
+                if key in self.amb.pinned:
+                    self._add(gtsam.PriorFactorDouble(key, float(val),
+                                                      gtsam.noiseModel.Isotropic.Sigma(1, self.opt.ambiguity_pin_sigma_cyc)))
+            self._add(fdd.dd_phase_factor(K.X(k), keys, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, self.base_e,
+                                          ep.dd_phase_m[freq], ep.cov_phase_m2[freq], ep.wavelength_m[freq],
+                                          self.lever_ant_b, ep.D))
+            if self.opt.use_code:
+                self._add(fdd.dd_code_factor(K.X(k), ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, self.base_e,
+                                             ep.dd_code_m[freq], ep.cov_code_m2[freq], self.lever_ant_b, ep.D))
+
+    def new_factors(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
+        """Factors and values added since the last call (for incremental solvers)."""
+        g = gtsam.NonlinearFactorGraph()
+        for i in range(self._n_taken, self.graph.size()):
+            g.add(self.graph.at(i))
+        self._n_taken = self.graph.size()
+        vals, self._new_values = self._new_values, gtsam.Values()
+        return g, vals
+
+    def recompensate_imu(self, values: gtsam.Values) -> None:
+        """Rebuild the IMU compensation about ``values`` (after a solve) in place."""
+        for n, idx in enumerate(self.imu_factor_index):
+            k = n
+            iv = self.imu.preintegrate(k, self.t_nodes[k], self.t_nodes[k + 1], values.atPose3(K.X(k)),
+                                       values.atVector(K.V(k)), values.atConstantBias(K.B(k)))
+            self.imu_intervals[n] = iv
+            self.graph.replace(idx, fimu.imu_factor(K.X(k), K.V(k), K.X(k + 1), K.V(k + 1), K.B(k), iv))
