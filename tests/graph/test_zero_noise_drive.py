@@ -110,3 +110,21 @@ def test_zero_noise_drive_graph_at_truth_and_optimum(problem):
     assert e_truth < 1.0                      # sum of squared whitened residuals / 2, ~1000 rows
     assert res.initial_error > 1e4 * max(res.error, 1.0)
     assert worst_r < 1e-3 and worst_v < 1e-3 and worst_a < 1e-4
+
+
+def test_lambda_fixes_the_true_integers_and_resolve_keeps_the_truth(problem):
+    from vehnav.graph.ambiguity import fix_and_resolve
+
+    b, N = problem
+    truth = _truth_values(b, N)
+    b.recompensate_imu(b.initial)
+    float_res = batch.optimize(b.graph, b.initial, batch.LMParams(max_iterations=50))
+    res, fix = fix_and_resolve(b, float_res)
+    assert fix is not None and fix.result.fixed and fix.result.n_fixed == len(fix.keys) == 12
+    print(f"\nLAMBDA on the zero-noise drive: {fix.result.n_fixed} fixed, ratio {fix.result.ratio:.1e}")
+    for k in fix.keys:
+        assert res.values.atDouble(k) == pytest.approx(truth.atDouble(k), abs=1e-3)
+    worst = max(np.linalg.norm(res.values.atPose3(K.X(k)).translation() - truth.atPose3(K.X(k)).translation())
+                for k in range(len(b.t_nodes)))
+    assert worst < 1e-3
+    b.graph.remove(fix.factor_index)   # leave the shared fixture's graph as it was

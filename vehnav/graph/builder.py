@@ -62,6 +62,7 @@ class AmbiguityBook:
     value: dict = field(default_factory=dict)        # key -> float cycles
     pinned: list = field(default_factory=list)       # keys with a pinning prior
     arc_of_key: dict = field(default_factory=dict)   # key -> (arc id, freq)
+    pin_of: dict = field(default_factory=dict)       # key -> the pinned key of its arc set
 
     def initialise(self, ep, freq: str) -> tuple[list[int], list[tuple[int, float]]]:
         """Keys of this epoch's satellites (order of ``ep.arc``), and new (key, value) pairs;
@@ -82,14 +83,17 @@ class AmbiguityBook:
             if known:
                 i, kj = known[0]
                 self.value[ref_key] = self.value[kj] + a_dd[i]
+                self.pin_of[ref_key] = self.pin_of[kj]
             else:
                 self.value[ref_key] = 0.0
                 self.pinned.append(ref_key)
+                self.pin_of[ref_key] = ref_key
             new.append((ref_key, self.value[ref_key]))
         for i, c in enumerate(tgt_col):
             kj = keys[c]
             if kj not in self.value:
                 self.value[kj] = self.value[ref_key] - a_dd[i]
+                self.pin_of[kj] = self.pin_of[ref_key]
                 new.append((kj, self.value[kj]))
         return keys, new
 

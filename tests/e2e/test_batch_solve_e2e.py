@@ -1,0 +1,42 @@
+"""End to end: simulate a short paper drive, `vehnav solve --mode batch --strategy 1`,
+compare the written solution with the simulator's truth."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from vehnav import frames
+from vehnav.io.drive_dir import read_drive
+from vehnav.io.solution_csv import read_solution_csv
+
+
+@pytest.fixture(scope="module")
+def drive_dir(tmp_path_factory):
+    from vehnav.sim.simulate import simulate_paper
+
+    out = tmp_path_factory.mktemp("drive")
+    simulate_paper(out, seed=3, duration_s=120)
+    return out
+
+
+def test_batch_strategy1_fixes_ambiguities_and_reaches_cm(drive_dir, capsys):
+    from vehnav.graph.cli import run_solve
+
+    args = argparse.Namespace(drive=str(drive_dir), mode="batch", strategy=1, out=None, quiet=False)
+    assert run_solve(args) == 0
+    printed = capsys.readouterr().out
+    print(printed)
+    sol = read_solution_csv(drive_dir / "solution-batch-s1" / "solution.csv")
+    assert (drive_dir / "solution-batch-s1" / "track.geojson").is_file()
+    truth = read_drive(drive_dir).truth
+    i = np.searchsorted(truth.t_gps_s, sol.t_gps_s - 1e-6)
+    assert np.allclose(truth.t_gps_s[i], sol.t_gps_s, atol=1e-6)
+    llh = frames.ecef_to_llh(truth.r_e[i])
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), sol.r_e - truth.r_e[i])
+    h = np.hypot(enu[:, 0], enu[:, 1])
+    rms = float(np.sqrt(np.mean(h**2)))
+    print(f"batch s1 on a 120-s simulated paper drive: horizontal RMS {rms * 100:.2f} cm, max {h.max() * 100:.2f} cm")
+    assert "fixed" in printed and np.all(sol.status["fix"] == 2)
+    assert rms < 0.02                 # the issue's with-GNSS target
+    assert np.all(np.isfinite(sol.sigma_pos_enu_m))

@@ -1,0 +1,135 @@
+"""``vehnav solve DRIVE --mode batch --strategy N``: the batch factor-graph smoother.
+
+Pipeline (data only; ``truth.csv`` is not read): drive directory -> RINEX rover/base/nav
+-> SPP fixes and DD epochs (`vehnav.gnss.dd.form_dd`; epochs inside the drive's
+``[[outage]]`` windows are dropped, as are their fixes) -> initial values
+(`vehnav.graph.initial`) -> graph (`vehnav.graph.builder`) -> LM with IMU recompensation
+(`vehnav.graph.batch.smooth`) -> marginals -> ``solution.csv`` and ``track.geojson`` in
+``--out`` (default ``DRIVE/solution-batch-sN``).
+
+Ambiguities: float solve, then LAMBDA with the ratio test and partial fixing on the
+joint marginal covariance, and a re-solve with the fixed integers
+(`vehnav.graph.ambiguity`). Status column ``fix``: 0 no GNSS, 1 float, 2 fixed.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def _in_outage(t, outages) -> bool:
+    return any(o.start_gps_s <= t < o.end_gps_s for o in outages)
+
+
+def prepare(drive, quiet: bool = True):
+    """DD epochs (outside outages) and SPP antenna fixes of a drive."""
+    from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
+    from vehnav.gnss.ephemeris import load_nav
+    from vehnav.io.rinex import read_obs
+
+    cfg = drive.config
+    if drive.rover_obs is None or drive.base_obs is None or drive.nav is None or cfg.gnss is None:
+        raise SystemExit("vehnav solve --mode batch: the drive has no rover/base RINEX and navigation file")
+    rover, base, eph = read_obs(drive.rover_obs), read_obs(drive.base_obs), load_nav(drive.nav)
+    base_e = np.asarray(cfg.gnss.base_ecef_m if cfg.gnss.base_ecef_m is not None else base.approx_r_e, float)
+    spp = rover_positions_spp(rover, eph)
+    dcfg = DDConfig(mask_rad=cfg.gnss.elevation_mask_rad, sigma_phase_zenith_m=cfg.gnss.phase_sigma_m,
+                    sigma_code_zenith_m=cfg.gnss.code_sigma_m, sigma_doppler_zenith_hz=cfg.gnss.doppler_sigma_hz)
+    series = form_dd(rover, base, eph, base_e, spp, dcfg)
+    epochs = [ep for ep in series.epochs if not _in_outage(ep.t_gps_s, cfg.outages)]
+    keep = np.array([not _in_outage(t, cfg.outages) for t in rover.t_gps_s])
+    return epochs, rover.t_gps_s[keep], spp[keep], base_e, series.report
+
+
+def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
+    """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``."""
+    import gtsam  # noqa: F401  (import cost only when solving)
+
+    from vehnav.factors.imu import ImuData
+    from vehnav.graph import batch
+    from vehnav.graph.ambiguity import fix_and_resolve
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+    from vehnav.graph.initial import initial_states
+    from vehnav.graph.output import solution_from_values
+
+    if strategy != 1:
+        raise NotImplementedError("batch strategies 2-4 (WSS and GL/YRS factors in the builder) are not wired yet")
+    t_start = time.perf_counter()
+    cfg = drive.config
+    epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet)
+    imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
+    step = 1.0 / cfg.estimator.node_rate_hz
+    ep_t = np.array([ep.t_gps_s for ep in epochs])
+    t_first = ep_t[ep_t >= imu.t[1] - 1e-9][0]
+    t_last = min(ep_t[-1], imu.t[-1])
+    t_nodes = t_first + step * np.arange(int(np.floor((t_last - t_first) / step + 1e-9)) + 1)
+    # node times must be IMU stamps: snap to the nearest stamp within 1 us
+    idx = np.clip(np.searchsorted(imu.t, t_nodes), 1, imu.t.size - 1)
+    near = np.where(np.abs(imu.t[idx - 1] - t_nodes) < np.abs(imu.t[idx] - t_nodes), idx - 1, idx)
+    if np.max(np.abs(imu.t[near] - t_nodes)) > 1e-6:
+        raise SystemExit("vehnav solve: GNSS epochs are not IMU sample stamps (node alignment)")
+    t_nodes = imu.t[near]
+    by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
+    lever = np.asarray(cfg.gnss.antenna_lever_b_m, float)
+    Ts, vs = initial_states(t_nodes, fix_t, fix_r, imu, lever)
+    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy))
+    n_gnss = 0
+    for k, t in enumerate(t_nodes):
+        ep = by_t.get(round(float(t), 3))
+        n_gnss += ep is not None
+        b.add_node(float(t), Ts[k], vs[k], ep)
+    t_build = time.perf_counter() - t_start
+    if not quiet:
+        print(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
+              f"{b.initial.size()} variables; built in {t_build:.1f} s", flush=True)
+    res = batch.smooth(b, lm_params or batch.LMParams(max_iterations=100))
+    float_error = res.error
+    res, fix = fix_and_resolve(b, res, params=lm_params or batch.LMParams(max_iterations=100))
+    if not quiet:
+        r = None if fix is None else fix.result
+        print(f"batch: float F {float_error:.3e}; ambiguities: "
+              + ("none" if r is None else f"{r.n_fixed} of {len(fix.keys)} fixed, ratio {r.ratio:.1f}"
+                 + (f" ({r.note})" if r.note else "")) + f"; F {res.error:.3e}", flush=True)
+    t_marg = time.perf_counter()
+    m = batch.marginals(res)
+    fixed = fix is not None and fix.result.fixed
+    gnss_flag = np.array([(2.0 if fixed else 1.0) if round(float(t), 3) in by_t else 0.0 for t in t_nodes])
+    sol = solution_from_values(t_nodes, res.values, m, label=f"batch-s{strategy}", status={"fix": gnss_flag})
+    t_marg = time.perf_counter() - t_marg
+    info = dict(nodes=len(t_nodes), gnss_nodes=n_gnss, n_fixed=0 if fix is None else fix.result.n_fixed,
+                n_ambiguities=0 if fix is None else len(fix.keys), factors=b.graph.size(), build_s=t_build, solve_s=res.time_s,
+                marginals_s=t_marg, iterations=res.iterations, final_error=res.error, reason=res.reason,
+                dd_report=report, total_s=time.perf_counter() - t_start)
+    if not quiet:
+        print(f"batch: LM {res.iterations} iterations ({res.reason}), F {res.initial_error:.3e} -> {res.error:.3e}, "
+              f"{res.time_s:.1f} s; marginals {t_marg:.1f} s", flush=True)
+    return sol, info
+
+
+def run_solve(args) -> int:
+    from vehnav.io.drive_dir import read_drive
+    from vehnav.io.solution_csv import write_geojson_track, write_solution_csv
+
+    if args.mode != "batch":
+        from vehnav.cli import not_implemented
+
+        return not_implemented(f"vehnav solve --mode {args.mode}", 7)
+    drive = read_drive(args.drive, with_truth=False)
+    try:
+        sol, info = solve_drive(drive, args.strategy, quiet=args.quiet)
+    except NotImplementedError as exc:
+        print(f"vehnav solve --mode batch --strategy {args.strategy}: {exc}")
+        return 2
+    out = Path(args.out) if args.out else Path(args.drive) / f"solution-batch-s{args.strategy}"
+    out.mkdir(parents=True, exist_ok=True)
+    p = write_solution_csv(sol, out / "solution.csv")
+    write_geojson_track(out / "track.geojson", {sol.label: sol.r_e})
+    if not args.quiet:
+        print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all)")
+    return 0

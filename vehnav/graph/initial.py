@@ -1,0 +1,127 @@
+"""Initial values of the graph from data only (GNSS fixes and the IMU), never from truth.
+
+* Position of a node: the GNSS fix (SPP or any per-epoch fix) of its epoch, moved from
+  the antenna to the IMU with the lever arm; without a fix (outage, gap) the IMU-propagated
+  position from the previous node.
+* Velocity: central difference of the fixes around the node (2 s), else propagated.
+* Attitude: at the first node a coarse alignment -- accelerometer levelling plus
+  gyrocompassing (TRIAD on the mean specific force, "up", and the mean rate, Earth rate
+  with its north component) when the vehicle stands still, or levelling plus the azimuth
+  of the GNSS velocity when it moves; afterwards the gyros integrated node to node,
+  ``R_{k+1} = Exp(-w_ie T) R_k prod Exp(w_ib h)`` (the body rotation exact for
+  piecewise-constant rates).
+
+With an HG1700 (1 deg/h gyro bias) gyrocompassing gives the azimuth to a few degrees at
+mid latitudes; LM corrects it from the GNSS/IMU dynamics.
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from vehnav import frames
+
+
+def coarse_alignment_static(gyro_mean_b, acc_mean_b, r_e) -> np.ndarray:
+    """``R_e_b`` by TRIAD: up = mean specific force (at rest), north from the Earth rate."""
+    llh = frames.ecef_to_llh(r_e)
+    R_en = frames.R_e_n(llh[0], llh[1])
+    up_b = np.asarray(acc_mean_b, float) / np.linalg.norm(acc_mean_b)
+    w_b = np.asarray(gyro_mean_b, float)
+    w_n = R_en.T @ frames.earth_rate_e()                 # (0, W cos lat, W sin lat)
+    # TRIAD: first vector up (the accurate one), second the rate
+    def triad(a, b):
+        t1 = a / np.linalg.norm(a)
+        t2 = np.cross(a, b)
+        t2 /= np.linalg.norm(t2)
+        return np.column_stack([t1, t2, np.cross(t1, t2)])
+    M_b = triad(up_b, w_b)
+    M_n = triad(np.array([0.0, 0.0, 1.0]), w_n)
+    R_n_b = M_n @ M_b.T
+    return R_en @ R_n_b
+
+
+def coarse_alignment_moving(acc_mean_b, v_e, r_e) -> np.ndarray:
+    """``R_e_b`` from levelling (roll, pitch of the mean specific force) and the azimuth
+    of the velocity (the forward Y axis along the track; side slip ignored)."""
+    llh = frames.ecef_to_llh(r_e)
+    R_en = frames.R_e_n(llh[0], llh[1])
+    f = np.asarray(acc_mean_b, float)
+    # level, at rest f_b = R_b_n (0, 0, g): f_y = g sin(pitch), f_x = -g cos(pitch) sin(roll)
+    g = np.linalg.norm(f)
+    pitch = np.arcsin(np.clip(f[1] / g, -1, 1))
+    roll = np.arctan2(-f[0], f[2])
+    v_n = R_en.T @ np.asarray(v_e, float)
+    azimuth = np.arctan2(v_n[0], v_n[1])
+    return frames.R_e_b_from_rpa(llh[0], llh[1], roll, pitch, azimuth)
+
+
+def _body_rotation(gyro, h):
+    R = gtsam.Rot3()
+    for w, dt in zip(gyro, h):
+        R = R.compose(gtsam.Rot3.Expmap(w * dt))
+    return R.matrix()
+
+
+def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, still_speed_mps: float = 0.3,
+                   align_s: float = 5.0):
+    """Initial ``(T_e_b list, v_e list)`` per node from fixes (antenna positions) and IMU.
+
+    ``imu_data`` is a `vehnav.factors.imu.ImuData`; node times must be IMU stamps.
+    """
+    t_nodes = np.asarray(t_nodes, float)
+    ft = np.asarray(fix_t_gps_s, float)
+    fr = np.asarray(fix_r_ant_e, float)
+    ok = np.all(np.isfinite(fr), axis=1)
+    ft, fr = ft[ok], fr[ok]
+    lever = np.asarray(lever_ant_b, float)
+
+    def fix_at(t, tol=1e-3):
+        i = int(np.searchsorted(ft, t - tol))
+        return fr[i] if i < ft.size and abs(ft[i] - t) <= tol else None
+
+    def vel_at(t):
+        a, b = fix_at(t - 1.0), fix_at(t + 1.0)
+        if a is not None and b is not None:
+            return (b - a) / 2.0
+        a, b = fix_at(t), fix_at(t + 1.0)
+        if a is not None and b is not None:
+            return b - a
+        a, b = fix_at(t - 1.0), fix_at(t)
+        return None if a is None or b is None else b - a
+
+    it, gyro, acc, h = imu_data.t, imu_data.gyro, imu_data.acc, imu_data.h
+    W = frames.earth_rate_e()
+    # first node: alignment on the first seconds of IMU data
+    t0 = t_nodes[0]
+    s = (it > t0 - 1e-9) & (it <= t0 + align_s + 1e-9)
+    r0_ant = fix_at(t0)
+    if r0_ant is None:
+        raise ValueError(f"no GNSS fix at the first node ({t0}): cannot initialise")
+    v0 = vel_at(t0)
+    v0 = np.zeros(3) if v0 is None else v0
+    if np.linalg.norm(v0) < still_speed_mps:
+        R = coarse_alignment_static(gyro[s].mean(axis=0), acc[s].mean(axis=0), r0_ant)
+    else:
+        R = coarse_alignment_moving(acc[s].mean(axis=0), v0, r0_ant)
+    Ts, vs = [], []
+    r, v = r0_ant - R @ lever, v0
+    for k, t in enumerate(t_nodes):
+        if k:
+            i0 = int(np.searchsorted(it, t_nodes[k - 1] - 1e-7))
+            i1 = int(np.searchsorted(it, t - 1e-7))
+            seg = slice(i0 + 1, i1 + 1)
+            T = t - t_nodes[k - 1]
+            R_prev = R
+            R = frames.R3(frames.OMEGA_IE_RADPS * T) @ R_prev @ _body_rotation(gyro[seg], h[seg])
+            # mean specific force in e over the interval (attitude at the two ends), gravity, Coriolis
+            f_e = 0.5 * (R_prev + R) @ acc[seg].mean(axis=0)
+            a_e = f_e + frames.normal_gravity_e(r) - 2.0 * np.cross(W, v)
+            r_prop, v_prop = r + v * T + 0.5 * a_e * T * T, v + a_e * T
+            fx, fv = fix_at(t), vel_at(t)
+            r = r_prop if fx is None else fx - R @ lever
+            v = v_prop if fv is None else fv
+        Ts.append(gtsam.Pose3(gtsam.Rot3(R), r))
+        vs.append(np.array(v, float))
+    return Ts, vs
