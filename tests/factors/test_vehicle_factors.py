@@ -120,3 +120,52 @@ def test_wss_factor_calls_the_shared_model():
     f = fwss.wss_factor(X(0), V(0), S, M_BV, Vm, [1.0, 1.0, 1.0], LEVER_RA, gyro)
     z, _ = mwss.wss_residual(scale, Vm, ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA, form="divided")
     np.testing.assert_allclose(f.unwhitenedError(_wss_values(R, v_e, ang, scale)), z, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_preintegrated_glyrs_factor_equals_the_model_residual_and_jacobians(seed):
+    from vehnav.models import glyrs as mgl
+
+    rng = np.random.default_rng(seed)
+    vals, f, gamma, T = _glyrs_truth(b_gl=(0.03, -0.02), d_yaw=0.002)
+    f = f + rng.normal(0, 0.05, f.shape)
+    lever = np.array([0.1, 0.3, -1.2])
+    gyro0, gyro1 = rng.normal(0, 0.2, 3), rng.normal(0, 0.2, 3)
+    cov = np.diag([0.07**2, 0.07**2, 0.01**2])
+    # a point off the truth: expansion there, then evaluation a little further off
+    p = gtsam.Values()
+    for k in (0, 1):
+        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.5, 3)]))
+        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.2, 3))
+    p.insert(G(0), np.array([0.03, -0.02, 0.002]) + rng.normal(0, [0.01, 0.01, 1e-3]))
+    p.insert(M_BGY, rng.normal(0, 0.01, 3))
+    R0 = p.atPose3(X(0)).rotation().matrix()
+    r0, r1 = np.asarray(p.atPose3(X(0)).translation()), np.asarray(p.atPose3(X(1)).translation())
+    ge0, ge1 = frames.normal_gravity_e(r0), frames.normal_gravity_e(r1)
+    ang = p.atVector(M_BGY)
+    w0 = mwss.omega_eb_b(gyro0, R0)
+    V0 = mgl.predicted_velocity_gy(ang, R0, p.atVector(V(0)), w0, lever)
+    g_hat = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, p.atPose3(X(1)).rotation().matrix(), ge1))
+    gb = p.atVector(G(0))
+    prop = fgl.GlyrsPropagation(f, gamma, T, V0, gb[:2], gb[2], g_hat)
+    fac = fgl.glyrs_factor_preintegrated(X(0), V(0), X(1), V(1), G(0), M_BGY, prop, ge0, ge1, cov, lever, gyro0, gyro1)
+    ref = fgl.glyrs_factor(X(0), V(0), X(1), V(1), G(0), M_BGY, f, gamma, T, cov, lever, gyro0, gyro1)
+    # at the expansion point: the same residual as the sample-by-sample model
+    np.testing.assert_allclose(fac.unwhitenedError(p), ref.unwhitenedError(p), atol=1e-9)
+    # away from it the difference is second order (d_Yaw x V0 cross term): ~2.5e-4 m/s at
+    # 0.2 m/s, 10 mrad and 1e-3 rad/s -- 1.5 % of the 1-s GL noise (0.016 m/s) -- and a
+    # quarter of that at half the distance
+    def moved(scale):
+        q = gtsam.Values(p)
+        q.update(V(0), p.atVector(V(0)) + scale * np.array([0.2, -0.1, 0.05]))
+        q.update(X(0), p.atPose3(X(0)).retract(scale * np.r_[0.01, -0.01, 0.01, 0, 0, 0]))
+        q.update(G(0), gb + scale * np.array([0.01, 0.01, 1e-3]))
+        return q, float(np.max(np.abs(fac.unwhitenedError(q) - ref.unwhitenedError(q))))
+    q, d = moved(1.0)
+    _, d_half = moved(0.5)
+    print(f"\npreintegrated GL/YRS vs sample-by-sample model away from the expansion point: {d:.1e} m/s "
+          f"(half the distance: {d_half:.1e})")
+    assert d < 5e-4 and d_half < 0.3 * d
+    j = worst_relative_difference(fac, q, step=1e-5)
+    print(f"preintegrated GL/YRS Jacobians vs central differences: {j:.1e}")
+    assert j < 1e-5

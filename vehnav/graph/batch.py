@@ -192,11 +192,11 @@ def marginals(result: LMResult) -> MarginalCovariances:
     return MarginalCovariances(lin, result.values)
 
 
-def smooth(builder, params: LMParams | None = None, recompensations: int = 1) -> LMResult:
+def smooth(builder, params: LMParams | None = None, recompensations: int = 1, initial=None) -> LMResult:
     """Batch smoothing of a `vehnav.graph.builder.GraphBuilder`'s graph: LM from its
-    initial values, then ``recompensations`` times: rebuild the IMU compensation about the
-    solution (`GraphBuilder.recompensate_imu`) and re-solve from it."""
-    res = optimize(builder.graph, builder.initial, params)
+    initial values (or ``initial``), then ``recompensations`` times: rebuild the IMU
+    compensation about the solution (`GraphBuilder.recompensate_imu`) and re-solve."""
+    res = optimize(builder.graph, builder.initial if initial is None else initial, params)
     for _ in range(recompensations):
         builder.recompensate_imu(res.values)
         res2 = optimize(builder.graph, res.values, params)

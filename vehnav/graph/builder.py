@@ -117,6 +117,7 @@ class GraphBuilder:
         self.epoch_of_node: dict[int, object] = {}
         self._n_taken = 0
         self._new_values = gtsam.Values()
+        self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
         if self.opt.strategy not in (1, 2, 3, 4):
             raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
 
@@ -163,6 +164,8 @@ class GraphBuilder:
             if abs(dd_epoch.t_gps_s - t_gps_s) > self.opt.epoch_match_tol_s:
                 raise ValueError(f"DD epoch at {dd_epoch.t_gps_s} given for node at {t_gps_s}")
             self._add_gnss(k, dd_epoch)
+        if self.vehicle_factors is not None:
+            self.vehicle_factors.add(k, self.initial)
         return k
 
     def _first_node_priors(self, T_e_b, v_e) -> None:
@@ -205,7 +208,10 @@ class GraphBuilder:
         return g, vals
 
     def recompensate_imu(self, values: gtsam.Values) -> None:
-        """Rebuild the IMU compensation about ``values`` (after a solve) in place."""
+        """Rebuild the IMU compensation (and the estimate-dependent WSS measurements of
+        strategies 3/4) about ``values`` (after a solve), in place."""
+        if self.vehicle_factors is not None:
+            self.vehicle_factors.refresh_wss(values)
         for n, idx in enumerate(self.imu_factor_index):
             k = n
             iv = self.imu.preintegrate(k, self.t_nodes[k], self.t_nodes[k + 1], values.atPose3(K.X(k)),

@@ -47,6 +47,10 @@ def prepare(drive, quiet: bool = True):
     return epochs, rover.t_gps_s[keep], spp[keep], base_e, series.report
 
 
+def cfg_missing(drive) -> bool:
+    return drive.config.wheels is None or drive.config.glyrs is None
+
+
 def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``."""
     import gtsam  # noqa: F401  (import cost only when solving)
@@ -58,8 +62,11 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     from vehnav.graph.initial import initial_states
     from vehnav.graph.output import solution_from_values
 
-    if strategy != 1:
-        raise NotImplementedError("batch strategies 2-4 (WSS and GL/YRS factors in the builder) are not wired yet")
+    if strategy not in (1, 2, 3, 4):
+        raise ValueError(f"strategy must be 1..4, got {strategy}")
+    if strategy > 1 and (drive.wheels is None or drive.glyrs is None or cfg_missing(drive)):
+        raise SystemExit(f"vehnav solve --strategy {strategy}: the drive needs wheels.csv, glyrs.csv and their "
+                         "[wheels]/[glyrs] tables")
     t_start = time.perf_counter()
     cfg = drive.config
     epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet)
@@ -88,9 +95,31 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     if not quiet:
         print(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
               f"{b.initial.size()} variables; built in {t_build:.1f} s", flush=True)
-    res = batch.smooth(b, lm_params or batch.LMParams(max_iterations=100))
+    params = lm_params or batch.LMParams(max_iterations=100, relative_error_tol=1e-6)
+    res = batch.optimize(b.graph, b.initial, params)
+    if strategy > 1:
+        # stage 2: the vehicle factors about the GNSS/INS solution (a good V0 for eq (16)
+        # and for the case II/III measurements), then the whole graph
+        from vehnav.graph.vehicle import VehicleFactors
+
+        vf = VehicleFactors(b, drive)
+        vf.add_all(res.values)
+        b.vehicle_factors = vf
+        t_s1 = res.time_s
+        res = batch.optimize(b.graph, res.values, params)
+        res.time_s += t_s1
+        if not quiet:
+            print(f"batch: + {len(vf.wss_index)} WSS (case {vf.case}) and {len(vf.glyrs_index)} GL/YRS factors",
+                  flush=True)
     float_error = res.error
-    res, fix = fix_and_resolve(b, res, params=lm_params or batch.LMParams(max_iterations=100))
+    # the estimate-dependent parts (IMU compensation, GL/YRS expansion, case II/III WSS)
+    # about the float solution, then LAMBDA and the fixed re-solve (or a float re-solve)
+    b.recompensate_imu(res.values)
+    t_float = res.time_s
+    res, fix = fix_and_resolve(b, res, params=params)
+    if fix is None or not fix.result.fixed:
+        res = batch.optimize(b.graph, res.values, params)
+    res.time_s += t_float
     if not quiet:
         r = None if fix is None else fix.result
         print(f"batch: float F {float_error:.3e}; ambiguities: "

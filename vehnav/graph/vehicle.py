@@ -1,0 +1,183 @@
+"""Vehicle-sensor factors of strategies 2-4 for the builder: WSS at each node, GL/YRS
+between nodes (the paper's eqs; the physics is `vehnav.models`).
+
+WSS (eq (24)) at node k from the rear-wheel average (eq (9)) of the wheel sample at t_k:
+
+* case I (strategy 2), eq (12): ``[0, v_WSS, 0]``, two non-holonomic constraints with
+  ``BuildOptions``-level sigma ``nhc_sigma_mps`` (the paper gives none);
+* case II (strategy 3), eq (13): lateral ``(V_GY^v)_x`` of the GL/YRS-propagated velocity
+  (eqs (16), (10)), variance eq (27);
+* case III (strategy 4), eq (14): decomposed by the rear side-slip angle eq (11), variances
+  eqs (28)(29).
+
+For cases II/III the propagated GY velocity starts from the current estimate of node
+k-1 (``V0`` = eq (17) there), as the paper's filter does; `refresh_wss` recomputes these
+measurements about a new estimate (after a solve), like the IMU recompensation.
+
+GL/YRS between k-1 and k (all of strategies 2-4): eq (4) specific forces and the paper's
+clockwise yaw rate (`vehnav.models.glyrs.paper_gamma`) of the samples in (t_{k-1}, t_k];
+noise = the white sensor noise of the interval means integrated over dt
+(`vehnav.models.variances.glyrs_velocity_cov_graph` with per-sample variances / n), and a
+vertical-hold sigma on the z row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vehnav import frames
+from vehnav.factors import glyrs as fgl
+from vehnav.factors import wss as fwss
+from vehnav.graph import keys as K
+from vehnav.models import glyrs as mgl
+from vehnav.models import variances as mvar
+from vehnav.models import wss as mwss
+
+
+@dataclass
+class VehicleOptions:
+    nhc_sigma_mps: float = 0.1          # case I lateral / vertical constraint
+    vertical_sigma_mps: float = 0.1     # WSS z row in cases II/III, GL/YRS vertical hold
+    min_speed_mps: float = 0.5          # no WSS factor below (side slip undefined, wheel quantization)
+
+
+class VehicleFactors:
+    def __init__(self, builder, drive, options: VehicleOptions | None = None):
+        self.b = builder
+        self.cfg = drive.config
+        self.wheels = drive.wheels
+        self.gl = drive.glyrs
+        self.opt = options or VehicleOptions()
+        self.case = {2: 1, 3: 2, 4: 3}[builder.opt.strategy]
+        self.lever_ra = np.asarray(self.cfg.wheels.rear_axle_lever_b_m, float)
+        self.lever_gy = np.asarray(self.cfg.glyrs.lever_b_m, float)
+        # L_r: the rear axle lies L_r behind the GL/YRS unit (forward axis of b ~ v)
+        self.L_r = float(self.lever_gy[1] - self.lever_ra[1])
+        self.wss_index: dict[int, int] = {}
+        self.glyrs_index: dict[int, int] = {}
+        self.glyrs_info: dict[int, tuple] = {}
+        imu = builder.imu
+        self._imu_t = imu.t
+        self._gyro = imu.gyro
+
+    def gyro_at(self, t):
+        i = int(np.clip(np.searchsorted(self._imu_t, t - 1e-7), 0, self._imu_t.size - 1))
+        return self._gyro[i] - self.b.initial.atConstantBias(K.B(0)).gyroscope()
+
+    def _gl_samples(self, t0, t1):
+        t = self.gl.t_gps_s
+        s = (t > t0 + 1e-7) & (t <= t1 + 1e-7)
+        f = mgl.specific_force_gy(self.gl.gl1_mps2[s], self.gl.gl2_mps2[s])
+        gam = mgl.paper_gamma(self.gl.yaw_rate_radps[s])
+        return f, gam
+
+    def _v_wss(self, t):
+        i = int(np.searchsorted(self.wheels.t_gps_s, t - 1e-6))
+        if i >= self.wheels.t_gps_s.size or abs(self.wheels.t_gps_s[i] - t) > 1e-3:
+            return None
+        sp = self.wheels.speed_mps[i]
+        return float(mwss.rear_wheel_average(sp[2], sp[3]))
+
+    def add(self, k: int, values) -> None:
+        """Vehicle factors of node k (GL/YRS from k-1, WSS at k) about ``values``."""
+        b = self.b
+        if k > 0:
+            self._add_glyrs(k, values)
+        f = self._wss_factor(k, values)
+        if f is not None:
+            self.wss_index[k] = b._add(f)
+
+    def _propagation(self, k, values):
+        """`GlyrsPropagation` of interval (k-1, k] expanded about ``values``, its gravity
+        vectors and covariance; None without GL/YRS samples."""
+        b = self.b
+        t0, t1 = b.t_nodes[k - 1], b.t_nodes[k]
+        f, gam = self._gl_samples(t0, t1)
+        if f.shape[0] == 0:
+            return None
+        T0, T1 = values.atPose3(K.X(k - 1)), values.atPose3(K.X(k))
+        R0, R1 = T0.rotation().matrix(), T1.rotation().matrix()
+        ang = values.atVector(K.M_BGY)
+        gb = values.atVector(K.G(k - 1))
+        w0 = mwss.omega_eb_b(self.gyro_at(t0), R0)
+        V0 = mgl.predicted_velocity_gy(ang, R0, values.atVector(K.V(k - 1)), w0, self.lever_gy)
+        ge0 = frames.normal_gravity_e(np.asarray(T0.translation()))
+        ge1 = frames.normal_gravity_e(np.asarray(T1.translation()))
+        g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
+        prop = fgl.GlyrsPropagation(f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy)
+        gs = self.cfg.glyrs
+        n = f.shape[0]
+        var_f = mvar.specific_force_cov_gy(gs.gl1_sigma_mps2, gs.gl2_sigma_mps2) / n
+        cov = mvar.glyrs_velocity_cov_graph(V0, var_f, gs.yrs_sigma_radps**2 / n, t1 - t0,
+                                            self.opt.vertical_sigma_mps**2)
+        return prop, ge0, ge1, cov, float(np.mean(gam) - gb[2])
+
+    def _glyrs_factor(self, k, values):
+        out = self._propagation(k, values)
+        if out is None:
+            return None, None
+        prop, ge0, ge1, cov, gmean = out
+        t0, t1 = self.b.t_nodes[k - 1], self.b.t_nodes[k]
+        f = fgl.glyrs_factor_preintegrated(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k), K.G(k - 1), K.M_BGY, prop,
+                                           ge0, ge1, cov, self.lever_gy, self.gyro_at(t0), self.gyro_at(t1))
+        return f, (prop, cov, gmean)
+
+    def _add_glyrs(self, k, values):
+        f, info = self._glyrs_factor(k, values)
+        if f is not None:
+            self.glyrs_index[k] = self.b._add(f)
+            self.glyrs_info[k] = info
+
+    def add_all(self, values) -> None:
+        """Vehicle factors of every node about ``values`` (after a GNSS/INS solve)."""
+        for k in range(len(self.b.t_nodes)):
+            self.add(k, values)
+
+    def _wss_factor(self, k, values):
+        t = self.b.t_nodes[k]
+        v = self._v_wss(t)
+        if v is None or abs(v) < self.opt.min_speed_mps:
+            return None
+        ws = self.cfg.wheels
+        var_wss = ws.sigma_mps**2 / 2.0          # mean of two rear wheels
+        var_z = self.opt.vertical_sigma_mps**2
+        if self.case == 1:
+            V_WSS = mwss.wss_vector_case1(v)
+            cov = mvar.wss_measurement_cov(1, var_wss, self.opt.nhc_sigma_mps**2)
+        else:
+            if k not in self.glyrs_info:
+                return None
+            prop, cov_gy, gamma_mean = self.glyrs_info[k]
+            V_gy = prop.V_hat
+            ang_bv, ang_gy = values.atVector(K.M_BV), values.atVector(K.M_BGY)
+            V_v = mwss.gy_velocity_in_v(V_gy, ang_bv, ang_gy)
+            cov_v = mvar.gy_velocity_cov_in_v(cov_gy, ang_bv, ang_gy)
+            if self.case == 2:
+                V_WSS = mwss.wss_vector_case2(v, V_v[0])
+                cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=cov_v[0, 0])
+            else:
+                beta = float(mwss.rear_side_slip(V_v, gamma_mean, self.L_r))
+                var_beta = float(mvar.side_slip_variance_full(V_v, gamma_mean, self.L_r, cov_v,
+                                                              self.cfg.glyrs.yrs_sigma_radps**2))
+                V_WSS = mwss.wss_vector_case3(v, beta)
+                cov = mvar.wss_measurement_cov(3, var_wss, var_z, v_wss_mps=v, beta_r_rad=beta, var_beta=var_beta)
+        return fwss.wss_factor(K.X(k), K.V(k), K.S, K.M_BV, V_WSS, cov, self.lever_ra, self.gyro_at(t))
+
+    def refresh_wss(self, values) -> None:
+        """Re-expand the GL/YRS propagations and recompute the case II/III WSS
+        measurements about ``values``; replace the factors in the graph."""
+        for k, idx in self.glyrs_index.items():
+            f, info = self._glyrs_factor(k, values)
+            self.b.graph.replace(idx, f)
+            self.glyrs_info[k] = info
+        if self.case == 1:
+            return
+        for k, idx in self.wss_index.items():
+            f = self._wss_factor(k, values)
+            if f is not None:
+                self.b.graph.replace(idx, f)
+
+
+__all__ = ["VehicleFactors", "VehicleOptions"]
