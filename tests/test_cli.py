@@ -33,7 +33,8 @@ def test_subcommand_help_exits_0(capsys):
     with pytest.raises(SystemExit) as ei:
         cli.main(["solve", "--help"])
     assert ei.value.code == 0
-    assert "--strategy" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "--strategy" in out and "--rover" in out and "--rtk-mode" in out  # rtk options wired in
 
 
 def test_import_error_inside_a_module_is_not_hidden(tmp_path, monkeypatch):
