@@ -4,8 +4,8 @@
 
 The graph has the batch solver's structure: per node X, V, B with native IMU factors
 (`vehnav.factors.imu`, compensated 100 Hz preintegration), Gauss-Markov bias factors,
-one multi-row DD carrier-phase and one DD pseudorange factor per epoch (Python
-CustomFactors, `vehnav.factors.gnss_dd`), SD ambiguities for the whole drive. The drive
+one Python CustomFactor per epoch with all DD carrier phases and pseudoranges
+(`vehnav.factors.gnss_dd.dd_epoch_factor`, full covariance), SD ambiguities for the whole drive. The drive
 is synthetic (straight line at 10 m/s, zero-noise IMU, exact GNSS) and the initial
 values are perturbed (metres, dm/s, float ambiguities off by cycles) so LM works.
 
@@ -114,9 +114,10 @@ def build(minutes: float, n_sat: int, native: bool, seed: int = 0):
                 g.add(gtsam.DoubleDifferencePseudorangeFactorArm(
                     X(k), pr_r[0], pr_b[0], pr_r[j], pr_b[j], sat[0], sat[j], sat[0], sat[j], base, LEVER_B, n1c))
         else:
-            g.add(fdd.dd_phase_factor(X(k), [N(i) for i in range(n_sat)], sat, sat, base, D @ (ph_r - ph_b),
-                                      cov_phase, LAM, LEVER_B))
-            g.add(fdd.dd_code_factor(X(k), sat, sat, base, D @ (pr_r - pr_b), cov_code, LEVER_B))
+            # one bundled factor per epoch (what vehnav.graph.builder uses)
+            g.add(fdd.dd_epoch_factor(X(k), sat, sat, base, LEVER_B, D,
+                                      {"L1": ([N(i) for i in range(n_sat)], D @ (ph_r - ph_b), cov_phase, LAM)},
+                                      {"L1": (D @ (pr_r - pr_b), cov_code)}))
     # pin the SD ambiguities' common null space (one per reference set)
     g.add(gtsam.PriorFactorDouble(N(0), vals.atDouble(N(0)), gtsam.noiseModel.Isotropic.Sigma(1, 1e-3)))
     t_build = time.perf_counter() - t_build

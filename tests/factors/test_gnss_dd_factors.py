@@ -128,3 +128,30 @@ def test_jacobians_match_central_differences(seed):
     d_code = worst_relative_difference(f_code, vals, step=1e-3)
     print(f"\nDD Jacobians vs central differences (seed {seed}): phase {d_phase:.1e}, code {d_code:.1e}")
     assert d_phase < 1e-5 and d_code < 1e-5
+
+
+def test_bundled_epoch_factor_equals_separate_factors():
+    sc = _scene(seed=8)
+    rng = np.random.default_rng(8)
+    n = sc["N"].size
+    LAM2 = 0.244210213424568
+    keys1 = [N(i, "L1") for i in range(n)]
+    keys2 = [N(i, "L2") for i in range(n)]
+    dd2 = sc["dd"] + rng.normal(0, 0.01, n - 1)
+    code = sc["dd"] + rng.normal(0, 0.5, n - 1)
+    f = fdd.dd_epoch_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"],
+                            {"L1": (keys1, sc["dd"], sc["cov"], LAM), "L2": (keys2, dd2, sc["cov"] * 1.2, LAM2)},
+                            {"L1": (code, sc["cov"] * 1e4)})
+    parts = [fdd.dd_phase_factor(X(0), keys1, sc["sat_r"], sc["sat_b"], sc["base"], sc["dd"], sc["cov"], LAM, LEVER_B),
+             fdd.dd_phase_factor(X(0), keys2, sc["sat_r"], sc["sat_b"], sc["base"], dd2, sc["cov"] * 1.2, LAM2, LEVER_B),
+             fdd.dd_code_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], code, sc["cov"] * 1e4, LEVER_B)]
+    vals = gtsam.Values()
+    vals.insert(X(0), sc["T"].retract(np.r_[rng.normal(0, 0.05, 3), rng.normal(0, 2.0, 3)]))
+    for i in range(n):
+        vals.insert(keys1[i], sc["N"][i] + rng.normal(0, 2))
+        vals.insert(keys2[i], rng.normal(0, 1e5))
+    np.testing.assert_allclose(f.unwhitenedError(vals), np.concatenate([p.unwhitenedError(vals) for p in parts]),
+                               atol=1e-9)
+    assert f.error(vals) == pytest.approx(sum(p.error(vals) for p in parts), rel=1e-9)
+    d = worst_relative_difference(f, vals, step=1e-3)
+    assert d < 1e-5

@@ -157,3 +157,76 @@ def code_factor_from_epoch(ep, freq: str, pose_key: int, base_e, lever_b) -> gts
     """`dd_code_factor` for one `vehnav.gnss.dd.DDEpoch` and frequency."""
     return dd_code_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, ep.dd_code_m[freq],
                           ep.cov_code_m2[freq], lever_b, ep.D)
+
+
+def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
+                    code: dict) -> gtsam.CustomFactor:
+    """All DD phases and codes of one epoch in one factor (residuals bundled: the geometry
+    is computed once and Python is entered once per epoch; NOTES-gtsam.md measured 12x
+    faster linearization at 10 rows than one factor per row).
+
+    ``phase``: freq -> (amb_keys, dd_phase_m, cov_m2, wavelength_m); ``code``: freq ->
+    (dd_code_m, cov_m2). Rows: the phase blocks in the order of ``phase``, then the code
+    blocks; the covariance is block diagonal (full within each block). The same residuals
+    as `dd_phase_factor` and `dd_code_factor` (tested).
+    """
+    geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
+    m, n = geo.D.shape
+    keys = [pose_key]
+    blocks = []          # (row slice, obs, lamD or None, key indices)
+    covs = []
+    row = 0
+    for freq, (amb_keys, obs, cov, lam) in phase.items():
+        idx = []
+        for k in amb_keys:
+            k = int(k)
+            if k not in keys:
+                keys.append(k)
+            idx.append(keys.index(k))
+        blocks.append((slice(row, row + m), np.asarray(obs, float), float(lam) * geo.D, idx))
+        covs.append(np.asarray(cov, float))
+        row += m
+    for freq, (obs, cov) in code.items():
+        blocks.append((slice(row, row + m), np.asarray(obs, float), None, None))
+        covs.append(np.asarray(cov, float))
+        row += m
+    Sigma = np.zeros((row, row))
+    for (sl, _, _, _), C in zip(blocks, covs):
+        Sigma[sl, sl] = np.diag(C) if C.ndim == 1 else C
+    noise = gtsam.noiseModel.Gaussian.Covariance(Sigma)
+    n_keys = len(keys)
+    amb_cols = {}
+    for sl, _, lamD, idx in blocks:
+        if lamD is None:
+            continue
+        for c, ki in enumerate(idx):
+            col = amb_cols.setdefault(ki, np.zeros((row, 1)))
+            col[sl, 0] += lamD[:, c]
+    obs_all = np.concatenate([b[1] for b in blocks])
+    amb_keys_only = keys[1:]
+
+    def error(this, values, H):
+        dd, J = geo.dd_range(values.atPose3(pose_key), H is not None)
+        pred = np.tile(dd, len(blocks))
+        if amb_keys_only:
+            N = np.array([values.atDouble(k) for k in amb_keys_only])
+            for sl, _, lamD, idx in blocks:
+                if lamD is not None:
+                    pred[sl] += lamD @ N[np.asarray(idx) - 1]
+        if H is not None:
+            H[0] = np.tile(J, (len(blocks), 1))
+            for ki in range(1, n_keys):
+                H[ki] = amb_cols[ki]
+        return pred - obs_all
+
+    return gtsam.CustomFactor(noise, keys, error)
+
+
+def epoch_factor_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),
+                            use_code: bool = True) -> gtsam.CustomFactor:
+    """`dd_epoch_factor` for a `vehnav.gnss.dd.DDEpoch`: ``amb_keys_of_freq[freq]`` are the SD
+    ambiguity keys of the epoch's satellites (order of ``ep.arc``)."""
+    phase = {f: (amb_keys_of_freq[f], ep.dd_phase_m[f], ep.cov_phase_m2[f], ep.wavelength_m[f])
+             for f in freqs if f in ep.dd_phase_m}
+    code = {f: (ep.dd_code_m[f], ep.cov_code_m2[f]) for f in freqs if use_code and f in ep.dd_code_m}
+    return dd_epoch_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code)

@@ -49,6 +49,7 @@ class BuildOptions:
     strategy: int = 1
     freqs: tuple = ("L1", "L2")
     use_code: bool = True
+    bundle_epoch: bool = True            # one factor per epoch for all DD phases and codes
     first_pose_sigma: tuple = (0.5, 0.5, 0.5, 10.0, 10.0, 10.0)   # rad (body), m
     first_velocity_sigma_mps: float = 1.0
     ambiguity_pin_sigma_cyc: float = 1e-2
@@ -182,15 +183,24 @@ class GraphBuilder:
 
     def _add_gnss(self, k: int, ep) -> None:
         self.epoch_of_node[k] = ep
+        keys_of = {}
         for freq in self.opt.freqs:
             if freq not in ep.dd_phase_m:
                 continue
             keys, new = self.amb.initialise(ep, freq)
+            keys_of[freq] = keys
             for key, val in new:
                 self._insert(key, float(val))
                 if key in self.amb.pinned:
                     self._add(gtsam.PriorFactorDouble(key, float(val),
                                                       gtsam.noiseModel.Isotropic.Sigma(1, self.opt.ambiguity_pin_sigma_cyc)))
+        if not keys_of:
+            return
+        if self.opt.bundle_epoch:
+            self._add(fdd.epoch_factor_from_epoch(ep, K.X(k), keys_of, self.base_e, self.lever_ant_b,
+                                                  tuple(keys_of), self.opt.use_code))
+            return
+        for freq, keys in keys_of.items():
             self._add(fdd.dd_phase_factor(K.X(k), keys, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, self.base_e,
                                           ep.dd_phase_m[freq], ep.cov_phase_m2[freq], ep.wavelength_m[freq],
                                           self.lever_ant_b, ep.D))

@@ -1,7 +1,8 @@
 """``vehnav solve DRIVE --mode batch --strategy N``: the batch factor-graph smoother.
 
 Pipeline (data only; ``truth.csv`` is not read): drive directory -> RINEX rover/base/nav
--> SPP fixes and DD epochs (`vehnav.gnss.dd.form_dd`; epochs inside the drive's
+-> cycle slips (`vehnav.gnss.slips`: each slip starts a new ambiguity arc) -> SPP fixes
+and DD epochs (`vehnav.gnss.dd.form_dd`; epochs inside the drive's
 ``[[outage]]`` windows are dropped, as are their fixes) -> initial values
 (`vehnav.graph.initial`) -> graph (`vehnav.graph.builder`) -> LM with IMU recompensation
 (`vehnav.graph.batch.smooth`) -> marginals -> ``solution.csv`` and ``track.geojson`` in
@@ -31,6 +32,7 @@ def prepare(drive, quiet: bool = True):
     """DD epochs (outside outages) and SPP antenna fixes of a drive."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
+    from vehnav.gnss.slips import detect_slips
     from vehnav.io.rinex import read_obs
 
     cfg = drive.config
@@ -41,7 +43,10 @@ def prepare(drive, quiet: bool = True):
     spp = rover_positions_spp(rover, eph)
     dcfg = DDConfig(mask_rad=cfg.gnss.elevation_mask_rad, sigma_phase_zenith_m=cfg.gnss.phase_sigma_m,
                     sigma_code_zenith_m=cfg.gnss.code_sigma_m, sigma_doppler_zenith_hz=cfg.gnss.doppler_sigma_hz)
-    series = form_dd(rover, base, eph, base_e, spp, dcfg)
+    slips_r, slips_b = detect_slips(rover), detect_slips(base)
+    if not quiet and (slips_r.events or slips_b.events):
+        print(f"batch: cycle slips detected: rover {len(slips_r.events)}, base {len(slips_b.events)} (new arcs)")
+    series = form_dd(rover, base, eph, base_e, spp, dcfg, arcs_rover=slips_r.arc, arcs_base=slips_b.arc)
     epochs = [ep for ep in series.epochs if not _in_outage(ep.t_gps_s, cfg.outages)]
     keep = np.array([not _in_outage(t, cfg.outages) for t in rover.t_gps_s])
     return epochs, rover.t_gps_s[keep], spp[keep], base_e, series.report

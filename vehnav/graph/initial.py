@@ -6,8 +6,8 @@
 * Velocity: central difference of the fixes around the node (2 s), else propagated.
 * Attitude: at the first node a coarse alignment -- accelerometer levelling plus
   gyrocompassing (TRIAD on the mean specific force, "up", and the mean rate, Earth rate
-  with its north component) when the vehicle stands still, or levelling plus the azimuth
-  of the GNSS velocity when it moves; afterwards the gyros integrated node to node,
+  with its north component) over the whole initial standstill (detected from the IMU,
+  at least ``align_s``), or levelling plus the azimuth of the GNSS velocity when it moves; afterwards the gyros integrated node to node,
   ``R_{k+1} = Exp(-w_ie T) R_k prod Exp(w_ib h)`` (the body rotation exact for
   piecewise-constant rates).
 
@@ -57,6 +57,21 @@ def coarse_alignment_moving(acc_mean_b, v_e, r_e) -> np.ndarray:
     return frames.R_e_b_from_rpa(llh[0], llh[1], roll, pitch, azimuth)
 
 
+def still_window_s(t, gyro, acc, t0, max_s: float = 300.0, block_s: float = 1.0,
+                   gyro_tol_radps: float = 2e-3, acc_std_tol_mps2: float = 0.05) -> float:
+    """Length of the standstill from ``t0``: consecutive 1-s blocks of IMU data whose mean
+    rate is below ``gyro_tol`` and whose specific-force scatter is below ``acc_std_tol``."""
+    n = 0.0
+    while n < max_s:
+        s = (t > t0 + n) & (t <= t0 + n + block_s)
+        if s.sum() < 2:
+            break
+        if np.linalg.norm(gyro[s].mean(axis=0)) > gyro_tol_radps or np.max(acc[s].std(axis=0)) > acc_std_tol_mps2:
+            break
+        n += block_s
+    return n
+
+
 def _body_rotation(gyro, h):
     R = gtsam.Rot3()
     for w, dt in zip(gyro, h):
@@ -64,8 +79,7 @@ def _body_rotation(gyro, h):
     return R.matrix()
 
 
-def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, still_speed_mps: float = 0.3,
-                   align_s: float = 5.0):
+def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, align_s: float = 10.0):
     """Initial ``(T_e_b list, v_e list)`` per node from fixes (antenna positions) and IMU.
 
     ``imu_data`` is a `vehnav.factors.imu.ImuData`; node times must be IMU stamps.
@@ -101,8 +115,13 @@ def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, sti
         raise ValueError(f"no GNSS fix at the first node ({t0}): cannot initialise")
     v0 = vel_at(t0)
     v0 = np.zeros(3) if v0 is None else v0
-    if np.linalg.norm(v0) < still_speed_mps:
+    still = still_window_s(it, gyro, acc, t0)
+    if still >= align_s:
+        # gyrocompassing: as long a standstill as there is (the azimuth error scales with
+        # the gyro noise of the mean, ARW / sqrt(T), against 15 deg/h cos(lat))
+        s = (it > t0 - 1e-9) & (it <= t0 + still + 1e-9)
         R = coarse_alignment_static(gyro[s].mean(axis=0), acc[s].mean(axis=0), r0_ant)
+        v0 = np.zeros(3)
     else:
         R = coarse_alignment_moving(acc[s].mean(axis=0), v0, r0_ant)
     Ts, vs = [], []
