@@ -9,11 +9,14 @@ GNSS epochs):
 
 * ``X(k)``, ``V(k)``, ``B(k)`` with the IMU factor from ``k-1`` (`vehnav.factors.imu`,
   compensated about the initial estimate) and the IMU-bias Gauss-Markov factor;
-* the epoch's DD carrier-phase and pseudorange factors per frequency
-  (`vehnav.factors.gnss_dd`, full DD covariance), with SD ambiguities per satellite arc
-  and frequency;
-* strategies 2-4: ``G(k)`` with its Gauss-Markov factor and the vehicle factors the
-  caller adds through `add_wss` / `add_glyrs` (the builder provides keys and priors).
+* the epoch's DD carrier phases and pseudoranges of all frequencies in one factor
+  (`vehnav.factors.gnss_dd.dd_epoch_factor`, full DD covariance per block;
+  ``bundle_epoch=False``: one factor per frequency and kind), with SD ambiguities per
+  satellite arc and frequency;
+* strategies 2-4: ``G(k)`` with its Gauss-Markov factor, the drive-wide ``S``, ``M_BV``,
+  ``M_BGY`` with their TOML priors, and the vehicle factors of
+  `vehnav.graph.vehicle.VehicleFactors` (set ``vehicle_factors`` before adding nodes, or
+  add them all later about a solution with ``VehicleFactors.add_all``).
 
 Initial values come from data, never from truth: the caller passes the initial estimate
 of each node (the KF's output, or IMU propagation between GNSS solutions). Ambiguities

@@ -73,6 +73,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
         raise SystemExit(f"vehnav solve --strategy {strategy}: the drive needs wheels.csv, glyrs.csv and their "
                          "[wheels]/[glyrs] tables")
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     cfg = drive.config
     epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet)
     imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
@@ -139,7 +140,8 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     info = dict(nodes=len(t_nodes), gnss_nodes=n_gnss, n_fixed=0 if fix is None else fix.result.n_fixed,
                 n_ambiguities=0 if fix is None else len(fix.keys), factors=b.graph.size(), build_s=t_build, solve_s=res.time_s,
                 marginals_s=t_marg, iterations=res.iterations, final_error=res.error, reason=res.reason,
-                dd_report=report, total_s=time.perf_counter() - t_start)
+                dd_report=report, total_s=time.perf_counter() - t_start,
+                cpu_s=time.process_time() - cpu_start)
     if not quiet:
         print(f"batch: LM {res.iterations} iterations ({res.reason}), F {res.initial_error:.3e} -> {res.error:.3e}, "
               f"{res.time_s:.1f} s; marginals {t_marg:.1f} s", flush=True)
@@ -165,5 +167,6 @@ def run_solve(args) -> int:
     p = write_solution_csv(sol, out / "solution.csv")
     write_geojson_track(out / "track.geojson", {sol.label: sol.r_e})
     if not args.quiet:
-        print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all)")
+        print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all, "
+              f"{info['cpu_s']:.1f} s CPU)")
     return 0

@@ -6,7 +6,8 @@ WSS (eq (24)) at node k from the rear-wheel average (eq (9)) of the wheel sample
 * case I (strategy 2), eq (12): ``[0, v_WSS, 0]``, two non-holonomic constraints with
   ``BuildOptions``-level sigma ``nhc_sigma_mps`` (the paper gives none);
 * case II (strategy 3), eq (13): lateral ``(V_GY^v)_x`` of the GL/YRS-propagated velocity
-  (eqs (16), (10)), variance eq (27);
+  (eqs (16), (10)), variance eq (27), moved to the rear axle (``- L_r gamma``, eq (11)'s
+  numerator) because the predicted velocity is the rear axle's;
 * case III (strategy 4), eq (14): decomposed by the rear side-slip angle eq (11), variances
   eqs (28)(29).
 
@@ -155,8 +156,14 @@ class VehicleFactors:
             V_v = mwss.gy_velocity_in_v(V_gy, ang_bv, ang_gy)
             cov_v = mvar.gy_velocity_cov_in_v(cov_gy, ang_bv, ang_gy)
             if self.case == 2:
-                V_WSS = mwss.wss_vector_case2(v, V_v[0])
-                cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=cov_v[0, 0])
+                # eq (13)'s lateral velocity moved from the GL/YRS unit to the rear axle,
+                # where the predicted velocity is taken: (V_GY^v)_x - L_r gamma (the
+                # numerator of eq (11)); the paper compares at the IMU, without lever arms
+                lateral = V_v[0] - self.L_r * gamma_mean
+                n = max(self._gl_samples(self.b.t_nodes[k - 1], self.b.t_nodes[k])[0].shape[0], 1)
+                var_lat = cov_v[0, 0] + self.L_r**2 * self.cfg.glyrs.yrs_sigma_radps**2 / n
+                V_WSS = mwss.wss_vector_case2(v, lateral)
+                cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=var_lat)
             else:
                 beta = float(mwss.rear_side_slip(V_v, gamma_mean, self.L_r))
                 var_beta = float(mvar.side_slip_variance_full(V_v, gamma_mean, self.L_r, cov_v,
