@@ -32,7 +32,7 @@ def prepare(drive, quiet: bool = True):
     """DD epochs (outside outages) and SPP antenna fixes of a drive."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
-    from vehnav.gnss.slips import detect_slips
+    from vehnav.gnss.slips import SlipConfig, detect_slips
     from vehnav.io.rinex import read_obs
 
     cfg = drive.config
@@ -43,7 +43,11 @@ def prepare(drive, quiet: bool = True):
     spp = rover_positions_spp(rover, eph)
     dcfg = DDConfig(mask_rad=cfg.gnss.elevation_mask_rad, sigma_phase_zenith_m=cfg.gnss.phase_sigma_m,
                     sigma_code_zenith_m=cfg.gnss.code_sigma_m, sigma_doppler_zenith_hz=cfg.gnss.doppler_sigma_hz)
-    slips_r, slips_b = detect_slips(rover), detect_slips(base)
+    # Doppler test at 2 cycles, not the default 0.5: at 1 Hz on a manoeuvring vehicle the
+    # default flagged ~11 % of the rover's satellite-epochs (measured on the simulated
+    # paper drive: 739 events for 5 true slips; 2 cycles: 21 events, all 5 true slips kept)
+    slip_cfg = SlipConfig(doppler_threshold_cyc=2.0)
+    slips_r, slips_b = detect_slips(rover, slip_cfg), detect_slips(base, slip_cfg)
     if not quiet and (slips_r.events or slips_b.events):
         print(f"batch: cycle slips detected: rover {len(slips_r.events)}, base {len(slips_b.events)} (new arcs)")
     series = form_dd(rover, base, eph, base_e, spp, dcfg, arcs_rover=slips_r.arc, arcs_base=slips_b.arc)
