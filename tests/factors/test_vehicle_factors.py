@@ -169,3 +169,28 @@ def test_preintegrated_glyrs_factor_equals_the_model_residual_and_jacobians(seed
     j = worst_relative_difference(fac, q, step=1e-5)
     print(f"preintegrated GL/YRS Jacobians vs central differences: {j:.1e}")
     assert j < 1e-5
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_wss_gy_factor_equals_fixed_measurement_at_build_angles_and_jacobians(case):
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(12)
+    rng = np.random.default_rng(case)
+    V_GY = np.array([0.4, 11.5, 0.05])
+    ang_gy = np.array([0.01, -0.02, 0.03])
+    gam, L_r, v = 0.15, 1.6, 11.3
+    cov = np.diag([0.1, 0.05, 0.1]) ** 2
+    f = fwss.wss_factor_gy(X(0), V(0), S, M_BV, case, v, V_GY, ang_gy, gam, L_r, cov, LEVER_RA, gyro)
+    vals = _wss_values(R, v_e, ang, scale)
+    # with M_BV at the value a fixed measurement would be built with, the same residual
+    V_v = mwss.gy_velocity_in_v(V_GY, ang, ang_gy)
+    if case == 2:
+        W = mwss.wss_vector_case2(v, V_v[0] - L_r * gam)
+    else:
+        W = mwss.wss_vector_case3(v, mwss.rear_side_slip(V_v, gam, L_r))
+    f_fixed = fwss.wss_factor(X(0), V(0), S, M_BV, W, cov, LEVER_RA, gyro)
+    np.testing.assert_allclose(f.unwhitenedError(vals), f_fixed.unwhitenedError(vals), atol=1e-12)
+    vals2 = _wss_values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
+                        ang + rng.normal(0, 0.02, 3), scale + 0.01)
+    d = worst_relative_difference(f, vals2, step=1e-6)
+    print(f"\nWSS case {case} (V_WSS from GL/YRS, M_BV variable) Jacobians vs central differences: {d:.1e}")
+    assert d < 1e-6

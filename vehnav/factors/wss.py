@@ -65,3 +65,57 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
         return z
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key], error)
+
+
+def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, case: int, v_wss_mps: float,
+                  V_GY, angles_bGY_rad, gamma_radps: float, L_r_m: float, cov_V_WSS, lever_b, gyro_radps,
+                  form: str = "divided") -> gtsam.CustomFactor:
+    """Eq (24) for cases II (eq (13)) and III (eq (14)) with ``V_WSS`` a function of the
+    ``M_BV`` variable: the GL/YRS velocity ``V_GY`` (eq (16), a measurement) is taken into
+    v by eq (10) with the *current* ``M_BV`` (and the given b->GY angles), so the lateral
+    velocity / side slip do not carry the ``M_BV`` of the estimate they were built from
+    (which would tie ``M_BV`` to that estimate). Lateral at the rear axle
+    ``(V_GY^v)_x - L_r gamma`` (case II; eq (11)'s numerator) or ``beta_r`` of eq (11)
+    (case III). Keys as `wss_factor`."""
+    if case not in (2, 3):
+        raise ValueError("wss_factor_gy is for cases 2 and 3")
+    V_GY = np.asarray(V_GY, dtype=float).reshape(3)
+    ang_gy = np.asarray(angles_bGY_rad, dtype=float).reshape(3)
+    cov = np.asarray(cov_V_WSS, dtype=float)
+    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    lever = np.asarray(lever_b, dtype=float).reshape(3)
+    gyro = np.asarray(gyro_radps, dtype=float).reshape(3)
+    gam, L_r, v = float(gamma_radps), float(L_r_m), float(v_wss_mps)
+    zeros33 = np.zeros((3, 3))
+
+    def error(this, values, H):
+        T = values.atPose3(pose_key)
+        R = T.rotation().matrix()
+        v_e = values.atVector(vel_key)
+        S = values.atDouble(scale_key)
+        ang = values.atVector(mount_key)
+        V_v = mwss.gy_velocity_in_v(V_GY, ang, ang_gy)                       # eq (10)
+        dVv = mwss.gy_velocity_in_v_jacobians(V_GY, ang, ang_gy)["angles_bv"] if H is not None else None
+        if case == 2:
+            V_WSS = mwss.wss_vector_case2(v, V_v[0] - L_r * gam)              # eq (13)
+            dW = np.zeros((3, 3))
+            if H is not None:
+                dW[0] = dVv[0]
+        else:
+            beta = float(mwss.rear_side_slip(V_v, gam, L_r))                   # eq (11)
+            V_WSS = mwss.wss_vector_case3(v, beta)                             # eq (14)
+            if H is not None:
+                bx, by, _ = mwss.rear_side_slip_partials(V_v, gam, L_r)
+                dbeta = bx * dVv[0] + by * dVv[1]
+                dW = np.outer(mwss.wss_vector_case3_jacobians(v, beta)["beta_r"], dbeta)
+        w = mwss.omega_eb_b(gyro, R)
+        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form)
+        if H is not None:
+            d_rot = J["eps_e"] @ R - J["omega_eb_b"] @ frames.skew(R.T @ _W_IE_E)
+            H[0] = np.hstack([d_rot, zeros33])
+            H[1] = J["v_e"]
+            H[2] = J["S"].reshape(3, 1)
+            H[3] = J["angles_bv"] + J["V_WSS"] @ dW
+        return z
+
+    return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key], error)

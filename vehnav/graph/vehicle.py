@@ -156,20 +156,18 @@ class VehicleFactors:
             V_v = mwss.gy_velocity_in_v(V_gy, ang_bv, ang_gy)
             cov_v = mvar.gy_velocity_cov_in_v(cov_gy, ang_bv, ang_gy)
             if self.case == 2:
-                # eq (13)'s lateral velocity moved from the GL/YRS unit to the rear axle,
-                # where the predicted velocity is taken: (V_GY^v)_x - L_r gamma (the
-                # numerator of eq (11)); the paper compares at the IMU, without lever arms
-                lateral = V_v[0] - self.L_r * gamma_mean
                 n = max(self._gl_samples(self.b.t_nodes[k - 1], self.b.t_nodes[k])[0].shape[0], 1)
                 var_lat = cov_v[0, 0] + self.L_r**2 * self.cfg.glyrs.yrs_sigma_radps**2 / n
-                V_WSS = mwss.wss_vector_case2(v, lateral)
                 cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=var_lat)
             else:
                 beta = float(mwss.rear_side_slip(V_v, gamma_mean, self.L_r))
                 var_beta = float(mvar.side_slip_variance_full(V_v, gamma_mean, self.L_r, cov_v,
                                                               self.cfg.glyrs.yrs_sigma_radps**2))
-                V_WSS = mwss.wss_vector_case3(v, beta)
                 cov = mvar.wss_measurement_cov(3, var_wss, var_z, v_wss_mps=v, beta_r_rad=beta, var_beta=var_beta)
+            # V_WSS built inside the factor with the M_BV variable (eq (10)); the GL/YRS
+            # velocity and the b->GY angles are the measurement / its estimate
+            return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, V_gy, ang_gy, gamma_mean, self.L_r,
+                                      cov, self.lever_ra, self.gyro_at(t))
         return fwss.wss_factor(K.X(k), K.V(k), K.S, K.M_BV, V_WSS, cov, self.lever_ra, self.gyro_at(t))
 
     def refresh_wss(self, values) -> None:
