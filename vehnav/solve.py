@@ -14,7 +14,7 @@ MODES = {
     "rtk": ("vehnav.gnss.rtk", 4),
     "ekf": ("vehnav.ekf.cli", 5),
     "batch": ("vehnav.graph.cli", 6),
-    "incremental": ("vehnav.graph.cli", 7),
+    "incremental": ("vehnav.graph.online", 7),
 }
 
 

@@ -174,3 +174,9 @@ def run_solve(args) -> int:
         print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all, "
               f"{info['cpu_s']:.1f} s CPU)")
     return 0
+
+
+def solve_batch(drive, strategy: int, progress=None):
+    """`vehnav bench`'s contract: ``solve_batch(drive, strategy, progress) -> Solution``."""
+    sol, _info = solve_drive(drive, strategy, quiet=progress is None)
+    return sol
