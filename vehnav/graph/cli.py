@@ -116,6 +116,10 @@ def run_solve(args) -> int:
     from vehnav.io.drive_dir import read_drive
     from vehnav.io.solution_csv import write_geojson_track, write_solution_csv
 
+    if args.mode == "incremental":
+        from vehnav.graph.online import run_solve as run_incremental_solve
+
+        return run_incremental_solve(args)
     if args.mode != "batch":
         from vehnav.cli import not_implemented
 
@@ -133,3 +137,10 @@ def run_solve(args) -> int:
     if not args.quiet:
         print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all)")
     return 0
+
+
+def solve_incremental(drive, strategy: int = 1, progress=None):
+    """`vehnav.bench` contract for ``--mode incremental`` (`vehnav.graph.online`)."""
+    from vehnav.graph.online import solve_incremental as _solve
+
+    return _solve(drive, strategy, progress=progress)

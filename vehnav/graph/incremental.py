@@ -96,6 +96,25 @@ class IncrementalSolver:
         """Current estimate of every variable in the window (a ``gtsam.Values``)."""
         return self._smoother.calculateEstimate()
 
+    def estimate_pose3(self, key):
+        """Current estimate of one ``Pose3`` (only that key: no O(window) copy)."""
+        return self._smoother.calculateEstimatePose3(key)
+
+    def estimate_vector(self, key) -> np.ndarray:
+        return np.asarray(self._smoother.calculateEstimateVector(key))
+
+    def estimate_bias(self, key):
+        return self._smoother.calculateEstimateConstantBias(key)
+
+    def estimate_double(self, key) -> float:
+        return float(self._smoother.calculateEstimateDouble(key))
+
+    def joint_marginal_covariance(self, keys) -> np.ndarray:
+        """Joint marginal covariance of several keys in the window (blocks in the order
+        given), from iSAM2's Bayes tree."""
+        kv = self._gtsam.KeyVector([int(k) for k in keys])
+        return np.asarray(self._smoother.getISAM2().jointMarginalCovariance(kv).fullMatrix())
+
     def marginal_covariance(self, key) -> np.ndarray:
         """Marginal covariance of one variable in the window (tangent space)."""
         return np.asarray(self._smoother.marginalCovariance(key))

@@ -1,0 +1,137 @@
+"""Incremental mode on a short seeded paper drive (200 s: 60 s static alignment, GNSS,
+outage 1 at 93-133 s, GNSS back, the simulator's cycle slips after 150 s), against the
+paper's Kalman filter on the same data and against truth (read only for evaluation)."""
+
+import argparse
+import tomllib
+
+import numpy as np
+import pytest
+
+from vehnav import frames
+from vehnav.eval.metrics import position_errors
+from vehnav.io.drive_dir import read_drive
+from vehnav.io.solution_csv import read_solution_csv
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    from vehnav.ekf.run import load_gnss, run_ekf
+    from vehnav.graph.online import OnlineOptions, run_incremental
+    from vehnav.sim.simulate import simulate_paper
+
+    root = tmp_path_factory.mktemp("drive")
+    simulate_paper(root, seed=1, duration_s=200)
+    drive = read_drive(root, with_truth=False)
+    assert drive.truth is None
+    gnss = load_gnss(drive)
+    ekf, _ = run_ekf(drive, 1, gnss=gnss)
+    res = run_incremental(drive, 1, options=OnlineOptions(smoothed=True), gnss=gnss)
+    return dict(root=root, drive=drive, ekf=ekf, res=res, truth=read_drive(root).truth)
+
+
+def _ekf_at(ekf, t):
+    """The filter's estimate available at ``t``: its first row at or after ``t`` (the row
+    that has processed the epoch), moved back to ``t`` with its velocity (<= 0.05 s)."""
+    j = np.searchsorted(ekf.t_gps_s, t - 1e-6)
+    dt = ekf.t_gps_s[j] - t
+    assert np.all((dt >= -1e-6) & (dt < 0.051))
+    return ekf.r_e[j] - ekf.v_e[j] * dt[:, None]
+
+
+def _find(d, name):
+    if isinstance(d, dict):
+        if name in d:
+            return d[name]
+        for v in d.values():
+            r = _find(v, name)
+            if r is not None:
+                return r
+    return None
+
+
+def _horizontal(d_e, r_e):
+    llh = frames.ecef_to_llh(r_e)
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), d_e)
+    return np.hypot(enu[:, 0], enu[:, 1])
+
+
+def test_incremental_latest_state_equals_filter_with_gnss(run):
+    sol, ekf = run["res"].filtered, run["ekf"]
+    assert sol.t_gps_s[0] == pytest.approx(ekf.t_gps_s[0], abs=1e-9)   # same start, same prior
+    g = sol.status["gnss_used"] > 0
+    t = sol.t_gps_s[g]
+    h = _horizontal(sol.r_e[g] - _ekf_at(ekf, t), sol.r_e[g])
+    rms = float(np.sqrt(np.mean(h**2)))
+    print(f"incremental - EKF horizontal difference with GNSS: RMS {rms * 100:.2f} cm, max {h.max() * 100:.2f} cm "
+          f"over {h.size} epochs")
+    assert rms <= 0.05               # the issue's criterion
+    assert h.max() < 0.10            # includes the first epoch after the outage
+
+
+def test_normalized_errors_consistent_with_filter(run):
+    sol, ekf, truth = run["res"].filtered, run["ekf"], run["truth"]
+    e_inc = position_errors(sol, truth)
+    e_ekf = position_errors(ekf, truth)
+    z_inc = e_inc.enu_m / e_inc.sigma_enu_m
+    z_ekf = e_ekf.enu_m / e_ekf.sigma_enu_m
+    rms_inc = np.sqrt(np.mean(z_inc[1:] ** 2, axis=0))     # node 0: the prior (SPP position)
+    rms_ekf = np.sqrt(np.mean(z_ekf[1:] ** 2, axis=0))
+    g = sol.status["gnss_used"][1:] > 0
+    rms_inc_g = np.sqrt(np.mean(z_inc[1:][g] ** 2, axis=0))
+    print(f"normalized error RMS (E, N, U) whole drive: incremental {np.round(rms_inc, 2)}, EKF {np.round(rms_ekf, 2)}; "
+          f"incremental with GNSS only {np.round(rms_inc_g, 2)}")
+    # as consistent as the filter on the same data (both are overconfident in E with GNSS:
+    # the simulator's multipath is time-correlated, the DD covariance white)
+    assert np.all(np.abs(rms_inc / rms_ekf - 1.0) < 0.25)
+    assert np.all(np.isfinite(sol.sigma_pos_enu_m)) and np.all(sol.sigma_pos_enu_m > 0)
+
+
+def test_recovers_after_outage_and_through_cycle_slips(run):
+    sol, truth, drive = run["res"].filtered, run["truth"], run["drive"]
+    info = run["res"].info
+    (o,) = drive.config.outages
+    slips = _find(tomllib.loads((run["root"] / "truth.toml").read_text()), "rover_cycle_slips")
+    t_slips = [s["t_gps_s"] for s in slips]
+    assert sum(o.end_gps_s < t < sol.t_gps_s[-1] for t in t_slips) >= 2    # slips after the outage
+    inside = (sol.t_gps_s >= o.start_gps_s) & (sol.t_gps_s < o.end_gps_s)
+    assert inside.sum() >= 39 and np.all(sol.status["gnss_used"][inside] == 0)   # GNSS dropped in the outage
+    e = position_errors(sol, truth)
+    after = sol.t_gps_s >= o.end_gps_s
+    assert e.horizontal_m[inside].max() > 1.0                  # free inertial: metres of drift
+    print(f"end of outage error {e.horizontal_m[inside][-1]:.2f} m; after it max {e.horizontal_m[after].max() * 100:.2f} cm; "
+          f"extra iterations {info['extra_iterations']}, holds {info['holds']}")
+    assert e.horizontal_m[after].max() < 0.05                  # from the first epoch after the outage
+    assert np.all(sol.status["fix"][after] == 2)
+    assert info["extra_iterations"] >= 1                       # the GNSS return was iterated
+
+
+def test_smoothed_output_is_at_least_as_good(run):
+    res, truth = run["res"], run["truth"]
+    f, s = position_errors(res.filtered, truth), position_errors(res.smoothed, truth)
+    assert np.array_equal(res.filtered.t_gps_s, res.smoothed.t_gps_s)
+    g = res.filtered.status["gnss_used"] == 0
+    # inside the outage the fixed-lag smoothed positions have seen 5 s more of data
+    assert np.sqrt(np.mean(s.horizontal_m[g] ** 2)) <= np.sqrt(np.mean(f.horizontal_m[g] ** 2))
+    assert np.all(res.smoothed.sigma_pos_enu_m[1:] <= res.filtered.sigma_pos_enu_m[1:] * (1 + 1e-6))
+
+
+def test_cli_writes_solution_and_track(run, tmp_path, capsys):
+    from vehnav.graph.cli import run_solve
+
+    args = argparse.Namespace(drive=str(run["root"]), mode="incremental", strategy=1, out=str(tmp_path), quiet=True)
+    assert run_solve(args) == 0
+    printed = capsys.readouterr().out
+    assert "incremental strategy 1" in printed and "real time" in printed
+    sol = read_solution_csv(tmp_path / "solution.csv")
+    assert (tmp_path / "track.geojson").is_file() and (tmp_path / "solution-smoothed.csv").is_file()
+    ref = run["res"].filtered
+    assert np.allclose(sol.t_gps_s, ref.t_gps_s)
+    assert np.max(np.abs(sol.r_e - ref.r_e)) < 1e-3
+
+
+def test_strategies_2_to_4_not_wired_yet(run):
+    from vehnav.graph.online import run_incremental
+
+    with pytest.raises(NotImplementedError):
+        run_incremental(run["drive"], 2)

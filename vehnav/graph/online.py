@@ -1,0 +1,479 @@
+"""Incremental (real-time) mode: the drive fed epoch by epoch, as if live.
+
+``vehnav solve DRIVE --mode incremental --strategy N`` and `solve_incremental`. The
+factors and the builder are the batch mode's (`vehnav.graph.builder.GraphBuilder`); the
+solver is `vehnav.graph.incremental.IncrementalSolver` (GTSAM's fixed-lag smoother over
+iSAM2, QR). The same data as the filter's: the DD epochs of `vehnav.ekf.run.load_gnss`
+(RINEX, cycle-slip arcs, full DD covariance), without the epochs inside the drive's
+``[[outage]]`` windows, and the filter's causal initialisation (`vehnav.ekf.init`: static
+alignment, or in-motion), so the first node is where and when the filter starts, with its
+prior sigmas.
+
+Per node ``k`` (1 Hz on the GNSS epochs, also inside outages, where it has IMU factors
+only):
+
+1. the IMU interval ``k-1 -> k`` is compensated about the current (filtered) estimate of
+   node ``k-1`` (written into the builder's ``initial`` before `GraphBuilder.add_node`),
+   and node ``k``'s initial value is that interval's prediction (strapdown from the
+   estimate with the estimated bias);
+2. the builder's new factors and values go to the smoother; ambiguity keys of arcs still
+   observed, and the drive-wide keys, are persistent (kept inside the window); an arc's
+   key is released when the satellite starts a new arc (slip) or when it has not been
+   observed for ``stale_s`` (as the filter drops stale ambiguity states);
+3. ambiguity fixing as the filter does (`vehnav.ekf.dd_updates.DDProcessor.fix`): the
+   epoch's float DD ambiguities ``a = D N`` (both frequencies) and their covariance from
+   the smoother's joint marginal of the SD keys; skipped when every DD sigma is below
+   ``FIXED_SIGMA_CYC``; LAMBDA with the ratio test and partial fixing
+   (`vehnav.gnss.lambda_ils.resolve`); the accepted combinations ``Zp^T D N = zp`` are
+   held by one tight factor (sigma ``HOLD_SIGMA_CYC``, the filter's), added at once;
+4. the newest node's estimate and marginal covariances are the output row (the
+   *filtered* answer). Optionally (``smoothed=True``) each node's estimate as it leaves
+   the window (fixed-lag smoothed by ``lag_s``) is returned too.
+
+Strategies 2-4 need the builder's vehicle factors (WSS, GL/YRS), not yet wired in the
+builder: they raise `NotImplementedError`, as the batch mode does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gtsam
+import numpy as np
+
+from vehnav.graph import keys as K
+
+log = logging.getLogger(__name__)
+
+FIXED_SIGMA_CYC = 0.02     # a DD ambiguity with a smaller sigma counts as fixed (filter's)
+HOLD_SIGMA_CYC = 1e-3      # sigma of a held integer combination (filter's)
+ARC_ALIAS = 1 << 40        # arc id offset of a re-opened arc whose old key left the window
+
+
+@dataclass
+class OnlineOptions:
+    lag_s: float = 5.0                # window; see benchmarks/incremental_latency.py
+    relinearize_threshold: float = 0.1
+    relinearize_skip: int = 1
+    ratio_threshold: float = 3.0
+    min_fixed: int = 4
+    stale_s: float = 120.0
+    smoothed: bool = False
+    # exact strapdown compensation of each IMU interval (`vehnav.factors.imu`): off by
+    # default here. The compensation is a constant computed once about the estimate when
+    # the interval is created (a filter never recompensates), and the compensated factor
+    # has no Earth-rate term in its Jacobian w.r.t. the attitude, i.e. no gyrocompassing:
+    # measured on a 200-s paper drive (static start), heading sigma at the first outage
+    # 9.6 deg with it, 8.7 deg without, 7.8 deg in the filter; also 2x slower per node
+    compensate_imu: bool = False
+    iterate_above_m: float = 0.5      # extra iSAM2 iterations when an epoch moves the newest position more
+    max_extra_iterations: int = 4
+    iteration_tol_m: float = 1e-3
+
+
+@dataclass
+class OnlineResult:
+    filtered: object                        # Solution: each row as available at its time
+    smoothed: object | None                 # Solution: each node as it left the window
+    info: dict = field(default_factory=dict)
+
+
+def _imu_data_gtsam_only():
+    from vehnav.factors.imu import ImuData
+
+    class ImuDataGtsamOnly(ImuData):
+        """`ImuData` whose intervals are GTSAM's plain preintegration (Coriolis from the
+        start velocity, gravity at the predicted mid position), without the exact strapdown
+        compensation: the same factor, cheaper to build."""
+
+        def preintegrate(self, k, t_i, t_j, T_e_b_i, v_e_i, bias_hat, compensate: bool = False):
+            return super().preintegrate(k, t_i, t_j, T_e_b_i, v_e_i, bias_hat, compensate=False)
+
+    return ImuDataGtsamOnly
+
+
+def _ImuDataGtsamOnly(*args, **kwargs):
+    return _imu_data_gtsam_only()(*args, **kwargs)
+
+
+class _Rows:
+    """Filtered rows: per node the estimate and marginal covariances after its step."""
+
+    def __init__(self):
+        self.t, self.T, self.v, self.b = [], [], [], []
+        self.P_pose, self.P_v, self.P_b = [], [], []
+        self.fix, self.gnss, self.n_sat, self.ratio = [], [], [], []
+
+    def solution(self, label):
+        from vehnav.graph.output import solution_from_values
+
+        vals = gtsam.Values()
+        cov = {}
+        for k in range(len(self.t)):
+            vals.insert(K.X(k), self.T[k])
+            vals.insert(K.V(k), self.v[k])
+            vals.insert(K.B(k), self.b[k])
+            cov[K.X(k)], cov[K.V(k)], cov[K.B(k)] = self.P_pose[k], self.P_v[k], self.P_b[k]
+        status = {"fix": np.asarray(self.fix, float), "gnss_used": np.asarray(self.gnss, float),
+                  "n_sat": np.asarray(self.n_sat, float), "ratio": np.asarray(self.ratio, float)}
+        return solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
+
+
+class _StoredMarginals:
+    """The `vehnav.graph.batch.MarginalCovariances` interface over stored covariances."""
+
+    def __init__(self, cov: dict):
+        self._cov = cov
+
+    def cov(self, key):
+        return self._cov[key]
+
+    def sigma(self, key):
+        return np.sqrt(np.clip(np.diag(self._cov[key]), 0.0, None))
+
+
+def _node_times(imu_t, t_start, epochs, t_end, step_s):
+    """Node times: ``t_start`` (the filter's start), then a ``step_s`` grid on the GNSS
+    epochs after it up to ``t_end``, snapped to IMU stamps (within 1 us)."""
+    ep_t = np.array([ep.t_gps_s for ep in epochs])
+    ep_t = ep_t[ep_t > t_start + 0.5 * step_s]
+    if ep_t.size == 0:
+        raise ValueError("no GNSS epoch after the initialisation")
+    grid = ep_t[0] + step_s * np.arange(int(np.floor((t_end - ep_t[0]) / step_s + 1e-9)) + 1)
+    idx = np.clip(np.searchsorted(imu_t, grid), 1, imu_t.size - 1)
+    near = np.where(np.abs(imu_t[idx - 1] - grid) < np.abs(imu_t[idx] - grid), idx - 1, idx)
+    ok = np.abs(imu_t[near] - grid) <= 1e-6
+    if not np.all(ok):
+        raise ValueError("GNSS epochs are not IMU sample stamps (node alignment)")
+    return np.r_[t_start, imu_t[near]]
+
+
+class _AmbiguityLife:
+    """Which SD ambiguity keys are alive (persistent), released, and held."""
+
+    def __init__(self, stale_s: float):
+        self.stale_s = stale_s
+        self.last_seen: dict[int, float] = {}    # alias arc -> last time observed
+        self.arc_of_sat: dict[str, int] = {}
+        self.alias: dict[int, int] = {}          # data arc id -> arc id used in the keys
+        self.dead: set[int] = set()              # alias arcs whose keys were released
+        self.held: set[int] = set()              # keys with DDs all below FIXED_SIGMA_CYC
+
+    def map_epoch(self, ep):
+        """The epoch with arc ids mapped to live aliases (a released arc seen again gets a
+        fresh id, since its key may have left the window)."""
+        arcs = []
+        for a in ep.arc:
+            a = int(a)
+            al = self.alias.get(a, a)
+            while al in self.dead:
+                al += ARC_ALIAS
+            self.alias[a] = al
+            arcs.append(al)
+        return dataclasses.replace(ep, arc=np.asarray(arcs, dtype=np.int64))
+
+    def observe(self, ep, t_s, freqs):
+        """Record the epoch; returns (keys to keep, arc aliases to release)."""
+        release = set()
+        for sat, a in zip(ep.all_sats, ep.arc):
+            a = int(a)
+            old = self.arc_of_sat.get(str(sat))
+            if old is not None and old != a:
+                release.add(old)             # a slip opened a new arc: the old one has ended
+            self.arc_of_sat[str(sat)] = a
+            self.last_seen[a] = t_s
+        for a, t in self.last_seen.items():
+            if t_s - t > self.stale_s:
+                release.add(a)
+        keep = [K.N(int(a), f) for a in ep.arc for f in freqs]
+        return keep, release
+
+    def release(self, arcs, freqs):
+        keys = []
+        for a in arcs:
+            self.last_seen.pop(a, None)
+            self.dead.add(a)
+            for f in freqs:
+                keys.append(K.N(a, f))
+                self.held.discard(K.N(a, f))
+        return keys
+
+
+def _fix_epoch(solver, ep, freqs, life: _AmbiguityLife, opt: OnlineOptions):
+    """LAMBDA on the epoch's DD ambiguities from the smoother's joint marginal; returns
+    ``(hold factor or None, status dict)``."""
+    from vehnav.gnss.lambda_ils import resolve
+    from vehnav.graph.ambiguity import integer_constraint_factor
+
+    fs = [f for f in freqs if f in ep.dd_phase_m]
+    keys = [K.N(int(a), f) for f in fs for a in ep.arc]
+    m, n = ep.D.shape
+    A = np.zeros((m * len(fs), n * len(fs)))
+    for i in range(len(fs)):
+        A[i * m:(i + 1) * m, i * n:(i + 1) * n] = ep.D
+    if all(k in life.held for k in keys):
+        return None, {"fixed": True, "ratio": np.nan}
+    N_hat = np.array([solver.estimate_double(k) for k in keys])
+    Q_N = solver.joint_marginal_covariance(keys)
+    a_hat, Q = A @ N_hat, A @ Q_N @ A.T
+    sig = np.sqrt(np.clip(np.diag(Q), 0.0, None))
+    if np.all(sig < FIXED_SIGMA_CYC):
+        life.held.update(keys)
+        return None, {"fixed": True, "ratio": np.nan}
+    res = resolve(a_hat, Q, ratio_threshold=opt.ratio_threshold, min_fixed=opt.min_fixed)
+    if not res.fixed:
+        return None, {"fixed": False, "ratio": float(res.ratio)}
+    Zp = np.asarray(res.Zp, float)
+    # Zp^T A N = zp on the SD keys: integer_constraint_factor takes the (keys x p) matrix
+    f = integer_constraint_factor(keys, A.T @ Zp, np.asarray(res.zp, float), HOLD_SIGMA_CYC)
+    return f, {"fixed": res.n_fixed == a_hat.size, "ratio": float(res.ratio), "n_fixed": int(res.n_fixed)}
+
+
+def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOptions | None = None,
+                    gnss=None) -> OnlineResult:
+    """Feed ``drive`` (read without truth) node by node; see the module docstring.
+    ``progress(fraction)`` is called about every 60 nodes."""
+    from vehnav.ekf import state as ekf_state
+    from vehnav.ekf.init import initialize
+    from vehnav.ekf.run import in_outage, load_gnss
+    from vehnav.factors import imu as fimu
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+    from vehnav.graph.incremental import IncrementalParams, IncrementalSolver
+
+    opt = options or OnlineOptions()
+    if strategy != 1:
+        raise NotImplementedError("incremental strategies 2-4 need the WSS and GL/YRS factors in the builder "
+                                  "(not wired yet on the graph branch)")
+    wall0 = time.perf_counter()
+    cfg = drive.config
+    if gnss is None:
+        gnss = load_gnss(drive)
+    epochs = [ep for ep in gnss.epochs if not in_outage(ep.t_gps_s, cfg.outages)]
+    imu_cls = fimu.ImuData if opt.compensate_imu else _ImuDataGtsamOnly
+    imu = imu_cls(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
+    i0, est, P0, init_info = initialize(cfg, strategy, drive.imu, gnss.spp_t_s, gnss.spp_r_e)
+    nav = est.nav
+    step_s = 1.0 / cfg.estimator.node_rate_hz
+    t_end = min(imu.t[-1], max(ep.t_gps_s for ep in gnss.epochs))
+    t_nodes = _node_times(imu.t, float(imu.t[i0]), epochs, t_end, step_s)
+    by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
+    # first-node prior = the filter's initial covariance (body-frame attitude, position, velocity)
+    R0 = nav.R_e_b
+    P_eps_b = R0.T @ P0[ekf_state.EPS, ekf_state.EPS] @ R0
+    P_r_b = R0.T @ P0[ekf_state.R_, ekf_state.R_] @ R0
+    sig_pose = tuple(np.sqrt(np.diag(P_eps_b))) + tuple(np.sqrt(np.diag(P_r_b)))
+    # the filter's attitude covariance is not diagonal in the body frame when the vehicle
+    # stands tilted (bank, grade): a diagonal prior would wrongly let gravity observe the
+    # body-z "heading" (measured: heading sigma 12 -> 7 deg in 2 s, the filter's stays 12);
+    # the first pose prior therefore carries the full covariance
+    pose_cov0 = np.zeros((6, 6))
+    pose_cov0[:3, :3], pose_cov0[3:, 3:] = P_eps_b, P_r_b
+    pose_cov0[:3, 3:] = R0.T @ P0[ekf_state.EPS, ekf_state.R_] @ R0
+    pose_cov0[3:, :3] = pose_cov0[:3, 3:].T
+    sig_v = float(np.sqrt(np.max(np.diag(P0[ekf_state.V_, ekf_state.V_]))))
+    bopt = BuildOptions(strategy=strategy, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v)
+    builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
+    solver = IncrementalSolver(IncrementalParams(lag_s=opt.lag_s, relinearize_threshold=opt.relinearize_threshold,
+                                                 relinearize_skip=opt.relinearize_skip))
+    life = _AmbiguityLife(opt.stale_s)
+    freqs = bopt.freqs
+    rows = _Rows()
+    smooth_rows = _Rows() if opt.smoothed else None
+    n_smoothed = 0
+    n_fix_attempts = n_holds = n_extra = 0
+    T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
+    v_prev = np.asarray(nav.v_e, float)
+    b_prev = gtsam.imuBias.ConstantBias()
+    fix_status, ratio = 0, 0.0
+    n_nodes = t_nodes.size
+    lag_nodes = int(round(opt.lag_s / step_s))
+    t_loop = time.perf_counter()
+    for k, t in enumerate(t_nodes):
+        t = float(t)
+        ep = by_t.get(round(t, 3)) if k else None
+        if ep is not None:
+            ep = life.map_epoch(ep)
+        if k:
+            builder.initial.update(K.X(k - 1), T_prev)
+            builder.initial.update(K.V(k - 1), v_prev)
+            builder.initial.update(K.B(k - 1), b_prev)
+        builder.add_node(t, T_prev, v_prev, ep, bias=b_prev)
+        factors, values = builder.new_factors()
+        if k == 0:
+            factors = _with_full_first_pose_prior(factors, T_prev, pose_cov0)
+        if k:
+            T_k, v_k = fimu.predict(builder.imu_intervals[-1], T_prev, v_prev, b_prev)
+            values.update(K.X(k), T_k)
+            values.update(K.V(k), v_k)
+            builder.initial.update(K.X(k), T_k)
+            builder.initial.update(K.V(k), v_k)
+        keep, release = [], set()
+        if ep is not None:
+            keep, release = life.observe(ep, t, freqs)
+        solver.step(t, factors, values, persistent_keys=keep)
+        if release:
+            solver.release(life.release(release, freqs))
+        if ep is not None:
+            n_fix_attempts += 1
+            hold, st = _fix_epoch(solver, ep, freqs, life, opt)
+            if hold is not None:
+                g = gtsam.NonlinearFactorGraph()
+                g.add(hold)
+                solver.step(t, g, gtsam.Values(), keys_at_t=[])
+                n_holds += 1
+                if st["fixed"]:
+                    life.held.update(K.N(int(a), f) for f in freqs if f in ep.dd_phase_m for a in ep.arc)
+            fix_status = 2 if st["fixed"] else 1
+            ratio = st["ratio"] if np.isfinite(st["ratio"]) else ratio
+        else:
+            fix_status = 0
+        if k and ep is not None:
+            # iSAM2 takes one Gauss-Newton step per update: when GNSS returns after an outage
+            # the correction is metres and the step is not converged (measured: 38 cm left
+            # after a 16 m correction); iterate, with no new factors, until it is
+            r_pred = np.asarray(builder.initial.atPose3(K.X(k)).translation())
+            r_now = np.asarray(solver.estimate_pose3(K.X(k)).translation())
+            for _ in range(opt.max_extra_iterations if np.linalg.norm(r_now - r_pred) > opt.iterate_above_m else 0):
+                solver.step(t, gtsam.NonlinearFactorGraph(), gtsam.Values(), keys_at_t=[])
+                n_extra += 1
+                r_new = np.asarray(solver.estimate_pose3(K.X(k)).translation())
+                if np.linalg.norm(r_new - r_now) < opt.iteration_tol_m:
+                    break
+                r_now = r_new
+        T_prev = solver.estimate_pose3(K.X(k))
+        v_prev = solver.estimate_vector(K.V(k))
+        b_prev = solver.estimate_bias(K.B(k))
+        rows.t.append(t)
+        rows.T.append(T_prev)
+        rows.v.append(v_prev)
+        rows.b.append(b_prev)
+        _append_cov(rows, solver, k)
+        rows.fix.append(fix_status)
+        rows.gnss.append(1.0 if ep is not None else 0.0)
+        rows.n_sat.append(0 if ep is None else len(ep.all_sats))
+        rows.ratio.append(ratio)
+        if smooth_rows is not None and k - lag_nodes + 1 >= 0:
+            j = k - lag_nodes + 1            # the oldest node still in the window
+            _record(smooth_rows, solver, j, t_nodes[j], rows)
+            n_smoothed = j + 1
+        if progress is not None and k % 60 == 0:
+            progress(k / max(n_nodes - 1, 1))
+    if smooth_rows is not None:
+        for j in range(n_smoothed, n_nodes):
+            _record(smooth_rows, solver, j, t_nodes[j], rows)
+    if progress is not None:
+        progress(1.0)
+    wall = time.perf_counter() - wall0
+    span = float(t_nodes[-1] - t_nodes[0])
+    info = dict(init_info)
+    info.update({"strategy": strategy, "nodes": int(n_nodes), "gnss_nodes": int(sum(rows.gnss)),
+                 "lag_s": opt.lag_s, "relinearize_threshold": opt.relinearize_threshold,
+                 "relinearize_skip": opt.relinearize_skip,
+                 "fix_attempts": n_fix_attempts, "holds": n_holds, "extra_iterations": n_extra, "wall_s": wall,
+                 "loop_s": time.perf_counter() - t_loop, "span_s": span,
+                 "x_realtime": span / wall if wall > 0 else np.inf,
+                 "step_s": list(solver.timing.seconds)})
+    info.update(solver.timing.percentiles_ms())
+    filt = rows.solution(f"incremental-s{strategy}")
+    sm = None if smooth_rows is None else smooth_rows.solution(f"incremental-smoothed-s{strategy}")
+    return OnlineResult(filt, sm, info)
+
+
+def _with_full_first_pose_prior(factors, T0, cov):
+    """``factors`` with the builder's diagonal prior on ``X(0)`` replaced by one with the
+    full covariance ``cov`` (tangent ``(theta_b, t_b)``)."""
+    out = gtsam.NonlinearFactorGraph()
+    replaced = 0
+    for i in range(factors.size()):
+        f = factors.at(i)
+        if isinstance(f, gtsam.PriorFactorPose3) and f.keys() == [K.X(0)]:
+            replaced += 1
+            continue
+        out.add(f)
+    if replaced != 1:
+        raise RuntimeError(f"expected one prior on X(0) from the builder, found {replaced}")
+    out.add(gtsam.PriorFactorPose3(K.X(0), T0, gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))))
+    return out
+
+
+def _append_cov(rows: _Rows, solver, k):
+    """Marginal covariances of node ``k``'s X, V, B (one joint query of the Bayes tree)."""
+    P = solver.joint_marginal_covariance([K.X(k), K.V(k), K.B(k)])
+    rows.P_pose.append(P[:6, :6])
+    rows.P_v.append(P[6:9, 6:9])
+    rows.P_b.append(P[9:15, 9:15])
+
+
+def _record(rows: _Rows, solver, j, t, filtered: _Rows):
+    """Node ``j``'s current (window) estimate into ``rows``."""
+    rows.t.append(float(t))
+    rows.T.append(solver.estimate_pose3(K.X(j)))
+    rows.v.append(solver.estimate_vector(K.V(j)))
+    rows.b.append(solver.estimate_bias(K.B(j)))
+    _append_cov(rows, solver, j)
+    for name in ("fix", "gnss", "n_sat", "ratio"):
+        getattr(rows, name).append(getattr(filtered, name)[j])
+
+
+def solve_incremental(drive, strategy: int = 1, progress=None, lag_s: float = OnlineOptions.lag_s,
+                      relinearize_threshold: float = OnlineOptions.relinearize_threshold):
+    """`vehnav.bench` contract: the filtered `Solution` of a drive read without truth.
+    ``progress``: None or a callable taking a message string."""
+    cb = None
+    if progress is not None:
+        def cb(frac):
+            if frac >= 1.0 or int(frac * 10) != int((frac - 1e-9) * 10):
+                progress(f"  incremental S{strategy}: {100 * frac:.0f} %")
+    res = run_incremental(drive, strategy, cb, OnlineOptions(lag_s=lag_s, relinearize_threshold=relinearize_threshold))
+    return res.filtered
+
+
+def _progress_bar(label: str, stream=sys.stderr):
+    t0 = time.perf_counter()
+
+    def show(frac: float) -> None:
+        el = time.perf_counter() - t0
+        eta = el / frac * (1 - frac) if frac > 0 else float("nan")
+        stream.write(f"\r{label} {100 * frac:5.1f} %  {el:6.1f} s elapsed, ETA {eta:5.1f} s" + ("\n" if frac >= 1 else ""))
+        stream.flush()
+    return show
+
+
+def run_solve(args) -> int:
+    """``vehnav solve DRIVE --mode incremental --strategy N [--out DIR] [--quiet]``."""
+    import json
+
+    from vehnav.io.drive_dir import read_drive
+    from vehnav.io.solution_csv import write_geojson_track, write_solution_csv
+
+    root = Path(args.drive)
+    drive = read_drive(root, with_truth=False)
+    out = Path(args.out) if args.out else root / f"solution-incremental-s{args.strategy}"
+    prog = None if args.quiet else _progress_bar(f"incremental S{args.strategy}")
+    try:
+        res = run_incremental(drive, args.strategy, prog, OnlineOptions(smoothed=True))
+    except NotImplementedError as exc:
+        print(f"vehnav solve --mode incremental --strategy {args.strategy}: {exc}")
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    sol = res.filtered
+    p = write_solution_csv(sol, out / "solution.csv")
+    write_solution_csv(res.smoothed, out / "solution-smoothed.csv")
+    tracks = {f"incremental strategy {args.strategy}": sol.r_e}
+    for o in drive.config.outages:
+        m = (sol.t_gps_s >= o.start_gps_s) & (sol.t_gps_s <= o.end_gps_s)
+        if m.sum() >= 2:
+            tracks[f"outage {o.label or ''}".strip()] = sol.r_e[m]
+    write_geojson_track(out / "track.geojson", tracks, {"mode": "incremental", "strategy": int(args.strategy)})
+    info = {k: v for k, v in res.info.items() if k != "step_s"}
+    (out / "info.json").write_text(json.dumps(info, indent=2, default=float))
+    fixed = float(np.mean(sol.status["fix"] == 2))
+    print(f"incremental strategy {args.strategy}: {sol.t_gps_s.size} epochs over {info['span_s']:.0f} s, "
+          f"{info['x_realtime']:.1f}x real time, step p50 {info['p50_ms']:.1f} ms / p99 {info['p99_ms']:.1f} ms, "
+          f"ambiguities fixed {100 * fixed:.0f} % of the epochs -> {p}")
+    return 0
