@@ -130,8 +130,17 @@ def test_cli_writes_solution_and_track(run, tmp_path, capsys):
     assert np.max(np.abs(sol.r_e - ref.r_e)) < 1e-3
 
 
-def test_strategies_2_to_4_not_wired_yet(run):
+def test_strategy2_vehicle_factors_match_filter_with_gnss(run):
+    """GL/YRS + WSS with the two non-holonomic constraints: same data, same filter start."""
+    from vehnav.ekf.run import run_ekf
     from vehnav.graph.online import run_incremental
 
-    with pytest.raises(NotImplementedError):
-        run_incremental(run["drive"], 2)
+    ekf, _ = run_ekf(run["drive"], 2)
+    res = run_incremental(run["drive"], 2)
+    sol = res.filtered
+    g = sol.status["gnss_used"] > 0
+    h = _horizontal(sol.r_e[g] - _ekf_at(ekf, sol.t_gps_s[g]), sol.r_e[g])
+    rms = float(np.sqrt(np.mean(h**2)))
+    print(f"S2 incremental - EKF horizontal difference with GNSS: RMS {rms * 100:.2f} cm, max {h.max() * 100:.2f} cm")
+    assert rms <= 0.05
+    assert np.isfinite(sol.calibration["gyro_bias_z_radps"]).all()

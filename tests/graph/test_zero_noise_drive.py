@@ -51,7 +51,7 @@ def _epochs(cfg, base, rng):
         out.append(DDEpoch(
             t_gps_s=t, t_base_gps_s=t, timing_shift_s=0.0, ref_sat=sats[0], ref_changed=False, sats=sats[1:], all_sats=sats,
             arc=np.arange(n), D=D, elev_rover_rad=el, elev_base_rad=el, r_sat_rover_e_tx=s, r_sat_base_e_tx=s,
-            v_sat_rover_e_tx=np.tile(v_sat, 1), timing_shift_s=0.0, wavelength_m=dict(LAM), phase_rover_m=ph_r,
+            v_sat_rover_e_tx=np.tile(v_sat, 1), wavelength_m=dict(LAM), phase_rover_m=ph_r,
             phase_base_m={f: rho_b for f in LAM}, code_rover_m={f: rho_r for f in LAM},
             code_base_m={f: rho_b for f in LAM}, dd_phase_m={f: D @ (ph_r[f] - rho_b) for f in LAM},
             dd_code_m={f: D @ (rho_r - rho_b) for f in LAM}, cov_phase_m2={f: cov for f in LAM},

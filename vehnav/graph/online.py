@@ -30,8 +30,11 @@ only):
    *filtered* answer). Optionally (``smoothed=True``) each node's estimate as it leaves
    the window (fixed-lag smoothed by ``lag_s``) is returned too.
 
-Strategies 2-4 need the builder's vehicle factors (WSS, GL/YRS), not yet wired in the
-builder: they raise `NotImplementedError`, as the batch mode does.
+Strategies 2-4: the builder's vehicle factors (`vehnav.graph.vehicle.VehicleFactors`: WSS
+at the node, GL/YRS from the previous node), expanded about the IMU prediction of the
+node and the current estimates of ``G(k-1)``, ``S``, ``M_bv``, ``M_bGY`` (drive-wide keys,
+persistent in the window). Calibration output of the vehicle states: not in the filtered
+rows yet (IMU biases are).
 """
 
 from __future__ import annotations
@@ -235,9 +238,11 @@ def _fix_epoch(solver, ep, freqs, life: _AmbiguityLife, opt: OnlineOptions):
 
 
 def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOptions | None = None,
-                    gnss=None) -> OnlineResult:
+                    gnss=None, node_timer: list | None = None) -> OnlineResult:
     """Feed ``drive`` (read without truth) node by node; see the module docstring.
-    ``progress(fraction)`` is called about every 60 nodes."""
+    ``progress(fraction)`` is called about every 60 nodes; ``gnss``: the drive's
+    `vehnav.ekf.run.load_gnss` result if already loaded; ``node_timer``: a list that
+    receives the wall-clock seconds of all the work of each node."""
     from vehnav.ekf import state as ekf_state
     from vehnav.ekf.init import initialize
     from vehnav.ekf.run import in_outage, load_gnss
@@ -246,9 +251,10 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     from vehnav.graph.incremental import IncrementalParams, IncrementalSolver
 
     opt = options or OnlineOptions()
-    if strategy != 1:
-        raise NotImplementedError("incremental strategies 2-4 need the WSS and GL/YRS factors in the builder "
-                                  "(not wired yet on the graph branch)")
+    if strategy not in (1, 2, 3, 4):
+        raise ValueError(f"strategy must be 1..4, got {strategy}")
+    if strategy > 1 and (drive.wheels is None or drive.glyrs is None):
+        raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     wall0 = time.perf_counter()
     cfg = drive.config
     if gnss is None:
@@ -278,6 +284,14 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     sig_v = float(np.sqrt(np.max(np.diag(P0[ekf_state.V_, ekf_state.V_]))))
     bopt = BuildOptions(strategy=strategy, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v)
     builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
+    vehicle = None
+    if strategy > 1:
+        from vehnav.graph.vehicle import VehicleFactors
+
+        # added here after the node's IMU prediction (not by add_node, which would expand
+        # them about the unpredicted initial value)
+        vehicle = VehicleFactors(builder, drive)
+    wide_keys = [K.S, K.M_BV, K.M_BGY] if strategy > 1 else []
     solver = IncrementalSolver(IncrementalParams(lag_s=opt.lag_s, relinearize_threshold=opt.relinearize_threshold,
                                                  relinearize_skip=opt.relinearize_skip))
     life = _AmbiguityLife(opt.stale_s)
@@ -289,11 +303,13 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
     v_prev = np.asarray(nav.v_e, float)
     b_prev = gtsam.imuBias.ConstantBias()
+    g_prev = np.zeros(3)
     fix_status, ratio = 0, 0.0
     n_nodes = t_nodes.size
     lag_nodes = int(round(opt.lag_s / step_s))
     t_loop = time.perf_counter()
     for k, t in enumerate(t_nodes):
+        t_node_start = time.perf_counter()
         t = float(t)
         ep = by_t.get(round(t, 3)) if k else None
         if ep is not None:
@@ -302,20 +318,34 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             builder.initial.update(K.X(k - 1), T_prev)
             builder.initial.update(K.V(k - 1), v_prev)
             builder.initial.update(K.B(k - 1), b_prev)
+            if vehicle is not None:
+                builder.initial.update(K.G(k - 1), g_prev)
+                for key in wide_keys:
+                    if key == K.S:
+                        builder.initial.update(key, solver.estimate_double(key))
+                    else:
+                        builder.initial.update(key, solver.estimate_vector(key))
         builder.add_node(t, T_prev, v_prev, ep, bias=b_prev)
+        if k:
+            T_k, v_k = fimu.predict(builder.imu_intervals[-1], T_prev, v_prev, b_prev)
+            builder.initial.update(K.X(k), T_k)
+            builder.initial.update(K.V(k), v_k)
+            if vehicle is not None:
+                builder.initial.update(K.G(k), g_prev)
+        if vehicle is not None:
+            vehicle.add(k, builder.initial)
         factors, values = builder.new_factors()
         if k == 0:
             factors = _with_full_first_pose_prior(factors, T_prev, pose_cov0)
-        if k:
-            T_k, v_k = fimu.predict(builder.imu_intervals[-1], T_prev, v_prev, b_prev)
+        else:
             values.update(K.X(k), T_k)
             values.update(K.V(k), v_k)
-            builder.initial.update(K.X(k), T_k)
-            builder.initial.update(K.V(k), v_k)
+            if vehicle is not None:
+                values.update(K.G(k), g_prev)
         keep, release = [], set()
         if ep is not None:
             keep, release = life.observe(ep, t, freqs)
-        solver.step(t, factors, values, persistent_keys=keep)
+        solver.step(t, factors, values, persistent_keys=keep + wide_keys)
         if release:
             solver.release(life.release(release, freqs))
         if ep is not None:
@@ -348,6 +378,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
         T_prev = solver.estimate_pose3(K.X(k))
         v_prev = solver.estimate_vector(K.V(k))
         b_prev = solver.estimate_bias(K.B(k))
+        if vehicle is not None:
+            g_prev = solver.estimate_vector(K.G(k))
         rows.t.append(t)
         rows.T.append(T_prev)
         rows.v.append(v_prev)
@@ -361,6 +393,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             j = k - lag_nodes + 1            # the oldest node still in the window
             _record(smooth_rows, solver, j, t_nodes[j], rows)
             n_smoothed = j + 1
+        if node_timer is not None:
+            node_timer.append(time.perf_counter() - t_node_start)
         if progress is not None and k % 60 == 0:
             progress(k / max(n_nodes - 1, 1))
     if smooth_rows is not None:
