@@ -74,6 +74,7 @@ class OnlineOptions:
     # measured on a 200-s paper drive (static start), heading sigma at the first outage
     # 9.6 deg with it, 8.7 deg without, 7.8 deg in the filter; also 2x slower per node
     compensate_imu: bool = False
+    cache_linearization: bool = True  # `cached_linearization` on the builder's Python factors
     iterate_above_m: float = 0.5      # extra iSAM2 iterations when an epoch moves the newest position more
     max_extra_iterations: int = 4
     iteration_tol_m: float = 1e-3
@@ -335,6 +336,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
         if vehicle is not None:
             vehicle.add(k, builder.initial)
         factors, values = builder.new_factors()
+        if opt.cache_linearization:
+            factors = _cache_python_factors(factors)
         if k == 0:
             factors = _with_full_first_pose_prior(factors, T_prev, pose_cov0)
         else:
@@ -416,6 +419,58 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     filt = rows.solution(f"incremental-s{strategy}")
     sm = None if smooth_rows is None else smooth_rows.solution(f"incremental-smoothed-s{strategy}")
     return OnlineResult(filt, sm, info)
+
+
+def _key_reader(key):
+    """Function reading a key's value from a `gtsam.Values` as a flat array (keys.py types)."""
+    c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
+    if c == "x":
+        return lambda v: v.atPose3(key).matrix().ravel()
+    if c == "b":
+        return lambda v: v.atConstantBias(key).vector()
+    if c in "nop" or (c == "c" and i == 0):
+        return lambda v: np.array([v.atDouble(key)])
+    return lambda v: np.asarray(v.atVector(key))
+
+
+def cached_linearization(factor) -> gtsam.CustomFactor:
+    """The same factor (whitened: unit noise, whitened residual and Jacobians of
+    ``factor.linearize``), remembering its last linearization point.
+
+    Why: the ambiguity keys connect every epoch in the window, so nearly every iSAM2
+    update re-eliminates the whole window in batch, which re-linearizes *every* factor at
+    the (mostly unchanged) linearization point; a Python DD factor costs ~1.5 ms per
+    linearization (measured on the racetrack drive: 6 per step). A repeated call at the
+    same point returns the stored result (bit-identical)."""
+    keys = list(factor.keys())
+    readers = [_key_reader(k) for k in keys]
+    state = {"x": None}
+
+    def error(this, values, H):
+        x = np.concatenate([r(values) for r in readers])
+        if state["x"] is None or not np.array_equal(x, state["x"]):
+            A, b = factor.linearize(values).jacobian()
+            blocks, col = [], 0
+            zero = values.zeroVectors()
+            for k in keys:
+                d = zero.at(k).size
+                blocks.append(A[:, col:col + d])
+                col += d
+            state.update(x=x, e=-b, blocks=blocks)
+        if H is not None:
+            for i, blk in enumerate(state["blocks"]):
+                H[i] = blk
+        return state["e"]
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(factor.dim()), keys, error)
+
+
+def _cache_python_factors(factors):
+    out = gtsam.NonlinearFactorGraph()
+    for i in range(factors.size()):
+        f = factors.at(i)
+        out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) else f)
+    return out
 
 
 def _with_full_first_pose_prior(factors, T0, cov):
