@@ -30,6 +30,12 @@ only):
    *filtered* answer). Optionally (``smoothed=True``) each node's estimate as it leaves
    the window (fixed-lag smoothed by ``lag_s``) is returned too.
 
+Measured (see the report of issue 7 and ``benchmarks/incremental_latency.py``): on a
+200-s paper drive (seed 1) the latest-state horizontal difference from the EKF with GNSS
+is 0.8 cm RMS (2.5 cm max) for strategy 1 and 1.2 cm for strategy 2; on a 10-min racetrack
+0.24 cm, with end-of-outage errors within 1 % of the filter's except for the first outage
+after the static alignment (heading only gyrocompassed; linearization-dependent there).
+
 Strategies 2-4: the builder's vehicle factors (`vehnav.graph.vehicle.VehicleFactors`: WSS
 at the node, GL/YRS from the previous node), expanded about the IMU prediction of the
 node and the current estimates of ``G(k-1)``, ``S``, ``M_bv``, ``M_bGY`` (drive-wide keys,
@@ -561,8 +567,9 @@ def run_solve(args) -> int:
     write_geojson_track(out / "track.geojson", tracks, {"mode": "incremental", "strategy": int(args.strategy)})
     info = {k: v for k, v in res.info.items() if k != "step_s"}
     (out / "info.json").write_text(json.dumps(info, indent=2, default=float))
-    fixed = float(np.mean(sol.status["fix"] == 2))
+    gnss_rows = sol.status["gnss_used"] > 0
+    fixed = float(np.mean(sol.status["fix"][gnss_rows] == 2)) if gnss_rows.any() else 0.0
     print(f"incremental strategy {args.strategy}: {sol.t_gps_s.size} epochs over {info['span_s']:.0f} s, "
           f"{info['x_realtime']:.1f}x real time, step p50 {info['p50_ms']:.1f} ms / p99 {info['p99_ms']:.1f} ms, "
-          f"ambiguities fixed {100 * fixed:.0f} % of the epochs -> {p}")
+          f"ambiguities fixed at {100 * fixed:.0f} % of the GNSS epochs -> {p}")
     return 0
