@@ -32,7 +32,7 @@ def prepare(drive, quiet: bool = True):
     """DD epochs (outside outages) and SPP antenna fixes of a drive."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
-    from vehnav.gnss.slips import detect_slips
+    from vehnav.gnss.slips import SlipConfig, detect_slips
     from vehnav.io.rinex import read_obs
 
     cfg = drive.config
@@ -43,7 +43,11 @@ def prepare(drive, quiet: bool = True):
     spp = rover_positions_spp(rover, eph)
     dcfg = DDConfig(mask_rad=cfg.gnss.elevation_mask_rad, sigma_phase_zenith_m=cfg.gnss.phase_sigma_m,
                     sigma_code_zenith_m=cfg.gnss.code_sigma_m, sigma_doppler_zenith_hz=cfg.gnss.doppler_sigma_hz)
-    slips_r, slips_b = detect_slips(rover), detect_slips(base)
+    # Doppler test at 2 cycles, not the default 0.5: at 1 Hz on a manoeuvring vehicle the
+    # default flagged ~11 % of the rover's satellite-epochs (measured on the simulated
+    # paper drive: 739 events for 5 true slips; 2 cycles: 21 events, all 5 true slips kept)
+    slip_cfg = SlipConfig(doppler_threshold_cyc=2.0)
+    slips_r, slips_b = detect_slips(rover, slip_cfg), detect_slips(base, slip_cfg)
     if not quiet and (slips_r.events or slips_b.events):
         print(f"batch: cycle slips detected: rover {len(slips_r.events)}, base {len(slips_b.events)} (new arcs)")
     series = form_dd(rover, base, eph, base_e, spp, dcfg, arcs_rover=slips_r.arc, arcs_base=slips_b.arc)
@@ -73,6 +77,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
         raise SystemExit(f"vehnav solve --strategy {strategy}: the drive needs wheels.csv, glyrs.csv and their "
                          "[wheels]/[glyrs] tables")
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     cfg = drive.config
     epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet)
     imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
@@ -139,7 +144,8 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     info = dict(nodes=len(t_nodes), gnss_nodes=n_gnss, n_fixed=0 if fix is None else fix.result.n_fixed,
                 n_ambiguities=0 if fix is None else len(fix.keys), factors=b.graph.size(), build_s=t_build, solve_s=res.time_s,
                 marginals_s=t_marg, iterations=res.iterations, final_error=res.error, reason=res.reason,
-                dd_report=report, total_s=time.perf_counter() - t_start)
+                dd_report=report, total_s=time.perf_counter() - t_start,
+                cpu_s=time.process_time() - cpu_start)
     if not quiet:
         print(f"batch: LM {res.iterations} iterations ({res.reason}), F {res.initial_error:.3e} -> {res.error:.3e}, "
               f"{res.time_s:.1f} s; marginals {t_marg:.1f} s", flush=True)
@@ -169,7 +175,8 @@ def run_solve(args) -> int:
     p = write_solution_csv(sol, out / "solution.csv")
     write_geojson_track(out / "track.geojson", {sol.label: sol.r_e})
     if not args.quiet:
-        print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all)")
+        print(f"wrote {p} and {out / 'track.geojson'} ({info['total_s']:.1f} s in all, "
+              f"{info['cpu_s']:.1f} s CPU)")
     return 0
 
 
