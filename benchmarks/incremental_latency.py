@@ -14,7 +14,8 @@ Printed per drive length: per-epoch update p50 / p99 / max (the solver step: iSA
 update incl. ambiguity holds and iterations), the per-node loop time p50 / p99 (all the
 per-epoch work: IMU preintegration, factors, update, fixing, marginals), total loop
 time and GNSS preprocessing time (RINEX, SPP, slips, DDs: shared by all modes), and the
-real-time factor of the loop and of the whole run; robustness: exceptions (none
+real-time factor of the loop (wall clock, and process CPU time: the machine is shared,
+wall-clock numbers vary 2-3x with its load) and of the whole run; robustness: exceptions (none
 expected), horizontal error with GNSS (RMS, max after the first minute), end-of-outage
 errors, fix rate. Writes ``benchmarks/results/incremental_latency.json``.
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -55,9 +57,9 @@ def run_one(root: Path, strategy: int, lag_s: float) -> dict:
     from vehnav.io.drive_dir import read_drive
 
     drive = read_drive(root, with_truth=False)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     gnss = load_gnss(drive)
-    t_gnss = time.perf_counter() - t0
+    t_gnss, c_gnss = time.perf_counter() - t0, time.process_time() - c0
     node_s = []
     out = {"exception": None}
     try:
@@ -88,7 +90,8 @@ def run_one(root: Path, strategy: int, lag_s: float) -> dict:
         "node_p50_ms": float(np.percentile(node_ms, 50)), "node_p99_ms": float(np.percentile(node_ms, 99)),
         "node_p99_first_quarter_ms": float(np.percentile(node_ms[:len(node_ms) // 4], 99)),
         "node_p99_last_quarter_ms": float(np.percentile(node_ms[-(len(node_ms) // 4):], 99)),
-        "loop_s": info["loop_s"], "gnss_preprocessing_s": t_gnss, "total_s": info["wall_s"] + t_gnss,
+        "loop_s": info["loop_s"], "loop_cpu_s": info["loop_cpu_s"],
+        "x_realtime_loop_cpu": info["span_s"] / info["loop_cpu_s"], "gnss_preprocessing_s": t_gnss, "gnss_preprocessing_cpu_s": c_gnss, "total_s": info["wall_s"] + t_gnss,
         "x_realtime_loop": info["span_s"] / info["loop_s"],
         "x_realtime_total": info["span_s"] / (info["wall_s"] + t_gnss),
         "h_rms_gnss_m": float(np.sqrt(np.mean(e.horizontal_m[g] ** 2))), "h_max_gnss_m": float(e.horizontal_m[g].max()),
@@ -110,7 +113,7 @@ def main() -> int:
 
     longest = max(args.minutes)
     sc = racetrack(longest)
-    results = {"machine": platform.platform(), "seed": args.seed, "strategy": args.strategy, "lag_s": args.lag_s,
+    results = {"machine": platform.platform(), "load_average_at_start": os.getloadavg(), "seed": args.seed, "strategy": args.strategy, "lag_s": args.lag_s,
                "drives": {}}
     for minutes in args.minutes:
         root = Path(args.work) / f"racetrack-{minutes:g}min-seed{args.seed}"
@@ -127,7 +130,7 @@ def main() -> int:
               f"p99 {r['step_p99_ms']:.1f} max {r['step_max_ms']:.1f} ms (p99 first/last quarter "
               f"{r['step_p99_first_quarter_ms']:.1f}/{r['step_p99_last_quarter_ms']:.1f}); per node p50 "
               f"{r['node_p50_ms']:.1f} p99 {r['node_p99_ms']:.1f} ms; loop {r['loop_s']:.1f} s = "
-              f"{r['x_realtime_loop']:.0f}x real time; + GNSS preprocessing {r['gnss_preprocessing_s']:.1f} s: "
+              f"{r['x_realtime_loop']:.0f}x real time (CPU {r['loop_cpu_s']:.1f} s: {r['x_realtime_loop_cpu']:.0f}x); + GNSS preprocessing {r['gnss_preprocessing_s']:.1f} s: "
               f"{r['x_realtime_total']:.0f}x; h RMS with GNSS {r['h_rms_gnss_m'] * 100:.1f} cm "
               f"(max {r['h_max_gnss_m'] * 100:.1f}), fixed {100 * r['fix_rate']:.0f} %, end-of-outage median "
               f"{np.median(r['end_of_outage_m']) if r['end_of_outage_m'] else float('nan'):.2f} m", flush=True)

@@ -315,6 +315,7 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     n_nodes = t_nodes.size
     lag_nodes = int(round(opt.lag_s / step_s))
     t_loop = time.perf_counter()
+    cpu_loop = time.process_time()
     for k, t in enumerate(t_nodes):
         t_node_start = time.perf_counter()
         t = float(t)
@@ -418,7 +419,7 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
                  "lag_s": opt.lag_s, "relinearize_threshold": opt.relinearize_threshold,
                  "relinearize_skip": opt.relinearize_skip,
                  "fix_attempts": n_fix_attempts, "holds": n_holds, "extra_iterations": n_extra, "wall_s": wall,
-                 "loop_s": time.perf_counter() - t_loop, "span_s": span,
+                 "loop_s": time.perf_counter() - t_loop, "loop_cpu_s": time.process_time() - cpu_loop, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "step_s": list(solver.timing.seconds)})
     info.update(solver.timing.percentiles_ms())
