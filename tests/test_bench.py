@@ -45,11 +45,12 @@ def test_bench_aggregates_and_writes_report(tmp_path):
                           estimators={"ekf": fake_estimator(0.01), "batch": fake_estimator(0.005)},
                           progress=bench.Progress(quiet=True))
     ekf = res["modes"]["ekf"]
-    assert ekf["2"]["end_error_m_mean"] == pytest.approx([0.8, 0.8], abs=1e-6)   # 0.01*2*40
-    assert res["modes"]["batch"]["1"]["max_error_m_mean"] == pytest.approx([0.2, 0.2], abs=1e-6)
+    # the end epoch is the last one before the outage ends (39 s in at 1 Hz): 0.01*2*39
+    assert ekf["2"]["end_error_m_mean"] == pytest.approx([0.78, 0.78], abs=1e-6)
+    assert res["modes"]["batch"]["1"]["max_error_m_mean"] == pytest.approx([0.195, 0.195], abs=1e-6)
     assert ekf["1"]["n_seeds"] == 2
     md = (tmp_path / "report.md").read_text()
-    assert "| 1 | 0.40 (max 0.40) | 3.42 | 0.80 (max 0.80) | 0.40 |" in md
+    assert "| 1 | 0.39 (max 0.39) | 3.42 | 0.78 (max 0.78) | 0.40 |" in md
     # two outages: the paper's improvement recomputed over its outages 1-2 (not the published 82.1)
     assert f"| [%] over S1 | — | — | -100.0 | {100 * (1 - (0.40 + 0.45) / (3.42 + 1.20)):.1f} |" in md
     assert (tmp_path / "results.json").exists() and (tmp_path / "outages_seed1.png").exists()

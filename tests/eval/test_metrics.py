@@ -46,7 +46,7 @@ def test_horizontal_error_and_outage_metrics():
     e = metrics.position_errors(sol, truth)
     np.testing.assert_allclose(e.horizontal_m, np.hypot(err[:, 0], err[:, 1]), atol=1e-6)
     np.testing.assert_allclose(e.enu_m[:, 2], 7.0, atol=1e-6)
-    (o,) = metrics.outage_results(e, [Outage(T0 + 100, T0 + 139, "1")])
+    (o,) = metrics.outage_results(e, [Outage(T0 + 100, T0 + 140, "1")])
     assert o.end_error_m == pytest.approx(39 * 0.05, abs=1e-6)
     assert o.max_error_m == pytest.approx(39 * 0.05, abs=1e-6)
     with pytest.raises(ValueError, match="no epoch inside"):
@@ -82,11 +82,11 @@ def test_evaluate_cli_end_to_end(tmp_path, capsys):
     cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, wheels=False, glyrs=False, gnss=False, imu=False))
     write_drive(Drive(config=cfg, truth=truth), tmp_path / "d")
     err = np.zeros((201, 3))
-    err[101:141, 0] = np.arange(1, 41) * 0.1
+    err[101:141, 0] = np.arange(1, 41) * 0.1  # the row at the end time (140 s) must not count
     write_solution_csv(_solution_with_errors(truth, err, np.full((201, 3), 0.01)), tmp_path / "ekf-s1.csv")
     assert cli.main(["evaluate", str(tmp_path / "d"), str(tmp_path / "ekf-s1.csv"), "--skip-start-s", "0"]) == 0
     out = capsys.readouterr().out
-    assert "outage  1: end   4.000 m   max   4.000 m" in out
+    assert "outage  1: end   3.900 m   max   3.900 m" in out
     assert (tmp_path / "outages.png").stat().st_size > 10000
 
 

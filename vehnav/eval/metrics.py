@@ -70,20 +70,22 @@ class OutageResult:
     label: str
     start_gps_s: float
     end_gps_s: float
-    end_error_m: float       # horizontal error at the last solution epoch <= end of the outage
+    end_error_m: float       # horizontal error at the last solution epoch before the outage ends
     max_error_m: float       # maximum horizontal error inside the outage
     t_end_used_gps_s: float  # the epoch taken as "end"
 
 
-def outage_results(err: Errors, outages, max_gap_s: float = 1.0) -> list[OutageResult]:
+def outage_results(err: Errors, outages, max_gap_s: float = 1.5) -> list[OutageResult]:
     """Table 2 metric per outage: horizontal error at its end, and the maximum inside it.
 
-    The end epoch is the last solution epoch at or before the outage's end; if that is more
-    than ``max_gap_s`` earlier (the solution does not cover the outage), a ValueError says so.
+    The end epoch is the last solution epoch strictly before the outage's end time: at the
+    end time itself an estimator may already have used the returning GNSS. If that epoch
+    is more than ``max_gap_s`` earlier (the solution does not cover the outage), a
+    ValueError says so. With 1 Hz nodes the end epoch is 1 s before the end.
     """
     out = []
     for o in outages:
-        inside = (err.t_gps_s > o.start_gps_s) & (err.t_gps_s <= o.end_gps_s + 1e-6)
+        inside = (err.t_gps_s > o.start_gps_s) & (err.t_gps_s < o.end_gps_s - 1e-6)
         if not inside.any():
             raise ValueError(f"outage {o.label or o.start_gps_s}: the solution has no epoch inside "
                              f"{o.start_gps_s:.3f} .. {o.end_gps_s:.3f} GPS s")
