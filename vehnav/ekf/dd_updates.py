@@ -250,11 +250,9 @@ class DDProcessor:
     def _update_or_inflate(self, z, H, R) -> float:
         """Gated update; on a gate failure the *filter* is taken to be inconsistent (after an
         outage with violated constraints, the held integers and the code are right and the
-        propagated covariance is too small): the position variance is increased by the
-        square of the largest residual and the velocity variance by a tenth of it (per
-        second), then the update is made. (Scaling the whole covariance by NIS / m instead
-        made attitude and vehicle calibration run away on simulated drives.) Returns the
-        NIS before inflation."""
+        propagated covariance is too small): the covariance of the base states is scaled by
+        ``NIS / m`` (which makes this innovation consistent) and the update is made.
+        Returns the NIS before inflation."""
         kf = self.kf
         kf.propagate_covariance()
         PHt = kf.P @ H.T
@@ -263,9 +261,10 @@ class DDProcessor:
         if nis > self._gate(z.size):
             self.rejected += 1
             self.inflations += 1
-            zmax = float(np.max(np.abs(z)))
-            kf.P[S.R_, S.R_] += np.eye(3) * zmax ** 2
-            kf.P[S.V_, S.V_] += np.eye(3) * (0.1 * zmax) ** 2
+            a = nis / z.size
+            nb = kf.nb
+            kf.P[:nb, :] *= np.sqrt(a)
+            kf.P[:, :nb] *= np.sqrt(a)
         kf.update(z, H, R)
         return nis
 
