@@ -28,7 +28,7 @@ ESTIMATORS: dict[str, str] = {
     "incremental": "vehnav.graph.online:solve_incremental",
     "batch": "vehnav.graph.cli:solve_batch",
 }
-SIMULATOR = "vehnav.sim.scenario:simulate_paper"   # simulate_paper(out_dir, seed, duration_s=None) -> Path
+SIMULATOR = "vehnav.sim.simulate:simulate_paper"   # simulate_paper(out_dir, seed, duration_s=None) -> Path
 
 
 def _resolve(spec: str) -> Callable:
