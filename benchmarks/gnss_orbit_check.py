@@ -16,7 +16,7 @@ from vehnav.frames import C_MPS
 from vehnav.gnss import ephemeris as E
 from vehnav.gpstime import SECONDS_PER_WEEK
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "rinex"
+from vehnav.data import RINEX_DIR as DATA  # noqa: E402  (shipped with vehnav)
 CASES = (("07590920.05n", 1316 * SECONDS_PER_WEEK + 6 * 86400.0),
          ("brdc1820.10n", 1590 * SECONDS_PER_WEEK + 4 * 86400.0))
 

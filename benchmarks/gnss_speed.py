@@ -26,7 +26,9 @@ from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
 from vehnav.gnss.spp import elevation_rad
 from vehnav.io.rinex import QUANTITIES, ObsData
 
-NAV = Path(__file__).resolve().parents[2] / "shared" / "data" / "rinex" / "brdc1820.10n"
+from vehnav.data import rinex_path  # noqa: E402
+
+NAV = rinex_path("brdc1820.10n")
 T0 = 1590 * 604800.0 + 4 * 86400.0 + 6 * 3600.0       # 2010-07-01 06:00 GPS
 
 

@@ -12,7 +12,7 @@ from vehnav.gnss.dd import DDConfig, DDError, form_dd, match_epochs
 from vehnav.gnss.slips import detect_slips
 from vehnav.io.rinex import read_obs
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "rinex"  # ../shared/data
+from vehnav.data import RINEX_DIR as DATA  # the real RINEX files shipped with vehnav
 # static fixed solution of 0759 (tests/gnss/test_rtk.py reproduces it)
 R_ROVER_FIX_E = np.array([-3976219.6707, 3382372.5473, 3652513.0609])
 

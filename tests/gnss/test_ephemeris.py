@@ -10,7 +10,7 @@ from vehnav.gnss import ephemeris as E
 from vehnav.gpstime import SECONDS_PER_WEEK
 from vehnav.io.rinex import RinexError
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "rinex"  # ../shared/data
+from vehnav.data import RINEX_DIR as DATA  # the real RINEX files shipped with vehnav
 NAV05 = DATA / "07590920.05n"
 BRDC10 = DATA / "brdc1820.10n"
 BASE_E = np.array([-3978242.4348, 3382841.1715, 3649902.7667])   # 3040 header position

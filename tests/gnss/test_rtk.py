@@ -11,7 +11,7 @@ import pytest
 from vehnav.gnss import rtk
 from vehnav.gnss.ephemeris import geometric_range_m
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "rinex"  # ../shared/data
+from vehnav.data import RINEX_DIR as DATA  # the real RINEX files shipped with vehnav
 ROVER, BASE, NAV = (DATA / "07590920.05o", DATA / "30400920.05o", DATA / "07590920.05n")
 
 

@@ -12,7 +12,7 @@ from vehnav.gnss.signals import LAMBDA_L1_M
 from vehnav.gnss.slips import detect_slips
 from vehnav.io.rinex import ObsData, read_obs
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "rinex"  # ../shared/data
+from vehnav.data import RINEX_DIR as DATA  # the real RINEX files shipped with vehnav
 FULL_ARCS = ["G07", "G11", "G19", "G20", "G24", "G28"]   # tracked all hour at both stations
 
 

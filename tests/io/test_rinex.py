@@ -9,7 +9,7 @@ from vehnav.gnss.signals import LAMBDA_L1_M
 from vehnav.gpstime import SECONDS_PER_WEEK
 from vehnav.io.rinex import RinexError, read_obs
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "rinex"  # ../shared/data
+from vehnav.data import RINEX_DIR as DATA  # the real RINEX files shipped with vehnav
 ROVER = DATA / "07590920.05o"
 BASE = DATA / "30400920.05o"
 T0 = 1316 * SECONDS_PER_WEEK + 6 * 86400.0   # 2005-04-02 00:00 GPS

@@ -31,8 +31,6 @@ from vehnav.sim import vehicle_sensors as vs
 from vehnav.sim.library import SCENARIOS
 from vehnav.sim.scenario import BuiltScenario, Scenario, build, scenario_from_toml
 
-NAV_PATH = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "rinex" / "brdc1820.10n"
-SHARED_NAV = Path("/work/shared/data/rinex/brdc1820.10n")
 BASE_OFFSET_ENU_M = (1800.0, 2200.0, 4.0)     # base pillar relative to the start point
 
 
@@ -45,10 +43,10 @@ class SimResult:
 
 
 def nav_file() -> Path:
-    for p in (SHARED_NAV, NAV_PATH):
-        if p.is_file():
-            return p
-    raise FileNotFoundError(f"broadcast ephemeris {SHARED_NAV} not found")
+    """The real broadcast ephemeris shipped with vehnav (`vehnav.data`)."""
+    from vehnav.data import rinex_path
+
+    return rinex_path("brdc1820.10n")
 
 
 def resolve_scenario(scenario: str | Path | Scenario) -> Scenario:
