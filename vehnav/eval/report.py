@@ -31,14 +31,23 @@ def plot_outages(errors: dict[str, Errors], truth: Truth, outages, path: str | P
     n = max(1, len(outages))
     fig, axes = plt.subplots(2 if slip_key else 1, n, figsize=(4.2 * n, 6 if slip_key else 3.4), squeeze=False,
                              sharex="col")
+    styles = ["-", "--", ":", "-."]
+    modes = list(dict.fromkeys(label.split()[0] for label in errors))
+    colors = plt.get_cmap("tab10").colors
     for j, o in enumerate(outages):
         ax = axes[0, j]
         t0 = o.start_gps_s
-        for label, e in errors.items():
+        for i, (label, e) in enumerate(errors.items()):
             m = (e.t_gps_s >= t0 - margin_s) & (e.t_gps_s <= o.end_gps_s + margin_s)
-            ax.plot(e.t_gps_s[m] - t0, e.horizontal_m[m], label=label, lw=1.3)
+            mode = label.split()[0]
+            # one line style per mode, one colour per strategy ("ekf S2"), else per line
+            strat = label.split()[-1]
+            c = colors[int(strat[1:]) % 10] if strat[:1] == "S" and strat[1:].isdigit() else colors[i % 10]
+            ax.plot(e.t_gps_s[m] - t0, e.horizontal_m[m], label=label, lw=1.3, color=c,
+                    ls=styles[modes.index(mode) % len(styles)])
         ax.axvspan(0.0, o.end_gps_s - t0, color="0.9", zorder=0)
-        ax.set_title(f"outage {o.label or j + 1}")
+        title = o.label or f"outage {j + 1}"
+        ax.set_title(title if title.lower().startswith("outage") else f"outage {title}", fontsize=9)
         ax.set_ylabel("horizontal error [m]")
         ax.grid(alpha=0.3)
         if j == 0:
@@ -46,7 +55,10 @@ def plot_outages(errors: dict[str, Errors], truth: Truth, outages, path: str | P
         if slip_key:
             axs = axes[1, j]
             m = (truth.t_gps_s >= t0 - margin_s) & (truth.t_gps_s <= o.end_gps_s + margin_s)
-            axs.plot(truth.t_gps_s[m] - t0, np.degrees(truth.extras[slip_key][m]), color="k", lw=1.0)
+            slip = np.degrees(truth.extras[slip_key][m])
+            # the slip angle is undefined at standstill (atan2 of ~0/0): not drawn below 0.5 m/s
+            slip[np.linalg.norm(truth.v_e[m], axis=1) < 0.5] = np.nan
+            axs.plot(truth.t_gps_s[m] - t0, slip, color="k", lw=1.0)
             axs.axvspan(0.0, o.end_gps_s - t0, color="0.9", zorder=0)
             axs.set_ylabel("rear side slip [deg]")
             axs.grid(alpha=0.3)
