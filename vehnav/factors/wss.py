@@ -31,6 +31,17 @@ from vehnav.models import wss as mwss
 _W_IE_E = frames.earth_rate_e()
 
 
+def _noise(cov):
+    """Diagonal variances (3,) or a full covariance (3, 3) -> a GTSAM noise model."""
+    return gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+
+
+def _state(values, pose_key, vel_key, scale_key, mount_key):
+    """(R_e_b, v_e, S, M_bv angles) of one WSS factor's variables."""
+    return (values.atPose3(pose_key).rotation().matrix(), values.atVector(vel_key), values.atDouble(scale_key),
+            values.atVector(mount_key))
+
+
 def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WSS, cov_V_WSS,
                lever_b=None, gyro_radps=None, form: str = "divided") -> gtsam.CustomFactor:
     """Eq (24) at one epoch. ``V_WSS`` (3,) [m/s] in v, ``cov_V_WSS`` (3,) or (3, 3);
@@ -38,7 +49,7 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
     or neither (the paper's IMU-point form)."""
     V_WSS = np.asarray(V_WSS, dtype=float).reshape(3)
     cov = np.asarray(cov_V_WSS, dtype=float)
-    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    noise = _noise(cov)
     if (lever_b is None) != (gyro_radps is None):
         raise ValueError("give both lever_b and gyro_radps, or neither")
     lever = None if lever_b is None else np.asarray(lever_b, dtype=float).reshape(3)
@@ -46,11 +57,7 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
     zeros33 = np.zeros((3, 3))
 
     def error(this, values, H):
-        T = values.atPose3(pose_key)
-        R = T.rotation().matrix()
-        v_e = values.atVector(vel_key)
-        S = values.atDouble(scale_key)
-        ang = values.atVector(mount_key)
+        R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
         w = None if gyro is None else mwss.omega_eb_b(gyro, R)
         z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form)
         if H is not None:
@@ -82,18 +89,14 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
     V_GY = np.asarray(V_GY, dtype=float).reshape(3)
     ang_gy = np.asarray(angles_bGY_rad, dtype=float).reshape(3)
     cov = np.asarray(cov_V_WSS, dtype=float)
-    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    noise = _noise(cov)
     lever = np.asarray(lever_b, dtype=float).reshape(3)
     gyro = np.asarray(gyro_radps, dtype=float).reshape(3)
     gam, L_r, v = float(gamma_radps), float(L_r_m), float(v_wss_mps)
     zeros33 = np.zeros((3, 3))
 
     def error(this, values, H):
-        T = values.atPose3(pose_key)
-        R = T.rotation().matrix()
-        v_e = values.atVector(vel_key)
-        S = values.atDouble(scale_key)
-        ang = values.atVector(mount_key)
+        R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
         V_v = mwss.gy_velocity_in_v(V_GY, ang, ang_gy)                       # eq (10)
         dVv = mwss.gy_velocity_in_v_jacobians(V_GY, ang, ang_gy)["angles_bv"] if H is not None else None
         if case == 2:
