@@ -39,6 +39,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from vehnav import frames
+from vehnav.models.processes import gauss_markov_discrete  # noqa: F401  (the shared discretization)
 from vehnav.models.gravity import gravity_gradient_e
 
 IDX = {"dr": slice(0, 3), "dv": slice(3, 6), "eps": slice(6, 9), "db": slice(9, 12), "dd": slice(12, 15)}
@@ -103,12 +104,6 @@ def gauss_markov_psd(sigma, tau_s):
     """Driving-noise PSD ``2 sigma^2 / tau`` of a first-order Gauss-Markov process with
     steady-state ``sigma`` (units^2 / s)."""
     return 2.0 * np.asarray(sigma, dtype=float) ** 2 / np.asarray(tau_s, dtype=float)
-
-
-def gauss_markov_discrete(sigma, tau_s, dt_s):
-    """Exact discrete first-order Gauss-Markov step: ``(phi, q)``, ``x+ = phi x + w``, ``var w = q``."""
-    phi = np.exp(-dt_s / np.asarray(tau_s, dtype=float))
-    return phi, np.asarray(sigma, dtype=float) ** 2 * (1.0 - phi * phi)
 
 
 def nav_process_noise_psd(acc_vrw_mps_sqrts, gyro_arw_rad_sqrts, acc_bias_sigma_mps2, acc_bias_tau_s,

@@ -24,20 +24,15 @@ import gtsam
 import numpy as np
 
 from vehnav.config import GlyrsSpec, ImuSpec
+from vehnav.models.processes import gauss_markov_discrete
 
 
 def gm_discrete(sigma, tau_s, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(phi, sigma_w)`` of the discrete first-order Gauss-Markov process, per axis."""
+    """``(phi, sigma_w)`` per axis, from the shared `vehnav.models.processes.gauss_markov_discrete`."""
     sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
     tau = np.broadcast_to(np.atleast_1d(np.asarray(tau_s, dtype=float)), sigma.shape)
-    if not dt_s > 0:
-        raise ValueError(f"dt must be > 0, got {dt_s}")
-    if np.any(~(tau > 0)) or np.any(~np.isfinite(tau)):
-        raise ValueError(f"Gauss-Markov time constants must be finite and > 0, got {tau}")
-    phi = np.exp(-dt_s / tau)
-    # 1 - phi^2 = -expm1(-2 dt / tau): accurate for dt << tau
-    sigma_w = sigma * np.sqrt(-np.expm1(-2.0 * dt_s / tau))
-    return phi, sigma_w
+    phi, var_w = gauss_markov_discrete(sigma, tau, dt_s)
+    return phi, np.sqrt(var_w)
 
 
 def gm_between_factor(key_i: int, key_j: int, phi, sigma_w, zero_value) -> gtsam.LinearContainerFactor:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vehnav.config import ImuSpec
+from vehnav.models.processes import gauss_markov_discrete
 from vehnav.sim.trajectory import Trajectory, angular_rate_ib_b, specific_force_b
 
 GAUSS_NODES = 4          # exact for polynomials to degree 7; ample over 10 ms of the smooth truth
@@ -57,8 +58,8 @@ def gauss_markov(rng: np.random.Generator, n: int, dim: int, dt_s: float, sigma,
     sum_j phi^-j e_j)``, with blocks short enough (10 tau) that ``phi^-j`` stays below e^10.
     """
     sigma = np.broadcast_to(np.asarray(sigma, float), (dim,))
-    phi = np.exp(-dt_s / tau_s)
-    q = np.sqrt(1.0 - phi * phi)
+    phi, var_w = gauss_markov_discrete(1.0, tau_s, dt_s)   # the estimators' discretization
+    q = np.sqrt(var_w)
     e = q * rng.standard_normal((n, dim))
     e[0] = e[0] / q            # b_0 ~ N(0, sigma^2)
     x = np.empty_like(e)
