@@ -121,7 +121,7 @@ def test_smoothed_output_is_at_least_as_good(run):
 
 
 def test_cli_writes_solution_and_track(run, tmp_path, capsys):
-    from vehnav.graph.cli import run_solve
+    from vehnav.solve import run as run_solve  # the dispatcher behind `vehnav solve`
 
     args = argparse.Namespace(drive=str(run["root"]), mode="incremental", strategy=1, out=str(tmp_path), quiet=True)
     assert run_solve(args) == 0

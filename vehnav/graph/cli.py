@@ -156,10 +156,6 @@ def run_solve(args) -> int:
     from vehnav.io.drive_dir import read_drive
     from vehnav.io.solution_csv import write_geojson_track, write_solution_csv
 
-    if args.mode == "incremental":
-        from vehnav.graph.online import run_solve as run_incremental_solve
-
-        return run_incremental_solve(args)
     if args.mode != "batch":
         from vehnav.cli import not_implemented
 
