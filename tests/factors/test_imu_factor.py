@@ -125,3 +125,30 @@ def test_chain_recompensation_replaces_factors_in_place(data60):
     e_before = g.error(vals2)
     chain.recompensate(g, vals2)
     assert g.size() == 10 and g.error(vals2) != e_before
+
+
+def test_preintegrate_many_equals_preintegrate_interval_by_interval(data60):
+    """The vectorized strapdown (all intervals at once) builds the same compensated
+    preintegrations as `ImuData.preintegrate`, interval by interval: same preintegrated
+    vector, covariance and gravity, about perturbed start states and nonzero biases;
+    also across intervals of different lengths (grouped by sample count)."""
+    rng = np.random.default_rng(11)
+    t_i = [T0 + k for k in range(12)] + [T0 + 12.0, T0 + 12.5]
+    t_j = [T0 + k + 1 for k in range(12)] + [T0 + 12.5, T0 + 14.0]
+    Ts, vs, bs = [], [], []
+    for ti in t_i:
+        T, v = _truth(ti)
+        Ts.append(T.retract(np.concatenate([rng.normal(0, 1e-3, 3), rng.normal(0, 0.5, 3)])))
+        vs.append(v + rng.normal(0, 0.05, 3))
+        bs.append(gtsam.imuBias.ConstantBias(rng.normal(0, 1e-2, 3), rng.normal(0, 1e-5, 3)))
+    many = data60.preintegrate_many(list(range(len(t_i))), t_i, t_j, Ts, vs, bs)
+    worst_xi, worst_cov = 0.0, 0.0
+    for k, iv in enumerate(many):
+        one = data60.preintegrate(k, t_i[k], t_j[k], Ts[k], vs[k], bs[k])
+        assert (iv.i0, iv.i1, iv.k) == (one.i0, one.i1, one.k)
+        assert np.allclose(iv.params.n_gravity, one.params.n_gravity, rtol=0, atol=1e-12)
+        worst_xi = max(worst_xi, float(np.max(np.abs(np.asarray(iv.pim.preintegrated())
+                                                     - np.asarray(one.pim.preintegrated())))))
+        worst_cov = max(worst_cov, float(np.max(np.abs(iv.pim.preintMeasCov() - one.pim.preintMeasCov()))))
+    print(f"\npreintegrate_many vs preintegrate: max |d xi| {worst_xi:.1e}, max |d cov| {worst_cov:.1e}")
+    assert worst_xi < 1e-12 and worst_cov < 1e-20

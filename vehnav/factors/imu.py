@@ -200,6 +200,42 @@ class ImuData:
             pim = set_preintegrated(pim, params, xi)
         return ImuInterval(k, float(t_i), float(t_j), i0, i1, pim, params, bias_hat)
 
+    def preintegrate_many(self, ks, t_i, t_j, T_e_b_i, v_e_i, bias_hat) -> list[ImuInterval]:
+        """`preintegrate` (compensated) of several intervals at once: the same intervals,
+        the strapdown of all of them vectorized (`strapdown_intervals`, grouped by sample
+        count), then GTSAM's preintegration and the patch per interval. Arguments are
+        sequences of `preintegrate`'s."""
+        ranges = [_sample_range(self.t, a, b) for a, b in zip(t_i, t_j)]
+        R = np.array([T.rotation().matrix() for T in T_e_b_i])
+        r = np.array([np.asarray(T.translation(), dtype=float) for T in T_e_b_i])
+        v = np.array([np.asarray(x, dtype=float) for x in v_e_i])
+        bg = np.array([b.gyroscope() for b in bias_hat])
+        ba = np.array([b.accelerometer() for b in bias_hat])
+        n_s = np.array([i1 - i0 for i0, i1 in ranges])
+        R_j, v_j, r_j = np.empty_like(R), np.empty_like(v), np.empty_like(r)
+        for n in np.unique(n_s):
+            g = np.flatnonzero(n_s == n)
+            idx = np.array([ranges[m][0] for m in g])[:, None] + np.arange(n + 1)   # (G, n+1) samples
+            h = self.h[idx]
+            dth = (self.gyro[idx] - bg[g, None, :]) * h[..., None]
+            dv = (self.acc[idx] - ba[g, None, :]) * h[..., None]
+            R_j[g], v_j[g], r_j[g] = strapdown_intervals(dth, dv, h, R[g], v[g], r[g])
+        g_mid = frames.normal_gravity_e(0.5 * (r + r_j))
+        out = []
+        for m, k in enumerate(ks):
+            i0, i1 = ranges[m]
+            params = make_params(self.spec, g_mid[m], coriolis=False)
+            pim = gtsam.PreintegratedImuMeasurements(params, bias_hat[m])
+            for s in range(i0 + 1, i1 + 1):
+                pim.integrateMeasurement(self.acc[s], self.gyro[s], self.h[s])
+            x_i = gtsam.NavState(gtsam.Rot3(R[m]), r[m], v[m])
+            x_j = gtsam.NavState(gtsam.Rot3(R_j[m]), r_j[m], v_j[m])
+            xi = (np.asarray(pim.preintegrated()) + x_i.localCoordinates(x_j)
+                  - x_i.localCoordinates(pim.predict(x_i, bias_hat[m])))
+            out.append(ImuInterval(int(k), float(t_i[m]), float(t_j[m]), i0, i1,
+                                   set_preintegrated(pim, params, xi), params, bias_hat[m]))
+        return out
+
 
 def imu_factor(X_i: int, V_i: int, X_j: int, V_j: int, B_i: int, interval: ImuInterval) -> gtsam.ImuFactor:
     """GTSAM's native ImuFactor on the (compensated) preintegration."""
@@ -269,3 +305,80 @@ class ImuChain:
             out_T.append(T)
             out_v.append(v)
         return out_T, out_v
+
+
+# --- all intervals at once: the strapdown of `strapdown_interval`, vectorized ---------------
+def _rot_coeffs(phi: np.ndarray):
+    """exp / J / K series coefficients of rotation vectors ``phi`` (..., 3), Taylor-safe
+    (the same expressions as `vehnav.ekf.mechanization`'s)."""
+    th2 = np.einsum("...i,...i->...", phi, phi)
+    th = np.sqrt(th2)
+    small = th < 1e-4
+    ths = np.where(small, 1.0, th)
+    s, c = np.sin(ths), np.cos(ths)
+    a1 = np.where(small, 1.0 - th2 / 6.0, s / ths)
+    a2 = np.where(small, 0.5 - th2 / 24.0, (1.0 - c) / ths**2)
+    a3 = np.where(small, 1.0 / 6.0 - th2 / 120.0, (ths - s) / ths**3)
+    a4 = np.where(small, 1.0 / 24.0 - th2 / 720.0, (0.5 * ths**2 - 1.0 + c) / ths**4)
+    return a1, a2, a3, a4
+
+
+def strapdown_intervals(dtheta_b, dv_b, h_s, R_e_b, v_e, r_e, samples_per_step: int = 25):
+    """`strapdown_interval` for G intervals of equal sample count at once.
+
+    ``dtheta_b``, ``dv_b`` (G, n+1, 3) bias-corrected increments (row 0: the history
+    sample at the interval's start), ``h_s`` (G, n+1); start states ``R_e_b`` (G, 3, 3),
+    ``v_e``, ``r_e`` (G, 3). Same major steps of ``samples_per_step`` samples and the same
+    equations as `vehnav.ekf.mechanization.strapdown_step` (coning, sculling, scrolling,
+    e-frame rotation over the step, gravity at the predicted mid-step position, Coriolis
+    on the step's mean velocity, first-order re-orthonormalization); the Python loops run
+    over the samples of one step and the steps of one interval, the intervals are array
+    rows. Returns ``(R_e_b, v_e, r_e)`` at the intervals' ends.
+    """
+    dth = np.asarray(dtheta_b, float)
+    dv = np.asarray(dv_b, float)
+    h = np.asarray(h_s, float)
+    G, n1, _ = dth.shape
+    n = n1 - 1
+    th_prev, v_prev = dth[:, :-1], dv[:, :-1]
+    th, vv, hh = dth[:, 1:], dv[:, 1:], h[:, 1:]
+    # per-sample body-frame terms (body_increments), all samples at once
+    phi = th + np.cross(th_prev, th) / 12.0
+    a1, a2, a3, a4 = _rot_coeffs(phi)
+    cp = np.cross(phi, vv)
+    ccp = np.cross(phi, cp)
+    P = frames.skew(phi)
+    Rj = np.eye(3) + a1[..., None, None] * P + a2[..., None, None] * (P @ P)
+    dv_j = vv + a2[..., None] * cp + a3[..., None] * ccp + (np.cross(th_prev, vv) + np.cross(v_prev, th)) / 12.0
+    ds_j = hh[..., None] * (0.5 * vv + a3[..., None] * cp + a4[..., None] * ccp - (vv - v_prev) / 12.0)
+    R0 = np.array(R_e_b, float)
+    v0 = np.array(v_e, float)
+    r0 = np.array(r_e, float)
+    W = frames.OMEGA_IE_RADPS
+    w_e = frames.earth_rate_e()
+    S_w = frames.skew(w_e)
+    eye = np.eye(3)
+    for a in range(0, n, samples_per_step):
+        b = min(a + samples_per_step, n)
+        C = np.broadcast_to(eye, (G, 3, 3)).copy()
+        V = np.zeros((G, 3))
+        S = np.zeros((G, 3))
+        for j in range(a, b):
+            S = S + V * hh[:, j, None] + np.einsum("gij,gj->gi", C, ds_j[:, j])
+            V = V + np.einsum("gij,gj->gi", C, dv_j[:, j])
+            C = C @ Rj[:, j]
+        T = np.sum(hh[:, a:b], axis=1)
+        uV = np.einsum("gij,gj->gi", R0, V)
+        uS = np.einsum("gij,gj->gi", R0, S)
+        dV_e = uV - np.einsum("ij,gj->gi", S_w, np.einsum("gij,gj->gi", R0, T[:, None] * V - S))
+        dS_e = uS - np.einsum("ij,gj->gi", S_w, uV) * (T * T / 6.0)[:, None]
+        g_e = frames.normal_gravity_e(r0 + 0.5 * T[:, None] * v0)
+        half_gT2 = 0.5 * (T * T)[:, None] * g_e
+        dr_pred = v0 * T[:, None] + dS_e + half_gT2
+        v1 = v0 + dV_e + g_e * T[:, None] - 2.0 * np.cross(w_e, dr_pred)
+        dr = v0 * T[:, None] + dS_e + half_gT2 - 2.0 * np.cross(w_e, (T * T)[:, None] * (v0 / 3.0 + v1 / 6.0))
+        v1 = v0 + dV_e + g_e * T[:, None] - 2.0 * np.cross(w_e, dr)
+        R1 = frames.R3(W * T) @ R0 @ C
+        R0 = R1 @ (1.5 * eye - 0.5 * (np.swapaxes(R1, -1, -2) @ R1))
+        v0, r0 = v1, r0 + dr
+    return R0, v0, r0

@@ -89,6 +89,11 @@ def _hessian_diagonal(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int,
     return out
 
 
+def _linear_error(linear: gtsam.GaussianFactorGraph, values: gtsam.Values) -> float:
+    """F at the linearization point: the linear graph's error at delta = 0."""
+    return float(linear.error(values.zeroVectors()))
+
+
 def _keys_dims(values: gtsam.Values) -> list[tuple[int, int]]:
     zero = values.zeroVectors()
     return [(k, zero.at(k).size) for k in values.keys()]
@@ -104,21 +109,25 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
     kd = _keys_dims(values)
     lam, nu = p.lambda_initial, 2.0
-    err = graph.error(values)
+    # F from the linearization: for Gaussian noise models the linear graph's error at
+    # delta = 0 is F(x) (0.5 |whitened residual|^2). The first trial point of each
+    # iteration is linearized rather than only evaluated, so an accepted step (the usual
+    # case) brings its own linearization for the next iteration: one evaluation of the
+    # Python factors per iteration instead of two. Further trials of an iteration (lambda
+    # raised after a rejection) evaluate the error only.
+    linear = graph.linearize(values)
+    n_lin = 1
+    err = _linear_error(linear, values)
     err0 = err
     history = [err]
-    n_lin = 0
     reason, converged = "max_iterations", False
     it = 0
-    linear = None
     while it < p.max_iterations:
         it += 1
-        linear = graph.linearize(values)
-        n_lin += 1
         diag = _hessian_diagonal(linear, kd) if p.diagonal_damping else None
-        l0 = linear.error(values.zeroVectors())  # = err for Gaussian models
+        l0 = err
         accepted = False
-        for _ in range(p.max_inner):
+        for trial in range(p.max_inner):
             damped = linear.clone()
             damped.push_back(_damping_graph(kd, lam, diag))
             try:
@@ -129,7 +138,13 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 continue
             model_decrease = l0 - linear.error(delta)
             new_values = values.retract(delta)
-            new_err = graph.error(new_values)
+            if trial == 0:
+                new_linear = graph.linearize(new_values)
+                n_lin += 1
+                new_err = _linear_error(new_linear, new_values)
+            else:
+                new_linear = None
+                new_err = graph.error(new_values)
             rho = (err - new_err) / model_decrease if model_decrease > 0 else -1.0
             if p.verbose:
                 print(f"  it {it:3d} lambda {lam:9.2e} F {err:.6e} -> {new_err:.6e} rho {rho:+.3f}")
@@ -139,7 +154,10 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 decrease = err - new_err
-                values, err = new_values, new_err
+                if new_linear is None:
+                    new_linear = graph.linearize(new_values)
+                    n_lin += 1
+                values, err, linear = new_values, new_err, new_linear
                 history.append(err)
                 break
             lam *= nu
@@ -158,8 +176,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         if step <= p.step_tol:
             reason, converged = "step tolerance", True
             break
-    final_linear = graph.linearize(values)
-    n_lin += 1
+    final_linear = linear          # linearized at the returned values
     return LMResult(values=values, error=err, initial_error=err0, iterations=it, converged=converged,
                     reason=reason, history=history, linearizations=n_lin,
                     time_s=time.perf_counter() - t_start, linear=final_linear)

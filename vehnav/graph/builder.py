@@ -122,6 +122,7 @@ class GraphBuilder:
         self._n_taken = 0
         self._new_values = gtsam.Values()
         self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
+        self._pending_intervals: dict[int, fimu.ImuInterval] = {}   # add_nodes' precomputed IMU intervals
         if self.opt.strategy not in (1, 2, 3, 4):
             raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
 
@@ -155,9 +156,11 @@ class GraphBuilder:
             self._first_node_priors(T_e_b, v_e)
         else:
             dt = self.t_nodes[k] - self.t_nodes[k - 1]
-            iv = self.imu.preintegrate(k - 1, self.t_nodes[k - 1], self.t_nodes[k],
-                                       self.initial.atPose3(K.X(k - 1)), self.initial.atVector(K.V(k - 1)),
-                                       self.initial.atConstantBias(K.B(k - 1)))
+            iv = self._pending_intervals.pop(k - 1, None)
+            if iv is None:
+                iv = self.imu.preintegrate(k - 1, self.t_nodes[k - 1], self.t_nodes[k],
+                                           self.initial.atPose3(K.X(k - 1)), self.initial.atVector(K.V(k - 1)),
+                                           self.initial.atConstantBias(K.B(k - 1)))
             self.imu_intervals.append(iv)
             self.imu_factor_index.append(self._add(fimu.imu_factor(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k),
                                                                    K.B(k - 1), iv)))
@@ -171,6 +174,22 @@ class GraphBuilder:
         if self.vehicle_factors is not None:
             self.vehicle_factors.add(k, self.initial)
         return k
+
+    def add_nodes(self, t_gps_s, T_e_b, v_e, dd_epochs) -> None:
+        """`add_node` for a whole sequence (batch): the same graph, with the IMU
+        intervals between the given estimates preintegrated at once
+        (`vehnav.factors.imu.ImuData.preintegrate_many`). Biases start at zero."""
+        t = [float(x) for x in t_gps_s]
+        n0 = len(self.t_nodes)
+        if len(t) > 1:
+            ks = list(range(n0, n0 + len(t) - 1))
+            zero = gtsam.imuBias.ConstantBias()
+            ivs = self.imu.preintegrate_many(ks, t[:-1], t[1:], list(T_e_b[:-1]), list(v_e[:-1]),
+                                             [zero] * len(ks))
+            self._pending_intervals.update({iv.k: iv for iv in ivs})
+        for k in range(len(t)):
+            self.add_node(t[k], T_e_b[k], v_e[k], dd_epochs[k])
+        self._pending_intervals.clear()
 
     def _first_node_priors(self, T_e_b, v_e) -> None:
         o = self.opt
@@ -225,9 +244,12 @@ class GraphBuilder:
         strategies 3/4) about ``values`` (after a solve), in place."""
         if self.vehicle_factors is not None:
             self.vehicle_factors.refresh_wss(values)
-        for n, idx in enumerate(self.imu_factor_index):
-            k = n
-            iv = self.imu.preintegrate(k, self.t_nodes[k], self.t_nodes[k + 1], values.atPose3(K.X(k)),
-                                       values.atVector(K.V(k)), values.atConstantBias(K.B(k)))
-            self.imu_intervals[n] = iv
+        ks = list(range(len(self.imu_factor_index)))
+        if not ks:
+            return
+        ivs = self.imu.preintegrate_many(ks, self.t_nodes[:-1], self.t_nodes[1:],
+                                         [values.atPose3(K.X(k)) for k in ks], [values.atVector(K.V(k)) for k in ks],
+                                         [values.atConstantBias(K.B(k)) for k in ks])
+        for k, (idx, iv) in enumerate(zip(self.imu_factor_index, ivs)):
+            self.imu_intervals[k] = iv
             self.graph.replace(idx, fimu.imu_factor(K.X(k), K.V(k), K.X(k + 1), K.V(k + 1), K.B(k), iv))

@@ -96,11 +96,9 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     lever = np.asarray(cfg.gnss.antenna_lever_b_m, float)
     Ts, vs = initial_states(t_nodes, fix_t, fix_r, imu, lever)
     b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy))
-    n_gnss = 0
-    for k, t in enumerate(t_nodes):
-        ep = by_t.get(round(float(t), 3))
-        n_gnss += ep is not None
-        b.add_node(float(t), Ts[k], vs[k], ep)
+    eps = [by_t.get(round(float(t), 3)) for t in t_nodes]
+    n_gnss = sum(ep is not None for ep in eps)
+    b.add_nodes(t_nodes, Ts, vs, eps)
     t_build = time.perf_counter() - t_start
     if not quiet:
         print(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
