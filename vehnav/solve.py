@@ -1,7 +1,8 @@
 """``vehnav solve``: one argument set for every estimator; each mode's module runs it.
 
 Modes: ``rtk`` (GNSS only, `vehnav.gnss.rtk`), ``ekf`` (the paper's filter, `vehnav.ekf.cli`),
-``incremental`` (iSAM2) and ``batch`` (`vehnav.graph.cli`).
+``incremental`` (iSAM2) and ``batch`` (`vehnav.graph.cli`; with ``--rover --base --nav`` and no
+drive: the GNSS-only batch graph, `vehnav.graph.batch_gnss`).
 """
 
 from __future__ import annotations
@@ -46,8 +47,10 @@ def run(args: argparse.Namespace) -> int:
     module = import_optional(module_name)
     if module is None or not hasattr(module, "run_solve"):
         return not_implemented(f"vehnav solve --mode {args.mode}", issue)
-    if args.drive is None and args.mode != "rtk":
-        raise SystemExit(f"vehnav solve --mode {args.mode}: a drive directory is required")
+    gnss_files = args.mode == "batch" and getattr(args, "rover", None) is not None
+    if args.drive is None and args.mode != "rtk" and not gnss_files:
+        raise SystemExit(f"vehnav solve --mode {args.mode}: a drive directory is required"
+                         + (" (or --rover/--base/--nav: GNSS-only batch)" if args.mode == "batch" else ""))
     return int(module.run_solve(args) or 0)
 
 

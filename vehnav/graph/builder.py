@@ -111,7 +111,8 @@ class GraphBuilder:
         self.opt = options or BuildOptions()
         self.imu = imu_data
         self.base_e = np.asarray(base_e, dtype=float).reshape(3)
-        self.lever_ant_b = np.asarray(cfg.gnss.antenna_lever_b_m if cfg.gnss else (0.0, 0.0, 0.0), dtype=float)
+        has_gnss_cfg = cfg is not None and cfg.gnss is not None
+        self.lever_ant_b = np.asarray(cfg.gnss.antenna_lever_b_m if has_gnss_cfg else (0.0, 0.0, 0.0), dtype=float)
         self.graph = gtsam.NonlinearFactorGraph()
         self.initial = gtsam.Values()
         self.t_nodes: list[float] = []
@@ -170,7 +171,7 @@ class GraphBuilder:
         if dd_epoch is not None:
             if abs(dd_epoch.t_gps_s - t_gps_s) > self.opt.epoch_match_tol_s:
                 raise ValueError(f"DD epoch at {dd_epoch.t_gps_s} given for node at {t_gps_s}")
-            self._add_gnss(k, dd_epoch)
+            self.add_gnss(k, dd_epoch)
         if self.vehicle_factors is not None:
             self.vehicle_factors.add(k, self.initial)
         return k
@@ -203,7 +204,29 @@ class GraphBuilder:
             if not self.initial.exists(key):
                 self._insert(key, init.atDouble(key) if key == K.S else init.atVector(key))
 
-    def _add_gnss(self, k: int, ep) -> None:
+    def add_position_node(self, t_gps_s: float, r_e, dd_epoch=None) -> int:
+        """GNSS-only node (no IMU: ``imu_data`` may be None, ``cfg`` too): the antenna
+        position ``X(k)`` as a `Pose3` whose rotation is held at identity by a prior (with
+        no lever arm the DD factors do not see it) and whose translation the prior leaves
+        free (sigma 1e8 m: information 1e-16 / m^2). One node per epoch is the kinematic
+        (per-epoch) position; a static drive adds one node and every epoch to it
+        (`add_gnss`)."""
+        k = len(self.t_nodes)
+        if k and not t_gps_s > self.t_nodes[-1]:
+            raise ValueError("nodes must be added in time order")
+        self.t_nodes.append(float(t_gps_s))
+        T = gtsam.Pose3(gtsam.Rot3(), np.asarray(r_e, dtype=float))
+        self._insert(K.X(k), T)
+        self._add(gtsam.PriorFactorPose3(K.X(k), T, gtsam.noiseModel.Diagonal.Sigmas(
+            np.array([1e-6, 1e-6, 1e-6, 1e8, 1e8, 1e8]))))
+        if dd_epoch is not None:
+            self.add_gnss(k, dd_epoch)
+        return k
+
+    def add_gnss(self, k: int, ep) -> None:
+        """The DD factor(s) of epoch ``ep`` on node ``k``'s pose (with new SD ambiguities
+        and pins as needed). `add_node` calls it; a static GNSS-only graph calls it for
+        every epoch on one node."""
         self.epoch_of_node[k] = ep
         keys_of = {}
         for freq in self.opt.freqs:

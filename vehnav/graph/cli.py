@@ -158,6 +158,10 @@ def run_solve(args) -> int:
         from vehnav.cli import not_implemented
 
         return not_implemented(f"vehnav solve --mode {args.mode}", 7)
+    if args.drive is None and getattr(args, "rover", None) is not None:
+        from vehnav.graph.batch_gnss import run_files
+
+        return run_files(args)              # GNSS-only: the RTK solver's files, the batch graph
     drive = read_drive(args.drive, with_truth=False)
     try:
         sol, info = solve_drive(drive, args.strategy, quiet=args.quiet)

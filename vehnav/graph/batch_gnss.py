@@ -1,0 +1,176 @@
+"""GNSS-only batch graph: the vehicle drive's DD factors, ambiguities and LAMBDA on
+position nodes only (no IMU), for a static receiver pair or per-epoch positions.
+
+``vehnav solve --mode batch --rover R --base B --nav N [--rtk-mode static|kinematic|both]``
+(the RTK solver's arguments, `vehnav.gnss.rtk.add_arguments`). The same pipeline as the
+RTK solver up to the DD epochs (RINEX, cycle slips -> arcs, SPP, `vehnav.gnss.dd.form_dd`
+with its whole-millisecond epoch-stamp repair), then the batch graph's machinery:
+
+* `vehnav.graph.builder.GraphBuilder.add_position_node` / `add_gnss`: the bundled
+  per-epoch DD phase + code factor with full DD covariance
+  (`vehnav.factors.gnss_dd.dd_epoch_factor`), SD ambiguities per arc and frequency, one
+  pin per connected set of arcs -- exactly what a vehicle drive gets;
+* static: one node, every epoch on it; kinematic: one independent node per epoch (the
+  ambiguities tie the epochs together, as in the RTK solver's kinematic mode, which
+  carries them forward; here all epochs are solved jointly, a smoother);
+* `vehnav.graph.batch.optimize` (float), `vehnav.graph.ambiguity.fix_and_resolve`
+  (LAMBDA on the joint marginal covariance, ratio test, partial fixing, re-solve).
+
+Troposphere: the RTK solver models a Saastamoinen delay (`vehnav.gnss.rtk.tropo_saastamoinen_m`,
+at the base and at the rover's approximate position); the same delays are applied here to
+the DD observations (``DD_obs - D (T_rover - T_base)``, phase and code), so the two
+estimators share one measurement model; ``tropo=False`` for simulated data without it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vehnav.frames import ecef_to_llh
+from vehnav.gnss import rtk
+from vehnav.gnss.dd import form_dd, rover_positions_spp
+from vehnav.gnss.ephemeris import load_nav
+from vehnav.gnss.slips import detect_slips
+from vehnav.graph import batch
+from vehnav.graph import keys as K
+from vehnav.graph.ambiguity import fix_and_resolve
+from vehnav.graph.builder import BuildOptions, GraphBuilder
+from vehnav.io.rinex import read_obs
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class GnssBatchResult:
+    mode: str                        # "static" or "kinematic"
+    t_gps_s: np.ndarray              # node times (static: the first epoch)
+    r_e: np.ndarray                  # (n_nodes, 3) antenna ECEF [m], fixed if any integer was fixed
+    r_float_e: np.ndarray            # (n_nodes, 3) float solution
+    sigma_e_m: np.ndarray            # (n_nodes, 3) marginal sigmas of x, y, z (final solution)
+    status: str                      # "fixed", "partial", "float"
+    ratio: float
+    n_amb: int
+    n_fixed: int
+    n_sats: np.ndarray               # (n_nodes,) satellites per node's epoch (static: max)
+    lm_iterations: int
+    error: float
+
+
+def tropo_corrected(ep, r_rover_approx_e, r_base_e, freqs):
+    """A copy of DD epoch ``ep`` with the RTK solver's troposphere removed from its DD
+    phases and codes [m]: ``DD - D (T_rover - T_base)``."""
+    t_r = rtk.tropo_saastamoinen_m(r_rover_approx_e, ep.elev_rover_rad)
+    t_b = rtk.tropo_saastamoinen_m(r_base_e, ep.elev_base_rad)
+    d = ep.D @ (t_r - t_b)
+    return replace(ep, dd_phase_m={f: np.asarray(v) - d if f in freqs else v for f, v in ep.dd_phase_m.items()},
+                   dd_code_m={f: np.asarray(v) - d if f in freqs else v for f, v in ep.dd_code_m.items()})
+
+
+def load_series(rover_path, base_path, nav_path, r_base_e=None, config: rtk.RtkConfig = rtk.RtkConfig()):
+    """The RTK solver's DD epochs of a file pair (`vehnav.gnss.rtk.solve_files`' steps:
+    slips -> arcs, SPP, `form_dd` with the ms-jump repair). Returns ``(series, r_base_e,
+    r_spp_e per epoch)``."""
+    rover, base, eph = read_obs(rover_path), read_obs(base_path), load_nav(nav_path)
+    if r_base_e is None:
+        if base.approx_r_e is None:
+            raise ValueError(f"{base_path}: no APPROX POSITION XYZ: give the base position")
+        r_base_e = base.approx_r_e
+    r_base_e = np.asarray(r_base_e, float)
+    sr, sb = detect_slips(rover), detect_slips(base)
+    r_spp = rover_positions_spp(rover, eph)
+    series = form_dd(rover, base, eph, r_base_e, r_rover_e=r_spp, config=config.dd,
+                     arcs_rover=sr.arc, arcs_base=sb.arc)
+    idx = np.searchsorted(rover.t_gps_s, [e.t_gps_s for e in series.epochs])
+    return series, r_base_e, r_spp[idx]
+
+
+def solve_series(series, r_base_e, r0_e, mode: str = "static", config: rtk.RtkConfig = rtk.RtkConfig(),
+                 params: batch.LMParams | None = None) -> GnssBatchResult:
+    """GNSS-only batch solution of a `vehnav.gnss.dd.DDSeries` (module docstring).
+
+    ``r0_e``: (n_epochs, 3) approximate rover positions (SPP): initial values, and the
+    troposphere's rover point as in the RTK solver (static: their median, per epoch
+    otherwise)."""
+    if mode not in ("static", "kinematic"):
+        raise ValueError(f"mode must be static or kinematic, got {mode!r}")
+    r_base_e = np.asarray(r_base_e, float)
+    r0 = np.asarray(r0_e, float).reshape(len(series.epochs), 3)
+    r0_static = np.nanmedian(r0, axis=0)
+    freqs = tuple(config.dd.freqs)
+    epochs = []
+    for k, ep in enumerate(series.epochs):
+        r_trop = r0_static if mode == "static" else r0[k]
+        epochs.append(tropo_corrected(ep, r_trop, r_base_e, freqs) if config.tropo else ep)
+    b = GraphBuilder(None, None, r_base_e, BuildOptions(strategy=1, freqs=freqs, use_code=True))
+    if mode == "static":
+        b.add_position_node(epochs[0].t_gps_s, r0_static)
+        for ep in epochs:
+            b.add_gnss(0, ep)
+        n_sats = np.array([max(int(ep.all_sats.size) for ep in epochs)])
+    else:
+        for k, ep in enumerate(epochs):
+            b.add_position_node(ep.t_gps_s, r0[k], ep)
+        n_sats = np.array([int(ep.all_sats.size) for ep in epochs])
+    p = params or batch.LMParams(max_iterations=100, relative_error_tol=1e-12)
+    res = batch.optimize(b.graph, b.initial, p)
+    n_nodes = len(b.t_nodes)
+    r_float = np.array([res.values.atPose3(K.X(k)).translation() for k in range(n_nodes)])
+    res2, fix = fix_and_resolve(b, res, ratio_threshold=config.ratio_threshold, params=p)
+    fr = None if fix is None else fix.result
+    status = "float" if fr is None or not fr.fixed else ("partial" if fr.partial else "fixed")
+    m = batch.marginals(res2)
+    r = np.array([res2.values.atPose3(K.X(k)).translation() for k in range(n_nodes)])
+    sig = np.array([m.sigma(K.X(k))[3:] for k in range(n_nodes)])   # body = e axes (identity rotation)
+    return GnssBatchResult(mode, np.asarray(b.t_nodes), r, r_float, sig, status,
+                           float(fr.ratio) if fr is not None else float("nan"),
+                           0 if fix is None else len(fix.keys), 0 if fr is None else int(fr.n_fixed),
+                           n_sats, res.iterations + (res2.iterations if res2 is not res else 0), res2.error)
+
+
+def _write(path, res: GnssBatchResult) -> None:
+    sols = [rtk.EpochSolution(float(t), r, rf, res.status, res.ratio, int(n), res.n_fixed)
+            for t, r, rf, n in zip(res.t_gps_s, res.r_e, res.r_float_e, res.n_sats)]
+    rtk.write_csv(path, sols)
+
+
+def run_files(args) -> int:
+    """``vehnav solve --mode batch --rover --base --nav``: GNSS-only batch, printed like
+    the RTK solver; writes ``<out>/batch-gnss-<mode>.csv`` (the RTK CSV's columns)."""
+    import sys
+    from pathlib import Path
+
+    missing = [n for n in ("rover", "base", "nav") if not getattr(args, n, None)]
+    if missing:
+        print(f"batch (GNSS-only): missing --{', --'.join(missing)}", file=sys.stderr)
+        return 2
+    freqs = ("L1",) if getattr(args, "freqs", "L1L2") == "L1" else ("L1", "L2")
+    cfg = rtk.RtkConfig(dd=dataclasses.replace(rtk.RtkConfig().dd, freqs=freqs,
+                                               mask_rad=np.radians(getattr(args, "mask_deg", 15.0))),
+                        ratio_threshold=getattr(args, "ratio", 3.0), tropo=not getattr(args, "no_tropo", False))
+    try:
+        series, r_base, r0 = load_series(args.rover, args.base, args.nav, getattr(args, "base_pos", None), cfg)
+    except (ValueError, OSError) as exc:
+        print(f"batch (GNSS-only): {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    modes = {"both": ("static", "kinematic")}.get(getattr(args, "rtk_mode", "both"), (getattr(args, "rtk_mode", "static"),))
+    out = Path(args.out) if getattr(args, "out", None) else Path("out")
+    if out.suffix:
+        out = out.parent
+    out.mkdir(parents=True, exist_ok=True)
+    for mode in modes:
+        res = solve_series(series, r_base, r0, mode, cfg)
+        path = out / f"batch-gnss-{mode}.csv"
+        _write(path, res)
+        print(f"batch GNSS-only {mode}: {len(res.t_gps_s)} node(s), {len(series.epochs)} epochs, {res.status} "
+              f"ratio {res.ratio:.2f}, {res.n_fixed}/{res.n_amb} ambiguities, LM {res.lm_iterations} iterations")
+        if mode == "static":
+            r = res.r_e[0]
+            llh = ecef_to_llh(r)
+            print(f"  rover ECEF [m] {r[0]:.4f} {r[1]:.4f} {r[2]:.4f}  lat {np.degrees(llh[0]):.9f} "
+                  f"lon {np.degrees(llh[1]):.9f} h {llh[2]:.4f}; baseline {np.linalg.norm(r - r_base):.4f} m")
+        print(f"  solution CSV: {path}")
+    return 0
