@@ -204,7 +204,11 @@ class ImuData:
         """`preintegrate` (compensated) of several intervals at once: the same intervals,
         the strapdown of all of them vectorized (`strapdown_intervals`, grouped by sample
         count), then GTSAM's preintegration and the patch per interval. Arguments are
-        sequences of `preintegrate`'s."""
+        sequences of `preintegrate`'s. A subclass that overrides `preintegrate` gets its
+        own method, interval by interval."""
+        if type(self).preintegrate is not ImuData.preintegrate:
+            return [self.preintegrate(int(k), float(a), float(b), T, v, bh)
+                    for k, a, b, T, v, bh in zip(ks, t_i, t_j, T_e_b_i, v_e_i, bias_hat)]
         ranges = [_sample_range(self.t, a, b) for a, b in zip(t_i, t_j)]
         R = np.array([T.rotation().matrix() for T in T_e_b_i])
         r = np.array([np.asarray(T.translation(), dtype=float) for T in T_e_b_i])
@@ -278,7 +282,13 @@ class ImuChain:
         return imu_factor(K.X(k), K.V(k), K.X(k + 1), K.V(k + 1), K.B(k), iv)
 
     def factors(self, values: gtsam.Values) -> list[gtsam.ImuFactor]:
-        self.intervals = [self.interval(k, values) for k in range(self.t_nodes.size - 1)]
+        K = self.keys
+        ks = list(range(self.t_nodes.size - 1))
+        zero = gtsam.imuBias.ConstantBias()
+        self.intervals = self.data.preintegrate_many(
+            ks, self.t_nodes[:-1], self.t_nodes[1:], [values.atPose3(K.X(k)) for k in ks],
+            [values.atVector(K.V(k)) for k in ks],
+            [values.atConstantBias(K.B(k)) if values.exists(K.B(k)) else zero for k in ks])
         return [self.factor(iv) for iv in self.intervals]
 
     def add_to(self, graph: gtsam.NonlinearFactorGraph, values: gtsam.Values) -> None:

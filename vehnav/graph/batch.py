@@ -16,8 +16,19 @@ Gauss-Newton Hessian's diagonal with ``diagonal_damping``); accept ``x' = retrac
 when the gain ratio ``rho = (F(x) - F(x')) / (L(0) - L(d)) > 0`` and set
 ``lambda *= max(1/3, 1 - (2 rho - 1)^3)``, ``nu = 2``; otherwise ``lambda *= nu``,
 ``nu *= 2``. ``F`` is GTSAM's error (half the sum of squared whitened residuals), ``L``
-the linear model's. Stops when the relative or absolute decrease of ``F`` falls below
-the tolerances, when the step is negligible, or at ``max_iterations``.
+the linear model's.
+
+Convergence (measured on the simulated paper drive's first 560 s, strategy 4): with the
+vehicle factors LM converges only linearly, ``rho ~ 1.9`` at every step and ``lambda -> 0``
+(44 iterations, F approaching its minimum by a constant factor 0.78 per step; the
+factors' Jacobians agree with central differences to 1e-9). That is the large-residual
+case (Madsen, Nielsen & Tingleff sec. 3.4): ``J^T J`` over-estimates the curvature along a
+direction where the residuals' second derivatives cancel most of it. Tried and not kept:
+a line search to ``alpha = 1 / (2 - rho)`` along accepted steps (the minimum of the
+quadratic through ``F(0)``, the model's slope and ``F(1)``) cut the iterations from 44 to
+28 but not the time (the steps alternate between two modes; the extra error evaluations
+cost what the iterations saved). The relative-decrease test therefore stops short of the
+minimum along that direction; tighter tolerances cost iterations at this rate.
 
 Marginal covariances come from the Bayes tree of the final linearization
 (`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
