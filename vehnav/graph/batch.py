@@ -16,7 +16,8 @@ Gauss-Newton Hessian's diagonal with ``diagonal_damping``); accept ``x' = retrac
 when the gain ratio ``rho = (F(x) - F(x')) / (L(0) - L(d)) > 0`` and set
 ``lambda *= max(1/3, 1 - (2 rho - 1)^3)``, ``nu = 2``; otherwise ``lambda *= nu``,
 ``nu *= 2``. ``F`` is GTSAM's error (half the sum of squared whitened residuals), ``L``
-the linear model's.
+the linear model's. Stops when the relative or absolute decrease of ``F`` falls below
+the tolerances, when the step is negligible, or at ``max_iterations``.
 
 Convergence (measured on the simulated paper drive's first 560 s, strategy 4): with the
 vehicle factors LM converges only linearly, ``rho ~ 1.9`` at every step and ``lambda -> 0``
