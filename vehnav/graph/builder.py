@@ -2,7 +2,10 @@
 
 Shared by batch (`vehnav.graph.batch`) and incremental mode: `GraphBuilder` adds one node
 at a time (`add_node`), so an incremental solver can take the new factors of each epoch
-(``GraphBuilder.new_factors()`` since the last call) and the batch solver the whole graph.
+(``GraphBuilder.new_factors()`` since the last call) and the batch solver the whole graph
+(`GraphBuilder.add_nodes`: the same nodes, their IMU intervals preintegrated at once).
+GNSS-only graphs (`vehnav.graph.batch_gnss`) use `add_position_node` and `add_gnss`: the
+same DD factors and ambiguities on position nodes, no IMU.
 
 Per node ``k`` at ``t_k`` (an IMU stamp; nodes at the estimator's node rate, aligned to
 GNSS epochs):
