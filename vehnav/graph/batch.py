@@ -24,7 +24,10 @@ vehicle factors LM converges only linearly, ``rho ~ 1.9`` at every step and ``la
 (44 iterations, F approaching its minimum by a constant factor 0.78 per step; the
 factors' Jacobians agree with central differences to 1e-9). That is the large-residual
 case (Madsen, Nielsen & Tingleff sec. 3.4): ``J^T J`` over-estimates the curvature along a
-direction where the residuals' second derivatives cancel most of it. Tried and not kept:
+direction where the residuals' second derivatives cancel most of it. The direction is
+mostly ``M_BV``'s second and third angles (steps of 0.034 and 0.035 rad at iteration 15,
+shrinking by ~0.9 per iteration), with the positions of the nodes near the drive's end:
+a weakly observed misalignment, so where LM stops along it matters. Tried and not kept:
 a line search to ``alpha = 1 / (2 - rho)`` along accepted steps (the minimum of the
 quadratic through ``F(0)``, the model's slope and ``F(1)``) cut the iterations from 44 to
 28 but not the time (the steps alternate between two modes; the extra error evaluations
