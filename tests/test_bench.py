@@ -58,3 +58,75 @@ def test_bench_aggregates_and_writes_report(tmp_path):
 
 def test_parse_seeds():
     assert bench.parse_seeds("1-3,7") == [1, 2, 3, 7]
+
+
+def _track(t, east_err_m):
+    enu = np.column_stack([5.0 * (t - T0) + east_err_m, np.zeros_like(t), np.zeros_like(t)])
+    v_e = np.tile(frames.R_e_n(LLH0[0], LLH0[1]) @ np.array([5.0, 0.0, 0.0]), (t.size, 1))
+    return Solution(t, frames.enu_to_ecef(enu, LLH0), v_e)
+
+
+def test_difference_takes_the_reference_as_available_at_each_epoch():
+    """A 20 Hz reference offset by 0 outside and 0.3 m east inside one outage; the solution
+    at 1 Hz on half-second stamps (not reference stamps) offset 0.03 m north of truth."""
+    t_ref = T0 + np.arange(0, 2001) * 0.05
+    o = Outage(T0 + 40.0, T0 + 60.0, "1")
+    ref = _track(t_ref, np.where((t_ref > o.start_gps_s) & (t_ref <= o.end_gps_s), 0.3, 0.0))
+    t = T0 + 0.5 + np.arange(0, 99) * 1.0 + 0.02   # 20 ms after a reference row
+    enu = np.column_stack([5.0 * (t - T0), np.full(t.size, 0.03), np.zeros_like(t)])
+    sol = Solution(t, frames.enu_to_ecef(enu, LLH0), np.zeros((t.size, 3)))
+    d = bench.difference(sol, ref, [o], seed=3, mode="incremental", strategy=2)
+    inside = (t > o.start_gps_s) & (t <= o.end_gps_s)
+    h = np.where(inside, np.hypot(0.3, 0.03), 0.03)
+    assert d.rms_m == pytest.approx(np.sqrt(np.mean(h**2)), abs=1e-4)
+    assert d.rms_with_gnss_m == pytest.approx(0.03, abs=1e-4)     # the velocity moved the row back by 30 ms
+    assert d.max_m == pytest.approx(np.hypot(0.3, 0.03), abs=1e-4)
+    assert (d.seed, d.mode, d.strategy) == (3, "incremental", 2)
+
+
+def _run(seed, mode, s, end, mx):
+    return bench.Run(seed, mode, s, 1.0, 100.0, 0.01, None, list(end), list(mx))
+
+
+def test_criteria_ratios_and_flags_on_seed_means():
+    runs = [
+        _run(1, "ekf", 1, [2.0, 1.0], [2.0, 1.0]), _run(2, "ekf", 1, [4.0, 3.0], [4.0, 3.0]),      # means 3.0, 2.0
+        _run(1, "incremental", 1, [2.1, 1.0], [0, 0]), _run(2, "incremental", 1, [4.2, 4.0], [0, 0]),  # 3.15, 2.5
+        _run(1, "batch", 1, [0, 0], [1.0, 0.8]), _run(2, "batch", 1, [0, 0], [1.8, 1.4]),               # 1.4, 1.1
+    ]
+    diffs = [bench.Difference(1, "incremental", 1, 0.02, 0.01, 0.1), bench.Difference(2, "incremental", 1, 0.10, 0.02, 0.3)]
+    c = bench.criteria(runs, diffs, [1])
+    inc = c["incremental_vs_ekf"]["per_strategy"]["1"]
+    assert inc["end_error_ratio"] == pytest.approx([1.05, 1.25])
+    assert inc["end_error_ratio_flagged_outages"] == [2]                 # 1.25 is outside 1 +- 0.2
+    assert inc["end_error_ratio_per_seed"]["2"] == pytest.approx([1.05, 4.0 / 3.0])
+    assert inc["rms_difference_m_mean"] == pytest.approx(0.06) and not inc["rms_ok"]   # mean of 2 and 10 cm > 5 cm
+    assert inc["rms_difference_m_per_seed"] == {"1": 0.02, "2": 0.10}
+    bat = c["batch_vs_ekf"]["per_strategy"]["1"]
+    assert bat["bound_m"] == pytest.approx([1.5, 1.0])
+    assert bat["ratio_to_ekf_end"] == pytest.approx([1.4 / 3.0, 1.1 / 2.0])
+    assert bat["failed_outages"] == [2]                                  # 1.1 m > half of 2.0 m
+    # a mode not run: its part of the criteria is left out
+    assert bench.criteria([r for r in runs if r.mode != "batch"], diffs, [1]).keys() == {"incremental_vs_ekf"}
+
+
+def test_bench_three_modes_saves_criteria_and_per_seed_values(tmp_path):
+    res = bench.run_bench([1, 2], ["ekf", "incremental", "batch"], [1], tmp_path, simulate=fake_simulate,
+                          estimators={"ekf": fake_estimator(0.01), "incremental": fake_estimator(0.011),
+                                      "batch": fake_estimator(0.004)},
+                          progress=bench.Progress(quiet=True))
+    ekf = res["modes"]["ekf"]["1"]
+    assert ekf["seeds"] == [1, 2] and len(ekf["max_error_m_per_seed"]) == 2 and len(ekf["seconds_per_seed"]) == 2
+    inc = res["criteria"]["incremental_vs_ekf"]["per_strategy"]["1"]
+    assert inc["end_error_ratio"] == pytest.approx([1.1, 1.1])
+    assert inc["end_error_ratio_flagged_outages"] == []
+    # the two differ only inside the outages: 0.001 m/s x seconds into them
+    assert inc["rms_difference_with_gnss_m_mean"] == pytest.approx(0.0, abs=1e-6)
+    assert 0.0 < inc["rms_difference_m_mean"] < 0.04 and set(inc["rms_difference_m_per_seed"]) == {"1", "2"}
+    bat = res["criteria"]["batch_vs_ekf"]["per_strategy"]["1"]
+    # the max inside an outage is at its end epoch: 0.004 / 0.01
+    assert bat["ratio_to_ekf_end"] == pytest.approx([0.4, 0.4]) and bat["failed_outages"] == []
+    md = (tmp_path / "report.md").read_text()
+    assert "## incremental vs ekf" in md and "| S1 | " in md and "## batch vs ekf" in md
+    import json
+    assert json.loads((tmp_path / "results.json").read_text())["criteria"] == res["criteria"]

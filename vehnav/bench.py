@@ -2,7 +2,17 @@
 save the comparison (markdown + JSON + PNG): the paper's Table 2 per mode (end-of-outage
 horizontal error averaged over seeds, average, % improvement over strategy 1) with the
 published values beside it, the maximum in-outage error, RMS with GNSS, NEES, and run time
-as a multiple of real time.
+as a multiple of real time; means over seeds, with every per-seed value in results.json.
+
+The issue-7 criteria, per strategy (and outage), when the modes involved were run:
+
+- incremental vs ekf ("incremental = filter"): RMS of the horizontal difference between the
+  incremental latest-state position and the filter's at the incremental epochs, over the
+  drive and with GNSS only (target <= `RMS_DIFF_TARGET_M`), and per outage the ratio of
+  their end-of-outage errors (mean over seeds; flagged outside 1 +- `END_RATIO_TOL`);
+- batch vs ekf ("batch beats both"): batch maximum in-outage error against
+  `BATCH_FACTOR` x the filter's end-of-outage error (both means over seeds); flagged cells
+  fail.
 
 Estimators are reached through one contract: a function
 ``solve_drive(drive, strategy, progress=None) -> Solution`` per mode (`ESTIMATORS`), given
@@ -29,6 +39,10 @@ ESTIMATORS: dict[str, str] = {
     "batch": "vehnav.graph.cli:solve_batch",
 }
 SIMULATOR = "vehnav.sim.simulate:simulate_paper"   # simulate_paper(out_dir, seed, duration_s=None) -> Path
+
+RMS_DIFF_TARGET_M = 0.05    # incremental - ekf horizontal difference, RMS over the drive
+END_RATIO_TOL = 0.20        # incremental / ekf end-of-outage error within 1 +- this
+BATCH_FACTOR = 0.5          # batch max in-outage error <= this x ekf end-of-outage error
 
 
 def _resolve(spec: str) -> Callable:
@@ -74,6 +88,18 @@ class Run:
 
 
 @dataclass
+class Difference:
+    """Horizontal difference of one mode's positions from the filter's (same seed, strategy)."""
+
+    seed: int
+    mode: str
+    strategy: int
+    rms_m: float            # over all the mode's epochs inside the filter's span
+    rms_with_gnss_m: float  # outside the outage windows
+    max_m: float
+
+
+@dataclass
 class Progress:
     quiet: bool = False
     stream: object = field(default=sys.stderr)
@@ -94,6 +120,7 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
     estimators = estimators or {m: _resolve(ESTIMATORS[m]) for m in modes}
     out_dir.mkdir(parents=True, exist_ok=True)
     runs: list[Run] = []
+    diffs: list[Difference] = []
     first_errors: dict[str, object] = {}
     first_truth = first_outages = None
     n_total = len(seeds) * len(modes) * len(strategies)
@@ -107,10 +134,13 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
         truth = read_truth(root / drive.config.files.truth)
         outages = drive.config.outages
         t_a, t_b = drive.time_span_gps_s()
+        sols = {}
         for mode in modes:
             for s in strategies:
                 t0 = time.perf_counter()
                 sol = estimators[mode](drive, s, progress=None if progress.quiet else progress)
+                if mode in ("ekf", "incremental"):
+                    sols[mode, s] = sol
                 dt = time.perf_counter() - t0
                 summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
                 runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
@@ -121,10 +151,18 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
                          + " ".join(f"{o.end_error_m:.2f}" for o in summ.outages) + " m")
                 if seed == seeds[0]:
                     first_errors[f"{mode} S{s}"] = position_errors(sol, truth)
+        for s in strategies:
+            if ("ekf", s) in sols and ("incremental", s) in sols:
+                d = difference(sols["incremental", s], sols["ekf", s], outages, seed=seed, mode="incremental", strategy=s)
+                diffs.append(d)
+                progress(f"seed {seed} S{s}: incremental - ekf horizontal difference RMS {d.rms_m * 100:.2f} cm "
+                         f"(with GNSS {d.rms_with_gnss_m * 100:.2f} cm, max {d.max_m * 100:.1f} cm)")
+        del sols
         if seed == seeds[0]:
             first_truth, first_outages = truth, outages
     results = aggregate(runs, modes, strategies)
     results["seeds"] = list(seeds)
+    results["criteria"] = criteria(runs, diffs, strategies)
     (out_dir / "results.json").write_text(json.dumps(results, indent=2))
     report = render_markdown(results, modes, strategies)
     pngs = []
@@ -149,15 +187,134 @@ def aggregate(runs: list[Run], modes, strategies) -> dict:
             per_s[str(s)] = {
                 "end_error_m_mean": np.mean([r.end_m for r in rr], axis=0).tolist(),
                 "max_error_m_mean": np.mean([r.max_m for r in rr], axis=0).tolist(),
-                "end_error_m_per_seed": [r.end_m for r in rr],
                 "rms_horizontal_with_gnss_m_mean": float(np.mean([r.rms_h_m for r in rr])),
                 "nees_enu_mean": np.mean(nees, axis=0).tolist() if nees else None,
                 "realtime_factor_mean": float(np.mean([r.drive_seconds / r.seconds for r in rr])),
                 "seconds_mean": float(np.mean([r.seconds for r in rr])),
                 "n_seeds": len(rr),
+                # per seed, in the order of "seeds"
+                "seeds": [r.seed for r in rr],
+                "end_error_m_per_seed": [r.end_m for r in rr],
+                "max_error_m_per_seed": [r.max_m for r in rr],
+                "rms_horizontal_with_gnss_m_per_seed": [r.rms_h_m for r in rr],
+                "nees_enu_per_seed": [None if r.nees is None else list(r.nees) for r in rr],
+                "seconds_per_seed": [r.seconds for r in rr],
+                "realtime_factor_per_seed": [r.drive_seconds / r.seconds for r in rr],
             }
         res["modes"][m] = per_s
     return res
+
+
+def _position_at(sol, t_gps_s: np.ndarray, max_gap_s: float = 1.5):
+    """``sol``'s position available at each ``t_gps_s``: its first row at or after ``t`` (the
+    row that has processed the epoch at ``t``), moved back to ``t`` with its velocity.
+    Returns (mask of the times covered within ``max_gap_s``, positions at those times)."""
+    t = np.asarray(t_gps_s, float)
+    j = np.searchsorted(sol.t_gps_s, t - 1e-6)
+    ok = j < sol.t_gps_s.size
+    jj = np.minimum(j, sol.t_gps_s.size - 1)
+    dt_s = sol.t_gps_s[jj] - t
+    ok &= dt_s <= max_gap_s
+    return ok, sol.r_e[jj[ok]] - sol.v_e[jj[ok]] * dt_s[ok, None]
+
+
+def difference(sol, ref, outages=(), *, seed: int = 0, mode: str = "", strategy: int = 0) -> Difference:
+    """Horizontal difference of ``sol`` from ``ref`` at ``sol``'s epochs (``ref`` taken as
+    available at those times, `_position_at`), RMS over the drive and outside ``outages``."""
+    from vehnav import frames
+    from vehnav.eval.metrics import in_any_outage
+
+    ok, r_ref = _position_at(ref, sol.t_gps_s)
+    if not ok.any():
+        raise ValueError("the two solutions share no epoch")
+    r = sol.r_e[ok]
+    llh = frames.ecef_to_llh(r)
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), r - r_ref)
+    h_m = np.hypot(enu[:, 0], enu[:, 1])
+    g = ~in_any_outage(sol.t_gps_s[ok], outages)
+    rms_g = float(np.sqrt(np.mean(h_m[g] ** 2))) if g.any() else float("nan")
+    return Difference(seed, mode, strategy, float(np.sqrt(np.mean(h_m**2))), rms_g, float(h_m.max()))
+
+
+def criteria(runs: list[Run], diffs: list[Difference], strategies) -> dict:
+    """The issue-7 criteria (module docstring) from the runs of every mode; a part is left
+    out when a mode it needs was not run. Means over the seeds each mode ran."""
+    out: dict = {}
+
+    def mean_over_seeds(mode, s, attr):
+        rr = [getattr(r, attr) for r in runs if r.mode == mode and r.strategy == s]
+        return np.mean(rr, axis=0) if rr else None
+
+    inc: dict = {}
+    for s in strategies:
+        ekf_end, inc_end = mean_over_seeds("ekf", s, "end_m"), mean_over_seeds("incremental", s, "end_m")
+        dd = [d for d in diffs if d.mode == "incremental" and d.strategy == s]
+        if ekf_end is None or inc_end is None:
+            continue
+        ratio = inc_end / ekf_end
+        per_seed = {r.seed: r.end_m for r in runs if r.mode == "ekf" and r.strategy == s}
+        inc[str(s)] = {
+            "rms_difference_m_mean": float(np.mean([d.rms_m for d in dd])) if dd else None,
+            "rms_difference_with_gnss_m_mean": float(np.mean([d.rms_with_gnss_m for d in dd])) if dd else None,
+            "max_difference_m": float(np.max([d.max_m for d in dd])) if dd else None,
+            "rms_difference_m_per_seed": {str(d.seed): d.rms_m for d in dd},
+            "rms_difference_with_gnss_m_per_seed": {str(d.seed): d.rms_with_gnss_m for d in dd},
+            "rms_ok": bool(dd) and bool(np.mean([d.rms_m for d in dd]) <= RMS_DIFF_TARGET_M),
+            "end_error_ratio": ratio.tolist(),
+            "end_error_ratio_per_seed": {str(r.seed): (np.asarray(r.end_m) / np.asarray(per_seed[r.seed])).tolist()
+                                         for r in runs if r.mode == "incremental" and r.strategy == s
+                                         and r.seed in per_seed},
+            "end_error_ratio_flagged_outages": [i + 1 for i, q in enumerate(ratio) if not abs(q - 1.0) <= END_RATIO_TOL],
+        }
+    if inc:
+        out["incremental_vs_ekf"] = {"rms_target_m": RMS_DIFF_TARGET_M, "end_ratio_tolerance": END_RATIO_TOL,
+                                     "per_strategy": inc}
+    bat: dict = {}
+    for s in strategies:
+        ekf_end, bat_max = mean_over_seeds("ekf", s, "end_m"), mean_over_seeds("batch", s, "max_m")
+        if ekf_end is None or bat_max is None:
+            continue
+        bound = BATCH_FACTOR * ekf_end
+        bat[str(s)] = {"batch_max_error_m_mean": bat_max.tolist(), "bound_m": bound.tolist(),
+                       "ratio_to_ekf_end": (bat_max / ekf_end).tolist(),
+                       "failed_outages": [i + 1 for i in range(bound.size) if not bat_max[i] <= bound[i]]}
+    if bat:
+        out["batch_vs_ekf"] = {"factor": BATCH_FACTOR, "per_strategy": bat}
+    return out
+
+
+def render_criteria(crit: dict) -> list[str]:
+    lines: list[str] = []
+    inc = crit.get("incremental_vs_ekf")
+    if inc:
+        lines += [f"## incremental vs ekf: horizontal difference (target RMS <= {inc['rms_target_m'] * 100:.0f} cm) and "
+                  f"end-of-outage error ratio incremental/ekf (flag ! outside 1 ± {inc['end_ratio_tolerance']:.2f}), "
+                  "mean over seeds", ""]
+        n_out = max(len(v["end_error_ratio"]) for v in inc["per_strategy"].values())
+        lines += ["| strategy | RMS over drive [cm] | RMS with GNSS [cm] | max [cm] | "
+                  + " | ".join(f"ratio outage {i + 1}" for i in range(n_out)) + " |",
+                  "|---" * (4 + n_out) + "|"]
+        for s, v in inc["per_strategy"].items():
+            def cm(x):
+                return "—" if x is None else f"{x * 100:.2f}"
+            rms = cm(v["rms_difference_m_mean"]) + ("" if v["rms_ok"] else " !")
+            cells = [f"{q:.2f}" + (" !" if i + 1 in v["end_error_ratio_flagged_outages"] else "")
+                     for i, q in enumerate(v["end_error_ratio"])]
+            lines.append(f"| S{s} | {rms} | {cm(v['rms_difference_with_gnss_m_mean'])} | {cm(v['max_difference_m'])} | "
+                         + " | ".join(cells) + " |")
+        lines.append("")
+    bat = crit.get("batch_vs_ekf")
+    if bat:
+        n_out = max(len(v["bound_m"]) for v in bat["per_strategy"].values())
+        lines += [f"## batch vs ekf: batch max in-outage error / ekf end-of-outage error (target <= {bat['factor']:.2f}; "
+                  "flag ! fails), means over seeds", "",
+                  "| strategy | " + " | ".join(f"outage {i + 1}" for i in range(n_out)) + " |", "|---" * (1 + n_out) + "|"]
+        for s, v in bat["per_strategy"].items():
+            cells = [f"{q:.2f} ({m:.2f} m)" + (" !" if i + 1 in v["failed_outages"] else "")
+                     for i, (q, m) in enumerate(zip(v["ratio_to_ekf_end"], v["batch_max_error_m_mean"]))]
+            lines.append(f"| S{s} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
 
 
 def render_markdown(results: dict, modes, strategies) -> str:
@@ -179,6 +336,7 @@ def render_markdown(results: dict, modes, strategies) -> str:
             lines.append(f"| S{s} | {v['rms_horizontal_with_gnss_m_mean'] * 100:.2f} | {nees} | "
                          f"{v['realtime_factor_mean']:.0f}x | {v['seconds_mean']:.1f} |")
         lines.append("")
+    lines += render_criteria(results.get("criteria", {}))
     return "\n".join(lines)
 
 
