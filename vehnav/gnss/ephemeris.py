@@ -138,21 +138,26 @@ class Ephemerides:
         return sorted(set(self.sat.tolist()))
 
     def select(self, sat, t_gps_s, max_age_s: float = MAX_AGE_S) -> np.ndarray:
-        """Record index per (sat, t): healthy, nearest toe, within the fit window; -1 if none."""
+        """Record index per (sat, t): healthy, nearest toe, within the fit window; -1 if none
+        (ties: the first such record in file order)."""
         sat_a, t_a = _broadcast_sat_time(sat, t_gps_s)
         idx = np.full(t_a.shape, -1, dtype=np.int64)
+        if t_a.size == 0 or len(self.sat) == 0:
+            return idx
         half_fit_s = np.where(self.fit_interval_h > 0, self.fit_interval_h * 1800.0, 0.0)
-        for s in np.unique(sat_a):
-            rec = np.flatnonzero((self.sat == s) & (self.health == 0))
-            sel = np.flatnonzero(sat_a == s)
-            if rec.size == 0:
-                continue
-            dt = np.abs(t_a[sel, None] - self.toe_gps_s[None, rec])
-            limit = np.maximum(max_age_s, half_fit_s[rec])[None, :]
-            dt = np.where(dt <= limit, dt, np.inf)
+        limit_s = np.maximum(max_age_s, half_fit_s)
+        healthy = self.health == 0
+        # all (query, record) pairs at once, in chunks of queries (was a loop over satellites:
+        # 60 % of the per-epoch SPP time in the incremental latency benchmark)
+        chunk = max(1, 2_000_000 // len(self.sat))
+        for a in range(0, t_a.size, chunk):
+            sl = slice(a, a + chunk)
+            dt = np.abs(t_a[sl, None] - self.toe_gps_s[None, :])
+            usable = (sat_a[sl, None] == self.sat[None, :]) & healthy[None, :] & (dt <= limit_s[None, :])
+            dt = np.where(usable, dt, np.inf)
             best = np.argmin(dt, axis=1)
-            ok = np.isfinite(dt[np.arange(sel.size), best])
-            idx[sel[ok]] = rec[best[ok]]
+            ok = np.isfinite(dt[np.arange(best.size), best])
+            idx[sl][ok] = best[ok]
         return idx
 
     def available(self, sat, t_gps_s, max_age_s: float = MAX_AGE_S) -> np.ndarray:
