@@ -3,19 +3,20 @@
     python benchmarks/incremental_latency.py [--minutes 10 30 60] [--seed 1] [--strategy 1]
                                              [--lag-s 5] [--work DIR]
 
-Drive: a racetrack scenario built here (100 s static alignment, then 180-s laps: straight,
+Drive: `vehnav.sim.library.racetrack_scenario` (100 s static alignment, then 180-s laps: straight,
 180 deg turn, straight, 180 deg turn, weave), one 40-s GNSS outage per lap (20 outages
 in 60 min), with the simulator's cycle slips (flagged and unflagged, after 150 s); the
 10- and 30-min drives are the first minutes of the 60-min one (`vehnav.sim.simulate`
 with ``duration_s``). Each drive is run by `vehnav.graph.online.run_incremental` as if
 live, the drive read without truth.
 
-Printed per drive length: per-epoch update p50 / p99 / max (the solver step: iSAM2
-update incl. ambiguity holds and iterations), the per-node loop time p50 / p99 (all the
-per-epoch work: IMU preintegration, factors, update, fixing, marginals), total loop
-time and GNSS preprocessing time (RINEX, SPP, slips, DDs: shared by all modes), and the
-real-time factor of the loop (wall clock, and process CPU time: the machine is shared,
-wall-clock numbers vary 2-3x with its load) and of the whole run; robustness: exceptions (none
+Printed per drive length: per-epoch update p50 / p99 / max (all the smoother updates of
+a node: its new factors, the ambiguity hold, extra iterations), the per-node time p50 /
+p99 (all the per-epoch work: IMU preintegration, factors, updates, fixing, marginals),
+each in wall-clock and process CPU time (the machine is shared: wall-clock numbers vary
+2-3x with its load), loop time, and the whole run (reading the drive, GNSS preprocessing
+- RINEX, SPP, slips, DDs, shared by all modes - and `run_incremental`) as multiples of
+real time; robustness: exceptions (none
 expected), horizontal error with GNSS (RMS, max after the first minute), end-of-outage
 errors, fix rate. Writes ``benchmarks/results/incremental_latency.json``.
 """
@@ -32,22 +33,21 @@ from pathlib import Path
 import numpy as np
 
 
-def racetrack(minutes: float):
-    from vehnav.sim.scenario import Phase as P
-    from vehnav.sim.scenario import Scenario
+def rover_cycle_slips(root: Path) -> list[dict]:
+    """The simulator's rover cycle slips (truth.toml), flagged and unflagged."""
+    import tomllib
 
-    phases = [P(100.0, label="static")]
-    n_laps = int(np.ceil((minutes * 60.0 - 100.0) / 180.0))
-    for i in range(n_laps):
-        phases += [
-            P(30.0, speed_mps=15.0, ramp_s=8.0 if i == 0 else None, outage_at_s=5.0, label=f"lap {i + 1} straight",
-              outage_label=f"outage {i + 1}"),
-            P(40.0, turn_deg=180.0, turn_at_s=5.0, turn_s=30.0, speed_mps=12.0, label="turn"),
-            P(40.0, speed_mps=17.0, grade_pct=1.0, bumps=2, bump_height_m=0.02, label="back straight"),
-            P(40.0, turn_deg=180.0, turn_at_s=5.0, turn_s=30.0, speed_mps=12.0, grade_pct=0.0, label="turn"),
-            P(30.0, weave_deg=6.0, weave_period_s=8.0, speed_mps=15.0, label="weave"),
-        ]
-    return Scenario(name="racetrack", phases=phases, azimuth_deg=90.0, mu=0.9)
+    def find(d):
+        if isinstance(d, dict):
+            if "rover_cycle_slips" in d:
+                return d["rover_cycle_slips"]
+            for v in d.values():
+                r = find(v)
+                if r is not None:
+                    return r
+        return None
+
+    return find(tomllib.loads((root / "truth.toml").read_text())) or []
 
 
 def run_one(root: Path, strategy: int, lag_s: float) -> dict:
@@ -56,21 +56,26 @@ def run_one(root: Path, strategy: int, lag_s: float) -> dict:
     from vehnav.graph.online import OnlineOptions, run_incremental
     from vehnav.io.drive_dir import read_drive
 
+    t0, c0 = time.perf_counter(), time.process_time()
     drive = read_drive(root, with_truth=False)
+    t_read, c_read = time.perf_counter() - t0, time.process_time() - c0
     t0, c0 = time.perf_counter(), time.process_time()
     gnss = load_gnss(drive)
     t_gnss, c_gnss = time.perf_counter() - t0, time.process_time() - c0
-    node_s = []
+    node_s, node_cpu_s = [], []
     out = {"exception": None}
+    c0 = time.process_time()
     try:
         res = run_incremental(drive, strategy, options=OnlineOptions(lag_s=lag_s), gnss=gnss,
-                              node_timer=node_s)
+                              node_timer=(node_s, node_cpu_s))
+        c_run = time.process_time() - c0
     except Exception as exc:  # noqa: BLE001 (the benchmark reports it)
         out["exception"] = f"{type(exc).__name__}: {exc}"
         return out
     info = res.info
     sol = res.filtered
     truth = read_drive(root).truth
+    n_slips = len(rover_cycle_slips(root))
     e = position_errors(sol, truth)
     g = (sol.status["gnss_used"] > 0) & (sol.t_gps_s > sol.t_gps_s[0] + 60.0)
     ends = []
@@ -78,22 +83,29 @@ def run_one(root: Path, strategy: int, lag_s: float) -> dict:
         m = np.nonzero((sol.t_gps_s < o.end_gps_s) & (sol.t_gps_s >= o.start_gps_s))[0]
         if m.size:
             ends.append(float(e.horizontal_m[m[-1]]))
-    step_ms = np.asarray(info["step_s"]) * 1e3
-    node_ms = np.asarray(node_s) * 1e3
-    q = len(step_ms) // 4
+    def pct(name, x_s):
+        """p50 / p99 / max of per-node seconds, and p99 of the first and last quarters [ms]."""
+        x = np.asarray(x_s) * 1e3
+        q = max(len(x) // 4, 1)
+        return {f"{name}_p50_ms": float(np.percentile(x, 50)), f"{name}_p99_ms": float(np.percentile(x, 99)),
+                f"{name}_max_ms": float(x.max()), f"{name}_p99_first_quarter_ms": float(np.percentile(x[:q], 99)),
+                f"{name}_p99_last_quarter_ms": float(np.percentile(x[-q:], 99))}
+
     out.update({
         "span_s": info["span_s"], "nodes": info["nodes"], "outages": len(drive.config.outages),
-        "step_p50_ms": float(np.percentile(step_ms, 50)), "step_p99_ms": float(np.percentile(step_ms, 99)),
-        "step_max_ms": float(step_ms.max()),
-        "step_p99_first_quarter_ms": float(np.percentile(step_ms[:q], 99)),
-        "step_p99_last_quarter_ms": float(np.percentile(step_ms[-q:], 99)),
-        "node_p50_ms": float(np.percentile(node_ms, 50)), "node_p99_ms": float(np.percentile(node_ms, 99)),
-        "node_p99_first_quarter_ms": float(np.percentile(node_ms[:len(node_ms) // 4], 99)),
-        "node_p99_last_quarter_ms": float(np.percentile(node_ms[-(len(node_ms) // 4):], 99)),
+        "slips_in_drive": n_slips,
+        # per node: the smoother updates (new factors, ambiguity hold, extra iterations)
+        **pct("update", info["update_s"]), **pct("update_cpu", info["update_cpu_s"]),
+        # per node: all its work (IMU preintegration, factors, updates, fixing, marginals)
+        **pct("node", node_s), **pct("node_cpu", node_cpu_s),
         "loop_s": info["loop_s"], "loop_cpu_s": info["loop_cpu_s"],
-        "x_realtime_loop_cpu": info["span_s"] / info["loop_cpu_s"], "gnss_preprocessing_s": t_gnss, "gnss_preprocessing_cpu_s": c_gnss, "total_s": info["wall_s"] + t_gnss,
-        "x_realtime_loop": info["span_s"] / info["loop_s"],
-        "x_realtime_total": info["span_s"] / (info["wall_s"] + t_gnss),
+        "x_realtime_loop": info["span_s"] / info["loop_s"], "x_realtime_loop_cpu": info["span_s"] / info["loop_cpu_s"],
+        "read_drive_s": t_read, "read_drive_cpu_s": c_read,
+        "gnss_preprocessing_s": t_gnss, "gnss_preprocessing_cpu_s": c_gnss,
+        # the whole run: read the drive, GNSS preprocessing, run_incremental (set-up and loop)
+        "total_s": t_read + t_gnss + info["wall_s"], "total_cpu_s": c_read + c_gnss + c_run,
+        "x_realtime_total": info["span_s"] / (t_read + t_gnss + info["wall_s"]),
+        "x_realtime_total_cpu": info["span_s"] / (c_read + c_gnss + c_run),
         "h_rms_gnss_m": float(np.sqrt(np.mean(e.horizontal_m[g] ** 2))), "h_max_gnss_m": float(e.horizontal_m[g].max()),
         "end_of_outage_m": ends, "fix_rate": float(np.mean(sol.status["fix"][sol.status["gnss_used"] > 0] == 2)),
         "extra_iterations": info["extra_iterations"], "holds": info["holds"],
@@ -109,10 +121,11 @@ def main() -> int:
     ap.add_argument("--lag-s", type=float, default=5.0)
     ap.add_argument("--work", default="/tmp/vehnav-incremental-latency")
     args = ap.parse_args()
+    from vehnav.sim.library import racetrack_scenario
     from vehnav.sim.simulate import simulate
 
     longest = max(args.minutes)
-    sc = racetrack(longest)
+    sc = racetrack_scenario(longest)
     results = {"machine": platform.platform(), "load_average_at_start": os.getloadavg(), "seed": args.seed, "strategy": args.strategy, "lag_s": args.lag_s,
                "drives": {}}
     for minutes in args.minutes:
@@ -126,13 +139,17 @@ def main() -> int:
         if r["exception"]:
             print(f"{minutes:4g} min: EXCEPTION {r['exception']}", flush=True)
             continue
-        print(f"{minutes:4g} min ({r['nodes']} nodes, {r['outages']} outages): step p50 {r['step_p50_ms']:.1f} "
-              f"p99 {r['step_p99_ms']:.1f} max {r['step_max_ms']:.1f} ms (p99 first/last quarter "
-              f"{r['step_p99_first_quarter_ms']:.1f}/{r['step_p99_last_quarter_ms']:.1f}); per node p50 "
-              f"{r['node_p50_ms']:.1f} p99 {r['node_p99_ms']:.1f} ms; loop {r['loop_s']:.1f} s = "
-              f"{r['x_realtime_loop']:.0f}x real time (CPU {r['loop_cpu_s']:.1f} s: {r['x_realtime_loop_cpu']:.0f}x); + GNSS preprocessing {r['gnss_preprocessing_s']:.1f} s: "
-              f"{r['x_realtime_total']:.0f}x; h RMS with GNSS {r['h_rms_gnss_m'] * 100:.1f} cm "
-              f"(max {r['h_max_gnss_m'] * 100:.1f}), fixed {100 * r['fix_rate']:.0f} %, end-of-outage median "
+        print(f"{minutes:4g} min ({r['nodes']} nodes, {r['outages']} outages, {r['slips_in_drive']} slips): "
+              f"update per node p50 {r['update_p50_ms']:.1f} p99 {r['update_p99_ms']:.1f} max {r['update_max_ms']:.1f} ms "
+              f"(CPU p50 {r['update_cpu_p50_ms']:.1f} p99 {r['update_cpu_p99_ms']:.1f}; p99 first/last quarter "
+              f"{r['update_p99_first_quarter_ms']:.1f}/{r['update_p99_last_quarter_ms']:.1f}); all work per node p50 "
+              f"{r['node_p50_ms']:.1f} p99 {r['node_p99_ms']:.1f} ms (CPU p99 {r['node_cpu_p99_ms']:.1f}); "
+              f"loop {r['loop_s']:.1f} s = {r['x_realtime_loop']:.0f}x real time (CPU {r['loop_cpu_s']:.1f} s: "
+              f"{r['x_realtime_loop_cpu']:.0f}x); whole run (read {r['read_drive_s']:.1f} s + GNSS preprocessing "
+              f"{r['gnss_preprocessing_s']:.1f} s + incremental) {r['total_s']:.1f} s: {r['x_realtime_total']:.0f}x "
+              f"(CPU {r['total_cpu_s']:.1f} s: {r['x_realtime_total_cpu']:.0f}x); h RMS with GNSS "
+              f"{r['h_rms_gnss_m'] * 100:.1f} cm (max {r['h_max_gnss_m'] * 100:.1f}), fixed {100 * r['fix_rate']:.0f} %, "
+              f"end-of-outage median "
               f"{np.median(r['end_of_outage_m']) if r['end_of_outage_m'] else float('nan'):.2f} m", flush=True)
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)

@@ -35,9 +35,11 @@ class IncrementalParams:
 
 @dataclass
 class StepTiming:
-    """Wall-clock seconds of each `step` (update + estimate of the requested keys)."""
+    """Wall-clock seconds of each `step` (the smoother update), and the process CPU seconds
+    (insensitive to other processes on a shared machine)."""
 
     seconds: list[float] = field(default_factory=list)
+    cpu_seconds: list[float] = field(default_factory=list)
 
     def percentiles_ms(self) -> dict[str, float]:
         s = np.asarray(self.seconds) * 1e3
@@ -73,7 +75,7 @@ class IncrementalSolver:
         gtsam = self._gtsam
         if self.t_last_s is not None and t_s < self.t_last_s:
             raise ValueError(f"step at t = {t_s} s is earlier than the previous step ({self.t_last_s} s)")
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         new_keys = list(values.keys()) if keys_at_t is None else list(keys_at_t)
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
         for k in new_keys:
@@ -86,6 +88,7 @@ class IncrementalSolver:
         self._known.update(int(k) for k in values.keys())
         self.t_last_s = float(t_s)
         self.timing.seconds.append(time.perf_counter() - start)
+        self.timing.cpu_seconds.append(time.process_time() - cpu_start)
 
     def release(self, keys) -> None:
         """Stop renewing these keys' time stamps (they leave the window after ``lag_s``)."""

@@ -249,7 +249,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     """Feed ``drive`` (read without truth) node by node; see the module docstring.
     ``progress(fraction)`` is called about every 60 nodes; ``gnss``: the drive's
     `vehnav.ekf.run.load_gnss` result if already loaded; ``node_timer``: a list that
-    receives the wall-clock seconds of all the work of each node."""
+    receives the wall-clock seconds of all the work of each node, or a pair of lists
+    (wall-clock, process CPU seconds)."""
     from vehnav.ekf import state as ekf_state
     from vehnav.ekf.init import initialize
     from vehnav.ekf.run import in_outage, load_gnss
@@ -314,10 +315,12 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     fix_status, ratio = 0, 0.0
     n_nodes = t_nodes.size
     lag_nodes = int(round(opt.lag_s / step_s))
+    update_s, update_cpu_s = [], []       # per node: all its smoother updates (new factors, hold, iterations)
     t_loop = time.perf_counter()
     cpu_loop = time.process_time()
     for k, t in enumerate(t_nodes):
-        t_node_start = time.perf_counter()
+        t_node_start, cpu_node_start = time.perf_counter(), time.process_time()
+        n_steps_before = len(solver.timing.seconds)
         t = float(t)
         ep = by_t.get(round(t, 3)) if k else None
         if ep is not None:
@@ -403,8 +406,14 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             j = k - lag_nodes + 1            # the oldest node still in the window
             _record(smooth_rows, solver, j, t_nodes[j], rows)
             n_smoothed = j + 1
+        update_s.append(sum(solver.timing.seconds[n_steps_before:]))
+        update_cpu_s.append(sum(solver.timing.cpu_seconds[n_steps_before:]))
         if node_timer is not None:
-            node_timer.append(time.perf_counter() - t_node_start)
+            if isinstance(node_timer, tuple):
+                node_timer[0].append(time.perf_counter() - t_node_start)
+                node_timer[1].append(time.process_time() - cpu_node_start)
+            else:
+                node_timer.append(time.perf_counter() - t_node_start)
         if progress is not None and k % 60 == 0:
             progress(k / max(n_nodes - 1, 1))
     if smooth_rows is not None:
@@ -421,7 +430,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
                  "fix_attempts": n_fix_attempts, "holds": n_holds, "extra_iterations": n_extra, "wall_s": wall,
                  "loop_s": time.perf_counter() - t_loop, "loop_cpu_s": time.process_time() - cpu_loop, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
-                 "step_s": list(solver.timing.seconds)})
+                 "step_s": list(solver.timing.seconds), "step_cpu_s": list(solver.timing.cpu_seconds),
+                 "update_s": update_s, "update_cpu_s": update_cpu_s})
     info.update(solver.timing.percentiles_ms())
     filt = rows.solution(f"incremental-s{strategy}")
     sm = None if smooth_rows is None else smooth_rows.solution(f"incremental-smoothed-s{strategy}")
@@ -566,7 +576,7 @@ def run_solve(args) -> int:
         if m.sum() >= 2:
             tracks[f"outage {o.label or ''}".strip()] = sol.r_e[m]
     write_geojson_track(out / "track.geojson", tracks, {"mode": "incremental", "strategy": int(args.strategy)})
-    info = {k: v for k, v in res.info.items() if k != "step_s"}
+    info = {k: v for k, v in res.info.items() if k not in ("step_s", "step_cpu_s", "update_s", "update_cpu_s")}
     (out / "info.json").write_text(json.dumps(info, indent=2, default=float))
     gnss_rows = sol.status["gnss_used"] > 0
     fixed = float(np.mean(sol.status["fix"][gnss_rows] == 2)) if gnss_rows.any() else 0.0

@@ -18,6 +18,8 @@ before outage 1 a 2.5-minute GNSS-aided warm-up loop makes the heading observabl
 
 from __future__ import annotations
 
+import numpy as np
+
 from vehnav.sim.scenario import Phase, Scenario
 
 OUTAGE_S = 40.0
@@ -97,6 +99,26 @@ def figure_eight_scenario() -> Scenario:
         Phase(15.0, speed_mps=0.0, label="stop"), Phase(20.0, label="static")])
 
 
+def racetrack_scenario(minutes: float = 60.0) -> Scenario:
+    """A long drive for the incremental mode's latency and robustness (issue 7): 100 s static
+    alignment, then 180-s laps (straight, 180 deg turn, straight with grade and bumps, 180 deg
+    turn, weave), one 40-s GNSS outage per lap starting 5 s into its straight: 20 outages in
+    60 minutes. Cut to a shorter drive with ``simulate(..., duration_s=...)``."""
+    P = Phase
+    phases = [P(100.0, label="static")]
+    n_laps = int(np.ceil((minutes * 60.0 - 100.0) / 180.0))
+    for i in range(n_laps):
+        phases += [
+            P(30.0, speed_mps=15.0, ramp_s=8.0 if i == 0 else None, outage_at_s=5.0, label=f"lap {i + 1} straight",
+              outage_label=f"outage {i + 1}"),
+            P(40.0, turn_deg=180.0, turn_at_s=5.0, turn_s=30.0, speed_mps=12.0, label="turn"),
+            P(40.0, speed_mps=17.0, grade_pct=1.0, bumps=2, bump_height_m=0.02, label="back straight"),
+            P(40.0, turn_deg=180.0, turn_at_s=5.0, turn_s=30.0, speed_mps=12.0, grade_pct=0.0, label="turn"),
+            P(30.0, weave_deg=6.0, weave_period_s=8.0, speed_mps=15.0, label="weave"),
+        ]
+    return Scenario(name="racetrack", phases=phases, azimuth_deg=90.0, mu=0.9)
+
+
 def stop_and_go_scenario() -> Scenario:
     ph = [Phase(20.0, label="static")]
     for i in range(4):
@@ -111,5 +133,6 @@ SCENARIOS = {
     "circle": circle_scenario,
     "figure_eight": figure_eight_scenario,
     "stop_and_go": stop_and_go_scenario,
+    "racetrack": racetrack_scenario,
 }
 
