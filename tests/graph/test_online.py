@@ -106,18 +106,30 @@ def test_recovers_after_outage_and_through_cycle_slips(run):
     assert info["extra_iterations"] >= 1                       # the GNSS return was iterated
 
 
-@pytest.mark.xfail(strict=True, reason="open: on seed 2 the fixed-lag smoothed sigma exceeds the filtered sigma at "
-                   "nodes 5-6 (static alignment, heading unobservable, relinearization moves the point); held on seed 1")
 def test_smoothed_output_is_at_least_as_good(run):
+    """The fixed-lag smoothed node (5 s more data) against the filtered one.
+
+    Smoothed marginals are no larger than filtered ones for the same linearization. Here the
+    two are linearized about different estimates: during the static alignment the heading
+    (sigma 7-11 deg) moves by 1-5 deg between the filtered and the smoothed estimate, and
+    the IMU-point position ellipse is elongated (4 cm x 0.4 cm in the body frame: the
+    antenna is pinned by the DDs, the IMU point swings with heading x lever arm), so
+    rotating it with the heading moves variance between E and N (up to 12 % in one axis on
+    this drive). What rotation about the vertical does not change: the horizontal variance
+    sigma_E^2 + sigma_N^2 and sigma_U, checked per node. They failed (37 % at node 6) with
+    a relinearization threshold of 0.1, when the window's poses kept mutually inconsistent
+    linearization points and the filtered sigma was overconfident (`OnlineOptions`)."""
     res, truth = run["res"], run["truth"]
     f, s = position_errors(res.filtered, truth), position_errors(res.smoothed, truth)
     assert np.array_equal(res.filtered.t_gps_s, res.smoothed.t_gps_s)
     g = res.filtered.status["gnss_used"] == 0
     # inside the outage the fixed-lag smoothed positions have seen 5 s more of data
     assert np.sqrt(np.mean(s.horizontal_m[g] ** 2)) <= np.sqrt(np.mean(f.horizontal_m[g] ** 2))
-    bad = np.argwhere(~(res.smoothed.sigma_pos_enu_m[1:] <= res.filtered.sigma_pos_enu_m[1:] * (1 + 1e-6)))
-    assert bad.size == 0, [(int(i) + 1, int(j), res.smoothed.sigma_pos_enu_m[i + 1, j], res.filtered.sigma_pos_enu_m[i + 1, j],
-                            res.filtered.status["gnss_used"][i + 1]) for i, j in bad[:8]]
+    sf, ss = res.filtered.sigma_pos_enu_m[1:], res.smoothed.sigma_pos_enu_m[1:]
+    var_h_f, var_h_s = np.sum(sf[:, :2] ** 2, axis=1), np.sum(ss[:, :2] ** 2, axis=1)
+    bad = np.nonzero(~(var_h_s <= var_h_f * (1 + 1e-6)) | ~(ss[:, 2] <= sf[:, 2] * (1 + 1e-6)))[0]
+    assert bad.size == 0, [(int(i) + 1, np.sqrt(var_h_s[i]), np.sqrt(var_h_f[i]), ss[i, 2], sf[i, 2],
+                            res.filtered.status["gnss_used"][i + 1]) for i in bad[:8]]
 
 
 def test_cli_writes_solution_and_track(run, tmp_path, capsys):

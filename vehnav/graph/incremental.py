@@ -28,7 +28,10 @@ import numpy as np
 @dataclass
 class IncrementalParams:
     lag_s: float = 30.0                      # window length in the key time stamps' unit (seconds)
-    relinearize_threshold: float = 0.01      # tangent-space delta that triggers relinearization
+    # tangent-space delta (max abs component) that triggers relinearization: one number for
+    # every variable, or per key character a vector of the variable's dimension (every
+    # character in the graph must be given: GTSAM does not default it)
+    relinearize_threshold: float | dict = 0.01
     relinearize_skip: int = 1
     factorization: str = "QR"                # CHOLESKY fails with the HG1700's bias processes
 
@@ -48,6 +51,17 @@ class StepTiming:
         return {"p50_ms": float(np.percentile(s, 50)), "p99_ms": float(np.percentile(s, 99)), "max_ms": float(s.max())}
 
 
+def _threshold(th):
+    import gtsam
+
+    if not isinstance(th, dict):
+        return float(th)
+    m = gtsam.ISAM2ThresholdMap()
+    for ch, vec in th.items():
+        m.insert((str(ch), np.atleast_1d(np.asarray(vec, float)).reshape(-1, 1)))
+    return m
+
+
 class IncrementalSolver:
     """Feed factors epoch by epoch; read the newest estimate after each step."""
 
@@ -59,7 +73,7 @@ class IncrementalSolver:
         p = gtsam.ISAM2Params()
         p.setFactorization(self.params.factorization)
         p.relinearizeSkip = self.params.relinearize_skip
-        p.setRelinearizeThreshold(self.params.relinearize_threshold)
+        p.setRelinearizeThreshold(_threshold(self.params.relinearize_threshold))
         self._smoother = gtsam.IncrementalFixedLagSmoother(self.params.lag_s, p)
         self._persistent: set[int] = set()
         self._known: set[int] = set()

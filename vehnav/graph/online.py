@@ -67,7 +67,15 @@ ARC_ALIAS = 1 << 40        # arc id offset of a re-opened arc whose old key left
 @dataclass
 class OnlineOptions:
     lag_s: float = 5.0                # window; see benchmarks/incremental_latency.py
-    relinearize_threshold: float = 0.1
+    # max abs tangent-space delta (rad, m, m/s, cycles) that relinearizes a variable. 0.1 was
+    # too coarse: during static alignment the heading estimate moved 6 deg while the poses in
+    # the window kept linearization points 3 deg apart from each other; with the antenna
+    # lever arm those inconsistent points made the unobservable common heading rotation look
+    # observed (heading sigma 9.3 -> 5.1 deg in one second, back to 8.2 at the next
+    # relinearization; the filtered position sigma 45 % too small: seed-2 paper drive,
+    # tests/graph/test_online.py::test_smoothed_output_is_at_least_as_good). 0.003 rad is
+    # 0.17 deg; measured cost on the 10-min racetrack: loop CPU +8 %
+    relinearize_threshold: float = 0.003
     relinearize_skip: int = 1
     ratio_threshold: float = 3.0
     min_fixed: int = 4
