@@ -98,8 +98,8 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
         cur = -1
         gf_t: list = []
         gf_v: list = []
-        gf_res: list = []
-        last_k = None           # previous epoch with L1 phase in this arc
+        gf_res = [0, 0.0]      # count and sum of squares of the arc's gf residuals (a running
+        last_k = None          # sum: the mean over the whole list was O(n^2) on 20 Hz base arcs)           # previous epoch with L1 phase in this arc
         n_untested = 0
 
         def new_arc(k, test, stat, thr):
@@ -111,7 +111,7 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
                          t[k], test, stat, thr)
             cur = next_arc
             next_arc += 1
-            gf_t, gf_v, gf_res = [], [], []
+            gf_t, gf_v, gf_res = [], [], [0, 0.0]
 
         for k in range(n_ep):
             if not np.isfinite(l1[k, j]):
@@ -150,7 +150,7 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
                 tt = np.array(gf_t[-config.gf_window:])
                 yy = np.array(gf_v[-config.gf_window:])
                 r = abs(gf_all[k, j] - _line_predict(tt, yy, t[k]))
-                sig = (np.sqrt(np.mean(np.square(gf_res))) if len(gf_res) >= 3
+                sig = (np.sqrt(gf_res[1] / gf_res[0]) if gf_res[0] >= 3
                        else config.gf_init_sigma_m)
                 thr = min(max(config.gf_min_m, config.gf_k_sigma * sig), config.gf_max_m)
                 tested = True
@@ -158,7 +158,8 @@ def detect_slips(obs: ObsData, config: SlipConfig = SlipConfig()) -> SlipResult:
                     new_arc(k, "gf", r, thr)
                     slipped = True
                 else:
-                    gf_res.append(r)
+                    gf_res[0] += 1
+                    gf_res[1] += r * r
             if not slipped and not tested:
                 n_untested += 1
             arc[k, j] = cur
