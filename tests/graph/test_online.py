@@ -160,3 +160,14 @@ def test_strategy2_vehicle_factors_match_filter_with_gnss(run):
     print(f"S2 incremental - EKF horizontal difference with GNSS: RMS {rms * 100:.2f} cm, max {h.max() * 100:.2f} cm")
     assert rms <= 0.05
     assert np.isfinite(sol.calibration["gyro_bias_z_radps"]).all()
+    # the vehicle calibration as estimated at each row, with sigmas, under the filter's names
+    names = ["wss_scale"] + [f"{m}_{c}_rad" for m in ("bv", "bgy") for c in ("alpha", "beta", "gamma")] + \
+        ["gl1_bias_mps2", "gl2_bias_mps2", "yrs_bias_radps"]
+    for nm in names:
+        assert nm in ekf.calibration, nm
+        x, sx = sol.calibration[nm], sol.calibration_sigma[nm]
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(sx)) and np.all(sx > 0), nm
+    S, sS = sol.calibration["wss_scale"], sol.calibration_sigma["wss_scale"]
+    assert np.ptp(S) > 0 and sS[-1] < 0.5 * sS[0]           # estimated on line: it moves and its sigma shrinks
+    assert abs(S[-1] - ekf.calibration["wss_scale"][-1]) < 3 * sS[-1]
+    print(f"S2 WSS scale at the end: incremental {S[-1]:.5f} +- {sS[-1]:.5f}, EKF {ekf.calibration['wss_scale'][-1]:.5f}")

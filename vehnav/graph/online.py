@@ -39,8 +39,9 @@ after the static alignment (heading only gyrocompassed; linearization-dependent 
 Strategies 2-4: the builder's vehicle factors (`vehnav.graph.vehicle.VehicleFactors`: WSS
 at the node, GL/YRS from the previous node), expanded about the IMU prediction of the
 node and the current estimates of ``G(k-1)``, ``S``, ``M_bv``, ``M_bGY`` (drive-wide keys,
-persistent in the window). Calibration output of the vehicle states: not in the filtered
-rows yet (IMU biases are).
+persistent in the window). The filtered rows carry the calibration as estimated at their
+time, with sigmas: IMU biases, GL/YRS biases, and the drive-wide WSS scale and
+misalignments (the batch's column names).
 """
 
 from __future__ import annotations
@@ -122,9 +123,12 @@ def _ImuDataGtsamOnly(*args, **kwargs):
 class _Rows:
     """Filtered rows: per node the estimate and marginal covariances after its step."""
 
-    def __init__(self):
+    def __init__(self, vehicle: bool = False):
+        self.vehicle = vehicle               # strategies 2-4: G(k) and the drive-wide S, M_bv, M_bGY
         self.t, self.T, self.v, self.b = [], [], [], []
         self.P_pose, self.P_v, self.P_b = [], [], []
+        self.g, self.P_g = [], []
+        self.wide, self.wide_sigma = [], []  # per row: the drive-wide values / sigmas as estimated then
         self.fix, self.gnss, self.n_sat, self.ratio = [], [], [], []
 
     def solution(self, label):
@@ -137,9 +141,24 @@ class _Rows:
             vals.insert(K.V(k), self.v[k])
             vals.insert(K.B(k), self.b[k])
             cov[K.X(k)], cov[K.V(k)], cov[K.B(k)] = self.P_pose[k], self.P_v[k], self.P_b[k]
+            if self.vehicle:
+                vals.insert(K.G(k), self.g[k])
+                cov[K.G(k)] = self.P_g[k]
         status = {"fix": np.asarray(self.fix, float), "gnss_used": np.asarray(self.gnss, float),
                   "n_sat": np.asarray(self.n_sat, float), "ratio": np.asarray(self.ratio, float)}
-        return solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
+        sol = solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
+        if not self.vehicle:
+            return sol
+        # the drive-wide calibration as estimated at each row (batch: one value for the drive)
+        cal, cal_s = dict(sol.calibration), dict(sol.calibration_sigma)
+        for name in self.wide[0]:
+            cal[name] = np.array([w[name] for w in self.wide])
+            cal_s[name] = np.array([w[name] for w in self.wide_sigma])
+        return dataclasses.replace(sol, calibration=cal, calibration_sigma=cal_s)
+
+
+_WIDE_COLUMNS = ((K.S, ["wss_scale"]), (K.M_BV, [f"bv_{c}_rad" for c in ("alpha", "beta", "gamma")]),
+                 (K.M_BGY, [f"bgy_{c}_rad" for c in ("alpha", "beta", "gamma")]))
 
 
 class _StoredMarginals:
@@ -312,8 +331,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
                                                  relinearize_skip=opt.relinearize_skip))
     life = _AmbiguityLife(opt.stale_s)
     freqs = bopt.freqs
-    rows = _Rows()
-    smooth_rows = _Rows() if opt.smoothed else None
+    rows = _Rows(vehicle is not None)
+    smooth_rows = _Rows(vehicle is not None) if opt.smoothed else None
     n_smoothed = 0
     n_fix_attempts = n_holds = n_extra = 0
     T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
@@ -405,6 +424,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
         rows.T.append(T_prev)
         rows.v.append(v_prev)
         rows.b.append(b_prev)
+        if vehicle is not None:
+            rows.g.append(g_prev)
         _append_cov(rows, solver, k)
         rows.fix.append(fix_status)
         rows.gnss.append(1.0 if ep is not None else 0.0)
@@ -516,11 +537,26 @@ def _with_full_first_pose_prior(factors, T0, cov):
 
 
 def _append_cov(rows: _Rows, solver, k):
-    """Marginal covariances of node ``k``'s X, V, B (one joint query of the Bayes tree)."""
-    P = solver.joint_marginal_covariance([K.X(k), K.V(k), K.B(k)])
+    """Marginal covariances of node ``k``'s X, V, B (one joint query of the Bayes tree), and
+    with vehicle sensors G(k) and the drive-wide S, M_bv, M_bGY (values and sigmas)."""
+    keys = [K.X(k), K.V(k), K.B(k)]
+    if rows.vehicle:
+        keys += [K.G(k)] + [key for key, _ in _WIDE_COLUMNS]
+    P = solver.joint_marginal_covariance(keys)
     rows.P_pose.append(P[:6, :6])
     rows.P_v.append(P[6:9, 6:9])
     rows.P_b.append(P[9:15, 9:15])
+    if rows.vehicle:
+        rows.P_g.append(P[15:18, 15:18])
+        sig = np.sqrt(np.clip(np.diag(P)[18:], 0.0, None))
+        val, sg, i = {}, {}, 0
+        for key, names in _WIDE_COLUMNS:
+            x = np.atleast_1d(solver.estimate_double(key) if key == K.S else solver.estimate_vector(key))
+            for j, name in enumerate(names):
+                val[name], sg[name] = float(x[j]), float(sig[i])
+                i += 1
+        rows.wide.append(val)
+        rows.wide_sigma.append(sg)
 
 
 def _record(rows: _Rows, solver, j, t, filtered: _Rows):
@@ -529,6 +565,8 @@ def _record(rows: _Rows, solver, j, t, filtered: _Rows):
     rows.T.append(solver.estimate_pose3(K.X(j)))
     rows.v.append(solver.estimate_vector(K.V(j)))
     rows.b.append(solver.estimate_bias(K.B(j)))
+    if rows.vehicle:
+        rows.g.append(solver.estimate_vector(K.G(j)))
     _append_cov(rows, solver, j)
     for name in ("fix", "gnss", "n_sat", "ratio"):
         getattr(rows, name).append(getattr(filtered, name)[j])
