@@ -65,11 +65,11 @@ def _kalman(zs):
     return out
 
 
-@pytest.mark.parametrize("lag_s", [3.0, 50.0])
-def test_newest_estimate_equals_kalman_filter(lag_s):
+@pytest.mark.parametrize("lag_s,threshold", [(3.0, 0.01), (50.0, 0.01), (3.0, {"x": [1e-3, 1e-3], "b": [1e9]})])
+def test_newest_estimate_equals_kalman_filter(lag_s, threshold):
     zs = _simulate(80, seed=7)
     kf = _kalman(zs)
-    solver = IncrementalSolver(IncrementalParams(lag_s=lag_s))
+    solver = IncrementalSolver(IncrementalParams(lag_s=lag_s, relinearize_threshold=threshold))
     for k, z in enumerate(zs):
         g, v = gtsam.NonlinearFactorGraph(), gtsam.Values()
         v.insert(X(k), np.zeros(2))
@@ -93,6 +93,15 @@ def test_newest_estimate_equals_kalman_filter(lag_s):
     assert solver.in_window(X(0)) == (lag_s > 80)
     assert solver.in_window(B(0))
     assert solver.timing.percentiles_ms()["p50_ms"] > 0
+
+
+def test_threshold_vector_of_the_wrong_dimension_is_refused():
+    solver = IncrementalSolver(IncrementalParams(relinearize_threshold={"x": [1e-3]}))   # X is 2-dimensional
+    g, v = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    v.insert(X(0), np.zeros(2))
+    g.add(gtsam.PriorFactorVector(X(0), np.ones(2), gtsam.noiseModel.Isotropic.Sigma(2, 1.0)))
+    with pytest.raises(ValueError, match="dimensionality"):
+        solver.step(0.0, g, v)
 
 
 def test_time_must_not_go_backwards():
