@@ -19,6 +19,18 @@ each in wall-clock and process CPU time (the machine is shared: wall-clock numbe
 real time; robustness: exceptions (none
 expected), horizontal error with GNSS (RMS, max after the first minute), end-of-outage
 errors, fix rate. Writes ``benchmarks/results/incremental_latency.json``.
+
+Measured 2026-12-13 (seed 1, strategy 1, lag 5 s, relinearization threshold 0.003; load
+average 5-6 on the 2 cores, so wall clock is ~3x CPU; CPU ms):
+
+    drive   update/node p50  p99 (1st/last quarter)  whole run CPU (GNSS prep.)  x real time CPU | wall
+    10 min  4.5              7.2 (5.9/5.8)           8.9 s (3.7 s)               61x | 21x
+    30 min  4.3              6.0 (5.4/6.1)           27.9 s (12.6 s)             62x | 18x
+    60 min  4.4              6.8 (5.7/5.7)           54.6 s (23.2 s)             65x | 18x
+
+On a quieter machine at the start of the session (load ~3, threshold 0.1, before the GNSS
+preprocessing fixes): update p50 2.6-2.8 ms, p99 4.1-5.0 ms wall, whole run 69x (10 min)
+and 48x (60 min) wall.
 """
 
 from __future__ import annotations
