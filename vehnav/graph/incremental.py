@@ -28,22 +28,38 @@ import numpy as np
 @dataclass
 class IncrementalParams:
     lag_s: float = 30.0                      # window length in the key time stamps' unit (seconds)
-    relinearize_threshold: float = 0.01      # tangent-space delta that triggers relinearization
+    # tangent-space delta (max abs component) that triggers relinearization: one number for
+    # every variable, or per key character a vector of the variable's dimension (every
+    # character in the graph must be given: GTSAM does not default it)
+    relinearize_threshold: float | dict = 0.01
     relinearize_skip: int = 1
     factorization: str = "QR"                # CHOLESKY fails with the HG1700's bias processes
 
 
 @dataclass
 class StepTiming:
-    """Wall-clock seconds of each `step` (update + estimate of the requested keys)."""
+    """Wall-clock seconds of each `step` (the smoother update), and the process CPU seconds
+    (insensitive to other processes on a shared machine)."""
 
     seconds: list[float] = field(default_factory=list)
+    cpu_seconds: list[float] = field(default_factory=list)
 
     def percentiles_ms(self) -> dict[str, float]:
         s = np.asarray(self.seconds) * 1e3
         if s.size == 0:
             return {"p50_ms": float("nan"), "p99_ms": float("nan"), "max_ms": float("nan")}
         return {"p50_ms": float(np.percentile(s, 50)), "p99_ms": float(np.percentile(s, 99)), "max_ms": float(s.max())}
+
+
+def _threshold(th):
+    import gtsam
+
+    if not isinstance(th, dict):
+        return float(th)
+    m = gtsam.ISAM2ThresholdMap()
+    for ch, vec in th.items():
+        m.insert((str(ch), np.atleast_1d(np.asarray(vec, float)).reshape(-1, 1)))
+    return m
 
 
 class IncrementalSolver:
@@ -57,7 +73,7 @@ class IncrementalSolver:
         p = gtsam.ISAM2Params()
         p.setFactorization(self.params.factorization)
         p.relinearizeSkip = self.params.relinearize_skip
-        p.setRelinearizeThreshold(self.params.relinearize_threshold)
+        p.setRelinearizeThreshold(_threshold(self.params.relinearize_threshold))
         self._smoother = gtsam.IncrementalFixedLagSmoother(self.params.lag_s, p)
         self._persistent: set[int] = set()
         self._known: set[int] = set()
@@ -73,7 +89,7 @@ class IncrementalSolver:
         gtsam = self._gtsam
         if self.t_last_s is not None and t_s < self.t_last_s:
             raise ValueError(f"step at t = {t_s} s is earlier than the previous step ({self.t_last_s} s)")
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         new_keys = list(values.keys()) if keys_at_t is None else list(keys_at_t)
         ts = gtsam.FixedLagSmootherKeyTimestampMap()
         for k in new_keys:
@@ -86,6 +102,7 @@ class IncrementalSolver:
         self._known.update(int(k) for k in values.keys())
         self.t_last_s = float(t_s)
         self.timing.seconds.append(time.perf_counter() - start)
+        self.timing.cpu_seconds.append(time.process_time() - cpu_start)
 
     def release(self, keys) -> None:
         """Stop renewing these keys' time stamps (they leave the window after ``lag_s``)."""

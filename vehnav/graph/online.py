@@ -39,8 +39,9 @@ after the static alignment (heading only gyrocompassed; linearization-dependent 
 Strategies 2-4: the builder's vehicle factors (`vehnav.graph.vehicle.VehicleFactors`: WSS
 at the node, GL/YRS from the previous node), expanded about the IMU prediction of the
 node and the current estimates of ``G(k-1)``, ``S``, ``M_bv``, ``M_bGY`` (drive-wide keys,
-persistent in the window). Calibration output of the vehicle states: not in the filtered
-rows yet (IMU biases are).
+persistent in the window). The filtered rows carry the calibration as estimated at their
+time, with sigmas: IMU biases, GL/YRS biases, and the drive-wide WSS scale and
+misalignments (the batch's column names).
 """
 
 from __future__ import annotations
@@ -67,7 +68,15 @@ ARC_ALIAS = 1 << 40        # arc id offset of a re-opened arc whose old key left
 @dataclass
 class OnlineOptions:
     lag_s: float = 5.0                # window; see benchmarks/incremental_latency.py
-    relinearize_threshold: float = 0.1
+    # max abs tangent-space delta (rad, m, m/s, cycles) that relinearizes a variable. 0.1 was
+    # too coarse: during static alignment the heading estimate moved 6 deg while the poses in
+    # the window kept linearization points 3 deg apart from each other; with the antenna
+    # lever arm those inconsistent points made the unobservable common heading rotation look
+    # observed (heading sigma 9.3 -> 5.1 deg in one second, back to 8.2 at the next
+    # relinearization; the filtered position sigma 45 % too small: seed-2 paper drive,
+    # tests/graph/test_online.py::test_smoothed_output_is_at_least_as_good). 0.003 rad is
+    # 0.17 deg; measured cost on the 10-min racetrack: loop CPU +8 %
+    relinearize_threshold: float = 0.003
     relinearize_skip: int = 1
     ratio_threshold: float = 3.0
     min_fixed: int = 4
@@ -114,9 +123,12 @@ def _ImuDataGtsamOnly(*args, **kwargs):
 class _Rows:
     """Filtered rows: per node the estimate and marginal covariances after its step."""
 
-    def __init__(self):
+    def __init__(self, vehicle: bool = False):
+        self.vehicle = vehicle               # strategies 2-4: G(k) and the drive-wide S, M_bv, M_bGY
         self.t, self.T, self.v, self.b = [], [], [], []
         self.P_pose, self.P_v, self.P_b = [], [], []
+        self.g, self.P_g = [], []
+        self.wide, self.wide_sigma = [], []  # per row: the drive-wide values / sigmas as estimated then
         self.fix, self.gnss, self.n_sat, self.ratio = [], [], [], []
 
     def solution(self, label):
@@ -129,9 +141,24 @@ class _Rows:
             vals.insert(K.V(k), self.v[k])
             vals.insert(K.B(k), self.b[k])
             cov[K.X(k)], cov[K.V(k)], cov[K.B(k)] = self.P_pose[k], self.P_v[k], self.P_b[k]
+            if self.vehicle:
+                vals.insert(K.G(k), self.g[k])
+                cov[K.G(k)] = self.P_g[k]
         status = {"fix": np.asarray(self.fix, float), "gnss_used": np.asarray(self.gnss, float),
                   "n_sat": np.asarray(self.n_sat, float), "ratio": np.asarray(self.ratio, float)}
-        return solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
+        sol = solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
+        if not self.vehicle:
+            return sol
+        # the drive-wide calibration as estimated at each row (batch: one value for the drive)
+        cal, cal_s = dict(sol.calibration), dict(sol.calibration_sigma)
+        for name in self.wide[0]:
+            cal[name] = np.array([w[name] for w in self.wide])
+            cal_s[name] = np.array([w[name] for w in self.wide_sigma])
+        return dataclasses.replace(sol, calibration=cal, calibration_sigma=cal_s)
+
+
+_WIDE_COLUMNS = ((K.S, ["wss_scale"]), (K.M_BV, [f"bv_{c}_rad" for c in ("alpha", "beta", "gamma")]),
+                 (K.M_BGY, [f"bgy_{c}_rad" for c in ("alpha", "beta", "gamma")]))
 
 
 class _StoredMarginals:
@@ -249,7 +276,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     """Feed ``drive`` (read without truth) node by node; see the module docstring.
     ``progress(fraction)`` is called about every 60 nodes; ``gnss``: the drive's
     `vehnav.ekf.run.load_gnss` result if already loaded; ``node_timer``: a list that
-    receives the wall-clock seconds of all the work of each node."""
+    receives the wall-clock seconds of all the work of each node, or a pair of lists
+    (wall-clock, process CPU seconds)."""
     from vehnav.ekf import state as ekf_state
     from vehnav.ekf.init import initialize
     from vehnav.ekf.run import in_outage, load_gnss
@@ -303,8 +331,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
                                                  relinearize_skip=opt.relinearize_skip))
     life = _AmbiguityLife(opt.stale_s)
     freqs = bopt.freqs
-    rows = _Rows()
-    smooth_rows = _Rows() if opt.smoothed else None
+    rows = _Rows(vehicle is not None)
+    smooth_rows = _Rows(vehicle is not None) if opt.smoothed else None
     n_smoothed = 0
     n_fix_attempts = n_holds = n_extra = 0
     T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
@@ -314,10 +342,12 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     fix_status, ratio = 0, 0.0
     n_nodes = t_nodes.size
     lag_nodes = int(round(opt.lag_s / step_s))
+    update_s, update_cpu_s = [], []       # per node: all its smoother updates (new factors, hold, iterations)
     t_loop = time.perf_counter()
     cpu_loop = time.process_time()
     for k, t in enumerate(t_nodes):
-        t_node_start = time.perf_counter()
+        t_node_start, cpu_node_start = time.perf_counter(), time.process_time()
+        n_steps_before = len(solver.timing.seconds)
         t = float(t)
         ep = by_t.get(round(t, 3)) if k else None
         if ep is not None:
@@ -394,6 +424,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
         rows.T.append(T_prev)
         rows.v.append(v_prev)
         rows.b.append(b_prev)
+        if vehicle is not None:
+            rows.g.append(g_prev)
         _append_cov(rows, solver, k)
         rows.fix.append(fix_status)
         rows.gnss.append(1.0 if ep is not None else 0.0)
@@ -403,8 +435,14 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             j = k - lag_nodes + 1            # the oldest node still in the window
             _record(smooth_rows, solver, j, t_nodes[j], rows)
             n_smoothed = j + 1
+        update_s.append(sum(solver.timing.seconds[n_steps_before:]))
+        update_cpu_s.append(sum(solver.timing.cpu_seconds[n_steps_before:]))
         if node_timer is not None:
-            node_timer.append(time.perf_counter() - t_node_start)
+            if isinstance(node_timer, tuple):
+                node_timer[0].append(time.perf_counter() - t_node_start)
+                node_timer[1].append(time.process_time() - cpu_node_start)
+            else:
+                node_timer.append(time.perf_counter() - t_node_start)
         if progress is not None and k % 60 == 0:
             progress(k / max(n_nodes - 1, 1))
     if smooth_rows is not None:
@@ -421,7 +459,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
                  "fix_attempts": n_fix_attempts, "holds": n_holds, "extra_iterations": n_extra, "wall_s": wall,
                  "loop_s": time.perf_counter() - t_loop, "loop_cpu_s": time.process_time() - cpu_loop, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
-                 "step_s": list(solver.timing.seconds)})
+                 "step_s": list(solver.timing.seconds), "step_cpu_s": list(solver.timing.cpu_seconds),
+                 "update_s": update_s, "update_cpu_s": update_cpu_s})
     info.update(solver.timing.percentiles_ms())
     filt = rows.solution(f"incremental-s{strategy}")
     sm = None if smooth_rows is None else smooth_rows.solution(f"incremental-smoothed-s{strategy}")
@@ -498,11 +537,26 @@ def _with_full_first_pose_prior(factors, T0, cov):
 
 
 def _append_cov(rows: _Rows, solver, k):
-    """Marginal covariances of node ``k``'s X, V, B (one joint query of the Bayes tree)."""
-    P = solver.joint_marginal_covariance([K.X(k), K.V(k), K.B(k)])
+    """Marginal covariances of node ``k``'s X, V, B (one joint query of the Bayes tree), and
+    with vehicle sensors G(k) and the drive-wide S, M_bv, M_bGY (values and sigmas)."""
+    keys = [K.X(k), K.V(k), K.B(k)]
+    if rows.vehicle:
+        keys += [K.G(k)] + [key for key, _ in _WIDE_COLUMNS]
+    P = solver.joint_marginal_covariance(keys)
     rows.P_pose.append(P[:6, :6])
     rows.P_v.append(P[6:9, 6:9])
     rows.P_b.append(P[9:15, 9:15])
+    if rows.vehicle:
+        rows.P_g.append(P[15:18, 15:18])
+        sig = np.sqrt(np.clip(np.diag(P)[18:], 0.0, None))
+        val, sg, i = {}, {}, 0
+        for key, names in _WIDE_COLUMNS:
+            x = np.atleast_1d(solver.estimate_double(key) if key == K.S else solver.estimate_vector(key))
+            for j, name in enumerate(names):
+                val[name], sg[name] = float(x[j]), float(sig[i])
+                i += 1
+        rows.wide.append(val)
+        rows.wide_sigma.append(sg)
 
 
 def _record(rows: _Rows, solver, j, t, filtered: _Rows):
@@ -511,6 +565,8 @@ def _record(rows: _Rows, solver, j, t, filtered: _Rows):
     rows.T.append(solver.estimate_pose3(K.X(j)))
     rows.v.append(solver.estimate_vector(K.V(j)))
     rows.b.append(solver.estimate_bias(K.B(j)))
+    if rows.vehicle:
+        rows.g.append(solver.estimate_vector(K.G(j)))
     _append_cov(rows, solver, j)
     for name in ("fix", "gnss", "n_sat", "ratio"):
         getattr(rows, name).append(getattr(filtered, name)[j])
@@ -566,7 +622,7 @@ def run_solve(args) -> int:
         if m.sum() >= 2:
             tracks[f"outage {o.label or ''}".strip()] = sol.r_e[m]
     write_geojson_track(out / "track.geojson", tracks, {"mode": "incremental", "strategy": int(args.strategy)})
-    info = {k: v for k, v in res.info.items() if k != "step_s"}
+    info = {k: v for k, v in res.info.items() if k not in ("step_s", "step_cpu_s", "update_s", "update_cpu_s")}
     (out / "info.json").write_text(json.dumps(info, indent=2, default=float))
     gnss_rows = sol.status["gnss_used"] > 0
     fixed = float(np.mean(sol.status["fix"][gnss_rows] == 2)) if gnss_rows.any() else 0.0
