@@ -130,3 +130,13 @@ def test_bench_three_modes_saves_criteria_and_per_seed_values(tmp_path):
     assert "## incremental vs ekf" in md and "| S1 | " in md and "## batch vs ekf" in md
     import json
     assert json.loads((tmp_path / "results.json").read_text())["criteria"] == res["criteria"]
+
+
+def test_parallel_seeds_refuse_injected_callables(tmp_path):
+    """Worker processes import the registered simulator and estimators; injected ones cannot be sent."""
+    import pytest
+
+    from vehnav.bench import run_bench
+
+    with pytest.raises(ValueError, match="registered"):
+        run_bench([1, 2], ["ekf"], [1], tmp_path, simulate=lambda *a, **k: None, jobs=2)

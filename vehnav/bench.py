@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -72,6 +73,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration-s", type=float, default=None, help="shortened scenario length (default: the full drive)")
     p.add_argument("--out", "-o", default="bench-out", help="output directory (default ./bench-out)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+    p.add_argument("--jobs", "-j", type=int, default=1,
+                   help="seeds run in this many worker processes (default 1; this machine has 2 cores)")
 
 
 @dataclass
@@ -110,69 +113,104 @@ class Progress:
 
 
 def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simulate=None, estimators=None,
-              progress: Progress | None = None) -> dict:
-    """Run the benchmark; returns the JSON-able results and writes report.md, results.json, PNGs."""
-    from vehnav.eval.metrics import position_errors, summarize
-    from vehnav.io.drive_dir import read_drive, read_truth
+              progress: Progress | None = None, jobs: int = 1) -> dict:
+    """Run the benchmark; returns the JSON-able results and writes report.md, results.json, PNGs.
 
+    ``jobs > 1`` runs the seeds in that many worker processes (each seed's simulation and
+    its modes in one process, single-threaded BLAS); the results are the same as with one
+    job, only the run times see the other workers' load.
+    """
     progress = progress or Progress()
-    simulate = simulate or _resolve(SIMULATOR)
-    estimators = estimators or {m: _resolve(ESTIMATORS[m]) for m in modes}
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs: list[Run] = []
-    diffs: list[Difference] = []
-    first_errors: dict[str, object] = {}
-    first_truth = first_outages = None
     n_total = len(seeds) * len(modes) * len(strategies)
-    done = 0
-    for seed in seeds:
-        progress(f"[seed {seed}] simulating ...")
-        t0 = time.perf_counter()
-        root = Path(simulate(out_dir / f"drive-seed{seed}", seed, duration_s=duration_s))
-        progress(f"[seed {seed}] simulated {root} in {time.perf_counter() - t0:.1f} s")
-        drive = read_drive(root, with_truth=False)
-        truth = read_truth(root / drive.config.files.truth)
-        outages = drive.config.outages
-        t_a, t_b = drive.time_span_gps_s()
-        sols = {}
-        for mode in modes:
-            for s in strategies:
-                t0 = time.perf_counter()
-                sol = estimators[mode](drive, s, progress=None if progress.quiet else progress)
-                if mode in ("ekf", "incremental"):
-                    sols[mode, s] = sol
-                dt = time.perf_counter() - t0
-                summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
-                runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
-                                [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages]))
-                done += 1
-                progress(f"[{done}/{n_total}] seed {seed} {mode:11s} S{s}: {dt:6.1f} s ({(t_b - t_a) / dt:6.1f}x real time), "
-                         f"RMS with GNSS {summ.rms_horizontal_with_gnss_m * 100:.1f} cm, end of outages "
-                         + " ".join(f"{o.end_error_m:.2f}" for o in summ.outages) + " m")
-                if seed == seeds[0]:
-                    first_errors[f"{mode} S{s}"] = position_errors(sol, truth)
-        for s in strategies:
-            if ("ekf", s) in sols and ("incremental", s) in sols:
-                d = difference(sols["incremental", s], sols["ekf", s], outages, seed=seed, mode="incremental", strategy=s)
-                diffs.append(d)
-                progress(f"seed {seed} S{s}: incremental - ekf horizontal difference RMS {d.rms_m * 100:.2f} cm "
-                         f"(with GNSS {d.rms_with_gnss_m * 100:.2f} cm, max {d.max_m * 100:.1f} cm)")
-        del sols
-        if seed == seeds[0]:
-            first_truth, first_outages = truth, outages
+    if jobs > 1 and len(seeds) > 1:
+        if simulate is not None or estimators is not None:
+            raise ValueError("run_bench: jobs > 1 runs the registered simulator and estimators only")
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(_seed_worker, seed, modes, strategies, str(out_dir), duration_s,
+                                   progress.quiet, seed == seeds[0], n_total) for seed in seeds]
+            per_seed = [f.result() for f in futures]
+    else:
+        simulate = simulate or _resolve(SIMULATOR)
+        estimators = estimators or {m: _resolve(ESTIMATORS[m]) for m in modes}
+        per_seed = [_run_seed(seed, modes, strategies, out_dir, duration_s, simulate, estimators, progress,
+                              keep_errors=seed == seeds[0], n_total=n_total, done0=i * len(modes) * len(strategies))
+                    for i, seed in enumerate(seeds)]
+    runs = [r for rs, _, _ in per_seed for r in rs]
+    diffs = [d for _, ds, _ in per_seed for d in ds]
+    first = per_seed[0][2]
     results = aggregate(runs, modes, strategies)
     results["seeds"] = list(seeds)
     results["criteria"] = criteria(runs, diffs, strategies)
     (out_dir / "results.json").write_text(json.dumps(results, indent=2))
     report = render_markdown(results, modes, strategies)
     pngs = []
-    if first_outages:
+    if first is not None and first[2]:
         from vehnav.eval.report import plot_outages
+        first_errors, first_truth, first_outages = first
         pngs.append(plot_outages(first_errors, first_truth, first_outages, out_dir / f"outages_seed{seeds[0]}.png"))
     report += "\n" + "\n".join(f"![{p.name}]({p.name})" for p in pngs) + "\n"
     (out_dir / "report.md").write_text(report)
     results["report"] = str(out_dir / "report.md")
     return results
+
+
+def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_errors, n_total):
+    """One seed in a worker process (`run_bench` with ``jobs > 1``); progress lines carry the seed."""
+    simulate = _resolve(SIMULATOR)
+    estimators = {m: _resolve(ESTIMATORS[m]) for m in modes}
+    return _run_seed(seed, modes, strategies, Path(out_dir), duration_s, simulate, estimators, Progress(quiet),
+                     keep_errors=keep_errors, n_total=n_total, done0=None)
+
+
+def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, estimators, progress: Progress, *,
+              keep_errors: bool, n_total: int, done0: int | None):
+    """Simulate one seed and run every mode and strategy on it: (runs, diffs, first-seed plot data or None)."""
+    from vehnav.eval.metrics import position_errors, summarize
+    from vehnav.io.drive_dir import read_drive, read_truth
+
+    runs: list[Run] = []
+    diffs: list[Difference] = []
+    errors: dict[str, object] = {}
+    progress(f"[seed {seed}] simulating ...")
+    t0 = time.perf_counter()
+    root = Path(simulate(out_dir / f"drive-seed{seed}", seed, duration_s=duration_s))
+    progress(f"[seed {seed}] simulated {root} in {time.perf_counter() - t0:.1f} s")
+    drive = read_drive(root, with_truth=False)
+    truth = read_truth(root / drive.config.files.truth)
+    outages = drive.config.outages
+    t_a, t_b = drive.time_span_gps_s()
+    sols = {}
+    done = 0
+    for mode in modes:
+        for s in strategies:
+            t0 = time.perf_counter()
+            sol = estimators[mode](drive, s, progress=None if progress.quiet else progress)
+            if mode in ("ekf", "incremental"):
+                sols[mode, s] = sol
+            dt = time.perf_counter() - t0
+            summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
+            runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
+                            [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages]))
+            done += 1
+            count = f"{done0 + done}/{n_total}" if done0 is not None else f"{done}/{len(modes) * len(strategies)} of seed {seed}"
+            progress(f"[{count}] seed {seed} {mode:11s} S{s}: {dt:6.1f} s ({(t_b - t_a) / dt:6.1f}x real time), "
+                     f"RMS with GNSS {summ.rms_horizontal_with_gnss_m * 100:.1f} cm, end of outages "
+                     + " ".join(f"{o.end_error_m:.2f}" for o in summ.outages) + " m")
+            if keep_errors:
+                errors[f"{mode} S{s}"] = position_errors(sol, truth)
+    for s in strategies:
+        if ("ekf", s) in sols and ("incremental", s) in sols:
+            d = difference(sols["incremental", s], sols["ekf", s], outages, seed=seed, mode="incremental", strategy=s)
+            diffs.append(d)
+            progress(f"seed {seed} S{s}: incremental - ekf horizontal difference RMS {d.rms_m * 100:.2f} cm "
+                     f"(with GNSS {d.rms_with_gnss_m * 100:.2f} cm, max {d.max_m * 100:.1f} cm)")
+    return runs, diffs, ((errors, truth, outages) if keep_errors else None)
 
 
 def aggregate(runs: list[Run], modes, strategies) -> dict:
@@ -356,7 +394,8 @@ def run(args: argparse.Namespace) -> int:
         if module is None or not hasattr(module, fn):
             return not_implemented(f"vehnav bench ({spec})", issue)
     out = Path(args.out)
-    results = run_bench(args.seeds, modes, strategies, out, duration_s=args.duration_s, progress=Progress(args.quiet))
+    results = run_bench(args.seeds, modes, strategies, out, duration_s=args.duration_s, progress=Progress(args.quiet),
+                        jobs=args.jobs)
     print((out / "report.md").read_text())
     print(f"report: {results['report']}")
     return 0
