@@ -138,7 +138,7 @@ def test_glyrs_H_eq21():
     est = _estimate(rng)
     kf, vu = _updater(est, 3)
     vu.start_interval()
-    vu.V0_GY = vu.V0_GY + np.array([0.4, -0.8, 0.0])
+    vu.V0_b = vu.V0_b + np.array([0.4, -0.8, 0.0])     # V0 (in b) from an earlier state
     f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
     gamma = 0.2 + rng.normal(0, 0.05, 20)
     kf.last_gyro_raw_radps = np.array([0.05, -0.08, 0.3])
@@ -150,3 +150,60 @@ def test_glyrs_H_eq21():
     assert np.abs(H[:, S.BGL]).max() > 0.5 and np.abs(H[:, S.DYAW]).max() > 1.0
     assert np.abs(H[:, S.BG]).max() > 0.3            # lever-arm rate term
     assert np.all(np.linalg.eigvalsh(R) > 0)
+
+
+def test_glyrs_H_eq21_misalignment_enters_V0_and_eq17():
+    """The b-GY misalignment is one random constant: V0 of eq (16) (rotated into GY with
+    it) and eq (17) share its error. With V0 held fixed instead, the eq (21) design matrix
+    has the -V^GY eps^{b-GY} term of eq (20) alone: the b-GY heading column is ~|V| when the
+    residual does not depend on it to first order (numbers at 12 m/s)."""
+    rng = np.random.default_rng(4)
+    est = _estimate(rng)
+    kf, vu = _updater(est, 2)
+    vu.start_interval()                                  # V0 from this very state
+    f_gy = G.specific_force_gy(np.zeros(20), np.zeros(20))
+    gamma = np.zeros(20)
+    kf.last_gyro_raw_radps = np.zeros(3)
+    z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
+    h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0]
+    Hn = _numerical(h, est, 25, 25)
+    _check(H[:, S.BGY], Hn[:, S.BGY], rel=1e-5, abs_=1e-8)
+    # the heading misalignment is seen only through gravity and the (here zero) inputs
+    assert np.abs(H[:2, S.BGY][:, 2]).max() < 0.05 * np.linalg.norm(est.nav.v_e)
+
+
+def _with_glyrs_interval(strategy, rng):
+    est = _estimate(rng)
+    kf, vu = _updater(est, strategy)
+    kf.last_gyro_raw_radps = np.array([0.01, -0.02, 0.25])
+    vu.start_interval()
+    vu.V0_b = vu.V0_b + np.array([0.3, -0.5, 0.0])
+    f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
+    gamma = 0.15 + rng.normal(0, 0.05, 20)
+    vu.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": 1.0, "cov_V_GY": 0.01 * np.eye(3),
+               "gamma": float(gamma[-1])}
+    return est, kf, vu
+
+
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_wss_H_eq24_cases_II_III_V_WSS_follows_the_misalignments(strategy):
+    """Cases II and III compute V_WSS from the estimated misalignments (eqs (10)(11)):
+    the b-v and b-GY columns of eq (24)'s design matrix are the derivatives of
+    ``S V_WSS(x) - R_v_b R_b_e v`` with V_WSS recomputed at the perturbed state."""
+    rng = np.random.default_rng(5)
+    est, kf, vu = _with_glyrs_interval(strategy, rng)
+    v_wss = 12.0
+    V_WSS, _, _, dV = vu.wss_vector(v_wss, est)
+
+    def h(e):
+        return -vu.wss_residual(e, vu.wss_vector(v_wss, e)[0], kf.last_gyro_raw_radps)[0]
+
+    Hn = _numerical(h, est, 25, 25)
+    z, J = vu.wss_residual(est, V_WSS, kf.last_gyro_raw_radps)
+    H_bv = J["angles_bv"] + J["V_WSS"] @ dV[:, :3]
+    H_bgy = J["V_WSS"] @ dV[:, 3:]
+    _check(H_bv, Hn[:, S.BV], rel=1e-5, abs_=1e-7)
+    _check(H_bgy, Hn[:, S.BGY], rel=1e-5, abs_=1e-7)
+    # the lateral row hardly depends on the b-v heading (it cancels between eq (10) and
+    # eq (22)); eq (24) with V_WSS fixed gives ~|V| there
+    assert abs(H_bv[0, 2]) < 0.1 * abs(J["angles_bv"][0, 2])

@@ -47,6 +47,7 @@ from vehnav.config import DriveConfig
 from vehnav.ekf import state as S
 from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.models import glyrs as G
+from vehnav.models import misalignment as MIS
 from vehnav.models import variances as VAR
 from vehnav.models import wss as W
 
@@ -75,7 +76,7 @@ class VehicleUpdater:
         self.lever_rear_b = np.asarray(w.rear_axle_lever_b_m, float)
         self.L_r_m = float(g.lever_b_m[1] - w.rear_axle_lever_b_m[1])  # rear axle behind the GL/YRS
         self.lever_gy_b = np.asarray(g.lever_b_m, float) if GLYRS_LEVER else None
-        self.V0_GY = None
+        self.V0_b = None
         self.cov_V0 = None
         self.last = {}
 
@@ -84,18 +85,35 @@ class VehicleUpdater:
         return W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, est.nav.R_e_b)
 
     def start_interval(self) -> None:
+        """Start of an eq (16) interval: ``V0`` from the integrated system.
+
+        ``V0`` is kept in b (``V0_b = R_b_e v_e [+ w_eb_b x lever_b]``) and rotated into GY
+        with the *current* estimate of the b-GY misalignment each time it is used
+        (`V0_gy`): the misalignment is a random constant, the same state at the start and
+        at the end of the interval, so its error enters ``V0`` and eq (17) alike and the
+        eq (21) design matrix must carry both (`glyrs_residual`). The time-varying part of
+        ``V0`` (velocity, attitude) is treated as the paper does: independent of the
+        current error state, its covariance (eq (26)'s ``sigma_V0``) from the filter.
+        """
         kf = self.kf
         kf.propagate_covariance()
         e = kf.est
         nav = e.nav
         w, lev = (self._w_eb(e, kf.last_gyro_raw_radps), self.lever_gy_b) if self.lever_gy_b is not None else (None, None)
-        self.V0_GY = G.predicted_velocity_gy(e.bgy_rad, nav.R_e_b, nav.v_e, w, lev)
+        self.V0_b = G.predicted_velocity_gy(np.zeros(3), nav.R_e_b, nav.v_e, w, lev)
         Jv = G.predicted_velocity_gy_jacobians(e.bgy_rad, nav.R_e_b, nav.v_e, w, lev)
         H = np.zeros((3, kf.n))
         H[:, S.V_] = Jv["v_e"]
         H[:, S.EPS] = Jv["eps_e"]
-        H[:, S.BGY] = Jv["angles_bGY"]
         self.cov_V0 = H @ kf.P @ H.T
+
+    def V0_gy(self, bgy_rad) -> np.ndarray:
+        """Eq (16)'s ``V0^GY = R_GY_b V0_b`` with the misalignment ``bgy_rad``."""
+        return MIS.dcm(bgy_rad) @ self.V0_b
+
+    @property
+    def V0_GY(self):
+        return None if self.V0_b is None else self.V0_gy(self.kf.est.bgy_rad)
 
     # --- eq (21) -------------------------------------------------------------------------------
     def glyrs_residual(self, est: S.Estimate, f_gy, gamma, dt_s, gyro_raw_radps):
@@ -105,8 +123,13 @@ class VehicleUpdater:
         kw = {}
         if self.lever_gy_b is not None:
             kw = {"omega_eb_b_radps": self._w_eb(est, gyro_raw_radps), "lever_b_m": self.lever_gy_b}
-        return G.glyrs_residual(self.V0_GY, f_gy, gamma, est.gl_bias_mps2, est.yrs_bias_radps, est.bgy_rad,
-                                nav.R_e_b, nav.v_e, nav.r_e, dt_s, GLYRS_METHOD, GLYRS_VERTICAL, **kw)
+        z, J = G.glyrs_residual(self.V0_gy(est.bgy_rad), f_gy, gamma, est.gl_bias_mps2, est.yrs_bias_radps,
+                                est.bgy_rad, nav.R_e_b, nav.v_e, nav.r_e, dt_s, GLYRS_METHOD, GLYRS_VERTICAL, **kw)
+        # V0 = R_GY_b V0_b depends on the same misalignment as eq (17): without this term
+        # the filter "observes" the b-GY heading from |V| (eq (20)'s -V^GY eps^{b-GY}),
+        # which cancels between V0 and eq (17), and drives it with unrelated residuals
+        J["angles_bGY"] = J["angles_bGY"] + J["V0_GY"] @ MIS.rotate_jacobian(est.bgy_rad, self.V0_b)
+        return z, J
 
     def glyrs_design(self, f_gy, gamma, dt_s):
         """``(z, H, R)`` of the eq (21) update (``z = r(x_hat) = H dx + w``)."""
@@ -135,7 +158,7 @@ class VehicleUpdater:
     def glyrs_update(self, gl1_mps2, gl2_mps2, yaw_rate_radps, dt_s: float):
         """GL/YRS samples of the interval (n,) -> eq (21) update. Returns the NIS."""
         kf = self.kf
-        if self.V0_GY is None:
+        if self.V0_b is None:
             return None
         f_gy = G.specific_force_gy(gl1_mps2, gl2_mps2)                                # eq (4)
         gamma = G.paper_gamma(yaw_rate_radps)     # the paper's clockwise yaw rate
@@ -143,40 +166,79 @@ class VehicleUpdater:
         nis = kf.update(z, H, R)
         # eq (16) again with the biases just estimated: the velocity the WSS cases use
         e = kf.est
-        g_gy = G.gravity_gy(e.bgy_rad, e.nav.R_e_b, frames.normal_gravity_e(e.nav.r_e))
-        V_GY = G.propagate_velocity_gy(self.V0_GY, f_gy, gamma, e.gl_bias_mps2, e.yrs_bias_radps, g_gy, dt_s,
-                                       GLYRS_METHOD, GLYRS_VERTICAL)
         var_b = np.zeros((3, 3))
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
         cov_V = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
                                        kf.P[S.DYAW, S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
         g_now = float(np.mean(gamma[-2:])) - e.yrs_bias_radps
-        self.last = {"V_GY": V_GY, "cov_V_GY": cov_V, "gamma": g_now, "nis_glyrs": nis}
+        self.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": dt_s, "cov_V_GY": cov_V, "gamma": g_now,
+                     "nis_glyrs": nis}
+        self.last["V_GY"] = self.gy_velocity(e)
         return nis
 
+    def gy_velocity(self, est: S.Estimate) -> np.ndarray:
+        """Eq (16) over the last GL/YRS interval with ``est``'s biases and b-GY misalignment
+        (``V0 = R_GY_b V0_b`` and ``g^GY`` of eq (6) with the same misalignment)."""
+        L = self.last
+        g_gy = G.gravity_gy(est.bgy_rad, est.nav.R_e_b, frames.normal_gravity_e(est.nav.r_e))
+        return G.propagate_velocity_gy(self.V0_gy(est.bgy_rad), L["f_gy"], L["gamma_samples"], est.gl_bias_mps2,
+                                       est.yrs_bias_radps, g_gy, L["dt_s"], GLYRS_METHOD, GLYRS_VERTICAL)
+
+    def gy_velocity_in_v(self, est: S.Estimate):
+        """Eq (10) ``V_GY^v`` of the last interval and its derivatives w.r.t. the b-v and
+        b-GY misalignment angles (3x3 each): ``V_GY^v = R_v_b R_GY_b^T V^GY(eq 16)`` with
+        ``V0 = R_GY_b V0_b``, so the b-GY angles enter through eq (10), ``V0`` and ``g^GY``."""
+        L = self.last
+        R_e_b = est.nav.R_e_b
+        g_e = frames.normal_gravity_e(est.nav.r_e)
+        g_gy = G.gravity_gy(est.bgy_rad, R_e_b, g_e)
+        V_GY, Jp = G.propagate_velocity_gy(self.V0_gy(est.bgy_rad), L["f_gy"], L["gamma_samples"],
+                                           est.gl_bias_mps2, est.yrs_bias_radps, g_gy, L["dt_s"], GLYRS_METHOD,
+                                           GLYRS_VERTICAL, jacobians=True)
+        J10 = W.gy_velocity_in_v_jacobians(V_GY, est.bv_rad, est.bgy_rad)
+        dV_dbgy = (Jp["V0_GY"] @ MIS.rotate_jacobian(est.bgy_rad, self.V0_b)
+                   + Jp["g_gy"] @ G.gravity_gy_jacobians(est.bgy_rad, R_e_b, g_e)["angles_bGY"])
+        return (W.gy_velocity_in_v(V_GY, est.bv_rad, est.bgy_rad), J10["angles_bv"],
+                J10["angles_bGY"] + J10["V_GY"] @ dV_dbgy)
+
     # --- eq (24) -----------------------------------------------------------------------------
-    def wss_vector(self, v_wss_mps):
-        """V_WSS (eqs (12)-(14)) and its covariance for this strategy's case."""
-        e = self.kf.est
+    def wss_vector(self, v_wss_mps, est: S.Estimate | None = None):
+        """V_WSS (eqs (12)-(14)), its covariance for this strategy's case, beta_r, and the
+        derivative of V_WSS w.r.t. the misalignment angles (3x6: b-v, then b-GY).
+
+        Cases II and III compute V_WSS from the filter's own estimate (eq (10) rotates the
+        GL/YRS velocity with the estimated ``R_v_b R_GY_b^T``): V_WSS is a function of the
+        misalignment states, and that dependence belongs in the design matrix of eq (24)
+        (`wss_update`). Eq (24) as printed treats V_WSS as a measurement; then the lateral
+        row ``(R_v_b R_GY_b^T V^GY)_x - (R_v_b R_b_e v)_x``, which is independent of the
+        b-v heading to first order, "observes" it with gain ``|V|`` and drives it with the
+        GL/YRS integration noise.
+        """
+        e = self.kf.est if est is None else est
+        dV = np.zeros((3, 6))
         if self.case == 1 or not self.last:
-            return W.wss_vector_case1(v_wss_mps), VAR.wss_measurement_cov(1, self.var_wss, self.var_nhc), np.nan
-        V_v = W.gy_velocity_in_v(self.last["V_GY"], e.bv_rad, e.bgy_rad)                 # eq (10)
+            return W.wss_vector_case1(v_wss_mps), VAR.wss_measurement_cov(1, self.var_wss, self.var_nhc), np.nan, dV
+        V_v, dVv_bv, dVv_bgy = self.gy_velocity_in_v(e)                                  # eq (10)
+        dVv = np.hstack([dVv_bv, dVv_bgy])
         C_v = VAR.gy_velocity_cov_in_v(self.last["cov_V_GY"], e.bv_rad, e.bgy_rad)        # eq (27)
         gam = self.last["gamma"]
         if self.case == 2:
             lat = V_v[0] - (self.L_r_m * gam if CASE2_LATERAL == "rear" else 0.0)
             var_lat = C_v[0, 0] + (self.L_r_m ** 2 * self.var_gamma if CASE2_LATERAL == "rear" else 0.0)
+            dV[0] = dVv[0]
             return (W.wss_vector_case2(v_wss_mps, lat),
-                    VAR.wss_measurement_cov(2, self.var_wss, self.var_nhc, var_lateral=var_lat), np.nan)
+                    VAR.wss_measurement_cov(2, self.var_wss, self.var_nhc, var_lateral=var_lat), np.nan, dV)
         if abs(V_v[1]) < SLOW_MPS:
             beta, var_beta = 0.0, 1.0
         else:
             beta = float(W.rear_side_slip(V_v, gam, self.L_r_m))                       # eq (11)
             var_beta = float(VAR.side_slip_variance(V_v, gam, self.L_r_m, C_v[0, 0], C_v[1, 1],
                                                     self.var_gamma))                     # eq (28)
+            dbx, dby, _ = W.rear_side_slip_partials(V_v, gam, self.L_r_m)
+            dV = np.outer(W.wss_vector_case3_jacobians(v_wss_mps, beta)["beta_r"], dbx * dVv[0] + dby * dVv[1])
         return (W.wss_vector_case3(v_wss_mps, beta),
                 VAR.wss_measurement_cov(3, self.var_wss, self.var_nhc, v_wss_mps=v_wss_mps, beta_r_rad=beta,
-                                        var_beta=var_beta), beta)                        # eq (29)
+                                        var_beta=var_beta), beta, dV)                    # eq (29)
 
     def wss_residual(self, est: S.Estimate, V_WSS, gyro_raw_radps):
         """Eq (24) residual (paper form ``S V_WSS - R_v_b R_b_e v``, rear-axle point) at
@@ -190,13 +252,14 @@ class VehicleUpdater:
         kf = self.kf
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
-        V_WSS, C_WSS, beta = self.wss_vector(v_wss)
+        V_WSS, C_WSS, beta, dV_WSS = self.wss_vector(v_wss)
         z, J = self.wss_residual(e, V_WSS, kf.last_gyro_raw_radps)
         H = np.zeros((3, kf.n))
         H[:, S.S_] = J["S"]
         H[:, S.V_] = J["v_e"]
         H[:, S.EPS] = J["eps_e"]
-        H[:, S.BV] = J["angles_bv"]
+        H[:, S.BV] = J["angles_bv"] + J["V_WSS"] @ dV_WSS[:, :3]
+        H[:, S.BGY] = J["V_WSS"] @ dV_WSS[:, 3:]
         H[:, S.BG] = J["omega_eb_b"]
         H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
         R = e.wss_scale ** 2 * C_WSS
