@@ -133,7 +133,28 @@ def test_wss_H_eq24(case_strategy):
     assert np.abs(H[:, S.S_]).max() > 10 and np.abs(H[:, S.BV]).max() > 5
 
 
-def test_glyrs_H_eq21():
+def _tied_V0(vu, est, h):
+    """``h`` with eq (16)'s V0 carrying the error of the state it is evaluated at
+    (`vehnav.ekf.updates.V0_MODE` "tied": V0's error is the error state's own): V0_b moves
+    with the state as the velocity of the GL/YRS point does."""
+    V0_hat = vu.V0_b.copy()
+    V0_fun = lambda e: G.predicted_velocity_gy(np.zeros(3), e.nav.R_e_b, e.nav.v_e,
+                                               vu._w_eb(e, vu.kf.last_gyro_raw_radps), vu.lever_gy_b)
+    ref = V0_fun(est)
+
+    def h_tied(e):
+        vu.V0_b = V0_hat + (V0_fun(e) - ref)
+        try:
+            return h(e)
+        finally:
+            vu.V0_b = V0_hat
+    return h_tied
+
+
+@pytest.mark.parametrize("v0_mode", ["paper", "tied"])
+def test_glyrs_H_eq21(v0_mode, monkeypatch):
+    import vehnav.ekf.updates as U
+    monkeypatch.setattr(U, "V0_MODE", v0_mode)
     rng = np.random.default_rng(3)
     est = _estimate(rng)
     kf, vu = _updater(est, 3)
@@ -145,10 +166,17 @@ def test_glyrs_H_eq21():
     assert vu.lever_gy_b is not None                  # the GL/YRS lever arm is in the model
     z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
     h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0]
+    if v0_mode == "tied":
+        h = _tied_V0(vu, est, h)
     Hn = _numerical(h, est, 25, 25)
     _check(H, Hn, rel=1e-5, abs_=1e-8)
     assert np.abs(H[:, S.BGL]).max() > 0.5 and np.abs(H[:, S.DYAW]).max() > 1.0
-    assert np.abs(H[:, S.BG]).max() > 0.3            # lever-arm rate term
+    # lever-arm rate term (tied: V0's lever term shares the gyro bias error, part cancels)
+    assert np.abs(H[:, S.BG]).max() > (0.3 if v0_mode == "paper" else 0.1)
+    if v0_mode == "tied":   # the velocity error cancels between V0 and eq (17) up to w dt
+        assert np.abs(H[:2, S.V_]).max() < 0.3
+    else:
+        assert np.abs(H[:2, S.V_]).max() > 0.9
     assert np.all(np.linalg.eigvalsh(R) > 0)
 
 
@@ -165,7 +193,7 @@ def test_glyrs_H_eq21_misalignment_enters_V0_and_eq17():
     gamma = np.zeros(20)
     kf.last_gyro_raw_radps = np.zeros(3)
     z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
-    h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0]
+    h = _tied_V0(vu, est, lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0])
     Hn = _numerical(h, est, 25, 25)
     _check(H[:, S.BGY], Hn[:, S.BGY], rel=1e-5, abs_=1e-8)
     # the heading misalignment is seen only through gravity and the (here zero) inputs
@@ -195,15 +223,23 @@ def test_wss_H_eq24_cases_II_III_V_WSS_follows_the_misalignments(strategy):
     v_wss = 12.0
     V_WSS, _, _, dV = vu.wss_vector(v_wss, est)
 
-    def h(e):
-        return -vu.wss_residual(e, vu.wss_vector(v_wss, e)[0], kf.last_gyro_raw_radps)[0]
-
+    h = _tied_V0(vu, est, lambda e: -vu.wss_residual(e, vu.wss_vector(v_wss, e)[0], kf.last_gyro_raw_radps)[0])
     Hn = _numerical(h, est, 25, 25)
     z, J = vu.wss_residual(est, V_WSS, kf.last_gyro_raw_radps)
     H_bv = J["angles_bv"] + J["V_WSS"] @ dV[:, :3]
-    H_bgy = J["V_WSS"] @ dV[:, 3:]
+    H_bgy = J["V_WSS"] @ dV[:, 3:6]
     _check(H_bv, Hn[:, S.BV], rel=1e-5, abs_=1e-7)
     _check(H_bgy, Hn[:, S.BGY], rel=1e-5, abs_=1e-7)
+    # and the whole design matrix the update uses (V_WSS through V0 in the INS columns)
+    H = np.zeros((3, 25))
+    H[:, S.S_] = J["S"]
+    H[:, S.V_] = J["v_e"]
+    H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ est.nav.R_e_b.T @ frames.skew(frames.earth_rate_e())
+    H[:, S.BG] = J["omega_eb_b"]
+    H[:, :15] += J["V_WSS"] @ dV[:, 6:]
+    H[:, S.BV], H[:, S.BGY] = H_bv, H_bgy
+    cols = np.r_[0:15, S.S_]
+    _check(H[:, cols], Hn[:, cols], rel=1e-5, abs_=1e-7)
     # the lateral row hardly depends on the b-v heading (it cancels between eq (10) and
     # eq (22)); eq (24) with V_WSS fixed gives ~|V| there
     assert abs(H_bv[0, 2]) < 0.1 * abs(J["angles_bv"][0, 2])

@@ -76,6 +76,7 @@ class ErrorStateEKF:
             g = config.glyrs
             self.yrs_gm = (g.yrs_bias_sigma_radps, g.yrs_bias_tau_s)
             self.gl_gm = (g.gl_bias_sigma_mps2, g.gl_bias_tau_s)
+        self.feedback_listeners: list = []  # callables f(dx) told of every applied correction
         self.amb_keys: list = []          # key per ambiguity state, in state order
         self.amb_index: dict = {}         # key -> position in amb_keys
         self.last_gyro_radps = np.zeros(3)  # bias-corrected angular rate of the last sample (lever arms)
@@ -214,6 +215,8 @@ class ErrorStateEKF:
     def feedback(self, dx) -> None:
         """Closed loop: apply the estimated error to the whole state; error state -> 0."""
         self.est = S.retract(self.est, np.asarray(dx, float), self.nb)
+        for listener in self.feedback_listeners:
+            listener(dx)
 
     # --- ambiguity states --------------------------------------------------------------------
     def add_ambiguity(self, key, value_cyc: float, J=None, var_extra: float = 0.0) -> int:

@@ -25,10 +25,19 @@ Choices the paper leaves open (documented, constants below):
   lever_b)``, models' optional lever arm), which is what the G sensors integrate; the
   paper has no lever arm. Off, roll/pitch rates of 0.1 rad/s with the 1.3 m vertical
   lever arm of a roof IMU put 0.13 m/s into the lateral residual.
-* ``V0`` is the integrated system's GY velocity at the start of the interval, its
-  covariance the filter's (eq (26)'s ``sigma_V0``) and treated as independent of the
-  current error state, as the paper does; sensor sigmas are Table 1's per-sample values
-  (the paper's, conservative).
+* ``V0`` is the integrated system's GY velocity at the start of the interval.
+  ``V0_MODE = "paper"``: its covariance the filter's (eq (26)'s ``sigma_V0``), treated as
+  independent of the current error state, as the paper does. That makes eq (16)/(21) and
+  the case II/III lateral velocity a measurement of the filter's own velocity (plus 1 s
+  of G-sensor integration) taken as independent information: every update shrinks the
+  velocity covariance and pulls the velocity towards the G-sensor integral, so the
+  automotive-grade G sensors' bias and tilt errors, not the HG1700, drive the lateral
+  velocity when the lateral constraint is removed (strategies 3, 4). ``"tied"`` (default):
+  ``V0``'s error is the error state's own (velocity, attitude and gyro bias change
+  little over the 1 s interval), carried in the design matrix through ``V0``'s Jacobian,
+  and ``V0`` is corrected by every feedback applied inside the interval (the GNSS
+  update at the same epoch); eq (26) then keeps only its sensor and bias terms. Sensor
+  sigmas are Table 1's per-sample values (the paper's, conservative).
 * WSS: the rear-axle velocity (IMU lever arm to the rear-axle centre, models'
   `predicted_velocity_v`), v_WSS from eq (9) at the update time, its sigma the per-wheel
   sigma / sqrt(2) (eq (9) variance propagation); non-holonomic constraint sigma
@@ -48,6 +57,7 @@ from vehnav.ekf import state as S
 from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.models import glyrs as G
 from vehnav.models import misalignment as MIS
+from vehnav.models.gravity import gravity_gradient_e
 from vehnav.models import variances as VAR
 from vehnav.models import wss as W
 
@@ -57,6 +67,7 @@ GLYRS_LEVER = True
 NHC_SIGMA_MPS = 0.1
 CASE2_LATERAL = "rear"
 SLOW_MPS = 0.5
+V0_MODE = "tied"
 _OMEGA_SKEW = frames.skew(frames.earth_rate_e())
 
 
@@ -78,6 +89,7 @@ class VehicleUpdater:
         self.lever_gy_b = np.asarray(g.lever_b_m, float) if GLYRS_LEVER else None
         self.V0_b = None
         self.cov_V0 = None
+        self.H0_b = None
         self.last = {}
 
     # --- start of an interval: V0 of eq (16) ---------------------------------------------
@@ -101,11 +113,34 @@ class VehicleUpdater:
         nav = e.nav
         w, lev = (self._w_eb(e, kf.last_gyro_raw_radps), self.lever_gy_b) if self.lever_gy_b is not None else (None, None)
         self.V0_b = G.predicted_velocity_gy(np.zeros(3), nav.R_e_b, nav.v_e, w, lev)
-        Jv = G.predicted_velocity_gy_jacobians(e.bgy_rad, nav.R_e_b, nav.v_e, w, lev)
-        H = np.zeros((3, kf.n))
+        self.H0_b = self._V0_b_design(e, kf.last_gyro_raw_radps)
+        if V0_MODE == "tied":
+            self.cov_V0 = np.zeros((3, 3))
+            if self._on_feedback not in kf.feedback_listeners:
+                kf.feedback_listeners.append(self._on_feedback)
+        else:
+            R_GY_b = MIS.dcm(e.bgy_rad)
+            H = R_GY_b @ self.H0_b
+            self.cov_V0 = H @ kf.P[:H.shape[1], :H.shape[1]] @ H.T
+
+    def _V0_b_design(self, est, gyro_raw_radps) -> np.ndarray:
+        """``d V0_b / d dx`` (3 x 15, the INS error state): ``V0_b = R_b_e v_e + w_eb_b x
+        lever_b`` of the estimate, with ``H = J`` (computed-minus-true error state)."""
+        nav = est.nav
+        w, lev = (self._w_eb(est, gyro_raw_radps), self.lever_gy_b) if self.lever_gy_b is not None else (None, None)
+        Jv = G.predicted_velocity_gy_jacobians(np.zeros(3), nav.R_e_b, nav.v_e, w, lev)
+        H = np.zeros((3, S.N_INS))
         H[:, S.V_] = Jv["v_e"]
         H[:, S.EPS] = Jv["eps_e"]
-        self.cov_V0 = H @ kf.P @ H.T
+        if "omega_eb_b" in Jv:
+            H[:, S.BG] = Jv["omega_eb_b"]
+            H[:, S.EPS] -= Jv["omega_eb_b"] @ nav.R_e_b.T @ _OMEGA_SKEW
+        return H
+
+    def _on_feedback(self, dx) -> None:
+        """A correction applied inside the interval also corrects ``V0`` (``V0_MODE="tied"``)."""
+        if self.V0_b is not None and V0_MODE == "tied":
+            self.V0_b = self.V0_b - self.H0_b @ np.asarray(dx)[:S.N_INS]
 
     def V0_gy(self, bgy_rad) -> np.ndarray:
         """Eq (16)'s ``V0^GY = R_GY_b V0_b`` with the misalignment ``bgy_rad``."""
@@ -146,6 +181,8 @@ class VehicleUpdater:
         if "omega_eb_b" in J:
             H[:, S.BG] = J["omega_eb_b"]
             H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW
+        if V0_MODE == "tied":
+            H[:, :S.N_INS] += J["V0_GY"] @ MIS.dcm(e.bgy_rad) @ self.H0_b
         kf.propagate_covariance()
         var_b = np.zeros((3, 3))
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
@@ -187,7 +224,9 @@ class VehicleUpdater:
     def gy_velocity_in_v(self, est: S.Estimate):
         """Eq (10) ``V_GY^v`` of the last interval and its derivatives w.r.t. the b-v and
         b-GY misalignment angles (3x3 each): ``V_GY^v = R_v_b R_GY_b^T V^GY(eq 16)`` with
-        ``V0 = R_GY_b V0_b``, so the b-GY angles enter through eq (10), ``V0`` and ``g^GY``."""
+        ``V0 = R_GY_b V0_b``, so the b-GY angles enter through eq (10), ``V0`` and ``g^GY``;
+        and w.r.t. the INS error state (3x15): attitude and position through ``g^GY`` (eq
+        (18)), and with ``V0_MODE="tied"`` velocity, attitude, gyro bias through ``V0``."""
         L = self.last
         R_e_b = est.nav.R_e_b
         g_e = frames.normal_gravity_e(est.nav.r_e)
@@ -198,13 +237,21 @@ class VehicleUpdater:
         J10 = W.gy_velocity_in_v_jacobians(V_GY, est.bv_rad, est.bgy_rad)
         dV_dbgy = (Jp["V0_GY"] @ MIS.rotate_jacobian(est.bgy_rad, self.V0_b)
                    + Jp["g_gy"] @ G.gravity_gy_jacobians(est.bgy_rad, R_e_b, g_e)["angles_bGY"])
+        # eq (6)'s gravity is projected with the estimated attitude and position (eq (18))
+        Jg = G.gravity_gy_jacobians(est.bgy_rad, R_e_b, g_e)
+        dV_dins = np.zeros((3, S.N_INS))
+        dV_dins[:, S.EPS] = J10["V_GY"] @ Jp["g_gy"] @ Jg["eps_e"]
+        dV_dins[:, S.R_] = J10["V_GY"] @ Jp["g_gy"] @ Jg["g_e"] @ gravity_gradient_e(est.nav.r_e)
+        if V0_MODE == "tied":
+            dV_dins += J10["V_GY"] @ Jp["V0_GY"] @ MIS.dcm(est.bgy_rad) @ self.H0_b
         return (W.gy_velocity_in_v(V_GY, est.bv_rad, est.bgy_rad), J10["angles_bv"],
-                J10["angles_bGY"] + J10["V_GY"] @ dV_dbgy)
+                J10["angles_bGY"] + J10["V_GY"] @ dV_dbgy, dV_dins)
 
     # --- eq (24) -----------------------------------------------------------------------------
     def wss_vector(self, v_wss_mps, est: S.Estimate | None = None):
         """V_WSS (eqs (12)-(14)), its covariance for this strategy's case, beta_r, and the
-        derivative of V_WSS w.r.t. the misalignment angles (3x6: b-v, then b-GY).
+        derivative of V_WSS w.r.t. the misalignment angles and, with ``V0_MODE="tied"``, the
+        INS error state (3 x 21: b-v, b-GY, then the 15 INS states).
 
         Cases II and III compute V_WSS from the filter's own estimate (eq (10) rotates the
         GL/YRS velocity with the estimated ``R_v_b R_GY_b^T``): V_WSS is a function of the
@@ -215,11 +262,11 @@ class VehicleUpdater:
         GL/YRS integration noise.
         """
         e = self.kf.est if est is None else est
-        dV = np.zeros((3, 6))
+        dV = np.zeros((3, 6 + S.N_INS))
         if self.case == 1 or not self.last:
             return W.wss_vector_case1(v_wss_mps), VAR.wss_measurement_cov(1, self.var_wss, self.var_nhc), np.nan, dV
-        V_v, dVv_bv, dVv_bgy = self.gy_velocity_in_v(e)                                  # eq (10)
-        dVv = np.hstack([dVv_bv, dVv_bgy])
+        V_v, dVv_bv, dVv_bgy, dVv_ins = self.gy_velocity_in_v(e)                         # eq (10)
+        dVv = np.hstack([dVv_bv, dVv_bgy, dVv_ins])
         C_v = VAR.gy_velocity_cov_in_v(self.last["cov_V_GY"], e.bv_rad, e.bgy_rad)        # eq (27)
         gam = self.last["gamma"]
         if self.case == 2:
@@ -259,9 +306,10 @@ class VehicleUpdater:
         H[:, S.V_] = J["v_e"]
         H[:, S.EPS] = J["eps_e"]
         H[:, S.BV] = J["angles_bv"] + J["V_WSS"] @ dV_WSS[:, :3]
-        H[:, S.BGY] = J["V_WSS"] @ dV_WSS[:, 3:]
+        H[:, S.BGY] = J["V_WSS"] @ dV_WSS[:, 3:6]
         H[:, S.BG] = J["omega_eb_b"]
         H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
+        H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:]                  # V_WSS through V0 (cases II, III)
         R = e.wss_scale ** 2 * C_WSS
         nis = kf.update(z, H, R)
         self.last["beta_r"] = beta
