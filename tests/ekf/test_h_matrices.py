@@ -243,3 +243,25 @@ def test_wss_H_eq24_cases_II_III_V_WSS_follows_the_misalignments(strategy):
     # the lateral row hardly depends on the b-v heading (it cancels between eq (10) and
     # eq (22)); eq (24) with V_WSS fixed gives ~|V| there
     assert abs(H_bv[0, 2]) < 0.1 * abs(J["angles_bv"][0, 2])
+
+
+def test_V0_follows_feedback_inside_the_interval(monkeypatch):
+    """V0_MODE "tied": a correction applied between the start of the eq (16) interval and
+    the GL/YRS update (the GNSS update at the same epoch) corrects V0 as well, so V0 stays
+    the integrated system's best velocity of the GL/YRS point at the interval start."""
+    import vehnav.ekf.updates as U
+    monkeypatch.setattr(U, "V0_MODE", "tied")
+    rng = np.random.default_rng(6)
+    est = _estimate(rng)
+    kf, vu = _updater(est, 3)
+    kf.last_gyro_raw_radps = np.array([0.01, -0.02, 0.25])
+    vu.start_interval()
+    V0_before = vu.V0_b.copy()
+    dx = np.zeros(25)
+    dx[S.V_] = [0.2, -0.1, 0.05]
+    kf.feedback(dx)
+    # the GL/YRS point's velocity in b at the corrected estimate
+    V0_now = G.predicted_velocity_gy(np.zeros(3), kf.est.nav.R_e_b, kf.est.nav.v_e,
+                                     vu._w_eb(kf.est, kf.last_gyro_raw_radps), vu.lever_gy_b)
+    np.testing.assert_allclose(vu.V0_b, V0_now, atol=1e-12)
+    assert np.linalg.norm(vu.V0_b - V0_before) > 0.2
