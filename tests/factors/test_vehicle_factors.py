@@ -188,7 +188,16 @@ def test_wss_gy_factor_equals_fixed_measurement_at_build_angles_and_jacobians(ca
     else:
         W = mwss.wss_vector_case3(v, mwss.rear_side_slip(V_v, gam, L_r))
     f_fixed = fwss.wss_factor(X(0), V(0), S, M_BV, W, cov, LEVER_RA, gyro)
-    np.testing.assert_allclose(f.unwhitenedError(vals), f_fixed.unwhitenedError(vals), atol=1e-12)
+    e_gy, e_fixed = f.unwhitenedError(vals), f_fixed.unwhitenedError(vals)
+    if case == 2:
+        # case II's lateral is the GL/YRS velocity: not divided by S (models.wss_residual,
+        # lateral_from_wheels=False); the wheel rows are the fixed-measurement factor's
+        np.testing.assert_allclose(e_gy[1:], e_fixed[1:], atol=1e-12)
+        pred = mwss.predicted_velocity_v(ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA)
+        np.testing.assert_allclose(e_gy[0], W[0] - pred[0], atol=1e-12)
+        assert abs(e_gy[0] - e_fixed[0]) > 1e-4
+    else:
+        np.testing.assert_allclose(e_gy, e_fixed, atol=1e-12)
     vals2 = _wss_values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
                         ang + rng.normal(0, 0.02, 3), scale + 0.01)
     d = worst_relative_difference(f, vals2, step=1e-6)

@@ -103,10 +103,11 @@ def test_eq22_jacobians(seed, with_lever):
 
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("form", ["paper", "divided"])
-def test_eq24_residual_jacobians(seed, form):
+@pytest.mark.parametrize("lateral_from_wheels", [True, False])
+def test_eq24_residual_jacobians(seed, form, lateral_from_wheels):
     p = _point(seed)
     args = dict(S=p["S"], V_WSS=p["V"], angles_bv_rad=p["angles"], R_e_b=p["R_e_b"], v_e=p["v_e"],
-                omega_eb_b_radps=p["w"], lever_b_m=p["lever"], form=form)
+                omega_eb_b_radps=p["w"], lever_b_m=p["lever"], form=form, lateral_from_wheels=lateral_from_wheels)
 
     def f(**kw):
         return wss.wss_residual(**{**args, **kw})[0]
@@ -158,6 +159,24 @@ def test_residual_is_zero_at_truth_and_divided_form_estimates_scale_without_bias
     # paper form: S -> S_true w^2 / (w^2 + sigma^2) = 0.979; divided: unbiased (sd 0.003 here)
     assert est["paper"] < 0.99
     assert abs(est["divided"] - S_true) < 0.012
+
+
+def test_case2_lateral_from_glyrs_is_not_scaled_by_S():
+    """Case II (eq (13)): the lateral component is the GL/YRS velocity, the WSS scale only
+    applies to the wheel speed. At the truth, with S != 1 and a sliding rear axle, the
+    residual vanishes in both forms; eq (22) applied to the whole vector leaves (S-1) V_x."""
+    rng = np.random.default_rng(7)
+    R_e_b = nd.random_rotation(rng)
+    S_true = 0.985
+    v_b = np.array([2.5, 12.0, 0.0])                 # rear axle sliding at 2.5 m/s
+    v_e = R_e_b @ v_b
+    V_meas = wss.wss_vector(2, v_b[1] / S_true, lateral_mps=v_b[0])
+    for form in ("paper", "divided"):
+        z, J = wss.wss_residual(S_true, V_meas, np.zeros(3), R_e_b, v_e, form=form, lateral_from_wheels=False)
+        np.testing.assert_allclose(z, 0.0, atol=1e-12)
+        assert J["S"][0] == 0.0
+        z_all, _ = wss.wss_residual(S_true, V_meas, np.zeros(3), R_e_b, v_e, form=form)
+        assert abs(z_all[0]) > 0.03                  # |S - 1| V_x (paper) or |1 - 1/S| V_x
 
 
 @pytest.mark.parametrize("seed", SEEDS)

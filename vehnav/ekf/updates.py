@@ -45,6 +45,13 @@ Choices the paper leaves open (documented, constants below):
   ``(V_GY^v)_x - L_r gamma`` (the point eq (11) refers to) when ``CASE2_LATERAL = "rear"``;
   ``"paper"`` uses ``(V_GY^v)_x`` as eq (13) prints. Case III falls back to beta = 0 with
   a large variance when ``|(V_GY^v)_y| < 0.5 m/s`` (eq (11) is undefined at standstill).
+* ``CASE2_HOLD_BV_HEADING``: in case II the b-v heading misalignment (eq (1)'s gamma) is
+  not observable: the lateral row's ``(R_v_b R_GY_b^T V^GY)_x - (R_v_b R_b_e v)_x`` does
+  not depend on it, and the longitudinal row's derivative is the rear axle's lateral
+  velocity in v, which the filter only knows through the same angle (``S`` and
+  ``cos(gamma)`` trade off). Updating it anyway fits the drive-wheel slip of the wheel
+  speeds with ``(S, gamma)`` (seed 1: gamma 10 deg off at 16 sigma, S 1.7 % off); held, it
+  stays at its prior, and its error only scales the wheel speed by ``cos(gamma)``.
 """
 
 from __future__ import annotations
@@ -68,6 +75,7 @@ NHC_SIGMA_MPS = 0.1
 CASE2_LATERAL = "rear"
 SLOW_MPS = 0.5
 V0_MODE = "tied"
+CASE2_HOLD_BV_HEADING = True
 _OMEGA_SKEW = frames.skew(frames.earth_rate_e())
 
 
@@ -289,10 +297,13 @@ class VehicleUpdater:
 
     def wss_residual(self, est: S.Estimate, V_WSS, gyro_raw_radps):
         """Eq (24) residual (paper form ``S V_WSS - R_v_b R_b_e v``, rear-axle point) at
-        ``est``; the body rate is the raw gyro rate corrected by ``est``'s bias."""
+        ``est``; the body rate is the raw gyro rate corrected by ``est``'s bias. Case II's
+        lateral component is the GL/YRS velocity: not scaled by ``S``
+        (`vehnav.models.wss.wss_residual`, ``lateral_from_wheels``)."""
         nav = est.nav
         w_eb = W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, nav.R_e_b)
-        return W.wss_residual(est.wss_scale, V_WSS, est.bv_rad, nav.R_e_b, nav.v_e, w_eb, self.lever_rear_b, "paper")
+        return W.wss_residual(est.wss_scale, V_WSS, est.bv_rad, nav.R_e_b, nav.v_e, w_eb, self.lever_rear_b, "paper",
+                              lateral_from_wheels=(self.case != 2))
 
     def wss_update(self, v_rl_mps: float, v_rr_mps: float):
         """Eq (24) update at the current state, V_WSS by the strategy's case."""
@@ -310,7 +321,11 @@ class VehicleUpdater:
         H[:, S.BG] = J["omega_eb_b"]
         H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
         H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:]                  # V_WSS through V0 (cases II, III)
+        if self.case == 2 and CASE2_HOLD_BV_HEADING:
+            H[:, S.BV.start + 2] = 0.0
         R = e.wss_scale ** 2 * C_WSS
+        if self.case == 2:
+            R[0, 0] = C_WSS[0, 0]                                      # the GL/YRS lateral is not scaled
         nis = kf.update(z, H, R)
         self.last["beta_r"] = beta
         self.last["nis_wss"] = nis

@@ -112,7 +112,7 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
                 dbeta = bx * dVv[0] + by * dVv[1]
                 dW = np.outer(mwss.wss_vector_case3_jacobians(v, beta)["beta_r"], dbeta)
         w = mwss.omega_eb_b(gyro, R)
-        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form)
+        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form, lateral_from_wheels=(case != 2))
         if H is not None:
             d_rot = J["eps_e"] @ R - J["omega_eb_b"] @ frames.skew(R.T @ _W_IE_E)
             H[0] = np.hstack([d_rot, zeros33])

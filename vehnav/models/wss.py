@@ -166,8 +166,17 @@ def predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=N
 
 
 # --- eq (24) -----------------------------------------------------------------------------
-def wss_residual(S, V_WSS, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None, form="paper"):
+def wss_residual(S, V_WSS, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None, form="paper",
+                 lateral_from_wheels=True):
     """Eq. (24) residual and its Jacobians.
+
+    ``lateral_from_wheels=False`` (case II, eq (13)): the lateral component of ``V_WSS``
+    is the GL/YRS velocity, not a wheel speed, so the WSS scale ``S`` does not apply to
+    it: row x is ``V_WSS_x - (R_v_b R_b_e v_e)_x`` in both forms. Eq (22) as printed
+    scales the whole vector; for case II that leaves ``(S - 1) V_x`` at the truth (1.5 %
+    of the lateral velocity for a 1.5 % scale) and makes the b-v heading observable
+    through ``(S - 1)|V|`` alone. Cases I (lateral 0) and III (``v_WSS sin beta``) are
+    wheel-derived: True.
 
     ``form="paper"``: ``z = S V_WSS - R_v_b R_b_e v_e`` (eqs (22)(24)); its noise is
     ``S`` times the noise of ``V_WSS``.
@@ -197,4 +206,14 @@ def wss_residual(S, V_WSS, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None, lev
         J["V_WSS"] = np.eye(3)
     else:
         raise ValueError(f"form must be 'paper' or 'divided', got {form!r}")
+    if not lateral_from_wheels:
+        z = z.copy()
+        z[..., 0] = V_WSS[..., 0] - pred[..., 0]
+        for k, v in Jp.items():
+            J[k] = J[k].copy()
+            J[k][..., 0, :] = -v[..., 0, :]
+        J["S"] = J["S"].copy()
+        J["S"][..., 0] = 0.0
+        J["V_WSS"] = J["V_WSS"].copy()
+        J["V_WSS"][..., 0, 0] = 1.0
     return z, J
