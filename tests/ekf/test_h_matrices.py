@@ -133,20 +133,149 @@ def test_wss_H_eq24(case_strategy):
     assert np.abs(H[:, S.S_]).max() > 10 and np.abs(H[:, S.BV]).max() > 5
 
 
-def test_glyrs_H_eq21():
+def _tied_V0(vu, est, h):
+    """``h`` with eq (16)'s V0 carrying the error of the state it is evaluated at
+    (`vehnav.ekf.updates.V0_MODE` "tied": V0's error is the error state's own): V0_b moves
+    with the state as the velocity of the GL/YRS point does."""
+    V0_hat = vu.V0_b.copy()
+    V0_fun = lambda e: G.predicted_velocity_gy(np.zeros(3), e.nav.R_e_b, e.nav.v_e,
+                                               vu._w_eb(e, vu.kf.last_gyro_raw_radps), vu.lever_gy_b)
+    ref = V0_fun(est)
+
+    def h_tied(e):
+        vu.V0_b = V0_hat + (V0_fun(e) - ref)
+        try:
+            return h(e)
+        finally:
+            vu.V0_b = V0_hat
+    return h_tied
+
+
+@pytest.mark.parametrize("v0_mode", ["paper", "tied"])
+def test_glyrs_H_eq21(v0_mode, monkeypatch):
+    import vehnav.ekf.updates as U
+    monkeypatch.setattr(U, "V0_MODE", v0_mode)
     rng = np.random.default_rng(3)
     est = _estimate(rng)
     kf, vu = _updater(est, 3)
     vu.start_interval()
-    vu.V0_GY = vu.V0_GY + np.array([0.4, -0.8, 0.0])
+    vu.V0_b = vu.V0_b + np.array([0.4, -0.8, 0.0])     # V0 (in b) from an earlier state
     f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
     gamma = 0.2 + rng.normal(0, 0.05, 20)
     kf.last_gyro_raw_radps = np.array([0.05, -0.08, 0.3])
     assert vu.lever_gy_b is not None                  # the GL/YRS lever arm is in the model
     z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
     h = lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0]
+    if v0_mode == "tied":
+        h = _tied_V0(vu, est, h)
     Hn = _numerical(h, est, 25, 25)
     _check(H, Hn, rel=1e-5, abs_=1e-8)
     assert np.abs(H[:, S.BGL]).max() > 0.5 and np.abs(H[:, S.DYAW]).max() > 1.0
-    assert np.abs(H[:, S.BG]).max() > 0.3            # lever-arm rate term
+    # lever-arm rate term (tied: V0's lever term shares the gyro bias error, part cancels)
+    assert np.abs(H[:, S.BG]).max() > (0.3 if v0_mode == "paper" else 0.1)
+    if v0_mode == "tied":   # the velocity error cancels between V0 and eq (17) up to w dt
+        assert np.abs(H[:2, S.V_]).max() < 0.3
+    else:
+        assert np.abs(H[:2, S.V_]).max() > 0.9
     assert np.all(np.linalg.eigvalsh(R) > 0)
+
+
+def test_glyrs_H_eq21_misalignment_enters_V0_and_eq17():
+    """The b-GY misalignment is one random constant: V0 of eq (16) (rotated into GY with
+    it) and eq (17) share its error. With V0 held fixed instead, the eq (21) design matrix
+    has the -V^GY eps^{b-GY} term of eq (20) alone: the b-GY heading column is ~|V| when the
+    residual does not depend on it to first order (numbers at 12 m/s)."""
+    rng = np.random.default_rng(4)
+    est = _estimate(rng)
+    kf, vu = _updater(est, 2)
+    vu.start_interval()                                  # V0 from this very state
+    f_gy = G.specific_force_gy(np.zeros(20), np.zeros(20))
+    gamma = np.zeros(20)
+    kf.last_gyro_raw_radps = np.zeros(3)
+    z, H, R = vu.glyrs_design(f_gy, gamma, 1.0)
+    h = _tied_V0(vu, est, lambda e: -vu.glyrs_residual(e, f_gy, gamma, 1.0, kf.last_gyro_raw_radps)[0])
+    Hn = _numerical(h, est, 25, 25)
+    _check(H[:, S.BGY], Hn[:, S.BGY], rel=1e-5, abs_=1e-8)
+    # the heading misalignment is seen only through gravity and the (here zero) inputs
+    assert np.abs(H[:2, S.BGY][:, 2]).max() < 0.05 * np.linalg.norm(est.nav.v_e)
+
+
+def _with_glyrs_interval(strategy, rng):
+    est = _estimate(rng)
+    kf, vu = _updater(est, strategy)
+    kf.last_gyro_raw_radps = np.array([0.01, -0.02, 0.25])
+    vu.start_interval()
+    vu.V0_b = vu.V0_b + np.array([0.3, -0.5, 0.0])
+    f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
+    gamma = 0.15 + rng.normal(0, 0.05, 20)
+    vu.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": 1.0, "cov_V_GY": 0.01 * np.eye(3),
+               "gamma": float(gamma[-1])}
+    return est, kf, vu
+
+
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_wss_H_eq24_cases_II_III_V_WSS_follows_the_misalignments(strategy):
+    """Cases II and III compute V_WSS from the estimated misalignments (eqs (10)(11)):
+    the b-v and b-GY columns of eq (24)'s design matrix are the derivatives of
+    ``S V_WSS(x) - R_v_b R_b_e v`` with V_WSS recomputed at the perturbed state."""
+    rng = np.random.default_rng(5)
+    est, kf, vu = _with_glyrs_interval(strategy, rng)
+    v_wss = 12.0
+    V_WSS, _, _, dV = vu.wss_vector(v_wss, est)
+
+    h = _tied_V0(vu, est, lambda e: -vu.wss_residual(e, vu.wss_vector(v_wss, e)[0], kf.last_gyro_raw_radps)[0])
+    Hn = _numerical(h, est, 25, 25)
+    z, J = vu.wss_residual(est, V_WSS, kf.last_gyro_raw_radps)
+    H_bv = J["angles_bv"] + J["V_WSS"] @ dV[:, :3]
+    H_bgy = J["V_WSS"] @ dV[:, 3:6]
+    _check(H_bv, Hn[:, S.BV], rel=1e-5, abs_=1e-7)
+    _check(H_bgy, Hn[:, S.BGY], rel=1e-5, abs_=1e-7)
+    # and the whole design matrix the update uses (V_WSS through V0 in the INS columns)
+    H = np.zeros((3, 25))
+    H[:, S.S_] = J["S"]
+    H[:, S.V_] = J["v_e"]
+    H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ est.nav.R_e_b.T @ frames.skew(frames.earth_rate_e())
+    H[:, S.BG] = J["omega_eb_b"]
+    H[:, :15] += J["V_WSS"] @ dV[:, 6:]
+    H[:, S.BV], H[:, S.BGY] = H_bv, H_bgy
+    cols = np.r_[0:15, S.S_]
+    _check(H[:, cols], Hn[:, cols], rel=1e-5, abs_=1e-7)
+    # the lateral row hardly depends on the b-v heading (it cancels between eq (10) and
+    # eq (22)); eq (24) with V_WSS fixed gives ~|V| there
+    assert abs(H_bv[0, 2]) < 0.1 * abs(J["angles_bv"][0, 2])
+
+
+def test_V0_follows_feedback_inside_the_interval(monkeypatch):
+    """V0_MODE "tied": a correction applied between the start of the eq (16) interval and
+    the GL/YRS update (the GNSS update at the same epoch) corrects V0 as well, so V0 stays
+    the integrated system's best velocity of the GL/YRS point at the interval start."""
+    import vehnav.ekf.updates as U
+    monkeypatch.setattr(U, "V0_MODE", "tied")
+    rng = np.random.default_rng(6)
+    est = _estimate(rng)
+    kf, vu = _updater(est, 3)
+    kf.last_gyro_raw_radps = np.array([0.01, -0.02, 0.25])
+    vu.start_interval()
+    V0_before = vu.V0_b.copy()
+    dx = np.zeros(25)
+    dx[S.V_] = [0.2, -0.1, 0.05]
+    kf.feedback(dx)
+    # the GL/YRS point's velocity in b at the corrected estimate
+    V0_now = G.predicted_velocity_gy(np.zeros(3), kf.est.nav.R_e_b, kf.est.nav.v_e,
+                                     vu._w_eb(kf.est, kf.last_gyro_raw_radps), vu.lever_gy_b)
+    np.testing.assert_allclose(vu.V0_b, V0_now, atol=1e-12)
+    assert np.linalg.norm(vu.V0_b - V0_before) > 0.2
+
+
+def test_case2_holds_the_unobservable_bv_heading():
+    """Strategy 3 (case II): the WSS update leaves the b-v heading misalignment and its
+    variance alone (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`); the other b-v angles and
+    the scale are updated."""
+    rng = np.random.default_rng(8)
+    est, kf, vu = _with_glyrs_interval(3, rng)
+    kf.P = np.diag(np.r_[np.full(15, 1e-4), 1e-4, np.full(3, 3e-3), np.full(6, 1e-4)])
+    g0, P0 = float(kf.est.bv_rad[2]), kf.P[S.BV.start + 2, S.BV.start + 2]
+    a0 = kf.est.bv_rad[:2].copy()
+    vu.wss_update(12.3, 12.5)
+    assert kf.est.bv_rad[2] == g0 and kf.P[S.BV.start + 2, S.BV.start + 2] == P0
+    assert np.abs(kf.est.bv_rad[:2] - a0).max() > 1e-6
