@@ -122,6 +122,22 @@ class GnssSpec:
     doppler_sigma_hz: float = 0.1           # undifferenced, zenith
     rover_rate_hz: float = 1.0
     base_rate_hz: float = 1.0
+    # time-correlated part of the code/phase error budget (the data sheet of the receiver
+    # and site; `vehnav.gnss.dd` turns it into the DD covariance). The sigmas above are the
+    # total per observation; ``multipath_share`` of their variance is a first-order
+    # Gauss-Markov process per satellite and receiver with the time constants below, the
+    # rest white.
+    multipath_share: float = 0.0            # dimensionless, 0..1
+    multipath_tau_rover_s: float = 1.0
+    multipath_tau_base_s: float = 1.0
+    multipath_l1_l2_correlation: float = 0.0  # correlation of the multipath [m] between L1 and L2
+    # residual differential ionosphere of a short baseline: zenith L1 delay difference per
+    # baseline length (mm/km = ppm), mapped by the thin-shell obliquity; a slowly varying
+    # error common to all satellites (a bias over an estimator's averaging time)
+    iono_gradient_ppm: float = 0.0
+    # zenith L1 ionospheric delay (not modelled by the estimators): over a baseline the two
+    # receivers see a satellite at slightly different elevations, hence obliquities
+    iono_zenith_l1_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -216,6 +232,13 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         Key("doppler_sigma_hz", "doppler_sigma_hz", "float", "Hz", False),
         Key("rover_rate_hz", "rover_rate_hz", "float", "Hz", False),
         Key("base_rate_hz", "base_rate_hz", "float", "Hz", False),
+        Key("multipath_share", "multipath_share", "float", "dimensionless, 0..1", False,
+            help="share of the code/phase variance that is first-order Gauss-Markov multipath"),
+        Key("multipath_tau_rover_s", "multipath_tau_rover_s", "float", "s", False),
+        Key("multipath_tau_base_s", "multipath_tau_base_s", "float", "s", False),
+        Key("multipath_l1_l2_correlation", "multipath_l1_l2_correlation", "float", "dimensionless, -1..1", False),
+        Key("iono_gradient_ppm", "iono_gradient_ppm", "float", "ppm (mm of zenith L1 delay per km)", False),
+        Key("iono_zenith_l1_m", "iono_zenith_l1_m", "float", "m (zenith L1 delay)", False),
     ]),
     ("outage", Outage, [
         Key("start_gps_s", "start_gps_s", "float", "s of GPS time"),
@@ -340,6 +363,17 @@ def parse_config(text: str, path: str = "<drive.toml>") -> DriveConfig:
         spec = parts.get(name)
         if spec is not None and not spec.rate_hz > 0:
             raise ctx.fail(name, "rate_hz", f"key 'rate_hz' must be > 0 (Hz), got {spec.rate_hz}")
+    g = parts.get("gnss")
+    if g is not None:
+        checks = (("multipath_share", 0.0 <= g.multipath_share <= 1.0, "in [0, 1]"),
+                  ("multipath_tau_rover_s", g.multipath_tau_rover_s > 0, "> 0"),
+                  ("multipath_tau_base_s", g.multipath_tau_base_s > 0, "> 0"),
+                  ("multipath_l1_l2_correlation", -1.0 <= g.multipath_l1_l2_correlation <= 1.0, "in [-1, 1]"),
+                  ("iono_gradient_ppm", g.iono_gradient_ppm >= 0, ">= 0"),
+                  ("iono_zenith_l1_m", g.iono_zenith_l1_m >= 0, ">= 0"))
+        for key, ok, what in checks:
+            if not ok:
+                raise ctx.fail("gnss", key, f"key '{key}' must be {what}, got {getattr(g, key)}")
     return DriveConfig(source=path, **parts)
 
 

@@ -155,3 +155,28 @@ def test_bundled_epoch_factor_equals_separate_factors():
     assert f.error(vals) == pytest.approx(sum(p.error(vals) for p in parts), rel=1e-9)
     d = worst_relative_difference(f, vals, step=1e-3)
     assert d < 1e-5
+
+
+def test_bundled_epoch_factor_carries_the_cross_frequency_covariance():
+    """``phase_cross`` fills the L1/L2 off-diagonal block: the factor's chi^2 is the one
+    of the full stacked covariance, not the block-diagonal one (`vehnav.gnss.dd`)."""
+    sc = _scene(seed=9)
+    rng = np.random.default_rng(9)
+    n = sc["N"].size
+    LAM2 = 0.244210213424568
+    keys1 = [N(i, "L1") for i in range(n)]
+    keys2 = [N(i, "L2") for i in range(n)]
+    cross = 0.6 * sc["cov"]                          # 60 % of the variance common to L1 and L2
+    phase = {"L1": (keys1, sc["dd"], sc["cov"], LAM), "L2": (keys2, sc["dd"], sc["cov"], LAM2)}
+    f = fdd.dd_epoch_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, {},
+                            phase_cross={("L1", "L2"): cross})
+    f0 = fdd.dd_epoch_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, {})
+    vals = gtsam.Values()
+    vals.insert(X(0), sc["T"].retract(np.r_[np.zeros(3), rng.normal(0, 0.01, 3)]))
+    for i in range(n):
+        vals.insert(keys1[i], sc["N"][i])
+        vals.insert(keys2[i], sc["N"][i] * LAM / LAM2)
+    e = f.unwhitenedError(vals)
+    full = np.block([[sc["cov"], cross], [cross.T, sc["cov"]]])
+    assert 2 * f.error(vals) == pytest.approx(e @ np.linalg.solve(full, e), rel=1e-9)
+    assert abs(f.error(vals) - f0.error(vals)) > 0.05 * f0.error(vals)

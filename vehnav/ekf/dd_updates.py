@@ -37,6 +37,7 @@ from scipy.stats import chi2
 from vehnav import frames
 from vehnav.ekf import state as S
 from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.gnss.dd import stacked_covariance
 from vehnav.gnss.ephemeris import geometric_range_m
 from vehnav.gnss.lambda_ils import resolve
 
@@ -199,7 +200,7 @@ class DDProcessor:
         # pseudorange (all frequencies stacked)
         z = np.concatenate([ep.dd_code_m[f] - dd_rho for f in freqs])
         H = np.vstack([Hpos] * len(freqs))
-        R = _block_diag([ep.cov_code_m2[f] for f in freqs])
+        R = stacked_covariance(ep, "code", freqs)      # with the L1/L2 cross blocks
         self._update_or_inflate(z, H, R)
         # Doppler (range rate), after the code update
         if self.use_doppler and ep.dd_doppler_hz:
@@ -220,7 +221,7 @@ class DDProcessor:
         # carrier phase
         dd_rho, Hpos = dd_range_model(kf.est, ep, self.lever_b, self.base_r_e, kf.n, dt_s)
         dd_rho = dd_rho + dd_trop
-        zs, Hs, Rs, As = [], [], [], []
+        zs, Hs, As = [], [], []
         for f in freqs:
             lam = ep.wavelength_m[f]
             A = self._amb_design(ep, f, keys[f])
@@ -228,10 +229,9 @@ class DDProcessor:
             zs.append(ep.dd_phase_m[f] - dd_rho - lam * Nhat)
             Hp = Hpos - lam * A             # N_true = N_hat - dN
             Hs.append(Hp)
-            Rs.append(ep.cov_phase_m2[f])
             As.append(A)
         z = np.concatenate(zs)
-        status["nis_phase"] = self._update_or_inflate(z, np.vstack(Hs), _block_diag(Rs))
+        status["nis_phase"] = self._update_or_inflate(z, np.vstack(Hs), stacked_covariance(ep, "phase", freqs))
         if fix:
             status.update(self.fix(np.vstack(As)))
         return status

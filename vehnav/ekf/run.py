@@ -57,8 +57,10 @@ def load_gnss(drive: Drive) -> GnssData:
     eph = load_nav(drive.nav)
     base_r = np.asarray(g.base_ecef_m if g.base_ecef_m is not None else base.approx_r_e, float)
     spp = rover_positions_spp(rover, eph)
-    cfg = DDConfig(mask_rad=g.elevation_mask_rad, sigma_phase_zenith_m=g.phase_sigma_m,
-                   sigma_code_zenith_m=g.code_sigma_m, sigma_doppler_zenith_hz=g.doppler_sigma_hz)
+    from vehnav.gnss import dd as dd_mod
+
+    # the [gnss] noise spec, time-correlated part included, with the filter's averaging time
+    cfg = DDConfig.from_spec(g, averaging_window_s=dd_mod.FILTER_AVERAGING_WINDOW_S)
     # cycle slips on the whole files (the outages are the estimator's, not the data's);
     # the Doppler-predicted-phase test is off (SLIP_CONFIG): on the simulated drives it
     # flags ~1 false slip per second (0.5-1 cycle disagreements on quiet satellites),

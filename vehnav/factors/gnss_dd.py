@@ -160,7 +160,7 @@ def code_factor_from_epoch(ep, freq: str, pose_key: int, base_e, lever_b) -> gts
 
 
 def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
-                    code: dict) -> gtsam.CustomFactor:
+                    code: dict, phase_cross: dict | None = None, code_cross: dict | None = None) -> gtsam.CustomFactor:
     """All DD phases and codes of one epoch in one factor (residuals bundled: the geometry
     is computed once and Python is entered once per epoch; NOTES-gtsam.md measured 12x
     faster linearization at 10 rows than one factor per row).
@@ -175,6 +175,7 @@ def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_
     keys = [pose_key]
     blocks = []          # (row slice, obs, lamD or None, key indices)
     covs = []
+    names = []           # ("phase" | "code", freq) per block
     row = 0
     for freq, (amb_keys, obs, cov, lam) in phase.items():
         idx = []
@@ -185,14 +186,24 @@ def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_
             idx.append(keys.index(k))
         blocks.append((slice(row, row + m), np.asarray(obs, float), float(lam) * geo.D, idx))
         covs.append(np.asarray(cov, float))
+        names.append(("phase", freq))
         row += m
     for freq, (obs, cov) in code.items():
         blocks.append((slice(row, row + m), np.asarray(obs, float), None, None))
         covs.append(np.asarray(cov, float))
+        names.append(("code", freq))
         row += m
     Sigma = np.zeros((row, row))
     for (sl, _, _, _), C in zip(blocks, covs):
         Sigma[sl, sl] = np.diag(C) if C.ndim == 1 else C
+    cross = {"phase": phase_cross or {}, "code": code_cross or {}}
+    for a, (kind_a, fa) in enumerate(names):
+        for b, (kind_b, fb) in enumerate(names):
+            if b <= a or kind_a != kind_b or (fa, fb) not in cross[kind_a] and (fb, fa) not in cross[kind_a]:
+                continue
+            C = cross[kind_a][(fa, fb)] if (fa, fb) in cross[kind_a] else cross[kind_a][(fb, fa)].T
+            Sigma[blocks[a][0], blocks[b][0]] = C
+            Sigma[blocks[b][0], blocks[a][0]] = C.T
     noise = gtsam.noiseModel.Gaussian.Covariance(Sigma)
     n_keys = len(keys)
     amb_cols = {}
@@ -229,4 +240,5 @@ def epoch_factor_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, l
     phase = {f: (amb_keys_of_freq[f], ep.dd_phase_m[f], ep.cov_phase_m2[f], ep.wavelength_m[f])
              for f in freqs if f in ep.dd_phase_m}
     code = {f: (ep.dd_code_m[f], ep.cov_code_m2[f]) for f in freqs if use_code and f in ep.dd_code_m}
-    return dd_epoch_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code)
+    return dd_epoch_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code,
+                           getattr(ep, "cov_phase_cross_m2", None), getattr(ep, "cov_code_cross_m2", None))

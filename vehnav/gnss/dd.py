@@ -16,6 +16,43 @@ elevation model; the elevation is the receiver's own), SD variance ``s_i^2 = sig
 + sigma_base^2``, and ``Sigma_DD = D diag(s^2) D^T = s_ref^2 11^T + diag(s_j^2)`` — for
 equal elevations ``s^2 (I + 11^T)``: DDs sharing a reference are correlated.
 
+Time-correlated errors (``DDConfig.multipath_share`` etc., the drive's ``[gnss]`` data
+sheet, `vehnav.config.GnssSpec`): a share ``m`` of each observation's variance is a
+first-order Gauss-Markov process (multipath) with correlation ``rho = exp(-dt / tau)``
+between epochs ``dt`` apart (``tau`` per receiver), the rest ``w = 1 - m`` white. An
+estimator that treats every epoch as independent combines ``N`` epochs as if their errors
+averaged out; the variance of the mean of ``N`` samples of such a process is the white
+one times (Bayley & Hammersley 1946, "The effective number of independent observations in
+an autocorrelated time series", J. R. Stat. Soc. Suppl. 8, 184-197; for GNSS, El-Rabbany
+& Kleusberg 2003, J. Surv. Eng. 129(1), 28-32)
+
+    f(N, rho) = 1 + (2 / N) sum_{k=1}^{N-1} (N - k) rho^k   ->  (1 + rho) / (1 - rho)  (N -> inf),
+
+so the Gauss-Markov part is inflated by ``f`` (`correlation_inflation`), rover and base
+each with their own ``rho``: the SD variance per unit sigma^2 is ``s_r^2 (w + m f_r) +
+s_b^2 (w + m f_b)`` (``s = 1/sin(el)``). ``N = averaging_window_s / dt`` is the
+estimator's effective averaging time (`DDConfig.averaging_window_s`; 1 epoch: no
+inflation): a smoother that ties many epochs together through the INS needs a larger
+``N`` than a filter (measured, see the estimators). This is variance inflation, not
+exact: the exact alternatives are Gauss-Markov states per satellite and receiver, or the
+measurement differencing of Bryson & Henrikson (1968) in the form of Petovello,
+O'Keefe, Lachapelle & Cannon (2009, J. Geod. 83, 51-56), both far costlier in a graph of
+one node per epoch.
+Multipath common to the two frequencies (``multipath_l1_l2_correlation = c``, in metres)
+makes the L1 and L2 DD blocks correlated: cross-covariance ``D diag(c m (s_r^2 f_r + s_b^2
+f_b) sigma^2) D^T`` (`DDEpoch.cov_phase_cross_m2`, `stacked_covariance`); treated as
+independent, two frequencies would count the shared part twice.
+Residual ionosphere (``iono_gradient_ppm = p``): the zenith L1 delay difference between
+rover and base ``delta ~ N(0, (p 1e-6 |baseline|)^2)``, common to all satellites and mapped
+by the thin-shell obliquity ``F(el)`` (L2: ``gamma = (f1/f2)^2`` times; code and phase
+the same magnitude): a rank-one DD covariance ``sigma_delta^2 N (D F)(D F)^T`` — a bias
+over the averaging window, hence ``f = N``. The zenith delay itself (``iono_zenith_l1_m =
+I0``) does not cancel either: rover and base see satellite ``i`` at slightly different
+elevations (~1e-4 rad at 3 km), ``SD_i = I0 (F(el_r,i) - F(el_b,i))`` (~1 mm at 15 deg for
+2 m); it enters as an independent bias per satellite, ``N D diag((I0 dF_i)^2) D^T``. On
+the simulated paper drive with white errors and no troposphere, these two ionospheric
+terms took the batch NEES from 1.0 per axis (no ionosphere) to 2.5 / 2.9 / 6.6 (E N U).
+
 Reference satellite: the highest-elevation (rover) satellite when a reference is
 needed; it is kept as long as it stays in the epoch's usable set (elevation mask, data
 at both receivers, same arc, no slip), so that DD ambiguities do not churn; when it is
@@ -55,7 +92,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vehnav.gnss.ephemeris import Ephemerides, geometric_range_m, transmit_time_and_position
-from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+from vehnav.gnss.signals import GAMMA_L1_L2, LAMBDA_L1_M, LAMBDA_L2_M
 from vehnav.gnss.spp import elevation_rad, spp_epoch
 from vehnav.io.rinex import ObsData
 
@@ -70,6 +107,12 @@ class DDError(ValueError):
     """Base and rover data that cannot be double-differenced (e.g. no common epoch)."""
 
 
+# The estimators' effective averaging times (`DDConfig.averaging_window_s`), measured on
+# simulated drives (the report of branch ``nees``; tests/gnss/test_dd_correlated.py):
+FILTER_AVERAGING_WINDOW_S = 1.0       # EKF and iSAM2 (`vehnav.ekf.run.load_gnss`)
+SMOOTHER_AVERAGING_WINDOW_S = 1.0     # batch smoother (`vehnav.graph.cli.prepare`)
+
+
 @dataclass(frozen=True)
 class DDConfig:
     freqs: tuple = ("L1", "L2")
@@ -79,6 +122,104 @@ class DDConfig:
     sigma_doppler_zenith_hz: float = 0.1
     max_dt_s: float = 0.1
     repair_ms_jumps: bool = True
+    # time-correlated errors (`vehnav.config.GnssSpec` data sheet; module docstring)
+    multipath_share: float = 0.0
+    multipath_tau_rover_s: float = 1.0
+    multipath_tau_base_s: float = 1.0
+    multipath_l1_l2_correlation: float = 0.0
+    iono_gradient_ppm: float = 0.0
+    iono_zenith_l1_m: float = 0.0
+    epoch_interval_s: float = 1.0            # dt between the estimator's GNSS epochs
+    averaging_window_s: float = 1.0          # the estimator's effective averaging time (N dt)
+
+    @classmethod
+    def from_spec(cls, spec, averaging_window_s: float = 1.0, **kw) -> "DDConfig":
+        """The DD configuration of a drive's ``[gnss]`` table (`vehnav.config.GnssSpec`)."""
+        return cls(mask_rad=spec.elevation_mask_rad, sigma_phase_zenith_m=spec.phase_sigma_m,
+                   sigma_code_zenith_m=spec.code_sigma_m, sigma_doppler_zenith_hz=spec.doppler_sigma_hz,
+                   multipath_share=spec.multipath_share, multipath_tau_rover_s=spec.multipath_tau_rover_s,
+                   multipath_tau_base_s=spec.multipath_tau_base_s,
+                   multipath_l1_l2_correlation=spec.multipath_l1_l2_correlation,
+                   iono_gradient_ppm=spec.iono_gradient_ppm, iono_zenith_l1_m=spec.iono_zenith_l1_m,
+                   epoch_interval_s=1.0 / spec.rover_rate_hz,
+                   averaging_window_s=averaging_window_s, **kw)
+
+
+def correlation_inflation(n_epochs: int, rho: float) -> float:
+    """``f(N, rho) = 1 + (2/N) sum_{k=1}^{N-1} (N - k) rho^k``: the variance of the mean of
+    ``N`` samples of a unit first-order Gauss-Markov sequence with lag-one correlation
+    ``rho``, times ``N`` (Bayley & Hammersley 1946). ``f(1) = 1``; ``rho = 1``: ``N``."""
+    n = max(int(n_epochs), 1)
+    k = np.arange(1, n)
+    return float(1.0 + 2.0 / n * np.sum((n - k) * rho ** k))
+
+
+def thin_shell_obliquity(el_rad, shell_height_m: float = 350e3):
+    """Ionospheric mapping ``1 / sqrt(1 - (R cos el / (R + H))^2)`` (single layer)."""
+    from vehnav import frames
+
+    x = frames.A_M * np.cos(el_rad) / (frames.A_M + shell_height_m)
+    return 1.0 / np.sqrt(1.0 - x * x)
+
+
+def _unit_weights(config: DDConfig, s2_r, s2_b):
+    """Per-satellite SD variance per unit zenith sigma^2 (white + inflated Gauss-Markov),
+    and the part of it common to the two frequencies."""
+    m = config.multipath_share
+    n = max(int(round(config.averaging_window_s / config.epoch_interval_s)), 1)
+    f_r = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_rover_s)) if m else 1.0
+    f_b = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_base_s)) if m else 1.0
+    gm = m * (s2_r * f_r + s2_b * f_b)
+    return (1.0 - m) * (s2_r + s2_b) + gm, config.multipath_l1_l2_correlation * gm, n
+
+
+def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: float):
+    """DD covariances of one epoch (module docstring): ``(phase, code, phase_cross,
+    code_cross, doppler)``, the first two and the last ``freq -> (m, m)`` [m^2] / [Hz^2],
+    the cross ones ``(freq_a, freq_b) -> (m, m)`` for each pair of ``config.freqs``.
+    ``D`` (m, n) for satellites ``[ref, targets]`` with these elevations at rover and base."""
+    D = np.asarray(D, float)
+    s2_r = 1.0 / np.sin(np.asarray(el_rover_rad, float)) ** 2
+    s2_b = 1.0 / np.sin(np.asarray(el_base_rad, float)) ** 2
+    w2, w2_common, n_avg = _unit_weights(config, s2_r, s2_b)
+    m = D.shape[0]
+    ion = np.zeros((m, m))                      # L1, metres^2; L2: gamma (cross), gamma^2
+    if config.iono_gradient_ppm > 0:
+        s_ion = config.iono_gradient_ppm * 1e-6 * baseline_m
+        DF = D @ thin_shell_obliquity(el_rover_rad)
+        ion += n_avg * s_ion**2 * np.outer(DF, DF)
+    if config.iono_zenith_l1_m > 0:
+        dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
+        ion += n_avg * (D * (config.iono_zenith_l1_m * dF) ** 2) @ D.T
+    g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
+
+    def cov(sigma, w):
+        return (D * (sigma**2 * w)) @ D.T
+
+    phase = {f: cov(config.sigma_phase_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
+    code = {f: cov(config.sigma_code_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
+    doppler = {f: cov(config.sigma_doppler_zenith_hz, s2_r + s2_b) for f in config.freqs}
+    phase_x, code_x = {}, {}
+    for i, fa in enumerate(config.freqs):
+        for fb in config.freqs[i + 1:]:
+            phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
+            code_x[(fa, fb)] = cov(config.sigma_code_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
+    return phase, code, phase_x, code_x, doppler
+
+
+def stacked_covariance(ep, kind: str, freqs) -> np.ndarray:
+    """Covariance of the DDs of ``freqs`` stacked in that order (``kind``: "phase" or
+    "code"), with the cross-frequency blocks (`DDEpoch.cov_phase_cross_m2`)."""
+    cov = getattr(ep, f"cov_{kind}_m2")
+    cross = getattr(ep, f"cov_{kind}_cross_m2")
+    m = ep.D.shape[0]
+    out = np.zeros((m * len(freqs), m * len(freqs)))
+    for a, fa in enumerate(freqs):
+        for b, fb in enumerate(freqs):
+            blk = cov[fa] if a == b else cross.get((fa, fb), cross[(fb, fa)].T if (fb, fa) in cross else None)
+            if blk is not None:
+                out[a * m:(a + 1) * m, b * m:(b + 1) * m] = blk
+    return out
 
 
 @dataclass(frozen=True)
@@ -108,6 +249,8 @@ class DDEpoch:
     dd_code_m: dict
     cov_phase_m2: dict                  # freq -> (m, m)
     cov_code_m2: dict
+    cov_phase_cross_m2: dict = field(default_factory=dict)  # (f1, f2) -> (m, m), cross-frequency
+    cov_code_cross_m2: dict = field(default_factory=dict)
     dd_doppler_hz: dict = field(default_factory=dict)   # only if both receivers have D
     cov_doppler_hz2: dict = field(default_factory=dict)
     excluded: dict = field(default_factory=dict)        # sat -> reason
@@ -370,20 +513,15 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
         uo = u[order]
         n = uo.size
         D = np.c_[np.ones((n - 1, 1)), -np.eye(n - 1)]
-        s_el_r = 1.0 / np.sin(el_r[k, uo])
-        s_el_b = 1.0 / np.sin(el_b[k, uo])
-        w2 = s_el_r**2 + s_el_b**2                     # SD variance per unit sigma^2
-
-        def dd_and_cov(a, b, sigma):
-            sd = a[k, uo] - b[k, uo]
-            return D @ sd, (D * (sigma**2 * w2)) @ D.T
-
-        ddp, cvp, ddc, cvc, ddd, cvd = {}, {}, {}, {}, {}, {}
+        ddp, ddc, ddd = {}, {}, {}
         for f in config.freqs:
-            ddp[f], cvp[f] = dd_and_cov(ph_r[f], ph_b[f], config.sigma_phase_zenith_m)
-            ddc[f], cvc[f] = dd_and_cov(co_r[f], co_b[f], config.sigma_code_zenith_m)
+            ddp[f] = D @ (ph_r[f][k, uo] - ph_b[f][k, uo])
+            ddc[f] = D @ (co_r[f][k, uo] - co_b[f][k, uo])
             if np.all(np.isfinite(dop_r[f][k, uo])) and np.all(np.isfinite(dop_b[f][k, uo])):
-                ddd[f], cvd[f] = dd_and_cov(dop_r[f], dop_b[f], config.sigma_doppler_zenith_hz)
+                ddd[f] = D @ (dop_r[f][k, uo] - dop_b[f][k, uo])
+        cvp, cvc, xp, xc, cvd = dd_covariances(config, D, el_r[k, uo], el_b[k, uo],
+                                               float(np.linalg.norm(r_rov[k] - r_base_e)))
+        cvd = {f: cvd[f] for f in ddd}
         epochs.append(DDEpoch(
             t_gps_s=float(rover.t_gps_s[ir[k]]), t_base_gps_s=float(base.t_gps_s[ib[k]]),
             ref_sat=str(ref), ref_changed=changed, sats=common[uo[1:]], all_sats=common[uo],
@@ -396,6 +534,7 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             code_rover_m={f: co_r[f][k, uo] for f in config.freqs},
             code_base_m={f: co_b[f][k, uo] for f in config.freqs},
             dd_phase_m=ddp, dd_code_m=ddc, cov_phase_m2=cvp, cov_code_m2=cvc,
+            cov_phase_cross_m2=xp, cov_code_cross_m2=xc,
             dd_doppler_hz=ddd, cov_doppler_hz2=cvd, excluded=excluded))
         if changed:
             log.info("t_gps_s=%.3f: reference satellite changed to %s", epochs[-1].t_gps_s, ref)

@@ -41,8 +41,10 @@ def prepare(drive, quiet: bool = True):
     rover, base, eph = read_obs(drive.rover_obs), read_obs(drive.base_obs), load_nav(drive.nav)
     base_e = np.asarray(cfg.gnss.base_ecef_m if cfg.gnss.base_ecef_m is not None else base.approx_r_e, float)
     spp = rover_positions_spp(rover, eph)
-    dcfg = DDConfig(mask_rad=cfg.gnss.elevation_mask_rad, sigma_phase_zenith_m=cfg.gnss.phase_sigma_m,
-                    sigma_code_zenith_m=cfg.gnss.code_sigma_m, sigma_doppler_zenith_hz=cfg.gnss.doppler_sigma_hz)
+    from vehnav.gnss import dd as dd_mod
+
+    # the [gnss] noise spec, time-correlated part included, with the smoother's averaging time
+    dcfg = DDConfig.from_spec(cfg.gnss, averaging_window_s=dd_mod.SMOOTHER_AVERAGING_WINDOW_S)
     # Doppler test at 2 cycles, not the default 0.5: at 1 Hz on a manoeuvring vehicle the
     # default flagged ~11 % of the rover's satellite-epochs (measured on the simulated
     # paper drive: 739 events for 5 true slips; 2 cycles: 21 events, all 5 true slips kept)

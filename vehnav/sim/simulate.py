@@ -22,7 +22,7 @@ import numpy as np
 import tomli_w
 
 from vehnav import frames
-from vehnav.config import DriveConfig, DriveInfo, Files, Outage, Sensors, paper_config
+from vehnav.config import DriveConfig, DriveInfo, Files, GnssSpec, Outage, Sensors, paper_config
 from vehnav.drive import Drive, GlyrsStream, GnssFixStream, ImuStream, Truth, WheelStream
 from vehnav.io.drive_dir import write_drive
 from vehnav.io.rinex_write import write_obs
@@ -96,13 +96,12 @@ def _truth_stream(b: BuiltScenario, t_rel: np.ndarray, extras: dict) -> Truth:
                  extras=ex)
 
 
-def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float):
+def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float, model):
     from vehnav.gnss.ephemeris import load_nav
-    from vehnav.sim.gnss_obs import GnssErrorModel, simulate_receiver
+    from vehnav.sim.gnss_obs import simulate_receiver
 
     nav = nav_file()
     eph = load_nav(nav)
-    model = GnssErrorModel()
     lever = np.asarray(cfg.gnss.antenna_lever_b_m)
     tr = b.trajectory
 
@@ -145,6 +144,19 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float)
     return rover, base, fix
 
 
+def gnss_data_sheet(spec: GnssSpec, model) -> GnssSpec:
+    """``spec`` with the error model's declared (data-sheet) parameters of the
+    time-correlated errors: the multipath share and time constants, its L1/L2 correlation
+    (the simulator puts the same multipath in metres on both frequencies), the zenith
+    ionosphere gradient in ppm and the zenith ionospheric delay. Model parameters, not realized errors."""
+    return dataclasses.replace(
+        spec, multipath_share=1.0 - model.white_share, multipath_tau_rover_s=model.mp_tau_rover_s,
+        multipath_tau_base_s=model.mp_tau_base_s, multipath_l1_l2_correlation=1.0,
+        # zenith L1 delay I0 (1 + g (E + N / 2)): gradient I0 g |(1, 1/2)| per metre
+        iono_gradient_ppm=1e6 * model.iono_zenith_l1_m * model.iono_gradient_per_m * math.hypot(1.0, 0.5),
+        iono_zenith_l1_m=model.iono_zenith_l1_m)
+
+
 def zero_noise_config(cfg: DriveConfig) -> DriveConfig:
     """The same sensors without random errors (white noise, biases, multipath set to 0)."""
     r = dataclasses.replace
@@ -158,11 +170,17 @@ def zero_noise_config(cfg: DriveConfig) -> DriveConfig:
 
 
 def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", seed: int = 0,
-             duration_s: float | None = None, gnss: bool = True, zero_noise: bool = False) -> SimResult:
+             duration_s: float | None = None, gnss: bool = True, zero_noise: bool = False,
+             gnss_errors: "GnssErrorModel | None" = None) -> SimResult:
     """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``.
 
     ``zero_noise``: no random sensor errors (the deterministic ones stay: wheel radius scale
-    error and quantization, mounting misalignments, receiver clocks, atmosphere, slips)."""
+    error and quantization, mounting misalignments, receiver clocks, atmosphere, slips).
+    ``gnss_errors``: the GNSS error model (`vehnav.sim.gnss_obs.GnssErrorModel`; default its
+    defaults), e.g. ``GnssErrorModel(white_share=1.0)`` for white observation errors only."""
+    from vehnav.sim.gnss_obs import GnssErrorModel
+
+    gnss_errors = GnssErrorModel() if gnss_errors is None else gnss_errors
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sc = resolve_scenario(scenario)
@@ -171,6 +189,7 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     r0 = b.trajectory.kinematics(np.array([0.0])).r_e[0]
     base_r_e = frames.enu_to_ecef(np.asarray(BASE_OFFSET_ENU_M), frames.ecef_to_llh(r0))
     cfg = drive_config(b, base_r_e, gnss)
+    cfg = dataclasses.replace(cfg, gnss=gnss_data_sheet(cfg.gnss, gnss_errors))
     if zero_noise:
         cfg = zero_noise_config(cfg)
     ss = np.random.SeedSequence(seed).spawn(6)
@@ -202,7 +221,7 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     drive_kw = {}
     cal_gnss = {}
     if gnss:
-        rover, base, fix = _gnss(b, cfg, (rng_rover, rng_base, rng_fix), out, T)
+        rover, base, fix = _gnss(b, cfg, (rng_rover, rng_base, rng_fix), out, T, gnss_errors)
         drive_kw = dict(gnss_fix=fix, rover_obs=out / cfg.files.rover_obs, base_obs=out / cfg.files.base_obs,
                         nav=out / cfg.files.nav)
         cal_gnss = {"rover_cycle_slips": rover.slips,
@@ -254,7 +273,8 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)
 
 
-def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> Path:
+def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None = None,
+                   gnss_errors=None) -> Path:
     """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory;
     returns the directory (`simulate` returns everything)."""
-    return simulate(out_dir, "paper", seed, duration_s).out_dir
+    return simulate(out_dir, "paper", seed, duration_s, gnss_errors=gnss_errors).out_dir
