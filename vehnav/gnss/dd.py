@@ -107,10 +107,15 @@ class DDError(ValueError):
     """Base and rover data that cannot be double-differenced (e.g. no common epoch)."""
 
 
-# The estimators' effective averaging times (`DDConfig.averaging_window_s`), measured on
-# simulated drives (the report of branch ``nees``; tests/gnss/test_dd_correlated.py):
-FILTER_AVERAGING_WINDOW_S = 1.0       # EKF and iSAM2 (`vehnav.ekf.run.load_gnss`)
-SMOOTHER_AVERAGING_WINDOW_S = 1.0     # batch smoother (`vehnav.graph.cli.prepare`)
+# The estimators' effective averaging times (`DDConfig.averaging_window_s`): how many
+# epochs of GNSS error an estimate effectively averages, through the INS. Not derived:
+# chosen on the simulated paper drive, seed 1, 560 s, strategy 1, from the position NEES
+# per axis (E N U, epochs with GNSS): EKF window 3 s: 0.86 1.19 0.75; batch 5 / 10 / 30 s:
+# 2.07 2.52 2.39 / 1.37 1.57 1.60 / 0.10 0.48 0.17 (the ionosphere terms grow N-fold);
+# then checked on seed 2 and strategy 2. A filter uses the past only, the smoother both
+# sides of an epoch, hence the longer window.
+FILTER_AVERAGING_WINDOW_S = 3.0       # EKF and iSAM2 (`vehnav.ekf.run.load_gnss`)
+SMOOTHER_AVERAGING_WINDOW_S = 10.0    # batch smoother (`vehnav.graph.cli.prepare`)
 
 
 @dataclass(frozen=True)
