@@ -6,7 +6,10 @@ every sensor from the one smooth truth, and writes with the project's writer
 (`vehnav.io.drive_dir.write_drive`) and RINEX writer. Estimators read ``drive.toml`` and
 the sensor files only; the calibration truth (true WSS scale, b->v and b->GY
 misalignments, biases, cycle slips, receiver clocks) goes to ``truth.toml`` and the
-time series truth to ``truth.csv``. Each sensor draws from its own seeded stream
+time series truth to ``truth.csv``. The GNSS error model's parameters (multipath share,
+time constants and L1/L2 correlation, ionosphere) go into ``drive.toml``'s ``[gnss]`` as
+the receiver's and site's data sheet (`gnss_data_sheet`), like the other sensors' noise
+specs; the realized errors never leave the simulator. Each sensor draws from its own seeded stream
 (``SeedSequence(seed).spawn``), so the same seed gives byte-identical files.
 """
 
