@@ -39,9 +39,10 @@ measurement differencing of Bryson & Henrikson (1968) in the form of Petovello,
 O'Keefe, Lachapelle & Cannon (2009, J. Geod. 83, 51-56), both far costlier in a graph of
 one node per epoch.
 Multipath common to the two frequencies (``multipath_l1_l2_correlation = c``, in metres)
-makes the L1 and L2 DD blocks correlated: cross-covariance ``D diag(c m (s_r^2 f_r + s_b^2
-f_b) sigma^2) D^T`` (`DDEpoch.cov_phase_cross_m2`, `stacked_covariance`); treated as
-independent, two frequencies would count the shared part twice.
+makes the L1 and L2 DD phase blocks correlated: cross-covariance ``D diag(c m (s_r^2 f_r +
+s_b^2 f_b) sigma^2) D^T`` (`DDEpoch.cov_phase_cross_m2`, `stacked_covariance`); treated as
+independent, two frequencies would count the shared part twice. The code gets no cross
+block (`dd_covariances`: numerical reasons, and its weight is negligible once fixed).
 Residual ionosphere (``iono_gradient_ppm = p``): the zenith L1 delay difference between
 rover and base ``delta ~ N(0, (p 1e-6 |baseline|)^2)``, common to all satellites and mapped
 by the thin-shell obliquity ``F(el)`` (L2: ``gamma = (f1/f2)^2`` times; code and phase
@@ -204,11 +205,14 @@ def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: f
     phase = {f: cov(config.sigma_phase_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
     code = {f: cov(config.sigma_code_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
     doppler = {f: cov(config.sigma_doppler_zenith_hz, s2_r + s2_b) for f in config.freqs}
+    # code: no cross-frequency block. With it (L1/L2 code multipath correlation 1, inflated)
+    # the float graph of a 120-s simulated drive became numerically indeterminate in GTSAM's
+    # marginals (tests/e2e/test_batch_solve_e2e.py, seed 3); without it the code, 100x less
+    # precise than the phase, is over-weighted by at most (w/2 + m f) / ((w + m f) / 2) < 2.
     phase_x, code_x = {}, {}
     for i, fa in enumerate(config.freqs):
         for fb in config.freqs[i + 1:]:
             phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
-            code_x[(fa, fb)] = cov(config.sigma_code_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
     return phase, code, phase_x, code_x, doppler
 
 
