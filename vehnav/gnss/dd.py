@@ -220,7 +220,7 @@ def stacked_covariance(ep, kind: str, freqs) -> np.ndarray:
     """Covariance of the DDs of ``freqs`` stacked in that order (``kind``: "phase" or
     "code"), with the cross-frequency blocks (`DDEpoch.cov_phase_cross_m2`)."""
     cov = getattr(ep, f"cov_{kind}_m2")
-    cross = getattr(ep, f"cov_{kind}_cross_m2")
+    cross = getattr(ep, f"cov_{kind}_cross_m2", None) or {}      # none: independent frequencies
     m = ep.D.shape[0]
     out = np.zeros((m * len(freqs), m * len(freqs)))
     for a, fa in enumerate(freqs):
