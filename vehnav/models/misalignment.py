@@ -12,6 +12,8 @@ structure (eqs (20)(23)) comes from.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from vehnav import frames
@@ -38,3 +40,27 @@ def dcm_jacobian(angles_rad) -> np.ndarray:
 def rotate_jacobian(angles_rad, x) -> np.ndarray:
     """``d(R(angles) x)/d angles`` (..., 3, 3) for vectors ``x`` (..., 3)."""
     return np.einsum("...ijk,...j->...ik", dcm_jacobian(angles_rad), np.asarray(x, dtype=float))
+
+
+def dcm_and_jacobian_single(angles_rad):
+    """`dcm` and `dcm_jacobian` of one angle triple by explicit 3x3 arithmetic (the
+    factors' per-call path; equal to them to rounding, tests/models/test_misalignment.py).
+
+    Returns ``(R, dR)``: ``R`` (3, 3) as `dcm`; ``dR`` (3, 3, 3) with ``dR[k] = dR/dangle_k``
+    (note: angle index *first*, unlike `dcm_jacobian`), so ``(dR @ x).T`` is
+    `rotate_jacobian` ``(angles, x)``.
+    """
+    a, b, g = float(angles_rad[0]), float(angles_rad[1]), float(angles_rad[2])
+    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    # R3(g) R1(a) R2(b), rows written out
+    r00, r01, r02 = cg * cb + sg * sa * sb, sg * ca, -cg * sb + sg * sa * cb
+    r10, r11, r12 = -sg * cb + cg * sa * sb, cg * ca, sg * sb + cg * sa * cb
+    r20, r21, r22 = ca * sb, -sa, ca * cb
+    R = np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+    dR = np.array([
+        [[sg * ca * sb, -sg * sa, sg * ca * cb], [cg * ca * sb, -cg * sa, cg * ca * cb], [-sa * sb, -ca, -sa * cb]],
+        [[-cg * sb + sg * sa * cb, 0.0, -cg * cb - sg * sa * sb], [sg * sb + cg * sa * cb, 0.0, sg * cb - cg * sa * sb],
+         [ca * cb, 0.0, -ca * sb]],
+        [[r10, r11, r12], [-r00, -r01, -r02], [0.0, 0.0, 0.0]],
+    ])
+    return R, dR
