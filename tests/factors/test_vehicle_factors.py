@@ -171,35 +171,149 @@ def test_preintegrated_glyrs_factor_equals_the_model_residual_and_jacobians(seed
     assert j < 1e-5
 
 
+def _interval_at(p, f, gamma, T, lever, gyro0, gyro1):
+    """`GlyrsInterval` of (X(0), X(1)] expanded about ``p`` (as `graph.vehicle` builds it)."""
+    from vehnav.models import glyrs as mgl
+
+    R0, R1 = p.atPose3(X(0)).rotation().matrix(), p.atPose3(X(1)).rotation().matrix()
+    ge0 = frames.normal_gravity_e(np.asarray(p.atPose3(X(0)).translation()))
+    ge1 = frames.normal_gravity_e(np.asarray(p.atPose3(X(1)).translation()))
+    ang = p.atVector(M_BGY)
+    w0 = None if lever is None else mwss.omega_eb_b(gyro0, R0)
+    V0 = mgl.predicted_velocity_gy(ang, R0, p.atVector(V(0)), w0, lever)
+    g_hat = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
+    gb = p.atVector(G(0))
+    prop = fgl.GlyrsPropagation(f, gamma, T, V0, gb[:2], gb[2], g_hat)
+    return fgl.GlyrsInterval(prop, ge0, ge1, lever, gyro0, gyro1), ge0, ge1
+
+
+def _model_v16(iv, p, lever, gyro0):
+    """Eq (16) at node 1 composed from the models' functions (the reference for the factors)."""
+    from vehnav.models import glyrs as mgl
+
+    R0, R1 = p.atPose3(X(0)).rotation().matrix(), p.atPose3(X(1)).rotation().matrix()
+    ang, gb = p.atVector(M_BGY), p.atVector(G(0))
+    w0 = None if lever is None else mwss.omega_eb_b(gyro0, R0)
+    V0 = mgl.predicted_velocity_gy(ang, R0, p.atVector(V(0)), w0, lever)
+    g = 0.5 * (mgl.gravity_gy(ang, R0, iv.ge_i) + mgl.gravity_gy(ang, R1, iv.ge_j))
+    return iv.prop(V0, gb[:2], gb[2], g)
+
+
+# node 1 of `_glyrs_truth`: rear axle 1.3 m behind the IMU, GL/YRS at the IMU (L_r = 1.3)
+LEVER_RA_1 = np.array([0.0, -1.3, -1.5])
+L_R_1 = 1.3
+
+
+def _wss_gy_truth(case, scale=1.012, b_gl=(0.03, -0.02), d_yaw=0.003):
+    """Truth of `_glyrs_truth` (yaw rate 0.2 rad/s clockwise, 10 m/s) with the WSS of node
+    1: gyro ``w_ib_b`` with ``w_eb_b = (0, 0, -gamma)``, the rear axle's velocity in v
+    ``(L_r gamma, 10, 0)``, and the wheel speed a wheel of scale error S reports."""
+    vals, f, gamma, T = _glyrs_truth(b_gl=b_gl, d_yaw=d_yaw)
+    vals.insert(S, scale)
+    vals.insert(M_BV, np.zeros(3))
+    gam_true = float(np.mean(gamma)) - d_yaw
+    R0, R1 = vals.atPose3(X(0)).rotation().matrix(), vals.atPose3(X(1)).rotation().matrix()
+    gyro0 = np.array([0.0, 0.0, -gam_true]) + R0.T @ frames.earth_rate_e()
+    gyro1 = np.array([0.0, 0.0, -gam_true]) + R1.T @ frames.earth_rate_e()
+    pred = np.array([L_R_1 * gam_true, 10.0, 0.0])
+    v_wss = (pred[1] if case == 2 else float(np.hypot(pred[0], pred[1]))) / scale
+    return vals, f, gamma, T, gyro0, gyro1, v_wss
+
+
 @pytest.mark.parametrize("case", [2, 3])
-def test_wss_gy_factor_equals_fixed_measurement_at_build_angles_and_jacobians(case):
-    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(12)
-    rng = np.random.default_rng(case)
-    V_GY = np.array([0.4, 11.5, 0.05])
-    ang_gy = np.array([0.01, -0.02, 0.03])
-    gam, L_r, v = 0.15, 1.6, 11.3
-    cov = np.diag([0.1, 0.05, 0.1]) ** 2
-    f = fwss.wss_factor_gy(X(0), V(0), S, M_BV, case, v, V_GY, ang_gy, gam, L_r, cov, LEVER_RA, gyro)
-    vals = _wss_values(R, v_e, ang, scale)
-    # with M_BV at the value a fixed measurement would be built with, the same residual
-    V_v = mwss.gy_velocity_in_v(V_GY, ang, ang_gy)
+def test_wss_gy_factor_zero_at_truth_and_tied_to_node_k_minus_1(case):
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    iv, _, _ = _interval_at(vals, f, gamma, T, None, None, None)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    fac = fwss.wss_factor_gy(X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, iv, float(np.mean(gamma)),
+                             L_R_1, cov, LEVER_RA_1, gyro1)
+    e = fac.unwhitenedError(vals)
+    print(f"\nWSS case {case} (V_WSS from the GL/YRS interval variables) at truth: {np.abs(e).max():.1e} m/s")
+    assert np.max(np.abs(e)) < 2e-5          # the trapezoid integration of eq (16), as the GL/YRS factor
+    # V_WSS is a function of node k-1: a 0.3 m/s lateral error of V(0) moves the lateral row
+    # by about that much (a frozen V0 would leave it at zero)
+    q = gtsam.Values(vals)
+    q.update(V(0), vals.atVector(V(0)) + vals.atPose3(X(0)).rotation().matrix() @ np.array([0.3, 0.0, 0.0]))
+    e_q = fac.unwhitenedError(q)
+    assert abs(e_q[0]) > 0.2
+    # ... and of d_Yaw in G(k-1): eq (11)'s yaw rate is corrected by the variable
+    q = gtsam.Values(vals)
+    q.update(G(0), vals.atVector(G(0)) + np.array([0.0, 0.0, 0.05]))
+    assert abs(fac.unwhitenedError(q)[0]) > 0.5 * L_R_1 * 0.05
+
+
+@pytest.mark.parametrize("case", [2, 3])
+@pytest.mark.parametrize("form", ["divided", "paper"])
+def test_wss_gy_factor_equals_the_models_and_jacobians(case, form):
+    rng = np.random.default_rng(20 + case)
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    lever_gy = np.array([0.1, 0.4, -1.1])
+    p = gtsam.Values()
+    for k in (0, 1):
+        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.5, 3)]))
+        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
+    p.insert(G(0), vals.atVector(G(0)) + rng.normal(0, [0.01, 0.01, 1e-3]))
+    p.insert(M_BGY, rng.normal(0, 0.02, 3))
+    p.insert(M_BV, rng.normal(0, 0.02, 3))
+    p.insert(S, 1.01)
+    iv, _, _ = _interval_at(p, f + rng.normal(0, 0.05, f.shape), gamma, T, lever_gy, gyro0, gyro1)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    gm = float(np.mean(gamma))
+    fac = fwss.wss_factor_gy(X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, iv, gm, L_R_1, cov,
+                             LEVER_RA_1, gyro1, form=form)
+    # the models' chain: eq (16) -> eq (10) -> eq (11)/(13)/(14) -> eq (24)
+    R1 = p.atPose3(X(1)).rotation().matrix()
+    V_v = mwss.gy_velocity_in_v(_model_v16(iv, p, lever_gy, gyro0), p.atVector(M_BV), p.atVector(M_BGY))
+    gam = gm - p.atVector(G(0))[2]
     if case == 2:
-        W = mwss.wss_vector_case2(v, V_v[0] - L_r * gam)
+        W = mwss.wss_vector_case2(v_wss, V_v[0] - L_R_1 * gam)
     else:
-        W = mwss.wss_vector_case3(v, mwss.rear_side_slip(V_v, gam, L_r))
-    f_fixed = fwss.wss_factor(X(0), V(0), S, M_BV, W, cov, LEVER_RA, gyro)
-    e_gy, e_fixed = f.unwhitenedError(vals), f_fixed.unwhitenedError(vals)
-    if case == 2:
-        # case II's lateral is the GL/YRS velocity: not divided by S (models.wss_residual,
-        # lateral_from_wheels=False); the wheel rows are the fixed-measurement factor's
-        np.testing.assert_allclose(e_gy[1:], e_fixed[1:], atol=1e-12)
-        pred = mwss.predicted_velocity_v(ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA)
-        np.testing.assert_allclose(e_gy[0], W[0] - pred[0], atol=1e-12)
-        assert abs(e_gy[0] - e_fixed[0]) > 1e-4
-    else:
-        np.testing.assert_allclose(e_gy, e_fixed, atol=1e-12)
-    vals2 = _wss_values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
-                        ang + rng.normal(0, 0.02, 3), scale + 0.01)
-    d = worst_relative_difference(f, vals2, step=1e-6)
-    print(f"\nWSS case {case} (V_WSS from GL/YRS, M_BV variable) Jacobians vs central differences: {d:.1e}")
+        W = mwss.wss_vector_case3(v_wss, mwss.rear_side_slip(V_v, gam, L_R_1))
+    z, _ = mwss.wss_residual(p.atDouble(S), W, p.atVector(M_BV), R1, p.atVector(V(1)), mwss.omega_eb_b(gyro1, R1),
+                             LEVER_RA_1, form=form, lateral_from_wheels=(case != 2))
+    np.testing.assert_allclose(fac.unwhitenedError(p), z, rtol=0, atol=1e-12)
+    d = worst_relative_difference(fac, p, step=1e-6)
+    print(f"\nWSS case {case} ({form}, 8 keys) Jacobians vs central differences: {d:.1e}")
     assert d < 1e-6
+
+
+@pytest.mark.parametrize("lever", [None, np.array([0.1, 0.4, -1.1])])
+def test_glyrs_interval_factor_equals_the_models_composition(lever):
+    from vehnav.models import glyrs as mgl
+
+    rng = np.random.default_rng(31)
+    vals, f, gamma, T = _glyrs_truth(b_gl=(0.03, -0.02), d_yaw=0.002)
+    gyro0, gyro1 = rng.normal(0, 0.2, 3), rng.normal(0, 0.2, 3)
+    p = gtsam.Values()
+    for k in (0, 1):
+        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.5, 3)]))
+        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
+    p.insert(G(0), vals.atVector(G(0)) + rng.normal(0, [0.01, 0.01, 1e-3]))
+    p.insert(M_BGY, rng.normal(0, 0.02, 3))
+    iv, ge0, ge1 = _interval_at(p, f + rng.normal(0, 0.05, f.shape), gamma, T, lever, gyro0, gyro1)
+    cov = np.diag([0.07**2, 0.07**2, 0.01**2])
+    fac = fgl.glyrs_factor_interval(X(0), V(0), X(1), V(1), G(0), M_BGY, iv, cov)
+    # move off the expansion point: the residual stays the models' composition
+    p.update(V(0), p.atVector(V(0)) + np.array([0.1, -0.2, 0.05]))
+    p.update(M_BGY, p.atVector(M_BGY) + 0.01)
+    R1 = p.atPose3(X(1)).rotation().matrix()
+    w1 = None if lever is None else mwss.omega_eb_b(gyro1, R1)
+    ref = _model_v16(iv, p, lever, gyro0) - mgl.predicted_velocity_gy(p.atVector(M_BGY), R1, p.atVector(V(1)), w1, lever)
+    np.testing.assert_allclose(fac.unwhitenedError(p), ref, rtol=0, atol=1e-12)
+    assert worst_relative_difference(fac, p, step=1e-5) < 1e-5
+
+
+@pytest.mark.parametrize("form", ["divided", "paper"])
+def test_wss_factor_jacobians_equal_the_models(form):
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(14)
+    Vm = V_WSS + np.array([0.05, -0.03, 0.02])
+    f = fwss.wss_factor(X(0), V(0), S, M_BV, Vm, [1.0, 1.0, 1.0], LEVER_RA, gyro, form=form)
+    vals = _wss_values(R, v_e, ang, scale)
+    z, J = mwss.wss_residual(scale, Vm, ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA, form=form)
+    np.testing.assert_allclose(f.unwhitenedError(vals), z, rtol=0, atol=1e-12)
+    A = f.linearize(vals).jacobian()[0]
+    d_rot = J["eps_e"] @ R - J["omega_eb_b"] @ frames.skew(R.T @ frames.earth_rate_e())
+    np.testing.assert_allclose(A[:, :3], d_rot, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(A[:, 6:9], J["v_e"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(A[:, 9], J["S"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(A[:, 10:13], J["angles_bv"], rtol=0, atol=1e-12)

@@ -106,60 +106,107 @@ class GlyrsPropagation:
                 + J["d_yaw"] * (d - self.d_hat) + J["g_gy"] @ (g - self.g_hat))
 
 
+def _skew(x):
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+class GlyrsInterval:
+    """Eq (16) over one interval as a function of the graph variables: ``V0`` = eq (17) at
+    node i (``X(i), V(i), M_BGY``), ``b_GL, d_Yaw`` from ``G(i)``, gravity eq (6) at the mean
+    of the attitudes of nodes i and j, through `GlyrsPropagation` (exact in ``V0, b, g``,
+    first order in ``d``). Shared by the GL/YRS between factor and the case II/III WSS
+    factor at node j, so neither freezes an estimate of ``V0`` into a measurement.
+
+    Per-interval constants: the propagation, gravity vectors ``g_e_i/j`` of the node
+    positions (their gradient, 1.5e-6 s^-2 per metre, is dropped), and with a lever arm
+    (IMU -> GL/YRS unit, in b) the gyro samples ``w_ib_b`` at both nodes. Explicit 3x3
+    arithmetic (per-call cost); tests check it against `vehnav.models.glyrs`.
+    """
+
+    def __init__(self, prop: GlyrsPropagation, g_e_i, g_e_j, lever_b=None, gyro_i_radps=None, gyro_j_radps=None):
+        self.prop = prop
+        self.ge_i, self.ge_j = np.asarray(g_e_i, float).reshape(3), np.asarray(g_e_j, float).reshape(3)
+        self.use_lever = lever_b is not None
+        if self.use_lever and (gyro_i_radps is None or gyro_j_radps is None):
+            raise ValueError("a GL/YRS lever arm needs the gyro samples at both nodes")
+        self.lever = np.asarray(lever_b, float).reshape(3) if self.use_lever else None
+        self.gyro_i = np.asarray(gyro_i_radps, float).reshape(3) if self.use_lever else None
+        self.gyro_j = np.asarray(gyro_j_radps, float).reshape(3) if self.use_lever else None
+        self.S_lever = _skew(self.lever) if self.use_lever else None
+        J = prop.J
+        self.JV, self.Jg = J["V0_GY"], J["g_gy"]
+        self.Jbias = np.hstack([J["b_gl"], np.asarray(J["d_yaw"]).reshape(3, 1)])
+        # prop(V0, b, d, g) = c + JV V0 + [Jb Jd] (b, d) + Jg g
+        self.c = (prop.V_hat - self.JV @ prop.V0_hat - J["b_gl"] @ prop.b_hat - J["d_yaw"] * prop.d_hat
+                  - self.Jg @ prop.g_hat)
+        self.JgH = 0.5 * self.Jg
+
+    def gy_point(self, R, v, gyro):
+        """``(x, dx/dtheta_b)``: the GL/YRS point's velocity in b, ``R^T v + w_eb_b x lever``."""
+        u = R.T @ v
+        dx = _skew(u)
+        if self.use_lever:
+            W = R.T @ _W_IE_E
+            u = u + _cross(gyro - W, self.lever)
+            dx = dx + self.S_lever @ _skew(W)           # d(w_eb x l)/dtheta_b, w_eb = w_ib - R^T w_ie
+        return u, dx
+
+    def velocity(self, R0, v0, R1, bias, Rg, dRg, jacobians=True):
+        """Eq (16) ``V^GY`` at node j and, with ``jacobians``, its derivatives w.r.t.
+        ``theta_b`` of node i, ``v`` of node i, ``theta_b`` of node j, ``G(i)`` and
+        ``M_BGY`` (3x3 each); ``Rg, dRg`` = `misalignment.dcm_and_jacobian_single` of M_BGY."""
+        x0, dx0 = self.gy_point(R0, v0, self.gyro_i)
+        gb0, gb1 = R0.T @ self.ge_i, R1.T @ self.ge_j
+        gs = gb0 + gb1
+        JVRg = self.JV @ Rg
+        JgRg = self.JgH @ Rg
+        V16 = self.c + JVRg @ x0 + self.Jbias @ bias + JgRg @ gs
+        if not jacobians:
+            return V16, None
+        H = (JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0.T, JgRg @ _skew(gb1), self.Jbias,
+             self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T)
+        return V16, H
+
+
 def glyrs_factor_preintegrated(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, mount_key: int,
                                prop: GlyrsPropagation, g_e_i, g_e_j, cov_mps2, lever_b=None,
                                gyro_i_radps=None, gyro_j_radps=None) -> gtsam.CustomFactor:
     """Eqs (16)(17) between nodes with the propagation `GlyrsPropagation`; the same
     residual as `glyrs_factor` (``gravity_at="mean"``; gravity vectors ``g_e_i/j`` of the
-    node positions held fixed: their gradient, 1.5e-6 s^-2 per metre, is dropped)."""
+    node positions held fixed: their gradient, 1.5e-6 s^-2 per metre, is dropped).
+    Eq (16) through `GlyrsInterval`; the tests check this equals `glyrs_factor`, the
+    models' between residual, to 1e-9."""
+    return glyrs_factor_interval(X_i, V_i, X_j, V_j, G_i, mount_key,
+                                 GlyrsInterval(prop, g_e_i, g_e_j, lever_b, gyro_i_radps, gyro_j_radps), cov_mps2)
+
+
+def glyrs_factor_interval(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, mount_key: int,
+                          interval: GlyrsInterval, cov_mps2) -> gtsam.CustomFactor:
+    """`glyrs_factor_preintegrated` with a prebuilt `GlyrsInterval` (shared with the WSS factor)."""
     cov = np.asarray(cov_mps2, dtype=float)
     noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
-    use_lever = lever_b is not None
-    lever = np.asarray(lever_b, dtype=float).reshape(3) if use_lever else None
-    g_i = np.asarray(gyro_i_radps, float) if use_lever else None
-    g_j = np.asarray(gyro_j_radps, float) if use_lever else None
-    ge_i, ge_j = np.asarray(g_e_i, float), np.asarray(g_e_j, float)
+    iv = interval
     zeros33 = np.zeros((3, 3))
 
-    S_lever = frames.skew(lever) if use_lever else None
-
     def error(this, values, H):
-        # eq (17) at both nodes and eq (6) (as `vehnav.models.glyrs.predicted_velocity_gy` /
-        # `gravity_gy`, composed here once per call from `models.misalignment`: the
-        # models' functions rebuild the DCM for every term, 10x slower; the tests check
-        # this equals `glyrs_factor`, the models' between residual, to 1e-9)
-        T0, T1 = values.atPose3(X_i), values.atPose3(X_j)
-        R0, R1 = T0.rotation().matrix(), T1.rotation().matrix()
-        v0, v1 = values.atVector(V_i), values.atVector(V_j)
-        bias = values.atVector(G_i)
-        ang = values.atVector(mount_key)
-        Rg = misalignment.dcm(ang)
-        u0, u1 = R0.T @ v0, R1.T @ v1
-        x0, x1 = u0.copy(), u1.copy()
-        if use_lever:
-            W0, W1 = R0.T @ _W_IE_E, R1.T @ _W_IE_E
-            x0 += np.cross(g_i - W0, lever)
-            x1 += np.cross(g_j - W1, lever)
-        gb0, gb1 = R0.T @ ge_i, R1.T @ ge_j
-        V0 = Rg @ x0
-        g_gy = 0.5 * (Rg @ (gb0 + gb1))
-        V16 = prop(V0, bias[:2], bias[2], g_gy)
-        V17 = Rg @ x1
-        if H is not None:
-            J = prop.J
-            JV, Jg = J["V0_GY"], J["g_gy"]
-            dRg = misalignment.dcm_jacobian(ang)
-            dx0, dx1 = frames.skew(u0), frames.skew(u1)          # d(R^T v)/dtheta_b
-            if use_lever:
-                dx0 = dx0 + S_lever @ frames.skew(W0)          # d(w_eb x l)/dtheta_b
-                dx1 = dx1 + S_lever @ frames.skew(W1)
-            H[0] = np.hstack([JV @ Rg @ dx0 + 0.5 * Jg @ Rg @ frames.skew(gb0), zeros33])
-            H[1] = JV @ Rg @ R0.T
-            H[2] = np.hstack([0.5 * Jg @ Rg @ frames.skew(gb1) - Rg @ dx1, zeros33])
+        R0 = values.atPose3(X_i).rotation().matrix()
+        R1 = values.atPose3(X_j).rotation().matrix()
+        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_key))
+        want = H is not None
+        V16, J16 = iv.velocity(R0, values.atVector(V_i), R1, values.atVector(G_i), Rg, dRg, want)
+        x1, dx1 = iv.gy_point(R1, values.atVector(V_j), iv.gyro_j)   # eq (17) at node j
+        z = V16 - Rg @ x1
+        if want:
+            H[0] = np.hstack([J16[0], zeros33])
+            H[1] = J16[1]
+            H[2] = np.hstack([J16[2] - Rg @ dx1, zeros33])
             H[3] = -Rg @ R1.T
-            H[4] = np.hstack([J["b_gl"], np.asarray(J["d_yaw"]).reshape(3, 1)])
-            H[5] = (JV @ np.einsum("ijk,j->ik", dRg, x0) + 0.5 * Jg @ np.einsum("ijk,j->ik", dRg, gb0 + gb1)
-                    - np.einsum("ijk,j->ik", dRg, x1))
-        return V16 - V17
+            H[4] = J16[3]
+            H[5] = J16[4] - (dRg @ x1).T
+        return z
 
     return gtsam.CustomFactor(noise, [X_i, V_i, X_j, V_j, G_i, mount_key], error)

@@ -22,10 +22,14 @@ gamma) of eq (1).
 
 from __future__ import annotations
 
+import math
+
 import gtsam
 import numpy as np
 
 from vehnav import frames
+from vehnav.factors.glyrs import GlyrsInterval, _cross, _skew
+from vehnav.models import misalignment
 from vehnav.models import wss as mwss
 
 _W_IE_E = frames.earth_rate_e()
@@ -42,83 +46,143 @@ def _state(values, pose_key, vel_key, scale_key, mount_key):
             values.atVector(mount_key))
 
 
+class _RearAxle:
+    """Eq (22) with the rear-axle lever arm, ``pred = R_v_b (R_e_b^T v_e + w_eb_b x lever_b)``
+    (`vehnav.models.wss.predicted_velocity_v`), and eq (24) in both forms
+    (`vehnav.models.wss.wss_residual`), by explicit 3x3 arithmetic for the per-call cost;
+    tests check both against the models to 1e-12."""
+
+    def __init__(self, lever_b, gyro_radps, form, lateral_from_wheels=True):
+        if (lever_b is None) != (gyro_radps is None):
+            raise ValueError("give both lever_b and gyro_radps, or neither")
+        if form not in ("paper", "divided"):
+            raise ValueError(f"form must be 'paper' or 'divided', got {form!r}")
+        self.lever = None if lever_b is None else np.asarray(lever_b, dtype=float).reshape(3)
+        self.gyro = None if gyro_radps is None else np.asarray(gyro_radps, dtype=float).reshape(3)
+        self.S_lever = None if self.lever is None else _skew(self.lever)
+        self.form = form
+        # rows whose V_WSS component is a wheel speed (eq (24)'s S applies); case II's x row is not
+        self.wheel = np.array([lateral_from_wheels, True, True])
+
+    def residual(self, R, v_e, S, Rv, dRv, V_WSS, jacobians):
+        """``z`` and, with ``jacobians``, ``(dz/dtheta_b, dz/dv_e, dz/dS (3,), dz/dM_BV, dz/dV_WSS (3,) diagonal)``."""
+        x = R.T @ v_e
+        dx = _skew(x) if jacobians else None
+        if self.lever is not None:
+            W = R.T @ _W_IE_E
+            x = x + _cross(self.gyro - W, self.lever)
+            if jacobians:
+                dx = dx + self.S_lever @ _skew(W)      # w_eb_b = w_ib_b - R^T w_ie
+        pred = Rv @ x
+        if self.form == "divided":
+            c = np.where(self.wheel, 1.0 / S, 1.0)
+            z = V_WSS - c * pred
+            if not jacobians:
+                return z, None
+            cc = -c[:, None]
+            return z, (cc * (Rv @ dx), cc * (Rv @ R.T), np.where(self.wheel, pred / (S * S), 0.0),
+                       cc * (dRv @ x).T, np.ones(3))
+        s = np.where(self.wheel, S, 1.0)
+        z = s * V_WSS - pred
+        if not jacobians:
+            return z, None
+        return z, (-(Rv @ dx), -(Rv @ R.T), np.where(self.wheel, V_WSS, 0.0), -(dRv @ x).T, s)
+
+
 def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WSS, cov_V_WSS,
                lever_b=None, gyro_radps=None, form: str = "divided") -> gtsam.CustomFactor:
     """Eq (24) at one epoch. ``V_WSS`` (3,) [m/s] in v, ``cov_V_WSS`` (3,) or (3, 3);
     ``lever_b`` IMU -> rear-axle centre in b [m] and ``gyro_radps`` (``w_ib_b``) together,
     or neither (the paper's IMU-point form)."""
     V_WSS = np.asarray(V_WSS, dtype=float).reshape(3)
-    cov = np.asarray(cov_V_WSS, dtype=float)
-    noise = _noise(cov)
-    if (lever_b is None) != (gyro_radps is None):
-        raise ValueError("give both lever_b and gyro_radps, or neither")
-    lever = None if lever_b is None else np.asarray(lever_b, dtype=float).reshape(3)
-    gyro = None if gyro_radps is None else np.asarray(gyro_radps, dtype=float).reshape(3)
+    noise = _noise(np.asarray(cov_V_WSS, dtype=float))
+    ra = _RearAxle(lever_b, gyro_radps, form)
     zeros33 = np.zeros((3, 3))
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
-        w = None if gyro is None else mwss.omega_eb_b(gyro, R)
-        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form)
+        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, H is not None)
         if H is not None:
-            d_rot = J["eps_e"] @ R
-            if w is not None:
-                # w_eb_b = w_ib_b - R^T w_ie: d/dtheta_b = -[R^T w_ie x] (the model treats w as an input)
-                d_rot = d_rot - J["omega_eb_b"] @ frames.skew(R.T @ _W_IE_E)
-            H[0] = np.hstack([d_rot, zeros33])
-            H[1] = J["v_e"]
-            H[2] = J["S"].reshape(3, 1)
-            H[3] = J["angles_bv"]
+            H[0] = np.hstack([J[0], zeros33])
+            H[1] = J[1]
+            H[2] = J[2].reshape(3, 1)
+            H[3] = J[3]
         return z
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key], error)
 
 
 def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, case: int, v_wss_mps: float,
-                  V_GY, angles_bGY_rad, gamma_radps: float, L_r_m: float, cov_V_WSS, lever_b, gyro_radps,
+                  prev_pose_key: int, prev_vel_key: int, glyrs_bias_key: int, mount_gy_key: int,
+                  interval: GlyrsInterval, gamma_mean_radps: float, L_r_m: float, cov_V_WSS, lever_b, gyro_radps,
                   form: str = "divided") -> gtsam.CustomFactor:
-    """Eq (24) for cases II (eq (13)) and III (eq (14)) with ``V_WSS`` a function of the
-    ``M_BV`` variable: the GL/YRS velocity ``V_GY`` (eq (16), a measurement) is taken into
-    v by eq (10) with the *current* ``M_BV`` (and the given b->GY angles), so the lateral
-    velocity / side slip do not carry the ``M_BV`` of the estimate they were built from
-    (which would tie ``M_BV`` to that estimate). Lateral at the rear axle
-    ``(V_GY^v)_x - L_r gamma`` (case II; eq (11)'s numerator) or ``beta_r`` of eq (11)
-    (case III). Keys as `wss_factor`."""
+    """Eq (24) for cases II (eq (13)) and III (eq (14)) at node k with ``V_WSS`` a function
+    of the variables it depends on (no estimate frozen into the measurement):
+
+    * ``V^GY`` = eq (16) over (t_{k-1}, t_k] from ``V0`` = eq (17) at node k-1
+      (`vehnav.factors.glyrs.GlyrsInterval`: ``X(k-1), V(k-1), G(k-1), M_BGY`` and, through
+      the gravity of eq (6) at the mean attitude, ``X(k)``), as the GL/YRS factor of the
+      same interval;
+    * into v by eq (10) with the ``M_BV`` and ``M_BGY`` variables;
+    * lateral at the rear axle ``(V_GY^v)_x - L_r gamma`` (case II; eq (11)'s numerator)
+      or ``beta_r`` of eq (11) (case III), with ``gamma = gamma_mean - d_Yaw`` and
+      ``d_Yaw`` from ``G(k-1)``. ``gamma_mean_radps`` is the interval's mean clockwise
+      yaw-rate reading.
+
+    Keys ``[X(k), V(k), S, M_BV, X(k-1), V(k-1), G(k-1), M_BGY]``."""
     if case not in (2, 3):
         raise ValueError("wss_factor_gy is for cases 2 and 3")
-    V_GY = np.asarray(V_GY, dtype=float).reshape(3)
-    ang_gy = np.asarray(angles_bGY_rad, dtype=float).reshape(3)
-    cov = np.asarray(cov_V_WSS, dtype=float)
-    noise = _noise(cov)
-    lever = np.asarray(lever_b, dtype=float).reshape(3)
-    gyro = np.asarray(gyro_radps, dtype=float).reshape(3)
-    gam, L_r, v = float(gamma_radps), float(L_r_m), float(v_wss_mps)
+    noise = _noise(np.asarray(cov_V_WSS, dtype=float))
+    ra = _RearAxle(lever_b, gyro_radps, form, lateral_from_wheels=(case != 2))
+    gam_m, L_r, v = float(gamma_mean_radps), float(L_r_m), float(v_wss_mps)
+    iv = interval
     zeros33 = np.zeros((3, 3))
+    e_d = np.array([0.0, 0.0, 1.0])           # d_Yaw in G = (b_GL1, b_GL2, d_Yaw)
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
-        V_v = mwss.gy_velocity_in_v(V_GY, ang, ang_gy)                       # eq (10)
-        dVv = mwss.gy_velocity_in_v_jacobians(V_GY, ang, ang_gy)["angles_bv"] if H is not None else None
+        R0 = values.atPose3(prev_pose_key).rotation().matrix()
+        bias = values.atVector(glyrs_bias_key)
+        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_gy_key))
+        want = H is not None
+        V16, J16 = iv.velocity(R0, values.atVector(prev_vel_key), R, bias, Rg, dRg, want)   # eq (16)
+        y = Rg.T @ V16
+        V_v = Rv @ y                                                                         # eq (10)
+        gam = gam_m - bias[2]
+        u = V_v[0] - L_r * gam
         if case == 2:
-            V_WSS = mwss.wss_vector_case2(v, V_v[0] - L_r * gam)              # eq (13)
-            dW = np.zeros((3, 3))
-            if H is not None:
-                dW[0] = dVv[0]
+            V_WSS = np.array([u, v, 0.0])                                                    # eq (13)
         else:
-            beta = float(mwss.rear_side_slip(V_v, gam, L_r))                   # eq (11)
-            V_WSS = mwss.wss_vector_case3(v, beta)                             # eq (14)
-            if H is not None:
-                bx, by, _ = mwss.rear_side_slip_partials(V_v, gam, L_r)
-                dbeta = bx * dVv[0] + by * dVv[1]
-                dW = np.outer(mwss.wss_vector_case3_jacobians(v, beta)["beta_r"], dbeta)
-        w = mwss.omega_eb_b(gyro, R)
-        z, J = mwss.wss_residual(S, V_WSS, ang, R, v_e, w, lever, form=form, lateral_from_wheels=(case != 2))
-        if H is not None:
-            d_rot = J["eps_e"] @ R - J["omega_eb_b"] @ frames.skew(R.T @ _W_IE_E)
-            H[0] = np.hstack([d_rot, zeros33])
-            H[1] = J["v_e"]
-            H[2] = J["S"].reshape(3, 1)
-            H[3] = J["angles_bv"] + J["V_WSS"] @ dW
+            beta = math.atan(u / V_v[1])                                                     # eq (11)
+            sb, cb = math.sin(beta), math.cos(beta)
+            V_WSS = np.array([v * sb, v * cb, 0.0])                                          # eq (14)
+        z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, want)
+        if want:
+            # d V_v / d(theta_k, theta_{k-1}, v_{k-1}, G, M_BGY, M_BV)
+            A = Rv @ Rg.T
+            dVv = [A @ J16[2], A @ J16[0], A @ J16[1], A @ J16[3],
+                   A @ J16[4] + Rv @ (np.swapaxes(dRg, 1, 2) @ V16).T, (dRv @ y).T]
+            if case == 2:
+                rows = [np.outer([1.0, 0.0, 0.0], d[0]) for d in dVv]
+                rows[3] = rows[3] + np.outer([L_r, 0.0, 0.0], e_d)
+            else:
+                den = u * u + V_v[1] * V_v[1]
+                bx, by, bg = V_v[1] / den, -u / den, -L_r * V_v[1] / den
+                dW_dbeta = np.array([v * cb, -v * sb, 0.0])
+                rows = [np.outer(dW_dbeta, bx * d[0] + by * d[1]) for d in dVv]
+                rows[3] = rows[3] + np.outer(dW_dbeta, -bg * e_d)
+            jw = J[4][:, None]
+            H[0] = np.hstack([J[0] + jw * rows[0], zeros33])
+            H[1] = J[1]
+            H[2] = J[2].reshape(3, 1)
+            H[3] = J[3] + jw * rows[5]
+            H[4] = np.hstack([jw * rows[1], zeros33])
+            H[5] = jw * rows[2]
+            H[6] = jw * rows[3]
+            H[7] = jw * rows[4]
         return z
 
-    return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key], error)
+    return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key, prev_pose_key, prev_vel_key,
+                                      glyrs_bias_key, mount_gy_key], error)

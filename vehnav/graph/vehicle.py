@@ -11,9 +11,14 @@ WSS (eq (24)) at node k from the rear-wheel average (eq (9)) of the wheel sample
 * case III (strategy 4), eq (14): decomposed by the rear side-slip angle eq (11), variances
   eqs (28)(29).
 
-For cases II/III the propagated GY velocity starts from the current estimate of node
-k-1 (``V0`` = eq (17) there), as the paper's filter does; `refresh_wss` recomputes these
-measurements about a new estimate (after a solve), like the IMU recompensation.
+For cases II/III the GL/YRS velocity ``V_WSS`` is built from is a function of the
+variables (`vehnav.factors.wss.wss_factor_gy`): eq (16) from ``V0`` = eq (17) of the
+``X(k-1), V(k-1), M_BGY`` variables with the ``G(k-1)`` biases, the same
+`vehnav.factors.glyrs.GlyrsInterval` as the GL/YRS factor of that interval; the yaw rate
+of eq (11) is corrected by the ``d_Yaw`` variable. (Built from node k-1's *estimate*, the
+lateral velocity would re-measure the solver's own velocity, as in the EKF before its
+``V0`` was tied to the error state.) `refresh_wss` re-expands the propagations (first
+order in ``d_Yaw``) and the noise models about a new estimate.
 
 GL/YRS between k-1 and k (all of strategies 2-4): eq (4) specific forces and the paper's
 clockwise yaw rate (`vehnav.models.glyrs.paper_gamma`) of the samples in (t_{k-1}, t_k];
@@ -113,17 +118,17 @@ class VehicleFactors:
         var_f = mvar.specific_force_cov_gy(gs.gl1_sigma_mps2, gs.gl2_sigma_mps2) / n
         cov = mvar.glyrs_velocity_cov_graph(V0, var_f, gs.yrs_sigma_radps**2 / n, t1 - t0,
                                             self.opt.vertical_sigma_mps**2)
-        return prop, ge0, ge1, cov, float(np.mean(gam) - gb[2])
+        return prop, ge0, ge1, cov, float(np.mean(gam)), float(gb[2])
 
     def _glyrs_factor(self, k, values):
         out = self._propagation(k, values)
         if out is None:
             return None, None
-        prop, ge0, ge1, cov, gmean = out
+        prop, ge0, ge1, cov, gamma_mean, d_hat = out
         t0, t1 = self.b.t_nodes[k - 1], self.b.t_nodes[k]
-        f = fgl.glyrs_factor_preintegrated(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k), K.G(k - 1), K.M_BGY, prop,
-                                           ge0, ge1, cov, self.lever_gy, self.gyro_at(t0), self.gyro_at(t1))
-        return f, (prop, cov, gmean)
+        interval = fgl.GlyrsInterval(prop, ge0, ge1, self.lever_gy, self.gyro_at(t0), self.gyro_at(t1))
+        f = fgl.glyrs_factor_interval(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k), K.G(k - 1), K.M_BGY, interval, cov)
+        return f, (interval, cov, gamma_mean, d_hat)
 
     def _add_glyrs(self, k, values):
         f, info = self._glyrs_factor(k, values)
@@ -150,8 +155,10 @@ class VehicleFactors:
         else:
             if k not in self.glyrs_info:
                 return None
-            prop, cov_gy, gamma_mean = self.glyrs_info[k]
-            V_gy = prop.V_hat
+            interval, cov_gy, gamma_mean, d_hat = self.glyrs_info[k]
+            # the noise model about the estimate (eqs (26)-(29)); the residual is a function of the variables
+            V_gy = interval.prop.V_hat
+            gamma_hat = gamma_mean - d_hat
             ang_bv, ang_gy = values.atVector(K.M_BV), values.atVector(K.M_BGY)
             V_v = mwss.gy_velocity_in_v(V_gy, ang_bv, ang_gy)
             cov_v = mvar.gy_velocity_cov_in_v(cov_gy, ang_bv, ang_gy)
@@ -160,14 +167,12 @@ class VehicleFactors:
                 var_lat = cov_v[0, 0] + self.L_r**2 * self.cfg.glyrs.yrs_sigma_radps**2 / n
                 cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=var_lat)
             else:
-                beta = float(mwss.rear_side_slip(V_v, gamma_mean, self.L_r))
-                var_beta = float(mvar.side_slip_variance_full(V_v, gamma_mean, self.L_r, cov_v,
+                beta = float(mwss.rear_side_slip(V_v, gamma_hat, self.L_r))
+                var_beta = float(mvar.side_slip_variance_full(V_v, gamma_hat, self.L_r, cov_v,
                                                               self.cfg.glyrs.yrs_sigma_radps**2))
                 cov = mvar.wss_measurement_cov(3, var_wss, var_z, v_wss_mps=v, beta_r_rad=beta, var_beta=var_beta)
-            # V_WSS built inside the factor with the M_BV variable (eq (10)); the GL/YRS
-            # velocity and the b->GY angles are the measurement / its estimate
-            return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, V_gy, ang_gy, gamma_mean, self.L_r,
-                                      cov, self.lever_ra, self.gyro_at(t))
+            return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, K.X(k - 1), K.V(k - 1), K.G(k - 1),
+                                      K.M_BGY, interval, gamma_mean, self.L_r, cov, self.lever_ra, self.gyro_at(t))
         return fwss.wss_factor(K.X(k), K.V(k), K.S, K.M_BV, V_WSS, cov, self.lever_ra, self.gyro_at(t))
 
     def refresh_wss(self, values) -> None:
