@@ -156,9 +156,10 @@ class GlyrsInterval:
         return u, dx
 
     def velocity(self, R0, v0, R1, bias, Rg, dRg, jacobians=True):
-        """Eq (16) ``V^GY`` at node j and, with ``jacobians``, its derivatives w.r.t.
-        ``theta_b`` of node i, ``v`` of node i, ``theta_b`` of node j, ``G(i)`` and
-        ``M_BGY`` (3x3 each); ``Rg, dRg`` = `misalignment.dcm_and_jacobian_single` of M_BGY."""
+        """Eq (16) ``V^GY`` at node j and, with ``jacobians``, its derivatives (3, 15)
+        w.r.t. ``theta_b`` of node i, ``v`` of node i, ``theta_b`` of node j, ``G(i)`` and
+        ``M_BGY`` (3 columns each, in that order); ``Rg, dRg`` =
+        `misalignment.dcm_and_jacobian_single` of M_BGY."""
         x0, dx0 = self.gy_point(R0, v0, self.gyro_i)
         gb0, gb1 = R0.T @ self.ge_i, R1.T @ self.ge_j
         gs = gb0 + gb1
@@ -167,8 +168,8 @@ class GlyrsInterval:
         V16 = self.c + JVRg @ x0 + self.Jbias @ bias + JgRg @ gs
         if not jacobians:
             return V16, None
-        H = (JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0.T, JgRg @ _skew(gb1), self.Jbias,
-             self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T)
+        H = np.concatenate((JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0.T, JgRg @ _skew(gb1), self.Jbias,
+                            self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T), axis=1)
         return V16, H
 
 
@@ -201,12 +202,12 @@ def glyrs_factor_interval(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, moun
         x1, dx1 = iv.gy_point(R1, values.atVector(V_j), iv.gyro_j)   # eq (17) at node j
         z = V16 - Rg @ x1
         if want:
-            H[0] = np.hstack([J16[0], zeros33])
-            H[1] = J16[1]
-            H[2] = np.hstack([J16[2] - Rg @ dx1, zeros33])
+            H[0] = np.concatenate((J16[:, 0:3], zeros33), axis=1)
+            H[1] = J16[:, 3:6]
+            H[2] = np.concatenate((J16[:, 6:9] - Rg @ dx1, zeros33), axis=1)
             H[3] = -Rg @ R1.T
-            H[4] = J16[3]
-            H[5] = J16[4] - (dRg @ x1).T
+            H[4] = J16[:, 9:12]
+            H[5] = J16[:, 12:15] - (dRg @ x1).T
         return z
 
     return gtsam.CustomFactor(noise, [X_i, V_i, X_j, V_j, G_i, mount_key], error)

@@ -62,7 +62,9 @@ class _RearAxle:
         self.S_lever = None if self.lever is None else _skew(self.lever)
         self.form = form
         # rows whose V_WSS component is a wheel speed (eq (24)'s S applies); case II's x row is not
-        self.wheel = np.array([lateral_from_wheels, True, True])
+        self.wheel = np.array([1.0 if lateral_from_wheels else 0.0, 1.0, 1.0])
+        self.not_wheel = 1.0 - self.wheel
+        self.ones = np.ones(3)
 
     def residual(self, R, v_e, S, Rv, dRv, V_WSS, jacobians):
         """``z`` and, with ``jacobians``, ``(dz/dtheta_b, dz/dv_e, dz/dS (3,), dz/dM_BV, dz/dV_WSS (3,) diagonal)``."""
@@ -75,18 +77,18 @@ class _RearAxle:
                 dx = dx + self.S_lever @ _skew(W)      # w_eb_b = w_ib_b - R^T w_ie
         pred = Rv @ x
         if self.form == "divided":
-            c = np.where(self.wheel, 1.0 / S, 1.0)
+            c = self.wheel * (1.0 / S) + self.not_wheel
             z = V_WSS - c * pred
             if not jacobians:
                 return z, None
             cc = -c[:, None]
-            return z, (cc * (Rv @ dx), cc * (Rv @ R.T), np.where(self.wheel, pred / (S * S), 0.0),
-                       cc * (dRv @ x).T, np.ones(3))
-        s = np.where(self.wheel, S, 1.0)
+            return z, (cc * (Rv @ dx), cc * (Rv @ R.T), self.wheel * pred * (1.0 / (S * S)),
+                       cc * (dRv @ x).T, self.ones)
+        s = self.wheel * S + self.not_wheel
         z = s * V_WSS - pred
         if not jacobians:
             return z, None
-        return z, (-(Rv @ dx), -(Rv @ R.T), np.where(self.wheel, V_WSS, 0.0), -(dRv @ x).T, s)
+        return z, (-(Rv @ dx), -(Rv @ R.T), self.wheel * V_WSS, -(dRv @ x).T, s)
 
 
 def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WSS, cov_V_WSS,
@@ -104,7 +106,7 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
         Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, H is not None)
         if H is not None:
-            H[0] = np.hstack([J[0], zeros33])
+            H[0] = np.concatenate((J[0], zeros33), axis=1)
             H[1] = J[1]
             H[2] = J[2].reshape(3, 1)
             H[3] = J[3]
@@ -138,7 +140,6 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
     gam_m, L_r, v = float(gamma_mean_radps), float(L_r_m), float(v_wss_mps)
     iv = interval
     zeros33 = np.zeros((3, 3))
-    e_d = np.array([0.0, 0.0, 1.0])           # d_Yaw in G = (b_GL1, b_GL2, d_Yaw)
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
@@ -160,28 +161,27 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
             V_WSS = np.array([v * sb, v * cb, 0.0])                                          # eq (14)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, want)
         if want:
-            # d V_v / d(theta_k, theta_{k-1}, v_{k-1}, G, M_BGY, M_BV)
-            A = Rv @ Rg.T
-            dVv = [A @ J16[2], A @ J16[0], A @ J16[1], A @ J16[3],
-                   A @ J16[4] + Rv @ (np.swapaxes(dRg, 1, 2) @ V16).T, (dRv @ y).T]
+            # rows x, y of d V_v / d(theta_{k-1}, v_{k-1}, theta_k, G(k-1), M_BGY | M_BV), (2, 18)
+            D = np.concatenate(((Rv[:2] @ Rg.T) @ J16, (dRv[:, :2] @ y).T), axis=1)
+            D[:, 12:15] += Rv[:2] @ (np.swapaxes(dRg, 1, 2) @ V16).T
             if case == 2:
-                rows = [np.outer([1.0, 0.0, 0.0], d[0]) for d in dVv]
-                rows[3] = rows[3] + np.outer([L_r, 0.0, 0.0], e_d)
+                g = D[0]
+                g[11] += L_r                                   # d(-L_r (gamma_mean - d_Yaw))/d d_Yaw
+                col = np.array([J[4][0], 0.0, 0.0])
             else:
                 den = u * u + V_v[1] * V_v[1]
-                bx, by, bg = V_v[1] / den, -u / den, -L_r * V_v[1] / den
-                dW_dbeta = np.array([v * cb, -v * sb, 0.0])
-                rows = [np.outer(dW_dbeta, bx * d[0] + by * d[1]) for d in dVv]
-                rows[3] = rows[3] + np.outer(dW_dbeta, -bg * e_d)
-            jw = J[4][:, None]
-            H[0] = np.hstack([J[0] + jw * rows[0], zeros33])
+                g = (V_v[1] / den) * D[0] - (u / den) * D[1]  # d beta_r, eq (11) (partials as eq (28))
+                g[11] += L_r * V_v[1] / den
+                col = J[4] * np.array([v * cb, -v * sb, 0.0])  # dz/dV_WSS dV_WSS/dbeta_r
+            dz = np.outer(col, g)
+            H[0] = np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1)
             H[1] = J[1]
             H[2] = J[2].reshape(3, 1)
-            H[3] = J[3] + jw * rows[5]
-            H[4] = np.hstack([jw * rows[1], zeros33])
-            H[5] = jw * rows[2]
-            H[6] = jw * rows[3]
-            H[7] = jw * rows[4]
+            H[3] = J[3] + dz[:, 15:18]
+            H[4] = np.concatenate((dz[:, 0:3], zeros33), axis=1)
+            H[5] = dz[:, 3:6]
+            H[6] = dz[:, 9:12]
+            H[7] = dz[:, 12:15]
         return z
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key, prev_pose_key, prev_vel_key,
