@@ -1,13 +1,19 @@
 """Wheel-speed-sensor factor: eqs (22)/(24), cases I/II/III, rear-axle lever arm.
 
-A unary factor at node k on ``[X(k), V(k), S, M_BV]``; the physics is
-`vehnav.models.wss.wss_residual` (not repeated here). The measurement is the eqs
-(12)-(14) vector ``V_WSS`` in v, built by the caller from the rear-wheel average (eq (9))
-and, for cases II/III, the lateral velocity / rear side-slip angle from GL/YRS (eqs
-(10)(11)), with its covariance (`vehnav.models.variances.wss_measurement_cov`, eqs (27)-
-(29)). The predicted velocity is that of the rear-axle centre,
+Case I (`wss_factor`): a unary factor at node k on ``[X(k), V(k), S, M_BV]`` with the eq
+(12) vector ``V_WSS`` in v from the rear-wheel average (eq (9)). Cases II/III
+(`wss_factor_gy`): ``V_WSS`` (eqs (13)/(14)) is built inside the factor from the GL/YRS
+velocity of eq (16) as a function of the interval's variables ``X(k-1), V(k-1), G(k-1),
+M_BGY`` (`vehnav.factors.glyrs.GlyrsInterval`), eq (10) with ``M_BV``/``M_BGY`` and eq (11);
+covariance `vehnav.models.variances.wss_measurement_cov` (eqs (27)-(29)) at the estimate.
+The predicted velocity is that of the rear-axle centre,
 ``R_v_b (R_e_b^T v_e + w_eb_b x lever_b)``, with ``w_eb_b`` from the gyro sample at the
 epoch (bias-corrected by the caller; a constant of the factor).
+
+The physics is that of `vehnav.models.wss` (``predicted_velocity_v``, ``wss_residual``,
+``gy_velocity_in_v``, ``rear_side_slip``, ``wss_vector_case2/3``), written out here in
+explicit 3x3 arithmetic for the per-call cost of the Python callbacks; the tests compare
+the factors with those model functions to 1e-12.
 
 Residual form ``"divided"`` by default, ``z = V_WSS - pred / S``: its noise is exactly
 that of ``V_WSS`` (the paper's ``S V_WSS - pred`` with a fixed sigma biases ``S`` toward
