@@ -69,11 +69,6 @@ def test_incremental_latest_state_equals_filter_with_gnss(run):
     assert h.max() < 0.10            # includes the first epoch after the outage
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "incremental vertical errors are 27 % larger (RMS 1.27 vs 1.00 cm with GNSS) than the EKF's with the same "
-    "sigma_U (1.197 vs 1.195 cm): smooth +-2.6 cm excursions of 15-40 s at t = 100-180 s with the same fixes and "
-    "satellites, i.e. a difference in the dynamics, not the GNSS; normalized U 1.00 vs 0.77 (31 %, limit 25 %). "
-    "Was 19 % before the DD covariance carried the time-correlated multipath (both near 2)."))
 def test_normalized_errors_consistent_with_filter(run):
     sol, ekf, truth = run["res"].filtered, run["ekf"], run["truth"]
     e_inc = position_errors(sol, truth)
@@ -86,8 +81,10 @@ def test_normalized_errors_consistent_with_filter(run):
     rms_inc_g = np.sqrt(np.mean(z_inc[1:][g] ** 2, axis=0))
     print(f"normalized error RMS (E, N, U) whole drive: incremental {np.round(rms_inc, 2)}, EKF {np.round(rms_ekf, 2)}; "
           f"incremental with GNSS only {np.round(rms_inc_g, 2)}")
-    # as consistent as the filter on the same data (both are overconfident in E with GNSS:
-    # the simulator's multipath is time-correlated, the DD covariance white)
+    # as consistent as the filter on the same data. Without the exact strapdown compensation
+    # of the IMU intervals (OnlineOptions.compensate_imu=False) this fails in U: GTSAM's own
+    # sample integration (no coning/sculling) while turning put +-2.6 cm vertical excursions
+    # into the incremental estimate, normalized U 1.00 vs the filter's 0.77.
     assert np.all(np.abs(rms_inc / rms_ekf - 1.0) < 0.25)
     assert np.all(np.isfinite(sol.sigma_pos_enu_m)) and np.all(sol.sigma_pos_enu_m > 0)
 

@@ -82,13 +82,17 @@ class OnlineOptions:
     min_fixed: int = 4
     stale_s: float = 120.0
     smoothed: bool = False
-    # exact strapdown compensation of each IMU interval (`vehnav.factors.imu`): off by
-    # default here. The compensation is a constant computed once about the estimate when
-    # the interval is created (a filter never recompensates), and the compensated factor
-    # has no Earth-rate term in its Jacobian w.r.t. the attitude, i.e. no gyrocompassing:
-    # measured on a 200-s paper drive (static start), heading sigma at the first outage
-    # 9.6 deg with it, 8.7 deg without, 7.8 deg in the filter; also 2x slower per node
-    compensate_imu: bool = False
+    # exact strapdown compensation of each IMU interval (`vehnav.factors.imu`), about the
+    # estimate when the interval is created (a filter never recompensates). On by default:
+    # without it GTSAM's sample integration (attitude at the start of each sample, no
+    # coning/sculling) while turning put +-2.6 cm vertical excursions into the latest state
+    # that the filter does not have (seed 2, 470 s: incremental-EKF vertical difference up
+    # to 2.6 cm, normalized U 1.00 vs 0.77; with it <= 0.2 cm, 0.81 vs 0.77;
+    # tests/graph/test_online.py). Costs: ~2x the per-node time, and the compensated factor
+    # has no Earth-rate term in its Jacobian w.r.t. the attitude (no gyrocompassing; on a
+    # 200-s static start, heading sigma at the first outage 9.6 deg with it, 8.7 without,
+    # 7.8 in the filter).
+    compensate_imu: bool = True
     cache_linearization: bool = True  # `cached_linearization` on the builder's Python factors
     iterate_above_m: float = 0.5      # extra iSAM2 iterations when an epoch moves the newest position more
     max_extra_iterations: int = 4
