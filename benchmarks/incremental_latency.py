@@ -44,22 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def rover_cycle_slips(root: Path) -> list[dict]:
-    """The simulator's rover cycle slips (truth.toml), flagged and unflagged."""
-    import tomllib
-
-    def find(d):
-        if isinstance(d, dict):
-            if "rover_cycle_slips" in d:
-                return d["rover_cycle_slips"]
-            for v in d.values():
-                r = find(v)
-                if r is not None:
-                    return r
-        return None
-
-    return find(tomllib.loads((root / "truth.toml").read_text())) or []
+from vehnav.sim.library import rover_cycle_slips
 
 
 def run_one(root: Path, strategy: int, lag_s: float) -> dict:

@@ -6,29 +6,15 @@ outputs every epoch, and is back to centimetres after every outage.
 The most expensive test of the suite by design (simulating and solving an hour of data);
 measured on the shared 2-core machine: see the report of issue 7."""
 
-import tomllib
 
 import numpy as np
 import pytest
 
 from vehnav.eval.metrics import position_errors
 from vehnav.io.drive_dir import read_drive, read_truth
+from vehnav.sim.library import rover_cycle_slips as _rover_cycle_slips
 
 MINUTES = 60.0
-
-
-def _rover_cycle_slips(root):
-    def find(d):
-        if isinstance(d, dict):
-            if "rover_cycle_slips" in d:
-                return d["rover_cycle_slips"]
-            for v in d.values():
-                r = find(v)
-                if r is not None:
-                    return r
-        return None
-
-    return find(tomllib.loads((root / "truth.toml").read_text())) or []
 
 
 @pytest.fixture(scope="module")

@@ -318,21 +318,6 @@ class ImuChain:
 
 
 # --- all intervals at once: the strapdown of `strapdown_interval`, vectorized ---------------
-def _rot_coeffs(phi: np.ndarray):
-    """exp / J / K series coefficients of rotation vectors ``phi`` (..., 3), Taylor-safe
-    (the same expressions as `vehnav.ekf.mechanization`'s)."""
-    th2 = np.einsum("...i,...i->...", phi, phi)
-    th = np.sqrt(th2)
-    small = th < 1e-4
-    ths = np.where(small, 1.0, th)
-    s, c = np.sin(ths), np.cos(ths)
-    a1 = np.where(small, 1.0 - th2 / 6.0, s / ths)
-    a2 = np.where(small, 0.5 - th2 / 24.0, (1.0 - c) / ths**2)
-    a3 = np.where(small, 1.0 / 6.0 - th2 / 120.0, (ths - s) / ths**3)
-    a4 = np.where(small, 1.0 / 24.0 - th2 / 720.0, (0.5 * ths**2 - 1.0 + c) / ths**4)
-    return a1, a2, a3, a4
-
-
 def strapdown_intervals(dtheta_b, dv_b, h_s, R_e_b, v_e, r_e, samples_per_step: int = 25):
     """`strapdown_interval` for G intervals of equal sample count at once.
 
@@ -354,7 +339,7 @@ def strapdown_intervals(dtheta_b, dv_b, h_s, R_e_b, v_e, r_e, samples_per_step: 
     th, vv, hh = dth[:, 1:], dv[:, 1:], h[:, 1:]
     # per-sample body-frame terms (body_increments), all samples at once
     phi = th + np.cross(th_prev, th) / 12.0
-    a1, a2, a3, a4 = _rot_coeffs(phi)
+    a1, a2, a3, a4 = mech._series_coeffs(phi)   # the strapdown's own exp / J / K coefficients
     cp = np.cross(phi, vv)
     ccp = np.cross(phi, cp)
     P = frames.skew(phi)

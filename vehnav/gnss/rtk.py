@@ -346,12 +346,12 @@ class RtkRun:
     summary: dict
 
 
-def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "both",
-                config: RtkConfig = RtkConfig()) -> RtkRun:
-    """Read the files, detect slips, form DDs and solve (``mode`` static|kinematic|both).
+def load_dd_series(rover_path, base_path, nav_path, r_base_e=None, config: RtkConfig = RtkConfig()):
+    """A file pair's DD epochs: read, slips -> arcs, SPP, `form_dd` with the ms-jump repair.
 
     ``r_base_e``: base antenna position; None takes the base header's APPROX POSITION
-    (logged). Returns the solutions and a ``summary`` dict of the numbers to report.
+    (logged). Returns ``(series, r_base_e, r_spp_e per DD epoch, (rover slips, base slips))``;
+    shared by `solve_files` and the GNSS-only batch graph (`vehnav.graph.batch_gnss`).
     """
     rover = read_obs(rover_path)
     base = read_obs(base_path)
@@ -367,7 +367,17 @@ def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "bot
     series = form_dd(rover, base, eph, r_base_e, r_rover_e=r_spp, config=config.dd,
                      arcs_rover=sr.arc, arcs_base=sb.arc)
     idx = np.searchsorted(rover.t_gps_s, [e.t_gps_s for e in series.epochs])
-    r0 = r_spp[idx]
+    return series, r_base_e, r_spp[idx], (sr, sb)
+
+
+def solve_files(rover_path, base_path, nav_path, r_base_e=None, mode: str = "both",
+                config: RtkConfig = RtkConfig()) -> RtkRun:
+    """Read the files, detect slips, form DDs and solve (``mode`` static|kinematic|both).
+
+    ``r_base_e``: base antenna position; None takes the base header's APPROX POSITION
+    (logged). Returns the solutions and a ``summary`` dict of the numbers to report.
+    """
+    series, r_base_e, r0, (sr, sb) = load_dd_series(rover_path, base_path, nav_path, r_base_e, config)
     r0_static = np.nanmedian(r0, axis=0)
     static = kin = None
     summary: dict = {"n_dd_epochs": len(series.epochs), "slips_rover": len(sr.events),

@@ -32,14 +32,10 @@ import numpy as np
 
 from vehnav.frames import ecef_to_llh
 from vehnav.gnss import rtk
-from vehnav.gnss.dd import form_dd, rover_positions_spp
-from vehnav.gnss.ephemeris import load_nav
-from vehnav.gnss.slips import detect_slips
 from vehnav.graph import batch
 from vehnav.graph import keys as K
 from vehnav.graph.ambiguity import fix_and_resolve
 from vehnav.graph.builder import BuildOptions, GraphBuilder
-from vehnav.io.rinex import read_obs
 
 log = logging.getLogger(__name__)
 
@@ -71,21 +67,11 @@ def tropo_corrected(ep, r_rover_approx_e, r_base_e, freqs):
 
 
 def load_series(rover_path, base_path, nav_path, r_base_e=None, config: rtk.RtkConfig = rtk.RtkConfig()):
-    """The RTK solver's DD epochs of a file pair (`vehnav.gnss.rtk.solve_files`' steps:
+    """The RTK solver's DD epochs of a file pair (`vehnav.gnss.rtk.load_dd_series`:
     slips -> arcs, SPP, `form_dd` with the ms-jump repair). Returns ``(series, r_base_e,
     r_spp_e per epoch)``."""
-    rover, base, eph = read_obs(rover_path), read_obs(base_path), load_nav(nav_path)
-    if r_base_e is None:
-        if base.approx_r_e is None:
-            raise ValueError(f"{base_path}: no APPROX POSITION XYZ: give the base position")
-        r_base_e = base.approx_r_e
-    r_base_e = np.asarray(r_base_e, float)
-    sr, sb = detect_slips(rover), detect_slips(base)
-    r_spp = rover_positions_spp(rover, eph)
-    series = form_dd(rover, base, eph, r_base_e, r_rover_e=r_spp, config=config.dd,
-                     arcs_rover=sr.arc, arcs_base=sb.arc)
-    idx = np.searchsorted(rover.t_gps_s, [e.t_gps_s for e in series.epochs])
-    return series, r_base_e, r_spp[idx]
+    series, r_base_e, r0_e, _ = rtk.load_dd_series(rover_path, base_path, nav_path, r_base_e, config)
+    return series, r_base_e, r0_e
 
 
 def solve_series(series, r_base_e, r0_e, mode: str = "static", config: rtk.RtkConfig = rtk.RtkConfig(),

@@ -136,3 +136,21 @@ SCENARIOS = {
     "racetrack": racetrack_scenario,
 }
 
+
+
+def rover_cycle_slips(root) -> list[dict]:
+    """The simulator's rover cycle slips (flagged and unflagged) from a drive's ``truth.toml``."""
+    import tomllib
+    from pathlib import Path
+
+    def find(d):
+        if isinstance(d, dict):
+            if "rover_cycle_slips" in d:
+                return d["rover_cycle_slips"]
+            for v in d.values():
+                r = find(v)
+                if r is not None:
+                    return r
+        return None
+
+    return find(tomllib.loads((Path(root) / "truth.toml").read_text())) or []
