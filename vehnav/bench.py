@@ -88,6 +88,8 @@ class Run:
     nees: tuple[float, float, float] | None
     end_m: list[float]
     max_m: list[float]
+    calib_z: dict | None = None     # (estimate - truth) / sigma of the calibration at the drive's end
+    calib_error: dict | None = None
 
 
 @dataclass
@@ -171,6 +173,7 @@ def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_error
 def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, estimators, progress: Progress, *,
               keep_errors: bool, n_total: int, done0: int | None):
     """Simulate one seed and run every mode and strategy on it: (runs, diffs, first-seed plot data or None)."""
+    from vehnav.eval.calibration import check_at_end
     from vehnav.eval.metrics import position_errors, summarize
     from vehnav.io.drive_dir import read_drive, read_truth
 
@@ -195,8 +198,10 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
                 sols[mode, s] = sol
             dt = time.perf_counter() - t0
             summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
+            cal = check_at_end(sol, truth, root / "truth.toml") if (root / "truth.toml").is_file() else None
             runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
-                            [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages]))
+                            [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages],
+                            cal.z if cal else None, cal.error if cal else None))
             done += 1
             count = f"{done0 + done}/{n_total}" if done0 is not None else f"{done}/{len(modes) * len(strategies)} of seed {seed}"
             progress(f"[{count}] seed {seed} {mode:11s} S{s}: {dt:6.1f} s ({(t_b - t_a) / dt:6.1f}x real time), "
@@ -238,9 +243,46 @@ def aggregate(runs: list[Run], modes, strategies) -> dict:
                 "nees_enu_per_seed": [None if r.nees is None else list(r.nees) for r in rr],
                 "seconds_per_seed": [r.seconds for r in rr],
                 "realtime_factor_per_seed": [r.drive_seconds / r.seconds for r in rr],
+                "calibration": _calibration_summary(rr),
             }
         res["modes"][m] = per_s
     return res
+
+
+def _calibration_summary(rr: list[Run]) -> dict | None:
+    """Per calibration state: error/sigma at the drive's end per seed, its mean, and how many
+    seeds are within 3 sigma (`vehnav.eval.calibration`); None when no run has calibration."""
+    names = sorted({n for r in rr if r.calib_z for n in r.calib_z})
+    if not names:
+        return None
+    out = {}
+    for n in names:
+        z = [r.calib_z[n] for r in rr if r.calib_z and n in r.calib_z]
+        e = [r.calib_error[n] for r in rr if r.calib_error and n in r.calib_error]
+        out[n] = {"z_per_seed": z, "error_per_seed": e, "z_mean": float(np.mean(z)),
+                  "within_3_sigma": int(np.sum(np.abs(z) <= 3.0)), "n": len(z)}
+    return out
+
+
+def render_calibration(results: dict, modes) -> list[str]:
+    """One table per mode: error/sigma of each calibration state at the drive's end, mean over
+    seeds, and [seeds within 3 sigma / seeds]."""
+    from vehnav.eval.calibration import NAMES
+
+    lines: list[str] = []
+    for m in modes:
+        per_s = {s: v["calibration"] for s, v in results["modes"].get(m, {}).items() if v.get("calibration")}
+        if not per_s:
+            continue
+        names = [n for n in NAMES if any(n in c for c in per_s.values())]
+        lines += [f"## {m}: calibration at the end of the drive, (estimate - truth) / sigma, mean over seeds "
+                  "[seeds within 3 sigma / seeds]", "",
+                  "| strategy | " + " | ".join(names) + " |", "|---" * (1 + len(names)) + "|"]
+        for s, c in per_s.items():
+            cells = [f"{c[n]['z_mean']:+.1f} [{c[n]['within_3_sigma']}/{c[n]['n']}]" if n in c else "—" for n in names]
+            lines.append(f"| S{s} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
 
 
 def _position_at(sol, t_gps_s: np.ndarray, max_gap_s: float = 1.5):
@@ -375,6 +417,7 @@ def render_markdown(results: dict, modes, strategies) -> str:
                          f"{v['realtime_factor_mean']:.0f}x | {v['seconds_mean']:.1f} |")
         lines.append("")
     lines += render_criteria(results.get("criteria", {}))
+    lines += render_calibration(results, modes)
     return "\n".join(lines)
 
 

@@ -1,0 +1,51 @@
+"""Calibration vs truth (vehnav.eval.calibration): names, units and sign conventions."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from vehnav.eval.calibration import check_at_end, truth_calibration
+
+TRUTH_TOML = """
+[wheels]
+S_eq22 = 0.985
+b_to_v_deg = [0.8, -1.2, 2.5]
+[glyrs]
+b_to_gy_deg = [-1.5, 1.0, -3.0]
+"""
+
+
+@pytest.fixture()
+def truth(tmp_path):
+    path = tmp_path / "truth.toml"
+    path.write_text(TRUTH_TOML)
+    t = np.arange(5.0)
+    extras = {"gl1_bias_mps2": np.full(5, 0.03), "gl2_bias_mps2": np.full(5, -0.01),
+              "yrs_bias_radps": np.full(5, 0.004)}
+    return path, SimpleNamespace(t_gps_s=t, extras=extras)
+
+
+def test_truth_in_the_estimators_conventions(truth):
+    path, tr = truth
+    tc = truth_calibration(path, tr, 4)
+    assert tc["wss_scale"] == 0.985
+    assert tc["bv_gamma_rad"] == pytest.approx(np.radians(2.5))
+    assert tc["bgy_alpha_rad"] == pytest.approx(np.radians(-1.5))
+    assert tc["yrs_bias_radps"] == pytest.approx(-0.004)            # the paper's clockwise yaw rate
+    c = np.sqrt(0.5)
+    assert tc["gl1_bias_mps2"] == pytest.approx((0.03 - 0.01) * c)   # G sensors at +-45 deg
+    assert tc["gl2_bias_mps2"] == pytest.approx((-0.01 - 0.03) * c)
+
+
+def test_error_over_sigma_at_the_last_row(truth):
+    path, tr = truth
+    tc = truth_calibration(path, tr, 4)
+    sig = {n: 0.5 * abs(v) + 1e-3 for n, v in tc.items()}
+    cal = {n: np.array([0.0, tc[n] + 2.0 * sig[n]]) for n in tc}       # row 0 wrong, the last row 2 sigma off
+    sol = SimpleNamespace(t_gps_s=np.array([0.0, 4.0]), calibration=cal,
+                          calibration_sigma={n: np.array([1.0, sig[n]]) for n in tc})
+    c = check_at_end(sol, tr, path)
+    assert set(c.z) == set(tc)
+    assert all(z == pytest.approx(2.0) for z in c.z.values())
+    assert check_at_end(SimpleNamespace(t_gps_s=np.array([0.0]), calibration={}, calibration_sigma={}), tr, path) is None

@@ -1,0 +1,73 @@
+"""Calibration estimates vs the simulator's truth: error and error/sigma at the end of a drive.
+
+The truth of the drive-wide constants is in the drive's ``truth.toml`` (``[wheels] S_eq22``,
+``b_to_v_deg``; ``[glyrs] b_to_gy_deg``), that of the GL/YRS biases (Gauss-Markov processes)
+in ``truth.csv``'s extras. The estimators' names and conventions (`vehnav.io.solution_csv`):
+
+* ``wss_scale`` is eq (22)'s S; ``bv_*_rad`` / ``bgy_*_rad`` the eq (1)(2) angles of the b-v
+  and b-GY misalignments, in the order of ``b_to_v_deg`` / ``b_to_gy_deg``;
+* ``yrs_bias_radps`` is the bias of the paper's clockwise yaw rate (``models.glyrs.paper_gamma``
+  = - the right-handed rate), so its truth is minus the simulator's right-handed bias;
+* ``gl1_bias_mps2``, ``gl2_bias_mps2`` are the biases of the two G sensors mounted at +-45 deg,
+  from the simulator's GY-frame x/y biases ``b1, b2``: ``(b1 + b2) / sqrt 2``, ``(b2 - b1) / sqrt 2``.
+
+A diagnostic for `vehnav bench` and tests: truth is read here, never inside an estimator.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+CONSTANTS = ("wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "bgy_alpha_rad", "bgy_beta_rad",
+             "bgy_gamma_rad")
+PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
+NAMES = CONSTANTS + PROCESSES
+
+
+@dataclass(frozen=True)
+class CalibrationCheck:
+    """Estimate - truth and (estimate - truth) / sigma per state, at one time."""
+
+    t_gps_s: float
+    error: dict[str, float]
+    z: dict[str, float]
+
+
+def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
+    """The true calibration in the estimators' names and conventions at truth row ``i``."""
+    tt = tomllib.loads(Path(truth_toml).read_text())
+    bv = np.radians(tt["wheels"]["b_to_v_deg"])
+    bgy = np.radians(tt["glyrs"]["b_to_gy_deg"])
+    ex = truth.extras
+    c = np.sqrt(0.5)
+    out = {"wss_scale": float(tt["wheels"]["S_eq22"])}
+    out.update({f"bv_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bv)})
+    out.update({f"bgy_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bgy)})
+    if "gl1_bias_mps2" in ex and "yrs_bias_radps" in ex:
+        b1, b2 = float(ex["gl1_bias_mps2"][i]), float(ex["gl2_bias_mps2"][i])
+        out.update(yrs_bias_radps=-float(ex["yrs_bias_radps"][i]), gl1_bias_mps2=(b1 + b2) * c,
+                   gl2_bias_mps2=(b2 - b1) * c)
+    return out
+
+
+def check_at_end(sol, truth, truth_toml: Path) -> CalibrationCheck | None:
+    """The solution's last row's calibration vs truth (None: the solution has none)."""
+    names = [n for n in NAMES if n in sol.calibration and n in sol.calibration_sigma]
+    if not names:
+        return None
+    j = len(sol.t_gps_s) - 1
+    i = int(np.argmin(np.abs(truth.t_gps_s - sol.t_gps_s[j])))
+    tc = truth_calibration(truth_toml, truth, i)
+    err, z = {}, {}
+    for n in names:
+        if n not in tc:
+            continue
+        e = float(sol.calibration[n][j] - tc[n])
+        s = float(sol.calibration_sigma[n][j])
+        err[n] = e
+        z[n] = e / s if s > 0 else float("inf")
+    return CalibrationCheck(float(sol.t_gps_s[j]), err, z)
