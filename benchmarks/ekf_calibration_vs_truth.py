@@ -15,16 +15,12 @@ if len(sys.argv) > 2 and sys.argv[2] == "--show":
     root = sys.argv[1]; tags = sys.argv[2].split(",")
     d = read_drive(root); tr = d.truth; ex = tr.extras
     tt = tomllib.load(open(f"{root}/truth.toml", "rb"))
-    c = np.cos(np.pi/4)
-    bv = np.radians(tt["wheels"]["b_to_v_deg"]); bgy = np.radians(tt["glyrs"]["b_to_gy_deg"])
+    bv = np.radians(tt["wheels"]["b_to_v_deg"])
     R_v_b = frames.misalignment_dcm(*bv)
+    from vehnav.eval.calibration import truth_calibration
+
     def truth_cal(i):
-        b1, b2 = ex["gl1_bias_mps2"][i], ex["gl2_bias_mps2"][i]
-        return {"wss_scale": tt["wheels"]["S_eq22"], "bv_alpha_rad": bv[0], "bv_beta_rad": bv[1], "bv_gamma_rad": bv[2],
-                "yrs_bias_radps": -ex["yrs_bias_radps"][i], "gl1_bias_mps2": (b1+b2)*c, "gl2_bias_mps2": (b2-b1)*c,
-                "bgy_alpha_rad": bgy[0], "bgy_beta_rad": bgy[1], "bgy_gamma_rad": bgy[2],
-                **{f"gyro_bias_{a}_radps": ex[f"gyro_bias_{a}_radps"][i] for a in "xyz"},
-                **{f"acc_bias_{a}_mps2": ex[f"acc_bias_{a}_mps2"][i] for a in "xyz"}}
+        return truth_calibration(f"{root}/truth.toml", tr, i)
     scale = {"rad": np.degrees(1), "radps": np.degrees(1)*3600}
     for tag in tags:
         sol = pickle.load(open(f"{root}/sol_s{tag}.pkl", "rb"))

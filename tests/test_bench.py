@@ -140,3 +140,13 @@ def test_parallel_seeds_refuse_injected_callables(tmp_path):
 
     with pytest.raises(ValueError, match="registered"):
         run_bench([1, 2], ["ekf"], [1], tmp_path, simulate=lambda *a, **k: None, jobs=2)
+
+
+def test_jobs_below_one_is_refused(capsys):
+    import pytest
+
+    from vehnav.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["bench", "--jobs", "0", "--modes", "ekf", "--out", "unused"])
+    assert "--jobs 0" in str(e.value)

@@ -426,6 +426,8 @@ def run(args: argparse.Namespace) -> int:
     bad = [m for m in modes if m not in ESTIMATORS]
     if bad:
         raise SystemExit(f"vehnav bench: unknown mode(s) {', '.join(bad)}; choose from {', '.join(ESTIMATORS)}")
+    if args.jobs < 1:
+        raise SystemExit(f"vehnav bench: --jobs {args.jobs}: expected a whole number of worker processes >= 1")
     strategies = [int(s) for s in args.strategies.split(",")]
     if any(s not in (1, 2, 3, 4) for s in strategies):
         raise SystemExit("vehnav bench: strategies are 1, 2, 3, 4")

@@ -12,6 +12,7 @@ from vehnav.gnss.ephemeris import geometric_range_m
 from vehnav.graph.keys import N, X
 
 LAM = 0.190293672798365
+LAM2 = 0.244210213424568   # GPS L2 wavelength [m]
 LEVER_B = np.array([0.1, 0.2, 0.25])
 
 
@@ -130,13 +131,16 @@ def test_jacobians_match_central_differences(seed):
     assert d_phase < 1e-5 and d_code < 1e-5
 
 
+def _two_frequency_keys(n):
+    """SD ambiguity keys of ``n`` satellites on L1 and on L2."""
+    return [N(i, "L1") for i in range(n)], [N(i, "L2") for i in range(n)]
+
+
 def test_bundled_epoch_factor_equals_separate_factors():
     sc = _scene(seed=8)
     rng = np.random.default_rng(8)
     n = sc["N"].size
-    LAM2 = 0.244210213424568
-    keys1 = [N(i, "L1") for i in range(n)]
-    keys2 = [N(i, "L2") for i in range(n)]
+    keys1, keys2 = _two_frequency_keys(n)
     dd2 = sc["dd"] + rng.normal(0, 0.01, n - 1)
     code = sc["dd"] + rng.normal(0, 0.5, n - 1)
     f = fdd.dd_epoch_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"],
@@ -163,9 +167,7 @@ def test_bundled_epoch_factor_carries_the_cross_frequency_covariance():
     sc = _scene(seed=9)
     rng = np.random.default_rng(9)
     n = sc["N"].size
-    LAM2 = 0.244210213424568
-    keys1 = [N(i, "L1") for i in range(n)]
-    keys2 = [N(i, "L2") for i in range(n)]
+    keys1, keys2 = _two_frequency_keys(n)
     cross = 0.6 * sc["cov"]                          # 60 % of the variance common to L1 and L2
     phase = {"L1": (keys1, sc["dd"], sc["cov"], LAM), "L2": (keys2, sc["dd"], sc["cov"], LAM2)}
     f = fdd.dd_epoch_factor(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, {},

@@ -171,6 +171,17 @@ def test_preintegrated_glyrs_factor_equals_the_model_residual_and_jacobians(seed
     assert j < 1e-5
 
 
+def _perturbed_interval_values(vals, rng):
+    """X, V of nodes 0 and 1, G(0) and M_BGY moved off the truth (a seeded random point)."""
+    p = gtsam.Values()
+    for k in (0, 1):
+        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.5, 3)]))
+        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
+    p.insert(G(0), vals.atVector(G(0)) + rng.normal(0, [0.01, 0.01, 1e-3]))
+    p.insert(M_BGY, rng.normal(0, 0.02, 3))
+    return p
+
+
 def _interval_at(p, f, gamma, T, lever, gyro0, gyro1):
     """`GlyrsInterval` of (X(0), X(1)] expanded about ``p`` (as `graph.vehicle` builds it)."""
     from vehnav.models import glyrs as mgl
@@ -248,12 +259,7 @@ def test_wss_gy_factor_equals_the_models_and_jacobians(case, form):
     rng = np.random.default_rng(20 + case)
     vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
     lever_gy = np.array([0.1, 0.4, -1.1])
-    p = gtsam.Values()
-    for k in (0, 1):
-        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.5, 3)]))
-        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
-    p.insert(G(0), vals.atVector(G(0)) + rng.normal(0, [0.01, 0.01, 1e-3]))
-    p.insert(M_BGY, rng.normal(0, 0.02, 3))
+    p = _perturbed_interval_values(vals, rng)
     p.insert(M_BV, rng.normal(0, 0.02, 3))
     p.insert(S, 1.01)
     iv, _, _ = _interval_at(p, f + rng.normal(0, 0.05, f.shape), gamma, T, lever_gy, gyro0, gyro1)
@@ -284,12 +290,7 @@ def test_glyrs_interval_factor_equals_the_models_composition(lever):
     rng = np.random.default_rng(31)
     vals, f, gamma, T = _glyrs_truth(b_gl=(0.03, -0.02), d_yaw=0.002)
     gyro0, gyro1 = rng.normal(0, 0.2, 3), rng.normal(0, 0.2, 3)
-    p = gtsam.Values()
-    for k in (0, 1):
-        p.insert(X(k), vals.atPose3(X(k)).retract(np.r_[rng.normal(0, 0.02, 3), rng.normal(0, 0.5, 3)]))
-        p.insert(V(k), vals.atVector(V(k)) + rng.normal(0, 0.3, 3))
-    p.insert(G(0), vals.atVector(G(0)) + rng.normal(0, [0.01, 0.01, 1e-3]))
-    p.insert(M_BGY, rng.normal(0, 0.02, 3))
+    p = _perturbed_interval_values(vals, rng)
     iv, ge0, ge1 = _interval_at(p, f + rng.normal(0, 0.05, f.shape), gamma, T, lever, gyro0, gyro1)
     cov = np.diag([0.07**2, 0.07**2, 0.01**2])
     fac = fgl.glyrs_factor_interval(X(0), V(0), X(1), V(1), G(0), M_BGY, iv, cov)
