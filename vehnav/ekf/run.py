@@ -28,11 +28,6 @@ SAMPLES_PER_STEP = 5
 COV_STEPS = 4          # covariance propagated every 4 steps (0.2 s) and before each update
 
 
-def _slip_config():
-    from vehnav.gnss.slips import SlipConfig
-    return SlipConfig(doppler_threshold_cyc=np.inf)
-
-
 @dataclass
 class GnssData:
     epochs: list            # DDEpoch, time ordered
@@ -46,9 +41,8 @@ def load_gnss(drive: Drive) -> GnssData:
     a new ambiguity state), form DD epochs with full covariance (`vehnav.gnss.dd`)."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
-    from vehnav.gnss.slips import detect_slips
+    from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG as SLIP_CONFIG, detect_slips
 
-    SLIP_CONFIG = _slip_config()
     from vehnav.io.rinex import read_obs
 
     g = drive.config.gnss
@@ -61,11 +55,9 @@ def load_gnss(drive: Drive) -> GnssData:
 
     # the [gnss] noise spec, time-correlated part included, with the filter's averaging time
     cfg = DDConfig.from_spec(g, averaging_window_s=dd_mod.FILTER_AVERAGING_WINDOW_S)
-    # cycle slips on the whole files (the outages are the estimator's, not the data's);
-    # the Doppler-predicted-phase test is off (SLIP_CONFIG): on the simulated drives it
-    # flags ~1 false slip per second (0.5-1 cycle disagreements on quiet satellites),
-    # each of which would cost a fixed ambiguity; LLI + geometry-free + gap find the
-    # simulator's slips
+    # cycle slips on the whole files (the outages are the estimator's, not the data's),
+    # with the configuration all three estimators share (Doppler test off: see
+    # `vehnav.gnss.slips.ESTIMATOR_SLIP_CONFIG`)
     arcs_r, arcs_b = detect_slips(rover, SLIP_CONFIG).arc, detect_slips(base, SLIP_CONFIG).arc
     series = form_dd(rover, base, eph, base_r, spp, cfg, arcs_rover=arcs_r, arcs_base=arcs_b)
     return GnssData(series.epochs, np.asarray(rover.t_gps_s, float), spp, base_r)

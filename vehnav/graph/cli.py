@@ -32,7 +32,7 @@ def prepare(drive, quiet: bool = True):
     """DD epochs (outside outages) and SPP antenna fixes of a drive."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
-    from vehnav.gnss.slips import SlipConfig, detect_slips
+    from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG, detect_slips
     from vehnav.io.rinex import read_obs
 
     cfg = drive.config
@@ -45,11 +45,8 @@ def prepare(drive, quiet: bool = True):
 
     # the [gnss] noise spec, time-correlated part included, with the smoother's averaging time
     dcfg = DDConfig.from_spec(cfg.gnss, averaging_window_s=dd_mod.SMOOTHER_AVERAGING_WINDOW_S)
-    # Doppler test at 2 cycles, not the default 0.5: at 1 Hz on a manoeuvring vehicle the
-    # default flagged ~11 % of the rover's satellite-epochs (measured on the simulated
-    # paper drive: 739 events for 5 true slips; 2 cycles: 21 events, all 5 true slips kept)
-    slip_cfg = SlipConfig(doppler_threshold_cyc=2.0)
-    slips_r, slips_b = detect_slips(rover, slip_cfg), detect_slips(base, slip_cfg)
+    # the arcs the EKF and the incremental solver see (`vehnav.gnss.slips.ESTIMATOR_SLIP_CONFIG`)
+    slips_r, slips_b = detect_slips(rover, ESTIMATOR_SLIP_CONFIG), detect_slips(base, ESTIMATOR_SLIP_CONFIG)
     if not quiet and (slips_r.events or slips_b.events):
         print(f"batch: cycle slips detected: rover {len(slips_r.events)}, base {len(slips_b.events)} (new arcs)")
     series = form_dd(rover, base, eph, base_e, spp, dcfg, arcs_rover=slips_r.arc, arcs_base=slips_b.arc)
