@@ -40,6 +40,7 @@ ESTIMATORS: dict[str, str] = {
     "batch": "vehnav.graph.cli:solve_batch",
 }
 SIMULATOR = "vehnav.sim.simulate:simulate_paper"   # simulate_paper(out_dir, seed, duration_s=None) -> Path
+SIMULATOR_NO_WHEEL_SLIP = "vehnav.sim.simulate:simulate_paper_no_wheel_slip"   # --no-wheel-slip (diagnostic)
 
 RMS_DIFF_TARGET_M = 0.05    # incremental - ekf horizontal difference, RMS over the drive
 END_RATIO_TOL = 0.20        # incremental / ekf end-of-outage error within 1 +- this
@@ -75,6 +76,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
     p.add_argument("--jobs", "-j", type=int, default=1,
                    help="seeds run in this many worker processes (default 1; this machine has 2 cores)")
+    p.add_argument("--no-wheel-slip", action="store_true",
+                   help="simulate wheel speeds without tyre longitudinal slip (the paper's WSS model): a "
+                        "diagnostic that separates the estimators from the slip the paper does not model")
 
 
 @dataclass
@@ -115,12 +119,13 @@ class Progress:
 
 
 def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simulate=None, estimators=None,
-              progress: Progress | None = None, jobs: int = 1) -> dict:
+              progress: Progress | None = None, jobs: int = 1, simulator: str = SIMULATOR) -> dict:
     """Run the benchmark; returns the JSON-able results and writes report.md, results.json, PNGs.
 
     ``jobs > 1`` runs the seeds in that many worker processes (each seed's simulation and
     its modes in one process, single-threaded BLAS); the results are the same as with one
-    job, only the run times see the other workers' load.
+    job, only the run times see the other workers' load. ``simulator``: the registered
+    simulator's ``module:function`` (`SIMULATOR`, or `SIMULATOR_NO_WHEEL_SLIP`).
     """
     progress = progress or Progress()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -135,10 +140,10 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
             os.environ.setdefault(var, "1")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
             futures = [pool.submit(_seed_worker, seed, modes, strategies, str(out_dir), duration_s,
-                                   progress.quiet, seed == seeds[0], n_total) for seed in seeds]
+                                   progress.quiet, seed == seeds[0], n_total, simulator) for seed in seeds]
             per_seed = [f.result() for f in futures]
     else:
-        simulate = simulate or _resolve(SIMULATOR)
+        simulate = simulate or _resolve(simulator)
         estimators = estimators or {m: _resolve(ESTIMATORS[m]) for m in modes}
         per_seed = [_run_seed(seed, modes, strategies, out_dir, duration_s, simulate, estimators, progress,
                               keep_errors=seed == seeds[0], n_total=n_total, done0=i * len(modes) * len(strategies))
@@ -148,6 +153,7 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
     first = per_seed[0][2]
     results = aggregate(runs, modes, strategies)
     results["seeds"] = list(seeds)
+    results["simulator"] = simulator
     results["criteria"] = criteria(runs, diffs, strategies)
     (out_dir / "results.json").write_text(json.dumps(results, indent=2))
     report = render_markdown(results, modes, strategies)
@@ -162,9 +168,9 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
     return results
 
 
-def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_errors, n_total):
+def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_errors, n_total, simulator=SIMULATOR):
     """One seed in a worker process (`run_bench` with ``jobs > 1``); progress lines carry the seed."""
-    simulate = _resolve(SIMULATOR)
+    simulate = _resolve(simulator)
     estimators = {m: _resolve(ESTIMATORS[m]) for m in modes}
     return _run_seed(seed, modes, strategies, Path(out_dir), duration_s, simulate, estimators, Progress(quiet),
                      keep_errors=keep_errors, n_total=n_total, done0=None)
@@ -267,7 +273,7 @@ def _calibration_summary(rr: list[Run]) -> dict | None:
 def render_calibration(results: dict, modes) -> list[str]:
     """One table per mode: error/sigma of each calibration state at the drive's end, mean over
     seeds, and [seeds within 3 sigma / seeds]."""
-    from vehnav.eval.calibration import NAMES
+    from vehnav.eval.calibration import ROWS as NAMES
 
     lines: list[str] = []
     for m in modes:
@@ -402,6 +408,8 @@ def render_markdown(results: dict, modes, strategies) -> str:
 
     seeds = results.get("seeds", [])
     lines = [f"# vehnav bench: seeds {', '.join(map(str, seeds))}", ""]
+    if results.get("simulator") == SIMULATOR_NO_WHEEL_SLIP:
+        lines += ["Diagnostic drives: wheel speeds without tyre longitudinal slip (`--no-wheel-slip`).", ""]
     for m in modes:
         per_s = results["modes"].get(m, {})
         if not per_s:
@@ -439,8 +447,9 @@ def run(args: argparse.Namespace) -> int:
         if module is None or not hasattr(module, fn):
             return not_implemented(f"vehnav bench ({spec})", issue)
     out = Path(args.out)
+    simulator = SIMULATOR_NO_WHEEL_SLIP if getattr(args, "no_wheel_slip", False) else SIMULATOR
     results = run_bench(args.seeds, modes, strategies, out, duration_s=args.duration_s, progress=Progress(args.quiet),
-                        jobs=args.jobs)
+                        jobs=args.jobs, simulator=simulator)
     print((out / "report.md").read_text())
     print(f"report: {results['report']}")
     return 0

@@ -10,6 +10,7 @@ from vehnav.eval.calibration import check_at_end, truth_calibration
 TRUTH_TOML = """
 [wheels]
 S_eq22 = 0.985
+S_effective = 0.9825
 b_to_v_deg = [0.8, -1.2, 2.5]
 [glyrs]
 b_to_gy_deg = [-1.5, 1.0, -3.0]
@@ -30,6 +31,7 @@ def test_truth_in_the_estimators_conventions(truth):
     path, tr = truth
     tc = truth_calibration(path, tr, 4)
     assert tc["wss_scale"] == 0.985
+    assert tc["wss_scale_effective"] == 0.9825                     # tyre slip included
     assert tc["bv_gamma_rad"] == pytest.approx(np.radians(2.5))
     assert tc["bgy_alpha_rad"] == pytest.approx(np.radians(-1.5))
     assert tc["yrs_bias_radps"] == pytest.approx(-0.004)            # the paper's clockwise yaw rate
@@ -45,7 +47,10 @@ def test_error_over_sigma_at_the_last_row(truth):
     cal = {n: np.array([0.0, tc[n] + 2.0 * sig[n]]) for n in tc}       # row 0 wrong, the last row 2 sigma off
     sol = SimpleNamespace(t_gps_s=np.array([0.0, 4.0]), calibration=cal,
                           calibration_sigma={n: np.array([1.0, sig[n]]) for n in tc})
+    del cal["wss_scale_effective"]                                    # one estimate, two truths
     c = check_at_end(sol, tr, path)
     assert set(c.z) == set(tc)
-    assert all(z == pytest.approx(2.0) for z in c.z.values())
+    assert all(z == pytest.approx(2.0) for n, z in c.z.items() if n != "wss_scale_effective")
+    s = sig["wss_scale"]
+    assert c.z["wss_scale_effective"] == pytest.approx((0.985 + 2.0 * s - 0.9825) / s)
     assert check_at_end(SimpleNamespace(t_gps_s=np.array([0.0]), calibration={}, calibration_sigma={}), tr, path) is None

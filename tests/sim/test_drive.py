@@ -365,3 +365,45 @@ def test_estimator_slip_config_finds_the_injected_slips_with_few_false_events(dr
         false_used = [e for e in events if (e.sat, e.t_gps_s) not in true
                       and rx.snr1_dbhz[e.epoch, sats.index(e.sat)] >= snr_mask]
         assert false_used == []
+
+
+def test_effective_wss_scale_carries_the_mean_drive_slip(drive, cal):
+    """``[wheels] S_effective`` (what a slip-free eq (22) can recover) is the tyre scale
+    divided by ``1 +`` the speed-squared-weighted mean rear slip of the truth; the rear-drive
+    car's traction makes it smaller than ``S_eq22``."""
+    tr = drive.truth
+    k, v = tr.extras["kappa_rear"], tr.extras["speed_mps"]
+    m = v > 0.5
+    kbar = float((k * v * v)[m].sum() / (v * v)[m].sum())
+    assert kbar > 1e-3                                  # traction, drag and rolling resistance
+    s, s_eff = cal["wheels"]["S_eq22"], cal["wheels"]["S_effective"]
+    assert cal["wheels"]["longitudinal_slip"] is True
+    assert s_eff == pytest.approx(s / (1.0 + kbar), abs=5e-5)
+    assert s - s_eff > 0.5 * s * kbar
+
+
+def test_wheels_without_slip_follow_the_paper_model():
+    """``WheelErrorModel(longitudinal_slip=False)``: the rear-wheel average is the rear axle's
+    forward speed times ``1 + e`` (no noise: exact to the interval averaging), so the
+    effective scale is the tyre's ``1 / (1 + e)``; with slip the same motion reads faster."""
+    from vehnav.sim import vehicle_sensors as vs
+    from vehnav.sim.library import paper_scenario
+    from vehnav.sim.scenario import build
+
+    b = build(paper_scenario(), duration_s=420.0)
+    spec = paper_config().wheels
+    t = np.arange(1, int(420.0 * spec.rate_hz) + 1) / spec.rate_hz
+    off = vs.WheelErrorModel(longitudinal_slip=False)
+    on = vs.WheelErrorModel()
+    free = vs.rolling_speeds(b, t, with_slip=False)
+    slip = vs.rolling_speeds(b, t)
+    moving = free[:, 2] > 1.0
+    assert moving.sum() > 1000
+    # rolling with slip is (1 + kappa) times the free rolling speed
+    assert np.all(slip[moving, 2] > free[moving, 2] * (1 - 0.05))
+    assert np.abs(slip[moving, 2] / free[moving, 2] - 1).max() > 1e-3
+    zero = np.random.default_rng(0)
+    _, roll_off = vs.wheel_speeds(b, t, spec, zero, off)
+    _, roll_on = vs.wheel_speeds(b, t, spec, zero, on)
+    assert vs.effective_scale(b, t, roll_off, spec, off) == pytest.approx(1 / (1 + off.radius_scale_error), abs=1e-12)
+    assert vs.effective_scale(b, t, roll_on, spec, on) < 1 / (1 + on.radius_scale_error) - 5e-4

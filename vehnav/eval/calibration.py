@@ -11,6 +11,12 @@ in ``truth.csv``'s extras. The estimators' names and conventions (`vehnav.io.sol
 * ``gl1_bias_mps2``, ``gl2_bias_mps2`` are the biases of the two G sensors mounted at +-45 deg,
   from the simulator's GY-frame x/y biases ``b1, b2``: ``(b1 + b2) / sqrt 2``, ``(b2 - b1) / sqrt 2``.
 
+The WSS scale has two truths. ``wss_scale`` is the tyre's: ``S_eq22 = 1 / (1 + e)`` of the
+radius error. The simulated rear-drive car's wheels also slip (``1 + kappa``, mean ~0.27 %
+on the paper drive), which eq (22) has no term for, so what an estimator can recover is
+the best constant fit over the drive, ``[wheels] S_effective`` (`vehnav.sim.vehicle_sensors
+.effective_scale`): the row ``wss_scale_effective`` compares the same estimate with it.
+
 A diagnostic for `vehnav bench` and tests: truth is read here, never inside an estimator.
 """
 
@@ -26,6 +32,9 @@ CONSTANTS = ("wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "bgy_al
              "bgy_gamma_rad")
 PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
 NAMES = CONSTANTS + PROCESSES
+# truth rows that compare an estimate with a second truth: row -> the estimate's name
+ALTERNATES = {"wss_scale_effective": "wss_scale"}
+ROWS = ("wss_scale", "wss_scale_effective") + NAMES[1:]
 
 
 @dataclass(frozen=True)
@@ -45,6 +54,8 @@ def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
     ex = truth.extras
     c = np.sqrt(0.5)
     out = {"wss_scale": float(tt["wheels"]["S_eq22"])}
+    if "S_effective" in tt["wheels"]:
+        out["wss_scale_effective"] = float(tt["wheels"]["S_effective"])
     out.update({f"bv_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bv)})
     out.update({f"bgy_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bgy)})
     if "gl1_bias_mps2" in ex and "yrs_bias_radps" in ex:
@@ -63,11 +74,13 @@ def check_at_end(sol, truth, truth_toml: Path) -> CalibrationCheck | None:
     i = int(np.argmin(np.abs(truth.t_gps_s - sol.t_gps_s[j])))
     tc = truth_calibration(truth_toml, truth, i)
     err, z = {}, {}
-    for n in names:
-        if n not in tc:
+    rows = [r for r in ROWS if ALTERNATES.get(r, r) in names]
+    for r in rows:
+        n = ALTERNATES.get(r, r)
+        if r not in tc:
             continue
-        e = float(sol.calibration[n][j] - tc[n])
+        e = float(sol.calibration[n][j] - tc[r])
         s = float(sol.calibration_sigma[n][j])
-        err[n] = e
-        z[n] = e / s if s > 0 else float("inf")
+        err[r] = e
+        z[r] = e / s if s > 0 else float("inf")
     return CalibrationCheck(float(sol.t_gps_s[j]), err, z)

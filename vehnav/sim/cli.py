@@ -21,6 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", action="store_true", help="also write OUT/simulation.png (track, outages, side slip)")
     p.add_argument("--no-gnss", action="store_true", help="no GNSS observables (IMU, wheels, GL/YRS only)")
     p.add_argument("--zero-noise", action="store_true", help="no random sensor errors (self-consistency checks)")
+    p.add_argument("--no-wheel-slip", action="store_true",
+                   help="wheel speeds without tyre longitudinal slip (the paper's WSS model; a diagnostic)")
     p.add_argument("--print-scenario", action="store_true",
                    help="print the scenario as TOML (a starting point for --scenario FILE.toml) and exit")
 
@@ -37,6 +39,14 @@ def slip_peaks_deg(drive) -> list[tuple[str, float]]:
     return out
 
 
+def _wheel_errors(args):
+    if not args.no_wheel_slip:
+        return None
+    from vehnav.sim.vehicle_sensors import WheelErrorModel
+
+    return WheelErrorModel(longitudinal_slip=False)
+
+
 def run(args: argparse.Namespace) -> int:
     from vehnav.sim.simulate import resolve_scenario, simulate
 
@@ -47,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     t0 = time.perf_counter()
     res = simulate(args.out, args.scenario, seed=args.seed, duration_s=args.duration_s, gnss=not args.no_gnss,
-                   zero_noise=args.zero_noise)
+                   zero_noise=args.zero_noise, wheel_errors=_wheel_errors(args))
     dt = time.perf_counter() - t0
     d = res.drive
     print(d.summary())

@@ -174,13 +174,16 @@ def zero_noise_config(cfg: DriveConfig) -> DriveConfig:
 
 def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", seed: int = 0,
              duration_s: float | None = None, gnss: bool = True, zero_noise: bool = False,
-             gnss_errors: "GnssErrorModel | None" = None) -> SimResult:
+             gnss_errors: "GnssErrorModel | None" = None,
+             wheel_errors: "vs.WheelErrorModel | None" = None) -> SimResult:
     """Simulate ``scenario`` (a built-in name, a TOML path or a `Scenario`) into ``out_dir``.
 
     ``zero_noise``: no random sensor errors (the deterministic ones stay: wheel radius scale
     error and quantization, mounting misalignments, receiver clocks, atmosphere, slips).
     ``gnss_errors``: the GNSS error model (`vehnav.sim.gnss_obs.GnssErrorModel`; default its
-    defaults), e.g. ``GnssErrorModel(white_share=1.0)`` for white observation errors only."""
+    defaults), e.g. ``GnssErrorModel(white_share=1.0)`` for white observation errors only.
+    ``wheel_errors``: the wheel-speed error model (`vehnav.sim.vehicle_sensors.WheelErrorModel`),
+    e.g. ``WheelErrorModel(longitudinal_slip=False)`` for wheel speeds without tyre slip."""
     from vehnav.sim.gnss_obs import GnssErrorModel
 
     gnss_errors = GnssErrorModel() if gnss_errors is None else gnss_errors
@@ -207,8 +210,9 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
     # wheels and GL/YRS at 20 Hz
     # wheels and GL/YRS: averages over (t - dt, t], first sample at dt (as the IMU)
     t_veh = np.arange(1, int(round(T * cfg.wheels.rate_hz)) + 1) / cfg.wheels.rate_hz
-    wheel_model = vs.WheelErrorModel()
-    wheels, _ = vs.wheel_speeds(b, t_veh, cfg.wheels, rng_wheel, wheel_model)
+    wheel_model = vs.WheelErrorModel() if wheel_errors is None else wheel_errors
+    wheels, rolling = vs.wheel_speeds(b, t_veh, cfg.wheels, rng_wheel, wheel_model)
+    s_effective = vs.effective_scale(b, t_veh, rolling, cfg.wheels, wheel_model)
     t_gl = np.arange(1, int(round(T * cfg.glyrs.rate_hz)) + 1) / cfg.glyrs.rate_hz
     gl_meas, _, gl_err = vs.glyrs(b, t_gl, cfg.glyrs, rng_gl)
     # truth at the IMU rate, with the bias trajectories
@@ -241,6 +245,7 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
         "scenario": sc.name, "seed": int(seed), "t0_gps_s": t0, "duration_s": T,
         "wheels": {"radius_scale_error": wheel_model.radius_scale_error,
                    "S_eq22": 1.0 / (1.0 + wheel_model.radius_scale_error),
+                   "S_effective": s_effective, "longitudinal_slip": wheel_model.longitudinal_slip,
                    "quantum_mps": wheel_model.quantum_mps, "min_speed_mps": wheel_model.min_speed_mps,
                    "b_to_v_deg": list(g.b_to_v_deg)},
         "glyrs": {"b_to_gy_deg": list(g.b_to_gy_deg),
@@ -281,3 +286,11 @@ def simulate_paper(out_dir: str | Path, seed: int = 0, duration_s: float | None 
     """The paper's field test (`vehnav.sim.library.paper_scenario`) as a drive directory;
     returns the directory (`simulate` returns everything)."""
     return simulate(out_dir, "paper", seed, duration_s, gnss_errors=gnss_errors).out_dir
+
+
+def simulate_paper_no_wheel_slip(out_dir: str | Path, seed: int = 0, duration_s: float | None = None) -> Path:
+    """`simulate_paper` with wheel speeds that follow the paper's WSS model (no tyre
+    longitudinal slip, `vehnav.sim.vehicle_sensors.WheelErrorModel.longitudinal_slip`): a
+    diagnostic that separates the estimators from the slip the paper does not model."""
+    return simulate(out_dir, "paper", seed, duration_s,
+                    wheel_errors=vs.WheelErrorModel(longitudinal_slip=False)).out_dir

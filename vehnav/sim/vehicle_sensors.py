@@ -57,11 +57,15 @@ class WheelErrorModel:
     """True wheel-speed errors. ``radius_scale_error``: the ABS converts wheel rotation with
     a nominal radius, the rolling radius is larger by this fraction, so every wheel reads
     ``(1 + e)`` times its rolling speed; eq (22)'s ``S`` (``S V_WSS = v``) is ``1 / (1 + e)``.
-    Below ``min_speed_mps`` an ABS sensor produces no pulses: it reads exactly zero."""
+    Below ``min_speed_mps`` an ABS sensor produces no pulses: it reads exactly zero.
+    ``longitudinal_slip``: the wheels read their tyres' longitudinal slip ``1 + kappa`` (the
+    physics; the paper's WSS model has no slip term). False is a diagnostic drive whose
+    wheel speeds follow the paper's model: the same vehicle motion, the slip left out."""
 
     radius_scale_error: float = 0.015
     quantum_mps: float = 1.0 / 64.0 / 3.6      # 1/64 km/h, a common CAN resolution
     min_speed_mps: float = 0.15
+    longitudinal_slip: bool = True
 
 
 def interval_average(func, t_end_s, dt_s: float, n_nodes: int = 3) -> np.ndarray:
@@ -75,20 +79,20 @@ def interval_average(func, t_end_s, dt_s: float, n_nodes: int = 3) -> np.ndarray
     return 0.5 * np.einsum("j,njk->nk", w, vals)
 
 
-def rolling_speeds(b: BuiltScenario, t_rel_s) -> np.ndarray:
+def rolling_speeds(b: BuiltScenario, t_rel_s, with_slip: bool = True) -> np.ndarray:
     """Instantaneous rolling speeds (FL, FR, RL, RR) [m/s] of the four wheels.
 
     Each wheel's rolling speed is that of its own centre: the component of the centre's
     ground velocity along the wheel's heading (the front wheels turned by the steering
     angle), times ``1 + kappa`` (longitudinal slip from the tyre model). A laterally sliding
     wheel therefore reads less than the vehicle's speed; inner and outer wheels differ by
-    yaw rate times half the track.
+    yaw rate times half the track. ``with_slip=False``: the same without ``1 + kappa``.
     """
     t = np.asarray(t_rel_s, float)
     p, g, d = b.params, b.geometry, b.dyn
     delta = np.interp(t, d.t_s, d.steer_rad)
-    kappa_f = np.interp(t, d.t_s, d.kappa_front)
-    kappa_r = np.interp(t, d.t_s, d.kappa_rear)
+    kappa_f = np.interp(t, d.t_s, d.kappa_front) if with_slip else np.zeros_like(t)
+    kappa_r = np.interp(t, d.t_s, d.kappa_rear) if with_slip else np.zeros_like(t)
     rolling = np.empty((t.size, 4))
     kin = b.trajectory.kinematics(t)
     for i, c in enumerate(g.wheel_centres_v(p)):
@@ -106,11 +110,30 @@ def wheel_speeds(b: BuiltScenario, t_rel_s, spec: WheelSpec, rng: np.random.Gene
     ``spec.rate_hz``) and the true interval-average rolling speeds: radius scale error,
     white noise ``spec.sigma_mps``, quantization, exactly zero below ``min_speed_mps``."""
     dt = 1.0 / spec.rate_hz
-    rolling = interval_average(lambda tq: rolling_speeds(b, tq), t_rel_s, dt)
+    rolling = interval_average(lambda tq: rolling_speeds(b, tq, model.longitudinal_slip), t_rel_s, dt)
     noise = spec.sigma_mps * rng.standard_normal(rolling.shape)
     meas = np.round(((1.0 + model.radius_scale_error) * rolling + noise) / model.quantum_mps) * model.quantum_mps
     meas = np.where(np.abs(rolling) < model.min_speed_mps, 0.0, np.abs(meas))
     return meas, rolling
+
+
+def effective_scale(b: BuiltScenario, t_rel_s, rolling: np.ndarray, spec: WheelSpec,
+                    model: WheelErrorModel, min_speed_mps: float = 0.5) -> float:
+    """The constant ``S`` that best fits eq (22) ``S v_WSS = v`` to this drive's noise-free
+    wheel speeds: least squares of the rear-axle centre's forward speed ``v`` (the mean of
+    the slip-free rear rolling speeds) on the rear-wheel average ``v_WSS`` of
+    ``(1 + e) rolling`` (slip included when the model has it), over the samples above
+    ``min_speed_mps``. With slip this is not ``1 / (1 + e)``: it is what a WSS scale
+    without a slip term can recover (the tyre's mean drive slip is in it).
+    ``rolling``: `wheel_speeds`'s second output at ``t_rel_s``."""
+    dt = 1.0 / spec.rate_hz
+    free = interval_average(lambda tq: rolling_speeds(b, tq, with_slip=False), t_rel_s, dt)
+    v = 0.5 * (free[:, 2] + free[:, 3])
+    w = (1.0 + model.radius_scale_error) * 0.5 * (rolling[:, 2] + rolling[:, 3])
+    m = np.abs(w) > min_speed_mps
+    if not m.any():
+        return 1.0 / (1.0 + model.radius_scale_error)
+    return float(v[m] @ w[m] / (w[m] @ w[m]))
 
 
 # --- G sensors and yaw rate sensor ---------------------------------------------------------
