@@ -7,6 +7,8 @@ states and their sigmas, and free-form status columns (fix status, ratio, ...).
 Calibration and status arrays are keyed by SI names whose suffix gives the unit
 (``wss_scale``, ``bv_alpha_rad``, ``yrs_bias_radps``, ``acc_bias_x_mps2``); the CSV writer
 turns ``_rad`` into ``_deg`` and ``_radps`` into ``_degps`` at the file boundary.
+``yrs_bias_radps`` is the bias of the drive directory's right-handed ``yaw_rate_radps``
+(minus the paper's ``d_Yaw``, the bias of its clockwise rate) in every estimator.
 """
 
 from __future__ import annotations

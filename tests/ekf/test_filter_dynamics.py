@@ -177,3 +177,21 @@ def test_consider_update_is_the_schmidt_filter():
     K0 = P0 @ H0.T / (H0 @ P0 @ H0.T + R)
     P_naive = (np.eye(25) - K0 @ H0) @ P0 @ (np.eye(25) - K0 @ H0).T + K0 @ R @ K0.T
     assert P_naive[i, i] < kf.P[i, i]
+
+
+def test_solution_yrs_bias_is_the_right_handed_rates_bias():
+    """The filter's state is the paper's d_Yaw (bias of its clockwise yaw rate); the solution
+    column ``yrs_bias_radps`` is the bias of the drive's right-handed ``yaw_rate_radps``, as
+    the graph's (`vehnav.graph.output`): minus the state. Other calibration columns as is."""
+    from vehnav.ekf.run import _Recorder
+
+    cfg = paper_config()
+    est = _est(np.random.default_rng(4))
+    est.yrs_bias_radps, est.wss_scale = 0.0021, 0.987
+    kf = ErrorStateEKF(cfg, 2, est, np.ones(25))
+    rec = _Recorder(1, kf.nb)
+    rec.add(kf, 0, 0.0, 0, 0, np.nan)
+    sol = rec.solution(kf.nb, "t")
+    assert sol.calibration["yrs_bias_radps"][0] == -0.0021
+    assert sol.calibration["wss_scale"][0] == 0.987
+    assert sol.calibration_sigma["yrs_bias_radps"][0] > 0

@@ -34,7 +34,7 @@ def test_truth_in_the_estimators_conventions(truth):
     assert tc["wss_scale_effective"] == 0.9825                     # tyre slip included
     assert tc["bv_gamma_rad"] == pytest.approx(np.radians(2.5))
     assert tc["bgy_alpha_rad"] == pytest.approx(np.radians(-1.5))
-    assert tc["yrs_bias_radps"] == pytest.approx(-0.004)            # the paper's clockwise yaw rate
+    assert tc["yrs_bias_radps"] == pytest.approx(0.004)             # the drive's right-handed yaw rate
     c = np.sqrt(0.5)
     assert tc["gl1_bias_mps2"] == pytest.approx((0.03 - 0.01) * c)   # G sensors at +-45 deg
     assert tc["gl2_bias_mps2"] == pytest.approx((-0.01 - 0.03) * c)

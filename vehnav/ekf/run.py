@@ -127,6 +127,10 @@ class _Recorder:
                       "gl1_bias_mps2", "gl2_bias_mps2", "bgy_alpha_rad", "bgy_beta_rad", "bgy_gamma_rad"]
         cal = {nm: self.cal[:n, i].copy() for i, nm in enumerate(names)}
         cal_sig = {nm: np.sqrt(np.clip(self.cal_var[:n, i], 0, None)) for i, nm in enumerate(names)}
+        if "yrs_bias_radps" in cal:
+            # the state is the paper's d_Yaw, the bias of its clockwise yaw rate; the column is
+            # the bias of the drive's right-handed yaw_rate_radps (`vehnav.solution`), as the graph's
+            cal["yrs_bias_radps"] = -cal["yrs_bias_radps"]
         status = {"fix": self.fix[:n].copy(), "ratio": self.ratio[:n].copy(), "n_sat": self.n_sat[:n].copy(),
                   "gnss_used": self.gnss[:n].copy()}
         if nb == S.N_VEHICLE:

@@ -6,8 +6,9 @@ in ``truth.csv``'s extras. The estimators' names and conventions (`vehnav.io.sol
 
 * ``wss_scale`` is eq (22)'s S; ``bv_*_rad`` / ``bgy_*_rad`` the eq (1)(2) angles of the b-v
   and b-GY misalignments, in the order of ``b_to_v_deg`` / ``b_to_gy_deg``;
-* ``yrs_bias_radps`` is the bias of the paper's clockwise yaw rate (``models.glyrs.paper_gamma``
-  = - the right-handed rate), so its truth is minus the simulator's right-handed bias;
+* ``yrs_bias_radps`` is the bias of the drive's right-handed ``yaw_rate_radps`` (minus the
+  paper's ``d_Yaw``, the bias of its clockwise rate ``models.glyrs.paper_gamma``): the
+  simulator's right-handed bias itself;
 * ``gl1_bias_mps2``, ``gl2_bias_mps2`` are the biases of the two G sensors mounted at +-45 deg,
   from the simulator's GY-frame x/y biases ``b1, b2``: ``(b1 + b2) / sqrt 2``, ``(b2 - b1) / sqrt 2``.
 
@@ -60,7 +61,7 @@ def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
     out.update({f"bgy_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bgy)})
     if "gl1_bias_mps2" in ex and "yrs_bias_radps" in ex:
         b1, b2 = float(ex["gl1_bias_mps2"][i]), float(ex["gl2_bias_mps2"][i])
-        out.update(yrs_bias_radps=-float(ex["yrs_bias_radps"][i]), gl1_bias_mps2=(b1 + b2) * c,
+        out.update(yrs_bias_radps=float(ex["yrs_bias_radps"][i]), gl1_bias_mps2=(b1 + b2) * c,
                    gl2_bias_mps2=(b2 - b1) * c)
     return out
 
