@@ -148,37 +148,6 @@ def test_ambiguity_states_augment_and_remove():
     assert kf.amb_state(("L1", "G02", 0)) == 15 and kf.est.amb_cyc.tolist() == [3.0]
 
 
-def test_consider_update_is_the_schmidt_filter():
-    """``update(..., consider=[j])``: state j and its variance stay, the others get the
-    Schmidt gain, and their covariance is the true one of ``e' = e - K (H e + w)`` with j's
-    uncertainty in it: larger than what the filter would claim with j's column zeroed."""
-    cfg = paper_config()
-    rng = np.random.default_rng(3)
-    kf = ErrorStateEKF(cfg, 2, _est(rng), np.ones(25))
-    A = rng.normal(size=(25, 25))
-    kf.P = A @ A.T / 25 + np.eye(25)
-    P0 = kf.P.copy()
-    i, j = S.S_, S.BV.start + 2
-    H = np.zeros((1, 25))
-    H[0, i], H[0, j] = 2.0, 1.5
-    R = np.array([[0.3]])
-    s0, bv0 = kf.est.wss_scale, kf.est.bv_rad.copy()
-    kf.update(np.array([0.1]), H, R, consider=[j])
-    assert kf.est.bv_rad[2] == bv0[2] and kf.P[j, j] == pytest.approx(P0[j, j], rel=1e-12)
-    K = P0 @ H.T / (H @ P0 @ H.T + R)
-    K[j] = 0.0
-    IKH = np.eye(25) - K @ H
-    P_true = IKH @ P0 @ IKH.T + K @ R @ K.T
-    np.testing.assert_allclose(kf.P, P_true, rtol=1e-9, atol=1e-12)
-    assert s0 - kf.est.wss_scale == pytest.approx(K[i, 0] * 0.1, rel=1e-9)   # computed-minus-true feedback
-    # the column zeroed instead: the scale's variance would come out smaller (overconfident)
-    H0 = H.copy()
-    H0[0, j] = 0.0
-    K0 = P0 @ H0.T / (H0 @ P0 @ H0.T + R)
-    P_naive = (np.eye(25) - K0 @ H0) @ P0 @ (np.eye(25) - K0 @ H0).T + K0 @ R @ K0.T
-    assert P_naive[i, i] < kf.P[i, i]
-
-
 def test_solution_yrs_bias_is_the_right_handed_rates_bias():
     """The filter's state is the paper's d_Yaw (bias of its clockwise yaw rate); the solution
     column ``yrs_bias_radps`` is the bias of the drive's right-handed ``yaw_rate_radps``, as

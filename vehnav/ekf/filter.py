@@ -182,15 +182,9 @@ class ErrorStateEKF:
             P[15:, 15:] += np.diag(q_rest)
 
     # --- update --------------------------------------------------------------------------
-    def update(self, z, H, R, gate_chi2: float | None = None, consider=None):
+    def update(self, z, H, R, gate_chi2: float | None = None):
         """Eq (15) update with residual ``z`` (m,), design ``H`` (m, n), covariance ``R``
         (propagates the covariance first if steps are pending).
-
-        ``consider``: error-state indices held as *consider* parameters (the Schmidt-Kalman
-        filter): their gain rows are zero, so neither they nor their variances change, but
-        ``H`` keeps their columns and the Joseph form carries their uncertainty into the
-        other states' covariances (with the column zeroed instead, the filter would believe
-        the measurement does not depend on them, and be overconfident).
 
         Returns the normalized innovation squared, or None if rejected by ``gate_chi2``
         (a threshold on it). Applies the feedback before returning.
@@ -211,8 +205,6 @@ class ErrorStateEKF:
         if gate_chi2 is not None and nis > gate_chi2:
             return None
         K = np.linalg.solve(L.T, np.linalg.solve(L, PHt.T)).T   # P H^T S^-1
-        if consider is not None:
-            K[np.asarray(consider, int), :] = 0.0
         dx = K @ z
         IKH = np.eye(self.n) - K @ H
         P = IKH @ P @ IKH.T + K @ R @ K.T

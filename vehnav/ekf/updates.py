@@ -51,11 +51,7 @@ Choices the paper leaves open (documented, constants below):
   velocity in v, which the filter only knows through the same angle (``S`` and
   ``cos(gamma)`` trade off). Updating it anyway fits the drive-wheel slip of the wheel
   speeds with ``(S, gamma)`` (seed 1: gamma 10 deg off at 16 sigma, S 1.7 % off); held, it
-  stays at its prior, and its error only scales the wheel speed by ``cos(gamma)``. It is
-  held as a *consider* parameter (Schmidt: zero gain, its column kept in ``H``), so the
-  scale's and the other states' covariances carry its prior uncertainty; with the column
-  zeroed the scale's sigma ignored it and the scale sat 11 sigma below the drive's
-  effective scale (2 seeds), by ``1 - cos(gamma)`` of the true 2.5 deg.
+  stays at its prior, and its error only scales the wheel speed by ``cos(gamma)``.
 """
 
 from __future__ import annotations
@@ -325,11 +321,12 @@ class VehicleUpdater:
         H[:, S.BG] = J["omega_eb_b"]
         H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
         H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:]                  # V_WSS through V0 (cases II, III)
-        held = [S.BV.start + 2] if self.case == 2 and CASE2_HOLD_BV_HEADING else None
+        if self.case == 2 and CASE2_HOLD_BV_HEADING:
+            H[:, S.BV.start + 2] = 0.0
         R = e.wss_scale ** 2 * C_WSS
         if self.case == 2:
             R[0, 0] = C_WSS[0, 0]                                      # the GL/YRS lateral is not scaled
-        nis = kf.update(z, H, R, consider=held)
+        nis = kf.update(z, H, R)
         self.last["beta_r"] = beta
         self.last["nis_wss"] = nis
         return nis
