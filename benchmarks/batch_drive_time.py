@@ -1,0 +1,247 @@
+"""Benchmark: batch smoother time on a whole simulated drive, per strategy and phase.
+
+    python benchmarks/batch_drive_time.py [--minutes 30] [--seed 1] [--strategies 1 2 3 4]
+                                          [--scenario racetrack|paper] [--profile 3 4]
+                                          [--work DIR] [--tag NAME]
+
+Drive: `vehnav.sim.library.racetrack_scenario` cut to ``--minutes`` (as
+``benchmarks/incremental_latency.py`` simulates it: 100 s static alignment, 180-s laps,
+one 40-s GNSS outage per lap, the simulator's cycle slips; GL/YRS and wheel speeds
+present), or the paper's 18.9-min scenario (``--scenario paper``). Simulated once into
+``--work`` and reused.
+
+Each strategy runs exactly what ``vehnav solve DRIVE --mode batch --strategy N`` runs
+(`vehnav.graph.cli.solve_drive`, the drive read without truth). Its phases are timed by
+wrapping the functions it calls (exclusive time: a phase nested in another is charged to
+the inner one), in wall-clock and process CPU time:
+
+* ``gnss_prep``: RINEX, slips, SPP, DD formation (`vehnav.graph.cli.prepare`);
+* ``build``: initial values, graph nodes and factors, vehicle factors (IMU
+  preintegration excluded);
+* ``imu_compensation``: `ImuData.preintegrate_many` (first build and recompensation);
+* ``vehicle_refresh``: `VehicleFactors.refresh_wss`;
+* ``lm``: every `vehnav.graph.batch.optimize` call (count and iterations listed);
+* ``marginals``: `batch.marginals` and the per-key / joint marginal queries;
+* ``output``: `solution_from_values` minus its marginal queries;
+* ``other``: the rest of ``solve_drive`` (LAMBDA, bookkeeping).
+
+``--profile 3 4``: an extra cProfile run of those strategies; the top functions by
+cumulative and by internal time are printed and saved next to the JSON. Writes
+``benchmarks/results/batch_drive_time[-TAG].json``. The machine is shared: wall clock
+varies with its load; the CPU column is the steadier one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import json
+import os
+import platform
+import pstats
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+PHASES = ("gnss_prep", "build", "imu_compensation", "vehicle_refresh", "lm", "marginals", "output", "other")
+
+
+class PhaseTimer:
+    """Exclusive wall / CPU time per phase with a stack (nested phases charge the inner one)."""
+
+    def __init__(self):
+        self.wall = {p: 0.0 for p in PHASES}
+        self.cpu = {p: 0.0 for p in PHASES}
+        self.stack = [("other", time.perf_counter(), time.process_time())]
+        self.lm_calls: list[dict] = []
+
+    def _charge(self, now_w, now_c):
+        name, w0, c0 = self.stack[-1]
+        self.wall[name] += now_w - w0
+        self.cpu[name] += now_c - c0
+
+    @contextmanager
+    def phase(self, name):
+        w, c = time.perf_counter(), time.process_time()
+        self._charge(w, c)
+        self.stack.append((name, w, c))
+        try:
+            yield
+        finally:
+            w, c = time.perf_counter(), time.process_time()
+            self._charge(w, c)
+            self.stack.pop()
+            n, _, _ = self.stack[-1]
+            self.stack[-1] = (n, w, c)
+
+    def close(self):
+        w, c = time.perf_counter(), time.process_time()
+        self._charge(w, c)
+        self.stack[-1] = (self.stack[-1][0], w, c)
+
+
+@contextmanager
+def instrumented(timer: PhaseTimer):
+    """Wrap the functions `solve_drive` calls; restore them afterwards."""
+    import vehnav.graph.cli as cli
+    import vehnav.graph.initial as initial
+    import vehnav.graph.output as output
+    from vehnav.factors.imu import ImuData
+    from vehnav.graph import batch
+    from vehnav.graph.builder import GraphBuilder
+    from vehnav.graph.vehicle import VehicleFactors
+
+    saved = []
+
+    def wrap(owner, attr, phase, after=None):
+        orig = getattr(owner, attr)
+        saved.append((owner, attr, orig))
+
+        def f(*a, **kw):
+            with timer.phase(phase):
+                out = orig(*a, **kw)
+            if after is not None:
+                after(out)
+            return out
+
+        setattr(owner, attr, f)
+
+    def lm_done(res):
+        timer.lm_calls.append(dict(iterations=res.iterations, linearizations=res.linearizations,
+                                   reason=res.reason, error=res.error, initial_error=res.initial_error))
+
+    wrap(cli, "prepare", "gnss_prep")
+    wrap(initial, "initial_states", "build")
+    wrap(GraphBuilder, "add_nodes", "build")
+    wrap(VehicleFactors, "add_all", "build")
+    wrap(ImuData, "preintegrate_many", "imu_compensation")
+    wrap(VehicleFactors, "refresh_wss", "vehicle_refresh")
+    wrap(batch, "optimize", "lm", after=lm_done)
+    wrap(batch, "marginals", "marginals")
+    for m in ("cov", "sigma", "joint"):
+        wrap(batch.MarginalCovariances, m, "marginals")
+    for opt in ("marginals_for", "MarginalsOfKeys"):
+        if hasattr(batch, opt):
+            wrap(batch, opt, "marginals")
+    wrap(output, "solution_from_values", "output")
+    try:
+        yield
+    finally:
+        for owner, attr, orig in reversed(saved):
+            setattr(owner, attr, orig)
+
+
+def run_strategy(root: Path, strategy: int) -> dict:
+    from vehnav.graph.cli import solve_drive
+    from vehnav.io.drive_dir import read_drive
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    drive = read_drive(root, with_truth=False)
+    read_w, read_c = time.perf_counter() - w0, time.process_time() - c0
+    timer = PhaseTimer()
+    w0, c0 = time.perf_counter(), time.process_time()
+    with instrumented(timer):
+        sol, info = solve_drive(drive, strategy, quiet=True)
+    timer.close()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    out = dict(strategy=strategy, nodes=info["nodes"], factors=info["factors"], read_drive_s=read_w,
+               read_drive_cpu_s=read_c, solve_s=wall, solve_cpu_s=cpu,
+               phases_s=dict(timer.wall), phases_cpu_s=dict(timer.cpu), lm_calls=timer.lm_calls,
+               lm_iterations=sum(c["iterations"] for c in timer.lm_calls), final_error=info["final_error"],
+               n_fixed=info["n_fixed"], n_ambiguities=info["n_ambiguities"])
+    truth = read_drive(root).truth
+    if truth is not None:
+        import numpy as np
+
+        from vehnav.eval.metrics import position_errors
+
+        e = position_errors(sol, truth)
+        fix = sol.status["fix"][np.searchsorted(sol.t_gps_s, e.t_gps_s)]
+        g = fix > 0
+        out["h_rms_gnss_m"] = float(np.sqrt(np.mean(e.horizontal_m[g] ** 2)))
+        ends, maxes = [], []
+        for o in drive.config.outages:
+            m = (e.t_gps_s >= o.start_gps_s) & (e.t_gps_s < o.end_gps_s)
+            if m.any():
+                ends.append(float(e.horizontal_m[np.nonzero(m)[0][-1]]))
+                maxes.append(float(e.horizontal_m[m].max()))
+        out["end_of_outage_m"] = ends
+        out["max_in_outage_m"] = maxes
+    return out
+
+
+def profile_strategy(root: Path, strategy: int, dest: Path, top: int = 30) -> str:
+    from vehnav.graph.cli import solve_drive
+    from vehnav.io.drive_dir import read_drive
+
+    drive = read_drive(root, with_truth=False)
+    pr = cProfile.Profile()
+    pr.enable()
+    solve_drive(drive, strategy, quiet=True)
+    pr.disable()
+    pr.dump_stats(str(dest))
+    s = io.StringIO()
+    st = pstats.Stats(pr, stream=s)
+    st.sort_stats("cumulative").print_stats(top)
+    st.sort_stats("tottime").print_stats(top)
+    return s.getvalue()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=30.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--strategies", type=int, nargs="+", default=[1, 2, 3, 4])
+    ap.add_argument("--scenario", choices=("racetrack", "paper"), default="racetrack")
+    ap.add_argument("--profile", type=int, nargs="*", default=[])
+    ap.add_argument("--work", default="/tmp/vehnav-batch-drive-time")
+    ap.add_argument("--tag", default="")
+    args = ap.parse_args()
+    from vehnav.sim.simulate import simulate
+
+    if args.scenario == "paper":
+        root = Path(args.work) / f"paper-seed{args.seed}"
+    else:
+        root = Path(args.work) / f"racetrack-{args.minutes:g}min-seed{args.seed}"
+    if not (root / "drive.toml").is_file():
+        t0 = time.perf_counter()
+        if args.scenario == "paper":
+            simulate(root, "paper", args.seed)
+        else:
+            from vehnav.sim.library import racetrack_scenario
+
+            simulate(root, racetrack_scenario(args.minutes), args.seed, duration_s=args.minutes * 60.0)
+        print(f"simulated {root} in {time.perf_counter() - t0:.0f} s", flush=True)
+    res_dir = Path(__file__).resolve().parent / "results"
+    res_dir.mkdir(exist_ok=True)
+    suffix = f"-{args.tag}" if args.tag else ""
+    results = dict(machine=platform.platform(), load_average_at_start=os.getloadavg(), drive=str(root),
+                   scenario=args.scenario, minutes=args.minutes if args.scenario == "racetrack" else None,
+                   seed=args.seed, strategies={})
+    for s in args.strategies:
+        r = run_strategy(root, s)
+        results["strategies"][str(s)] = r
+        ph, pc = r["phases_s"], r["phases_cpu_s"]
+        lm = ", ".join(f"{c['iterations']}" for c in r["lm_calls"])
+        print(f"S{s}: {r['nodes']} nodes, {r['factors']} factors: solve {r['solve_s']:.1f} s wall, "
+              f"{r['solve_cpu_s']:.1f} s CPU (read drive {r['read_drive_s']:.1f} s)", flush=True)
+        print("    " + "  ".join(f"{p} {ph[p]:.1f}/{pc[p]:.1f}" for p in PHASES) + "   [wall/CPU s]")
+        print(f"    LM calls {len(r['lm_calls'])}, iterations {r['lm_iterations']} ({lm}); "
+              f"fixed {r['n_fixed']}/{r['n_ambiguities']}; F {r['final_error']:.6e}"
+              + (f"; h RMS with GNSS {100 * r['h_rms_gnss_m']:.2f} cm, max in outage "
+                 f"{max(r['max_in_outage_m']):.3f} m" if "h_rms_gnss_m" in r else ""), flush=True)
+    results["load_average_at_end"] = os.getloadavg()
+    path = res_dir / f"batch_drive_time{suffix}.json"
+    path.write_text(json.dumps(results, indent=2))
+    print(f"wrote {path}")
+    for s in args.profile:
+        dest = res_dir / f"batch_drive_time{suffix}-s{s}.prof"
+        text = profile_strategy(root, s, dest)
+        (res_dir / f"batch_drive_time{suffix}-s{s}-profile.txt").write_text(text)
+        print(f"--- cProfile S{s} (saved {dest}) ---\n{text}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
