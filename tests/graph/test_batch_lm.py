@@ -91,3 +91,63 @@ def test_marginals_equal_dense_inverse_on_a_small_graph():
         np.testing.assert_allclose(m.cov(X(k)), P[6 * k:6 * k + 6, 6 * k:6 * k + 6], rtol=1e-8, atol=1e-14)
     J = m.joint([X(3), X(4)])
     np.testing.assert_allclose(J, P[18:30, 18:30], rtol=1e-8, atol=1e-14)
+
+
+def _linear_convergence_problem(n, lam):
+    """A large-residual problem in the style of Madsen, Nielsen & Tingleff (2004) sec. 3.4:
+    per variable the residuals
+    ``(x + 1, lam x^2 + x - 1)``, whose minimum is x = 0 with residuals (1, -1) there; the
+    Gauss-Newton Hessian over-estimates the curvature by ``1 / (1 - lam)``, so GN/LM with
+    vanishing damping converge only linearly, at rate ``lam``. Neighbours tied by
+    ``x_i - x_{i+1}`` (zero at the optimum)."""
+    from vehnav.graph.keys import V
+
+    unit1 = gtsam.noiseModel.Isotropic.Sigma(2, 1.0)
+
+    def own(key):
+        def err(this, values, H):
+            x = float(values.atVector(key)[0])
+            if H is not None:
+                H[0] = np.array([[1.0], [2.0 * lam * x + 1.0]])
+            return np.array([x + 1.0, lam * x * x + x - 1.0])
+        return gtsam.CustomFactor(unit1, [key], err)
+
+    g = gtsam.NonlinearFactorGraph()
+    init = gtsam.Values()
+    rng = np.random.default_rng(5)
+    for i in range(n):
+        g.add(own(V(i)))
+        init.insert(V(i), np.array([rng.uniform(0.5, 1.5)]))
+        if i:
+            g.add(gtsam.BetweenFactorVector(V(i - 1), V(i), np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(1, 0.3)))
+    return g, init, [V(i) for i in range(n)]
+
+
+def test_anderson_acceleration_cuts_linear_convergence_and_keeps_the_optimum():
+    g, init, keys = _linear_convergence_problem(6, 0.8)
+    tight = dict(max_iterations=300, relative_error_tol=1e-14, absolute_error_tol=0.0)
+    plain = batch.optimize(g, init, batch.LMParams(accel_depth=0, **tight))
+    fast = batch.optimize(g, init, batch.LMParams(accel_depth=3, **tight))
+    x_plain = np.array([plain.values.atVector(k)[0] for k in keys])
+    x_fast = np.array([fast.values.atVector(k)[0] for k in keys])
+    print(f"\nplain LM {plain.iterations} it ({plain.linearizations} lin), accelerated {fast.iterations} it "
+          f"({fast.linearizations} lin, {fast.accelerated} accelerated steps); max|x| {abs(x_plain).max():.1e} "
+          f"{abs(x_fast).max():.1e}")
+    # the problem is what it claims: plain LM converges linearly (many iterations)
+    assert plain.iterations > 40
+    assert fast.accelerated > 0
+    assert fast.linearizations < plain.linearizations / 2
+    # the same minimum (x = 0, F = n: residuals (1, -1) per variable)
+    assert np.max(np.abs(x_fast)) < 1e-5 and np.max(np.abs(x_plain)) < 1e-5
+    assert fast.error == pytest.approx(6.0, rel=1e-10)
+    # monotone: every accepted step decreased F
+    assert np.all(np.diff(fast.history) < 0)
+
+
+def test_acceleration_is_not_used_where_gauss_newton_converges_fast():
+    """Small-residual problem: rho stays near 1, no accelerated trial is spent."""
+    g, init, _ = _problem(20, 3)
+    r = batch.optimize(g, init, batch.LMParams(max_iterations=100))
+    r0 = batch.optimize(g, init, batch.LMParams(max_iterations=100, accel_depth=0))
+    assert r.linearizations <= r0.linearizations + 1
+    assert r.error == pytest.approx(r0.error, rel=1e-9)

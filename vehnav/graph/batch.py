@@ -31,8 +31,24 @@ a weakly observed misalignment, so where LM stops along it matters. Tried and no
 a line search to ``alpha = 1 / (2 - rho)`` along accepted steps (the minimum of the
 quadratic through ``F(0)``, the model's slope and ``F(1)``) cut the iterations from 44 to
 28 but not the time (the steps alternate between two modes; the extra error evaluations
-cost what the iterations saved). The relative-decrease test therefore stops short of the
-minimum along that direction; tighter tolerances cost iterations at this rate.
+cost what the iterations saved).
+
+Anderson acceleration (``LMParams.accel_depth``, default 3; Walker & Ni 2011): after an
+accepted Gauss-Newton step with ``rho > accel_rho`` (the signature of that regime; near a
+small-residual minimum ``rho ~ 1`` and it is never tried), the next trial point is the
+Anderson extrapolation of the last steps (`_Anderson`), which captures the slow
+direction(s) from successive steps -- several modes at once, where the line search
+caught one. It is linearized as the plain trial point would be and accepted only when
+it decreases ``F`` at least by the Gauss-Newton model's predicted decrease; otherwise its
+history is dropped and the plain LM trial follows (one extra linearization). The optimum
+is the same (the test is ``F`` itself; the stopping tests unchanged), reached in fewer
+iterations and, at the same relative-decrease tolerance, closer: measured on the
+simulated 30-min racetrack drive, strategy 4, vehicle stage: 22 iterations / 23
+linearizations -> 10 / 12, stopping 3.0e-3 above the fully converged F (1.03455e4)
+where plain LM stopped 3.4e-2 above it (``M_BV``'s third angle 0.18 deg from the
+converged value instead of 0.62 deg). No
+library fits: GTSAM's optimizers cannot run here (the `Values` copies above) and scipy's
+least-squares solvers are dense or lack the manifold retraction.
 
 Marginal covariances come from the Bayes tree of the final linearization
 (`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
@@ -57,6 +73,9 @@ class LMParams:
     step_tol: float = 1e-12          # stop when max |delta| (tangent units) is below this
     diagonal_damping: bool = False
     max_inner: int = 20              # lambda increases tried per iteration before giving up
+    # Anderson acceleration of the accepted steps (module docstring); 0 turns it off
+    accel_depth: int = 3
+    accel_rho: float = 1.25          # try it after a Gauss-Newton step with rho above this
     verbose: bool = False
 
 
@@ -72,20 +91,28 @@ class LMResult:
     linearizations: int = 0
     time_s: float = 0.0
     linear: gtsam.GaussianFactorGraph | None = None       # linearization at the solution
+    accelerated: int = 0                                  # accepted Anderson-accelerated steps
 
 
 def _damping_graph(keys_dims: list[tuple[int, int]], lam: float, diag: dict[int, np.ndarray] | None):
-    """Prior factors ``sqrt(lam) D d = 0`` on every variable (added to the linear graph)."""
+    """Prior factors ``sqrt(lam) D d = 0`` on every variable (added to the linear graph).
+    With ``D = I`` the factors share one identity matrix and one isotropic noise model of
+    precision ``lam`` per dimension (no per-key matrices)."""
     g = gtsam.GaussianFactorGraph()
+    if diag is None:
+        shared = {}
+        for key, dim in keys_dims:
+            if dim not in shared:
+                shared[dim] = (np.eye(dim), np.zeros(dim), gtsam.noiseModel.Isotropic.Precision(dim, lam))
+            A, b, model = shared[dim]
+            g.add(gtsam.JacobianFactor(key, A, b, model))
+        return g
     unit = {}
     for key, dim in keys_dims:
         if dim not in unit:
-            unit[dim] = gtsam.noiseModel.Unit.Create(dim)
-        if diag is None:
-            A = np.sqrt(lam) * np.eye(dim)
-        else:
-            A = np.diag(np.sqrt(lam * np.maximum(diag[key], 1e-12)))
-        g.add(gtsam.JacobianFactor(key, A, np.zeros(dim), unit[dim]))
+            unit[dim] = (np.zeros(dim), gtsam.noiseModel.Unit.Create(dim))
+        A = np.diag(np.sqrt(lam * np.maximum(diag[key], 1e-12)))
+        g.add(gtsam.JacobianFactor(key, A, unit[dim][0], unit[dim][1]))
     return g
 
 
@@ -114,6 +141,51 @@ def _keys_dims(values: gtsam.Values) -> list[tuple[int, int]]:
     return [(k, zero.at(k).size) for k in values.keys()]
 
 
+class _Anderson:
+    """Anderson acceleration (type II, Walker & Ni 2011, "Anderson acceleration for
+    fixed-point iterations", SIAM J. Numer. Anal. 49(4)) of the fixed-point map
+    ``x -> retract(x, f(x))``, ``f`` the Gauss-Newton step: from the last ``depth`` steps
+    ``s_j`` and step changes ``f_{j+1} - f_j``, the combination minimizing the
+    (Hessian-diagonal scaled) norm of the extrapolated step. Tangent vectors of successive
+    iterates are combined as if in one chart (the iterates move by a few milliradians;
+    the result is only a trial point, accepted on the true ``F``)."""
+
+    def __init__(self, depth: int):
+        self.depth = depth
+        self.f: list[np.ndarray] = []     # Gauss-Newton step at each accepted iterate
+        self.s: list[np.ndarray] = []     # the step taken from it
+
+    def reset(self) -> None:
+        self.f.clear()
+        self.s.clear()
+
+    def push(self, f: np.ndarray, s: np.ndarray) -> None:
+        self.f.append(f)
+        self.s.append(s)
+        del self.f[:-(self.depth + 1)], self.s[:-(self.depth + 1)]
+
+    def step(self, f: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+        if not self.f:
+            return None
+        fs = self.f[-self.depth:] + [f]
+        dF = np.column_stack([fs[j + 1] - fs[j] for j in range(len(fs) - 1)])
+        dX = np.column_stack(self.s[-self.depth:])
+        gamma = np.linalg.lstsq(w[:, None] * dF, w * f, rcond=1e-10)[0]
+        d = f - (dX + dF) @ gamma
+        if not np.all(np.isfinite(d)) or np.linalg.norm(w * d) > 20.0 * np.linalg.norm(w * f):
+            return None
+        return d
+
+
+def _to_vector_values(x: np.ndarray, keys_dims) -> gtsam.VectorValues:
+    out = gtsam.VectorValues()
+    i = 0
+    for key, dim in keys_dims:
+        out.insert(key, x[i:i + dim])
+        i += dim
+    return out
+
+
 def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
              params: LMParams | None = None, ordering: gtsam.Ordering | None = None) -> LMResult:
     """Damped LM from ``initial``; returns the optimum (a new `Values`) and diagnostics."""
@@ -123,6 +195,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
     if ordering is None:
         ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
     kd = _keys_dims(values)
+    n_dim = sum(d for _, d in kd)
     lam, nu = p.lambda_initial, 2.0
     # F from the linearization: for Gaussian noise models the linear graph's error at
     # delta = 0 is F(x) (0.5 |whitened residual|^2). The first trial point of each
@@ -136,6 +209,8 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
     err0 = err
     history = [err]
     reason, converged = "max_iterations", False
+    acc = _Anderson(p.accel_depth) if p.accel_depth > 0 else None
+    try_accel, scale, n_accel = False, None, 0
     it = 0
     while it < p.max_iterations:
         it += 1
@@ -152,6 +227,36 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 nu *= 2.0
                 continue
             model_decrease = l0 - linear.error(delta)
+            f = delta.vector() if acc is not None and trial == 0 else None
+            if f is not None and f.size != n_dim:
+                acc, f = None, None                       # a key without a step: no acceleration
+            if f is not None and try_accel:
+                if scale is None:
+                    hd = _hessian_diagonal(linear, kd)
+                    scale = np.sqrt(np.maximum(np.concatenate([hd[k] for k, _ in kd]), 1e-300))
+                d_acc = acc.step(f, scale)
+                if d_acc is not None and model_decrease > 0:
+                    cand = values.retract(_to_vector_values(d_acc, kd))
+                    cand_linear = graph.linearize(cand)
+                    n_lin += 1
+                    cand_err = _linear_error(cand_linear, cand)
+                    if p.verbose:
+                        print(f"  it {it:3d} accelerated F {err:.6e} -> {cand_err:.6e} "
+                              f"(Gauss-Newton model: -{model_decrease:.3e})")
+                    # accepted when it decreases F at least as much as the GN model promises
+                    if err - cand_err >= model_decrease:
+                        accepted = True
+                        n_accel += 1
+                        step = float(np.max(np.abs(d_acc)))
+                        decrease = err - cand_err
+                        acc.push(f, d_acc)
+                        lam = max(lam / 3.0, 1e-20)
+                        nu = 2.0
+                        values, err, linear = cand, cand_err, cand_linear
+                        history.append(err)
+                        break
+                acc.reset()
+                try_accel = False
             new_values = values.retract(delta)
             if trial == 0:
                 new_linear = graph.linearize(new_values)
@@ -169,6 +274,13 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 decrease = err - new_err
+                if acc is not None:
+                    if f is not None:
+                        acc.push(f, f)
+                        try_accel = rho > p.accel_rho
+                    else:
+                        acc.reset()
+                        try_accel = False
                 if new_linear is None:
                     new_linear = graph.linearize(new_values)
                     n_lin += 1
@@ -194,7 +306,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
     final_linear = linear          # linearized at the returned values
     return LMResult(values=values, error=err, initial_error=err0, iterations=it, converged=converged,
                     reason=reason, history=history, linearizations=n_lin,
-                    time_s=time.perf_counter() - t_start, linear=final_linear)
+                    time_s=time.perf_counter() - t_start, linear=final_linear, accelerated=n_accel)
 
 
 class MarginalCovariances:
