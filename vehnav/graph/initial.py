@@ -73,10 +73,44 @@ def still_window_s(t, gyro, acc, t0, max_s: float = 300.0, block_s: float = 1.0,
 
 
 def _body_rotation(gyro, h):
+    """``prod_n Exp(w_n h_n)`` by GTSAM, sample by sample (the reference of `body_rotations`)."""
     R = gtsam.Rot3()
     for w, dt in zip(gyro, h):
         R = R.compose(gtsam.Rot3.Expmap(w * dt))
     return R.matrix()
+
+
+def _expmap_many(phi: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula for rotation vectors (..., 3) -> (..., 3, 3), series near zero."""
+    th2 = np.einsum("...i,...i->...", phi, phi)
+    th = np.sqrt(th2)
+    small = th < 1e-6
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
+    K = np.zeros(phi.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -phi[..., 2], phi[..., 1], -phi[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = phi[..., 2], -phi[..., 1], phi[..., 0]
+    return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
+
+
+def body_rotations(gyro, h, i0, i1) -> np.ndarray:
+    """``prod_{n = i0+1 .. i1} Exp(gyro_n h_n)`` for each interval (arrays ``i0``, ``i1``),
+    (m, 3, 3): the same products as `_body_rotation`, vectorized over the intervals of
+    equal sample count (a Python loop over 180,000 samples of a 30-min drive took ~1.5 s)."""
+    i0, i1 = np.asarray(i0, int), np.asarray(i1, int)
+    out = np.empty((i0.size, 3, 3))
+    n_s = i1 - i0
+    for n in np.unique(n_s):
+        g = np.flatnonzero(n_s == n)
+        P = np.broadcast_to(np.eye(3), (g.size, 3, 3)).copy()
+        if n > 0:
+            idx = i0[g, None] + 1 + np.arange(n)
+            E = _expmap_many(gyro[idx] * h[idx][..., None])
+            for j in range(n):
+                P = P @ E[:, j]
+        out[g] = P
+    return out
 
 
 def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, align_s: float = 10.0):
@@ -126,14 +160,15 @@ def initial_states(t_nodes, fix_t_gps_s, fix_r_ant_e, imu_data, lever_ant_b, ali
         R = coarse_alignment_moving(acc[s].mean(axis=0), v0, r0_ant)
     Ts, vs = [], []
     r, v = r0_ant - R @ lever, v0
+    i_node = np.searchsorted(it, t_nodes - 1e-7)
+    R_body = body_rotations(gyro, h, i_node[:-1], i_node[1:])
     for k, t in enumerate(t_nodes):
         if k:
-            i0 = int(np.searchsorted(it, t_nodes[k - 1] - 1e-7))
-            i1 = int(np.searchsorted(it, t - 1e-7))
+            i0, i1 = int(i_node[k - 1]), int(i_node[k])
             seg = slice(i0 + 1, i1 + 1)
             T = t - t_nodes[k - 1]
             R_prev = R
-            R = frames.R3(frames.OMEGA_IE_RADPS * T) @ R_prev @ _body_rotation(gyro[seg], h[seg])
+            R = frames.R3(frames.OMEGA_IE_RADPS * T) @ R_prev @ R_body[k - 1]
             # mean specific force in e over the interval (attitude at the two ends), gravity, Coriolis
             f_e = 0.5 * (R_prev + R) @ acc[seg].mean(axis=0)
             a_e = f_e + frames.normal_gravity_e(r) - 2.0 * np.cross(W, v)
