@@ -192,7 +192,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--strategies", type=int, nargs="+", default=[1, 2, 3, 4])
+    ap.add_argument("--strategies", type=int, nargs="*", default=[1, 2, 3, 4])
     ap.add_argument("--scenario", choices=("racetrack", "paper"), default="racetrack")
     ap.add_argument("--profile", type=int, nargs="*", default=[])
     ap.add_argument("--work", default="/tmp/vehnav-batch-drive-time")

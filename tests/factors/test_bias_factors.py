@@ -59,3 +59,36 @@ def test_chain_with_steady_state_prior_is_stationary():
     J = m.joint([G(0), G(10)])
     rho = J[0, 3] / np.sqrt(J[0, 0] * J[3, 3])
     assert rho == pytest.approx(np.exp(-10 * dt / gl.gl_bias_tau_s), rel=1e-9)
+
+
+def _fresh_factor(key_i, key_j, phi, sw, zero):
+    """Reference: the factor built directly (no shared template)."""
+    n = sw.size
+    jf = gtsam.JacobianFactor(key_i, -np.diag(phi), key_j, np.eye(n), np.zeros(n), gtsam.noiseModel.Diagonal.Sigmas(sw))
+    lin = gtsam.Values()
+    lin.insert(key_i, zero)
+    lin.insert(key_j, zero)
+    return gtsam.LinearContainerFactor(jf, lin)
+
+
+def test_cached_process_factors_equal_directly_built_ones():
+    cfg = paper_config()
+    rng = np.random.default_rng(9)
+    phi_b, sw_b = fb.imu_bias_process(cfg.imu, 1.0)
+    phi_g, sw_g = fb.glyrs_bias_process(cfg.glyrs, 0.5)
+    made = [(k, fb.imu_bias_factor(B(k), B(k + 1), cfg.imu, 1.0), fb.glyrs_bias_factor(G(k), G(k + 1), cfg.glyrs, 0.5))
+            for k in (0, 7, 3)]
+    vals = gtsam.Values()
+    for k in range(9):
+        vals.insert(B(k), gtsam.imuBias.ConstantBias(rng.normal(0, 1e-2, 3), rng.normal(0, 1e-4, 3)))
+        vals.insert(G(k), rng.normal(0, 1e-2, 3))
+    for k, fbias_, fgl in made:          # each factor on its own keys (the cache holds no keys)
+        assert list(fbias_.keys()) == [B(k), B(k + 1)] and list(fgl.keys()) == [G(k), G(k + 1)]
+        ref_b = _fresh_factor(B(k), B(k + 1), phi_b, sw_b, gtsam.imuBias.ConstantBias())
+        ref_g = _fresh_factor(G(k), G(k + 1), phi_g, sw_g, np.zeros(3))
+        assert fbias_.error(vals) == pytest.approx(ref_b.error(vals), rel=1e-12) and ref_b.error(vals) > 1.0
+        assert fgl.error(vals) == pytest.approx(ref_g.error(vals), rel=1e-12) and ref_g.error(vals) > 1e-3
+        A, b = fbias_.linearize(vals).jacobian()
+        A_ref, b_ref = ref_b.linearize(vals).jacobian()
+        np.testing.assert_allclose(A, A_ref, rtol=1e-12)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-12)

@@ -20,6 +20,8 @@ no Python callback, works for `imuBias.ConstantBias` (tangent = [acc, gyro]) and
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import gtsam
 import numpy as np
 
@@ -65,16 +67,27 @@ def glyrs_bias_process(glyrs: GlyrsSpec, dt_s: float) -> tuple[np.ndarray, np.nd
     return gm_discrete(sig, tau, dt_s)
 
 
+@lru_cache(maxsize=256)
+def _process(kind: str, spec, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """`imu_bias_process` / `glyrs_bias_process` cached per (spec, dt) (~0.1 ms each; a
+    drive's intervals share a few dt values). Read-only arrays."""
+    phi, sw = (imu_bias_process if kind == "imu" else glyrs_bias_process)(spec, dt_s)
+    phi.setflags(write=False)
+    sw.setflags(write=False)
+    return phi, sw
+
+
 def imu_bias_factor(B_i: int, B_j: int, imu: ImuSpec, dt_s: float) -> gtsam.LinearContainerFactor:
     """Gauss-Markov between-factor on `imuBias.ConstantBias` keys ``B_i -> B_j``."""
-    phi, sw = imu_bias_process(imu, dt_s)
+    phi, sw = _process("imu", imu, float(dt_s))
     return gm_between_factor(B_i, B_j, phi, sw, gtsam.imuBias.ConstantBias())
 
 
 def glyrs_bias_factor(G_i: int, G_j: int, glyrs: GlyrsSpec, dt_s: float) -> gtsam.LinearContainerFactor:
     """Gauss-Markov between-factor on the GL/YRS bias 3-vectors ``G_i -> G_j``."""
-    phi, sw = glyrs_bias_process(glyrs, dt_s)
+    phi, sw = _process("glyrs", glyrs, float(dt_s))
     return gm_between_factor(G_i, G_j, phi, sw, np.zeros(3))
+
 
 
 def steady_state_sigma_imu(imu: ImuSpec) -> np.ndarray:
