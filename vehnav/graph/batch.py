@@ -217,6 +217,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         diag = _hessian_diagonal(linear, kd) if p.diagonal_damping else None
         l0 = err
         accepted = False
+        prev_md = None
         for trial in range(p.max_inner):
             damped = linear.clone()
             damped.push_back(_damping_graph(kd, lam, diag))
@@ -287,6 +288,13 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 values, err, linear = new_values, new_err, new_linear
                 history.append(err)
                 break
+            # a rejected trial whose model decrease is that of the previous trial to 1e-3: lambda
+            # is still negligible against the curvature, so raise it 100x at once (Nielsen's
+            # doubling ladder spent 5 of 9 trials, each an error evaluation, on the 30-min
+            # drive's strategy 3 at such lambdas); the accepted point is unchanged in kind
+            if prev_md is not None and abs(model_decrease - prev_md) <= 1e-3 * abs(prev_md):
+                lam *= 100.0
+            prev_md = model_decrease
             lam *= nu
             nu *= 2.0
             if lam > p.lambda_max:
