@@ -215,19 +215,23 @@ def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_
             col[sl, 0] += lamD[:, c]
     obs_all = np.concatenate([b[1] for b in blocks])
     amb_keys_only = keys[1:]
+    n_amb = len(amb_keys_only)
+    n_blocks = len(blocks)
+    # all phase blocks' ambiguity terms as one (rows, n_amb) matrix: pred += M N
+    amb_M = np.zeros((row, n_amb))
+    for ki, col in amb_cols.items():
+        amb_M[:, ki - 1] = col[:, 0]
+    amb_H = [amb_cols[ki] for ki in range(1, n_keys)]
 
     def error(this, values, H):
         dd, J = geo.dd_range(values.atPose3(pose_key), H is not None)
-        pred = np.tile(dd, len(blocks))
-        if amb_keys_only:
-            N = np.array([values.atDouble(k) for k in amb_keys_only])
-            for sl, _, lamD, idx in blocks:
-                if lamD is not None:
-                    pred[sl] += lamD @ N[np.asarray(idx) - 1]
+        pred = np.tile(dd, n_blocks)
+        if n_amb:
+            pred += amb_M @ np.array([values.atDouble(k) for k in amb_keys_only])
         if H is not None:
-            H[0] = np.tile(J, (len(blocks), 1))
+            H[0] = np.tile(J, (n_blocks, 1))
             for ki in range(1, n_keys):
-                H[ki] = amb_cols[ki]
+                H[ki] = amb_H[ki - 1]
         return pred - obs_all
 
     return gtsam.CustomFactor(noise, keys, error)
