@@ -137,8 +137,6 @@ def test_anderson_acceleration_cuts_linear_convergence_and_keeps_the_optimum():
     assert plain.iterations > 40
     assert fast.accelerated > 0
     assert fast.linearizations < plain.linearizations / 2
-    # a rejected accelerated trial costs one linearization, and at most accel_max_rejections are tried
-    assert fast.linearizations <= fast.iterations + 1 + batch.LMParams().accel_max_rejections
     # the same minimum (x = 0, F = n: residuals (1, -1) per variable)
     assert np.max(np.abs(x_fast)) < 1e-5 and np.max(np.abs(x_plain)) < 1e-5
     assert fast.error == pytest.approx(6.0, rel=1e-10)

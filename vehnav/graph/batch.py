@@ -40,9 +40,7 @@ Anderson extrapolation of the last steps (`_Anderson`), which captures the slow
 direction(s) from successive steps -- several modes at once, where the line search
 caught one. It is linearized as the plain trial point would be and accepted only when
 it decreases ``F`` at least by the Gauss-Newton model's predicted decrease; otherwise its
-history is dropped and the plain LM trial follows (one extra linearization); after
-``accel_max_rejections`` rejections it is not tried again in that solve (the re-solve
-after ambiguity fixing of the 30-min drive's strategy 4 rejected 6 of 11 trials). The optimum
+history is dropped and the plain LM trial follows (one extra linearization). The optimum
 is the same (the test is ``F`` itself; the stopping tests unchanged), reached in fewer
 iterations and, at the same relative-decrease tolerance, closer: measured on the
 simulated 30-min racetrack drive, strategy 4, vehicle stage: 22 iterations / 23
@@ -51,14 +49,6 @@ where plain LM stopped 3.4e-2 above it (``M_BV``'s third angle 0.18 deg from the
 converged value instead of 0.62 deg). No
 library fits: GTSAM's optimizers cannot run here (the `Values` copies above) and scipy's
 least-squares solvers are dense or lack the manifold retraction.
-
-A second pattern (30-min drive, strategy 3, vehicle stage): the second Gauss-Newton step
-raises ``F`` and lambda must climb from 3e-6 to ~1e3 before a step is accepted; the first
-rungs of Nielsen's doubling ladder leave the step unchanged (the damping is negligible
-against the curvature), each costing an error evaluation. A rejected trial whose model
-decrease equals the previous trial's to 1e-3 therefore raises lambda 100x at once: 9 -> 5
-trials there, and 20 -> 13 iterations (lambda then starts its 1/3-per-step descent from
-3e3 instead of 2e5).
 
 Marginal covariances come from the Bayes tree of the final linearization
 (`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
@@ -86,7 +76,6 @@ class LMParams:
     # Anderson acceleration of the accepted steps (module docstring); 0 turns it off
     accel_depth: int = 3
     accel_rho: float = 1.25          # try it after a Gauss-Newton step with rho above this
-    accel_max_rejections: int = 2    # stop trying it in this solve after so many rejected trials
     verbose: bool = False
 
 
@@ -221,7 +210,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
     history = [err]
     reason, converged = "max_iterations", False
     acc = _Anderson(p.accel_depth) if p.accel_depth > 0 else None
-    try_accel, scale, n_accel, n_rejected = False, None, 0, 0
+    try_accel, scale, n_accel = False, None, 0
     it = 0
     while it < p.max_iterations:
         it += 1
@@ -267,11 +256,8 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                         values, err, linear = cand, cand_err, cand_linear
                         history.append(err)
                         break
-                    n_rejected += 1
                 acc.reset()
                 try_accel = False
-                if n_rejected >= p.accel_max_rejections:
-                    acc = None
             new_values = values.retract(delta)
             if trial == 0:
                 new_linear = graph.linearize(new_values)
