@@ -48,7 +48,18 @@ linearizations -> 10 / 12, stopping 3.0e-3 above the fully converged F (1.03455e
 where plain LM stopped 3.4e-2 above it (``M_BV``'s third angle 0.18 deg from the
 converged value instead of 0.62 deg). No
 library fits: GTSAM's optimizers cannot run here (the `Values` copies above) and scipy's
-least-squares solvers are dense or lack the manifold retraction.
+least-squares solvers are dense or lack the manifold retraction. Tried and not kept: no
+more accelerated trials after 2 rejections in a solve (the re-solve after ambiguity
+fixing of the 30-min drive's strategy 4 rejects 6 of 11, but stopping them cost 6 more
+iterations there: LM 52.3 -> 56.2 s CPU).
+
+A second pattern (30-min drive, strategy 3, vehicle stage): the second Gauss-Newton step
+raises ``F`` and lambda must climb from 3e-6 to ~1e3 before a step is accepted; the first
+rungs of Nielsen's doubling ladder leave the step unchanged (the damping is negligible
+against the curvature), each costing an error evaluation. A rejected trial whose model
+decrease equals the previous trial's to 1e-3 therefore raises lambda 100x at once: 9 -> 5
+trials there, and 20 -> 13 iterations (lambda then starts its 1/3-per-step descent from
+3e3 instead of 2e5).
 
 Marginal covariances come from the Bayes tree of the final linearization
 (`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
