@@ -34,15 +34,17 @@ Measured 2026-12-14, 30-min racetrack drive, seed 1 (1799 nodes; 10299 factors w
 vehicle sensors; 28/28 ambiguities fixed), process CPU seconds (wall in brackets; load
 from other jobs 2-3 on the 2 cores):
 
-    strategy   before (1886b81)       after (batch-speed)    LM iterations before -> after
-    S1         27.6 (27.8)            24.2 (24.4)            6 -> 6
-    S2         47.8 (63.2)            46.9 (47.0)            9 -> 9
-    S3         92.9 (101.9)           75.7 (91.3)            28 (4+20+4) -> 21 (4+13+4)
-    S4         110.2 (132.0)          89.5 (131.9)           43 (4+22+17) -> 26 (4+10+12)
+    strategy   before (1886b81)   after (batch-speed c4b586a)   LM iterations before -> after
+    S1         27.6 (27.8)        26.0 (26.1)   [24.2 (24.4)]   6 -> 6
+    S2         47.8 (63.2)        47.4 (47.9)   [46.9 (47.0)]   9 -> 9
+    S3         92.9 (101.9)       67.9 (67.9)   [75.7 (91.3)]   28 (4+20+4) -> 21 (4+13+4)
+    S4         110.2 (132.0)      81.9 (79.7)   [89.5 (131.9)]  43 (4+22+17) -> 26 (4+10+12)
 
-After, S4 by phase (CPU s): GNSS preprocessing 12.0, build 7.9 (vehicle factors 5.7 of
-it), IMU compensation 4.7, vehicle-factor refresh 5.6, LM 52.3, marginals 5.7, output
-1.2. cProfile of S3 (before; profiler overhead ~1.5x): 32 linearizations 59.9 s, of
+(in brackets: a second run of the same code under heavier load; run-to-run noise ~10 %.)
+
+After, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
+it), IMU compensation 3.7, vehicle-factor refresh 4.6, LM 48.5, marginals 5.9, output
+1.4. cProfile of S3 (before; profiler overhead ~1.5x): 32 linearizations 59.9 s, of
 which the WSS callbacks 25.5 s, GL/YRS 19.5 s, DD 17.4 s; elimination 9.5 s (36 solves);
 7199 per-key marginals 8.0 s; SPP 10.0 s; GL/YRS propagation expansion 11.8 s.
 """
