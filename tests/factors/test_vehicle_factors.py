@@ -318,3 +318,50 @@ def test_wss_factor_jacobians_equal_the_models(form):
     np.testing.assert_allclose(A[:, 6:9], J["v_e"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(A[:, 9], J["S"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(A[:, 10:13], J["angles_bv"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_wss_gy_factor_holds_the_bv_heading(case):
+    """``hold_bv_heading_rad``: the factor uses the held constant, not M_BV's third angle
+    (the filter's CASE2_HOLD_BV_HEADING): equal to the free factor evaluated with the
+    angle replaced, independent of the variable's heading, Jacobians still exact."""
+    rng = np.random.default_rng(40 + case)
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    lever_gy = np.array([0.1, 0.4, -1.1])
+    p = _perturbed_interval_values(vals, rng)
+    p.insert(M_BV, np.array([0.01, -0.02, 0.05]))
+    p.insert(S, 1.01)
+    iv, _, _ = _interval_at(p, f, gamma, T, lever_gy, gyro0, gyro1)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    gm = float(np.mean(gamma))
+    args = (X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, iv, gm, L_R_1, cov, LEVER_RA_1, gyro1)
+    held = fwss.wss_factor_gy(*args, hold_bv_heading_rad=0.0)
+    free = fwss.wss_factor_gy(*args)
+    q = gtsam.Values(p)
+    q.update(M_BV, np.array([0.01, -0.02, 0.0]))
+    np.testing.assert_allclose(held.unwhitenedError(p), free.unwhitenedError(q), rtol=0, atol=1e-12)
+    # the heading moves the free factor, not the held one
+    assert np.max(np.abs(free.unwhitenedError(p) - free.unwhitenedError(q))) > 1e-3
+    A = held.linearize(p).jacobian()[0]
+    col = 6 + 3 + 1 + 2          # X(1) 6, V(1) 3, S 1, then M_BV's third angle
+    assert np.max(np.abs(A[:, col])) == 0.0
+    d = worst_relative_difference(held, p, step=1e-6)
+    assert d < 1e-6
+
+
+def test_wss_gy_factor_case3_slow_fallback():
+    """Case III below ``slow_mps`` of (V_GY^v)_y: beta_r = 0, so V_WSS = (0, v, 0) and the
+    residual is that of case I's vector (a zero-velocity update at standstill)."""
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(3)
+    iv, _, _ = _interval_at(vals, f, gamma, T, None, None, None)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    gm = float(np.mean(gamma))
+    args = (X(1), V(1), S, M_BV, 3, v_wss, X(0), V(0), G(0), M_BGY, iv, gm, L_R_1, cov, LEVER_RA_1, gyro1)
+    fast = fwss.wss_factor_gy(*args, slow_mps=0.5)          # 10 m/s: eq (11)
+    slow = fwss.wss_factor_gy(*args, slow_mps=20.0)         # forced fallback
+    case1 = fwss.wss_factor(X(1), V(1), S, M_BV, np.array([0.0, v_wss, 0.0]), cov, LEVER_RA_1, gyro1)
+    np.testing.assert_allclose(slow.unwhitenedError(vals), case1.unwhitenedError(vals), rtol=0, atol=1e-12)
+    # at truth the vehicle slips (rear-axle lateral L_r gamma): eq (11) fits it, beta = 0 does not
+    assert np.max(np.abs(fast.unwhitenedError(vals))) < 2e-5
+    assert abs(slow.unwhitenedError(vals)[0]) > 0.5 * L_R_1 * 0.2
+    assert worst_relative_difference(slow, vals, step=1e-6) < 1e-6

@@ -124,7 +124,8 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
 def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, case: int, v_wss_mps: float,
                   prev_pose_key: int, prev_vel_key: int, glyrs_bias_key: int, mount_gy_key: int,
                   interval: GlyrsInterval, gamma_mean_radps: float, L_r_m: float, cov_V_WSS, lever_b, gyro_radps,
-                  form: str = "divided") -> gtsam.CustomFactor:
+                  form: str = "divided", hold_bv_heading_rad: float | None = None,
+                  slow_mps: float = 0.0) -> gtsam.CustomFactor:
     """Eq (24) for cases II (eq (13)) and III (eq (14)) at node k with ``V_WSS`` a function
     of the variables it depends on (no estimate frozen into the measurement):
 
@@ -138,12 +139,22 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
       ``d_Yaw`` from ``G(k-1)``. ``gamma_mean_radps`` is the interval's mean clockwise
       yaw-rate reading.
 
+    ``hold_bv_heading_rad``: the b-v heading (eq (1)'s gamma of ``M_BV``) held at this
+    constant inside the factor (the variable's third angle is not used; its Jacobian column
+    is exactly zero): in case II it is not observable and, estimated, fits the wheel slip
+    with ``(S, gamma)`` (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`, the filter's choice).
+
+    ``slow_mps`` (case III): below this ``|(V_GY^v)_y|`` eq (11) is undefined and
+    ``beta_r = 0`` (the filter's fallback, `vehnav.ekf.updates.SLOW_MPS`; the caller gives
+    it a large variance): at standstill the factor is a zero-velocity update.
+
     Keys ``[X(k), V(k), S, M_BV, X(k-1), V(k-1), G(k-1), M_BGY]``."""
     if case not in (2, 3):
         raise ValueError("wss_factor_gy is for cases 2 and 3")
     noise = _noise(np.asarray(cov_V_WSS, dtype=float))
     ra = _RearAxle(lever_b, gyro_radps, form, lateral_from_wheels=(case != 2))
     gam_m, L_r, v = float(gamma_mean_radps), float(L_r_m), float(v_wss_mps)
+    hold = None if hold_bv_heading_rad is None else float(hold_bv_heading_rad)
     iv = interval
     zeros33 = np.zeros((3, 3))
 
@@ -151,7 +162,11 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
         R0 = values.atPose3(prev_pose_key).rotation().matrix()
         bias = values.atVector(glyrs_bias_key)
+        if hold is not None:
+            ang = np.array([ang[0], ang[1], hold])
         Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        if hold is not None:
+            dRv[2] = 0.0
         Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_gy_key))
         want = H is not None
         V16, J16 = iv.velocity(R0, values.atVector(prev_vel_key), R, bias, Rg, dRg, want)   # eq (16)
@@ -162,7 +177,8 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
         if case == 2:
             V_WSS = np.array([u, v, 0.0])                                                    # eq (13)
         else:
-            beta = math.atan(u / V_v[1])                                                     # eq (11)
+            slow = abs(V_v[1]) < slow_mps
+            beta = 0.0 if slow else math.atan(u / V_v[1])                                    # eq (11)
             sb, cb = math.sin(beta), math.cos(beta)
             V_WSS = np.array([v * sb, v * cb, 0.0])                                          # eq (14)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, want)
@@ -176,8 +192,11 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
                 col = np.array([J[4][0], 0.0, 0.0])
             else:
                 den = u * u + V_v[1] * V_v[1]
-                g = (V_v[1] / den) * D[0] - (u / den) * D[1]  # d beta_r, eq (11) (partials as eq (28))
-                g[11] += L_r * V_v[1] / den
+                if slow:
+                    g = np.zeros(D.shape[1])
+                else:
+                    g = (V_v[1] / den) * D[0] - (u / den) * D[1]  # d beta_r, eq (11) (partials as eq (28))
+                    g[11] += L_r * V_v[1] / den
                 col = J[4] * np.array([v * cb, -v * sb, 0.0])  # dz/dV_WSS dV_WSS/dbeta_r
             dz = np.outer(col, g)
             H[0] = np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1)

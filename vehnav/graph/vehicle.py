@@ -46,7 +46,23 @@ from vehnav.models import wss as mwss
 class VehicleOptions:
     nhc_sigma_mps: float = 0.1          # case I lateral / vertical constraint
     vertical_sigma_mps: float = 0.1     # WSS z row in cases II/III, GL/YRS vertical hold
-    min_speed_mps: float = 0.5          # no WSS factor below (side slip undefined, wheel quantization)
+    # case III: below this GL/YRS forward speed eq (11)'s side slip is undefined: beta_r = 0
+    # with variance 1 rad^2 (the filter's fallback, `vehnav.ekf.updates.SLOW_MPS`). Every
+    # case has a WSS factor at every node, standstill included (a zero-velocity update
+    # there), as the filter; skipped below 0.5 m/s, the incremental S2 drifted through the
+    # stop in outage 1 (seed 1, 530 s: end error 2.67 m vs the filter's 2.19)
+    min_speed_mps: float = 0.5
+    # GL/YRS sensor variance of an interval: "white" = Table 1's per-sample variance / n
+    # (the interval mean of n white samples), "per_sample" = Table 1's per-sample value
+    # (the filter's, `vehnav.ekf.updates`: conservative)
+    glyrs_noise: str = "white"
+    # case II: the b-v heading is not observable (lateral row independent of it, the
+    # longitudinal trades it with S); estimated, it fitted the drive-wheel slip (seed 1,
+    # 530 s, S3: 4.5 deg, the incremental-filter difference 26 cm RMS): held at its prior
+    # mean in the WSS factors, as the filter (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`)
+    case2_hold_bv_heading: bool = True
+    # yaw rate of eqs (11)/(13) at the node: "node" (last two samples) or "interval" (mean)
+    wss_yaw_rate: str = "node"
 
 
 class VehicleFactors:
@@ -64,6 +80,7 @@ class VehicleFactors:
         self.wss_index: dict[int, int] = {}
         self.glyrs_index: dict[int, int] = {}
         self.glyrs_info: dict[int, tuple] = {}
+        self._wheel_dt = float(np.median(np.diff(self.wheels.t_gps_s))) if self.wheels.t_gps_s.size > 1 else 0.0
         imu = builder.imu
         self._imu_t = imu.t
         self._gyro = imu.gyro
@@ -80,11 +97,22 @@ class VehicleFactors:
         return f, gam
 
     def _v_wss(self, t):
-        i = int(np.searchsorted(self.wheels.t_gps_s, t - 1e-6))
-        if i >= self.wheels.t_gps_s.size or abs(self.wheels.t_gps_s[i] - t) > 1e-3:
+        """Eq (9) rear-wheel average at ``t`` [m/s]. A wheel sample is the average over
+        ``(t_i - dt, t_i]`` (the models' / simulator's convention), i.e. the speed at
+        ``t_i - dt/2``: the rear-wheel speeds are interpolated between those mid-interval
+        times, as the filter does (`vehnav.ekf.run`; it needs the sample after ``t``,
+        50 ms of latency at 20 Hz). Taking the sample stamped ``t`` instead put the speed
+        of 25 ms earlier into each factor (~2.5 cm/s per m/s^2 of acceleration) and made
+        the incremental differ from the filter in the outages (seed 1, 530 s, S2: 15 cm
+        RMS difference; `benchmarks/incremental_vs_ekf_probe.py`). None outside the stream."""
+        wt = self.wheels.t_gps_s
+        if wt.size < 2:
             return None
-        sp = self.wheels.speed_mps[i]
-        return float(mwss.rear_wheel_average(sp[2], sp[3]))
+        mid = wt - 0.5 * self._wheel_dt
+        if t < mid[0] - 1e-9 or t > mid[-1] + 1e-9:
+            return None
+        sp = self.wheels.speed_mps
+        return float(mwss.rear_wheel_average(np.interp(t, mid, sp[:, 2]), np.interp(t, mid, sp[:, 3])))
 
     def add(self, k: int, values) -> None:
         """Vehicle factors of node k (GL/YRS from k-1, WSS at k) about ``values``."""
@@ -114,11 +142,16 @@ class VehicleFactors:
         g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
         prop = fgl.GlyrsPropagation(f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy)
         gs = self.cfg.glyrs
-        n = f.shape[0]
+        n = f.shape[0] if self.opt.glyrs_noise == "white" else 1
         var_f = mvar.specific_force_cov_gy(gs.gl1_sigma_mps2, gs.gl2_sigma_mps2) / n
         cov = mvar.glyrs_velocity_cov_graph(V0, var_f, gs.yrs_sigma_radps**2 / n, t1 - t0,
                                             self.opt.vertical_sigma_mps**2)
-        return prop, ge0, ge1, cov, float(np.mean(gam)), float(gb[2])
+        # eq (11)'s yaw rate at node k (the rear axle's lateral velocity there): the mean
+        # of the interval's last two samples, the filter's (`vehnav.ekf.updates`); the
+        # interval mean lags by dt/2, L_r x 0.05 rad/s = 8 cm/s on the lateral row
+        # in a 1-s change of the turn rate (opt.wss_yaw_rate = "interval")
+        gam_node = float(np.mean(gam)) if self.opt.wss_yaw_rate == "interval" else float(np.mean(gam[-2:]))
+        return prop, ge0, ge1, cov, gam_node, float(gb[2])
 
     def _glyrs_factor(self, k, values):
         out = self._propagation(k, values)
@@ -144,7 +177,7 @@ class VehicleFactors:
     def _wss_factor(self, k, values):
         t = self.b.t_nodes[k]
         v = self._v_wss(t)
-        if v is None or abs(v) < self.opt.min_speed_mps:
+        if v is None:
             return None
         ws = self.cfg.wheels
         var_wss = ws.sigma_mps**2 / 2.0          # mean of two rear wheels
@@ -159,21 +192,39 @@ class VehicleFactors:
             # the noise model about the estimate (eqs (26)-(29)); the residual is a function of the variables
             V_gy = interval.prop.V_hat
             gamma_hat = gamma_mean - d_hat
-            ang_bv, ang_gy = values.atVector(K.M_BV), values.atVector(K.M_BGY)
+            ang_bv, ang_gy = np.array(values.atVector(K.M_BV), float), values.atVector(K.M_BGY)
+            hold = self._held_bv_heading()
+            if hold is not None:
+                ang_bv[2] = hold
             V_v = mwss.gy_velocity_in_v(V_gy, ang_bv, ang_gy)
             cov_v = mvar.gy_velocity_cov_in_v(cov_gy, ang_bv, ang_gy)
             if self.case == 2:
                 n = max(self._gl_samples(self.b.t_nodes[k - 1], self.b.t_nodes[k])[0].shape[0], 1)
+                n = n if self.opt.glyrs_noise == "white" else 1
                 var_lat = cov_v[0, 0] + self.L_r**2 * self.cfg.glyrs.yrs_sigma_radps**2 / n
                 cov = mvar.wss_measurement_cov(2, var_wss, var_z, var_lateral=var_lat)
             else:
-                beta = float(mwss.rear_side_slip(V_v, gamma_hat, self.L_r))
-                var_beta = float(mvar.side_slip_variance_full(V_v, gamma_hat, self.L_r, cov_v,
-                                                              self.cfg.glyrs.yrs_sigma_radps**2))
+                if abs(V_v[1]) < self.opt.min_speed_mps:
+                    beta, var_beta = 0.0, 1.0      # eq (11) undefined: the filter's fallback
+                else:
+                    beta = float(mwss.rear_side_slip(V_v, gamma_hat, self.L_r))
+                    var_beta = float(mvar.side_slip_variance_full(V_v, gamma_hat, self.L_r, cov_v,
+                                                                  self.cfg.glyrs.yrs_sigma_radps**2))
                 cov = mvar.wss_measurement_cov(3, var_wss, var_z, v_wss_mps=v, beta_r_rad=beta, var_beta=var_beta)
+                # at standstill (v = 0) eq (29)'s lateral variance vanishes: floored at the
+                # wheel-speed variance (the filter's is 0 there, a hard constraint)
+                cov[0, 0] = max(cov[0, 0], var_wss)
             return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, K.X(k - 1), K.V(k - 1), K.G(k - 1),
-                                      K.M_BGY, interval, gamma_mean, self.L_r, cov, self.lever_ra, self.gyro_at(t))
+                                      K.M_BGY, interval, gamma_mean, self.L_r, cov, self.lever_ra, self.gyro_at(t),
+                                      hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps)
         return fwss.wss_factor(K.X(k), K.V(k), K.S, K.M_BV, V_WSS, cov, self.lever_ra, self.gyro_at(t))
+
+    def _held_bv_heading(self):
+        """Case II: the b-v heading held at its prior mean ([wheels] ``mount_rad``), as the
+        filter (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`); None otherwise."""
+        if self.case == 2 and self.opt.case2_hold_bv_heading:
+            return float(self.cfg.wheels.mount_rad[2])
+        return None
 
     def refresh_wss(self, values) -> None:
         """Re-expand the GL/YRS propagations and recompute the case II/III WSS

@@ -1,0 +1,260 @@
+"""Issue 7 probe: which vehicle-sensor component makes the incremental solver (iSAM2,
+latest state) differ from the paper's filter?
+
+Simulates one paper drive (seed, optionally shortened: the first two outages end at 328 s
+and 515 s of the drive), runs ``run_ekf`` and ``run_incremental`` (filtered rows) for the
+chosen strategies under *variants* that switch components off or align a formulation
+choice in both estimators (monkeypatches, restored after each run), and prints the RMS of
+the horizontal incremental - EKF difference (over the drive, with GNSS, in the outages)
+and each outage's end error of both. Results -> ``benchmarks/results/incremental_vs_ekf_probe.json``.
+
+    .venv/bin/python benchmarks/incremental_vs_ekf_probe.py --seed 1 --duration-s 530 \
+        --strategies 2,3,4 --variants base,white_ekf,no_glyrs
+
+Variants (``VARIANTS``): each is a context manager patching the EKF and/or the graph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+# ---- patches -----------------------------------------------------------------------------
+@contextlib.contextmanager
+def _patch(obj, name, value):
+    old = getattr(obj, name)
+    setattr(obj, name, value)
+    try:
+        yield
+    finally:
+        setattr(obj, name, old)
+
+
+@contextlib.contextmanager
+def _graph_options(**kw):
+    """Default `VehicleOptions` of the incremental run replaced by ``kw``."""
+    from vehnav.graph import vehicle as gv
+
+    base = gv.VehicleOptions
+
+    def opts():
+        return base(**kw)
+
+    with _patch(gv, "VehicleOptions", opts):
+        yield
+
+
+@contextlib.contextmanager
+def v_base():
+    yield
+
+
+@contextlib.contextmanager
+def v_white_ekf():
+    """EKF GL/YRS sensor variances of the interval *means* (per-sample / n, white noise: the
+    simulator's), as the graph; n = samples per interval (20)."""
+    from vehnav.ekf import updates as U
+
+    init = U.VehicleUpdater.__init__
+
+    def patched(self, kf, config, strategy):
+        init(self, kf, config, strategy)
+        n = config.glyrs.rate_hz * config.estimator.glyrs_interval_s
+        self.var_f = self.var_f / n
+        self.var_gamma = self.var_gamma / n
+
+    with _patch(U.VehicleUpdater, "__init__", patched):
+        yield
+
+
+@contextlib.contextmanager
+def v_per_sample_graph():
+    """Graph GL/YRS sensor variances per sample (not / n), as the EKF (Table 1, conservative)."""
+    with _graph_options(glyrs_noise="per_sample"):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_glyrs():
+    """GL/YRS update/factor skipped in both (cases II/III still build V_WSS from eq (16))."""
+    from vehnav.ekf import updates as U
+    from vehnav.graph import vehicle as gv
+
+    def glyrs_update(self, gl1, gl2, yaw, dt_s):
+        if self.V0_b is None:
+            return None
+        f_gy = U.G.specific_force_gy(gl1, gl2)
+        gamma = U.G.paper_gamma(yaw)
+        kf, e = self.kf, self.kf.est
+        kf.propagate_covariance()
+        var_b = np.zeros((3, 3))
+        var_b[:2, :2] = kf.P[U.S.BGL, U.S.BGL]
+        cov_V = U.VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
+                                         kf.P[U.S.DYAW, U.S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
+        self.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": dt_s, "cov_V_GY": cov_V,
+                     "gamma": float(np.mean(gamma[-2:])) - e.yrs_bias_radps, "nis_glyrs": None}
+        self.last["V_GY"] = self.gy_velocity(e)
+        return None
+
+    def _add_glyrs(self, k, values):
+        f, info = self._glyrs_factor(k, values)
+        if f is not None:
+            self.glyrs_info[k] = info
+
+    with _patch(U.VehicleUpdater, "glyrs_update", glyrs_update), _patch(gv.VehicleFactors, "_add_glyrs", _add_glyrs):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_wss():
+    """WSS update/factor skipped in both (GL/YRS only)."""
+    from vehnav.ekf import updates as U
+    from vehnav.graph import vehicle as gv
+
+    with _patch(U.VehicleUpdater, "wss_update", lambda self, a, b: None), \
+            _patch(gv.VehicleFactors, "_wss_factor", lambda self, k, values: None):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_cache():
+    """Incremental without `cached_linearization` (Python factors relinearized by GTSAM)."""
+    from vehnav.graph import online as on
+
+    with _patch(on, "_cache_python_factors", lambda f: f):
+        yield
+
+
+@contextlib.contextmanager
+def v_ekf_heading_free():
+    """EKF case II updates the b-v heading (CASE2_HOLD_BV_HEADING off), as the graph."""
+    from vehnav.ekf import updates as U
+
+    with _patch(U, "CASE2_HOLD_BV_HEADING", False):
+        yield
+
+
+@contextlib.contextmanager
+def v_graph_min_speed0():
+    """Graph WSS factor at every node, also at standstill (the EKF has no gating in cases I, II)."""
+    with _graph_options(min_speed_mps=0.0):
+        yield
+
+
+@contextlib.contextmanager
+def v_graph_wheel_mid():
+    """Graph wheel speed as the EKF's: the samples (averages over (t - dt, t]) taken as values
+    at mid-interval and interpolated at the node time (not the sample stamped t)."""
+    from vehnav.graph import vehicle as gv
+    from vehnav.models import wss as mwss
+
+    def _v_wss(self, t):
+        wt = self.wheels.t_gps_s
+        mid = wt - 0.5 * np.median(np.diff(wt))
+        if t < mid[0] or t > mid[-1]:
+            return None
+        sp = self.wheels.speed_mps
+        return float(mwss.rear_wheel_average(np.interp(t, mid, sp[:, 2]), np.interp(t, mid, sp[:, 3])))
+
+    with _patch(gv.VehicleFactors, "_v_wss", _v_wss):
+        yield
+
+
+@contextlib.contextmanager
+def v_graph_hold_heading_case3():
+    """Graph case III also holds the b-v heading at its prior mean (the EKF estimates it there)."""
+    from vehnav.graph import vehicle as gv
+
+    def held(self):
+        return float(self.cfg.wheels.mount_rad[2]) if self.case in (2, 3) else None
+
+    with _patch(gv.VehicleFactors, "_held_bv_heading", held):
+        yield
+
+
+VARIANTS = {name[2:]: fn for name, fn in dict(globals()).items() if name.startswith("v_")}
+
+
+# ---- runs --------------------------------------------------------------------------------
+def _run_pair(drive, truth, gnss, strategy):
+    from vehnav.bench import difference
+    from vehnav.ekf.run import run_ekf
+    from vehnav.eval.metrics import in_any_outage, position_errors, summarize
+    from vehnav.graph.online import run_incremental
+
+    outages = drive.config.outages
+    t0 = time.perf_counter()
+    ekf, _ = run_ekf(drive, strategy, gnss=gnss)
+    t1 = time.perf_counter()
+    inc = run_incremental(drive, strategy, gnss=gnss).filtered
+    t2 = time.perf_counter()
+    d = difference(inc, ekf, outages)
+    s_e = summarize(ekf, truth, outages, skip_start_s=60.0, recovery_s=10.0)
+    s_i = summarize(inc, truth, outages, skip_start_s=60.0, recovery_s=10.0)
+    # in-outage RMS of the difference
+    from vehnav.bench import _position_at
+    from vehnav import frames
+
+    ok, r_ref = _position_at(ekf, inc.t_gps_s)
+    r = inc.r_e[ok]
+    llh = frames.ecef_to_llh(r)
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), r - r_ref)
+    h = np.hypot(enu[:, 0], enu[:, 1])
+    m = in_any_outage(inc.t_gps_s[ok], outages)
+    cal = {}
+    for name in ("wss_scale", "bv_gamma_rad", "bgy_gamma_rad", "yrs_bias_radps", "gl1_bias_mps2"):
+        if name in ekf.calibration and name in inc.calibration:
+            cal[name] = [float(ekf.calibration[name][-1]), float(inc.calibration[name][-1])]
+    return {"rms_diff_m": d.rms_m, "rms_diff_with_gnss_m": d.rms_with_gnss_m, "max_diff_m": d.max_m,
+            "rms_diff_in_outages_m": float(np.sqrt(np.mean(h[m] ** 2))) if m.any() else float("nan"),
+            "ekf_end_m": [o.end_error_m for o in s_e.outages], "inc_end_m": [o.end_error_m for o in s_i.outages],
+            "ekf_rms_with_gnss_m": s_e.rms_horizontal_with_gnss_m, "inc_rms_with_gnss_m": s_i.rms_horizontal_with_gnss_m,
+            "calibration_end_ekf_inc": cal, "ekf_s": t1 - t0, "inc_s": t2 - t1}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--duration-s", type=float, default=530.0)
+    ap.add_argument("--strategies", default="2")
+    ap.add_argument("--variants", default="base")
+    ap.add_argument("--tag", default="", help="label of the code state, part of the result keys")
+    ap.add_argument("--work", default="/tmp/vehnav-probe")
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "incremental_vs_ekf_probe.json"))
+    a = ap.parse_args(argv)
+    from vehnav.ekf.run import load_gnss
+    from vehnav.io.drive_dir import read_drive, read_truth
+    from vehnav.sim.simulate import simulate_paper
+
+    root = Path(a.work) / f"seed{a.seed}-{a.duration_s:g}s"
+    if not (root / "drive.toml").exists() and not any(root.glob("*.toml")):
+        root = Path(simulate_paper(root, a.seed, duration_s=a.duration_s))
+    drive = read_drive(root, with_truth=False)
+    truth = read_truth(root / drive.config.files.truth)
+    gnss = load_gnss(drive)
+    out_path = Path(a.out)
+    results = json.loads(out_path.read_text()) if out_path.exists() else {}
+    for v in a.variants.split(","):
+        for s in [int(x) for x in a.strategies.split(",")]:
+            with contextlib.ExitStack() as stack:
+                for part in v.split("+"):
+                    stack.enter_context(VARIANTS[part]())
+                r = _run_pair(drive, truth, gnss, s)
+            key = f"{a.tag + '/' if a.tag else ''}seed{a.seed}-{a.duration_s:g}s/S{s}/{v}"
+            results[key] = r
+            print(f"{key:32s} diff RMS {100 * r['rms_diff_m']:6.2f} cm (GNSS {100 * r['rms_diff_with_gnss_m']:5.2f}, "
+                  f"outages {100 * r['rms_diff_in_outages_m']:6.2f}, max {100 * r['max_diff_m']:6.1f}) | end ekf "
+                  + " ".join(f"{x:.2f}" for x in r["ekf_end_m"]) + " inc " + " ".join(f"{x:.2f}" for x in r["inc_end_m"])
+                  + f" | {r['ekf_s']:.0f}+{r['inc_s']:.0f} s | cal {r['calibration_end_ekf_inc']}", flush=True)
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            out_path.write_text(json.dumps(results, indent=1))
+
+
+if __name__ == "__main__":
+    main()
