@@ -141,28 +141,58 @@ def v_ekf_heading_free():
 
 
 @contextlib.contextmanager
-def v_graph_min_speed0():
-    """Graph WSS factor at every node, also at standstill (the EKF has no gating in cases I, II)."""
-    with _graph_options(min_speed_mps=0.0):
-        yield
-
-
-@contextlib.contextmanager
-def v_graph_wheel_mid():
-    """Graph wheel speed as the EKF's: the samples (averages over (t - dt, t]) taken as values
-    at mid-interval and interpolated at the node time (not the sample stamped t)."""
+def v_old_wheel():
+    """Graph wheel speed as before issue 7's fix: the sample stamped at the node time (the
+    average over (t - dt, t], i.e. the speed at t - dt/2)."""
     from vehnav.graph import vehicle as gv
     from vehnav.models import wss as mwss
 
     def _v_wss(self, t):
-        wt = self.wheels.t_gps_s
-        mid = wt - 0.5 * np.median(np.diff(wt))
-        if t < mid[0] or t > mid[-1]:
+        i = int(np.searchsorted(self.wheels.t_gps_s, t - 1e-6))
+        if i >= self.wheels.t_gps_s.size or abs(self.wheels.t_gps_s[i] - t) > 1e-3:
             return None
-        sp = self.wheels.speed_mps
-        return float(mwss.rear_wheel_average(np.interp(t, mid, sp[:, 2]), np.interp(t, mid, sp[:, 3])))
+        sp = self.wheels.speed_mps[i]
+        return float(mwss.rear_wheel_average(sp[2], sp[3]))
 
     with _patch(gv.VehicleFactors, "_v_wss", _v_wss):
+        yield
+
+
+@contextlib.contextmanager
+def v_old_gating():
+    """Graph WSS factor skipped below 0.5 m/s wheel speed in every case (before the fix)."""
+    from vehnav.graph import vehicle as gv
+
+    orig = gv.VehicleFactors._wss_factor
+
+    def f(self, k, values):
+        v = self._v_wss(self.b.t_nodes[k])
+        if v is None or abs(v) < 0.5:
+            return None
+        return orig(self, k, values)
+
+    with _patch(gv.VehicleFactors, "_wss_factor", f):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_hold():
+    """Graph case II estimates the b-v heading (before the fix)."""
+    with _graph_options(case2_hold_bv_heading=False):
+        yield
+
+
+@contextlib.contextmanager
+def v_yaw_interval():
+    """Graph eq (11)/(13) yaw rate = the interval mean (before the fix)."""
+    with _graph_options(wss_yaw_rate="interval"):
+        yield
+
+
+@contextlib.contextmanager
+def v_before():
+    """All four graph changes of issue 7 reverted (the state of main at 1886b81)."""
+    with v_old_wheel(), v_old_gating(), _graph_options(case2_hold_bv_heading=False, wss_yaw_rate="interval"):
         yield
 
 
@@ -175,6 +205,56 @@ def v_graph_hold_heading_case3():
         return float(self.cfg.wheels.mount_rad[2]) if self.case in (2, 3) else None
 
     with _patch(gv.VehicleFactors, "_held_bv_heading", held):
+        yield
+
+
+@contextlib.contextmanager
+def v_graph_paper_beta_var():
+    """Graph case III side-slip variance by eq (28) as printed (no x-y covariance), the EKF's."""
+    from vehnav.graph import vehicle as gv
+
+    def full(V_v, gamma, L_r, C, var_gamma):
+        return gv.mvar.side_slip_variance(V_v, gamma, L_r, C[0, 0], C[1, 1], var_gamma)
+
+    with _patch(gv.mvar, "side_slip_variance_full", full):
+        yield
+
+
+@contextlib.contextmanager
+def v_graph_wss_gy_per_sample():
+    """Graph WSS cases II/III: the GL/YRS velocity covariance of the WSS noise per sample
+    (x n), the GL/YRS factor's unchanged (the EKF's WSS noise uses eq (26) per sample)."""
+    from vehnav.graph import vehicle as gv
+
+    orig = gv.VehicleFactors._wss_factor
+
+    def f(self, k, values):
+        info = self.glyrs_info.get(k)
+        if info is None:
+            return orig(self, k, values)
+        n = max(self._gl_samples(self.b.t_nodes[k - 1], self.b.t_nodes[k])[0].shape[0], 1)
+        self.glyrs_info[k] = (info[0], info[1] * n, info[2], info[3])
+        try:
+            return orig(self, k, values)
+        finally:
+            self.glyrs_info[k] = info
+
+    with _patch(gv.VehicleFactors, "_wss_factor", f):
+        yield
+
+
+@contextlib.contextmanager
+def v_ekf_no_bias_var():
+    """EKF eq (26) without the GL/YRS bias variance terms (S_b, s_d^2 of its P: the biases
+    are in the design matrix already), as the graph's noise."""
+    from vehnav.models import variances as VAR
+
+    orig = VAR.glyrs_velocity_cov
+
+    def cov(V0, cov_V0, var_f, var_b, var_gamma, var_d, gamma, d, dt_s=1.0):
+        return orig(V0, cov_V0, var_f, 0.0 * np.asarray(var_b), var_gamma, 0.0, gamma, d, dt_s)
+
+    with _patch(VAR, "glyrs_velocity_cov", cov):
         yield
 
 
@@ -211,7 +291,8 @@ def _run_pair(drive, truth, gnss, strategy):
     for name in ("wss_scale", "bv_gamma_rad", "bgy_gamma_rad", "yrs_bias_radps", "gl1_bias_mps2"):
         if name in ekf.calibration and name in inc.calibration:
             cal[name] = [float(ekf.calibration[name][-1]), float(inc.calibration[name][-1])]
-    return {"rms_diff_m": d.rms_m, "rms_diff_with_gnss_m": d.rms_with_gnss_m, "max_diff_m": d.max_m,
+    skip = inc.t_gps_s[ok] > inc.t_gps_s[0] + 5.0
+    return {"rms_diff_m": d.rms_m, "rms_diff_after_first_5s_m": float(np.sqrt(np.mean(h[skip] ** 2))), "rms_diff_with_gnss_m": d.rms_with_gnss_m, "max_diff_m": d.max_m,
             "rms_diff_in_outages_m": float(np.sqrt(np.mean(h[m] ** 2))) if m.any() else float("nan"),
             "ekf_end_m": [o.end_error_m for o in s_e.outages], "inc_end_m": [o.end_error_m for o in s_i.outages],
             "ekf_rms_with_gnss_m": s_e.rms_horizontal_with_gnss_m, "inc_rms_with_gnss_m": s_i.rms_horizontal_with_gnss_m,
@@ -221,7 +302,7 @@ def _run_pair(drive, truth, gnss, strategy):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--duration-s", type=float, default=530.0)
+    ap.add_argument("--duration-s", type=float, default=530.0, help="drive length; 0: the full paper drive")
     ap.add_argument("--strategies", default="2")
     ap.add_argument("--variants", default="base")
     ap.add_argument("--tag", default="", help="label of the code state, part of the result keys")
@@ -234,7 +315,7 @@ def main(argv=None):
 
     root = Path(a.work) / f"seed{a.seed}-{a.duration_s:g}s"
     if not (root / "drive.toml").exists() and not any(root.glob("*.toml")):
-        root = Path(simulate_paper(root, a.seed, duration_s=a.duration_s))
+        root = Path(simulate_paper(root, a.seed, duration_s=a.duration_s or None))
     drive = read_drive(root, with_truth=False)
     truth = read_truth(root / drive.config.files.truth)
     gnss = load_gnss(drive)
@@ -248,7 +329,7 @@ def main(argv=None):
                 r = _run_pair(drive, truth, gnss, s)
             key = f"{a.tag + '/' if a.tag else ''}seed{a.seed}-{a.duration_s:g}s/S{s}/{v}"
             results[key] = r
-            print(f"{key:32s} diff RMS {100 * r['rms_diff_m']:6.2f} cm (GNSS {100 * r['rms_diff_with_gnss_m']:5.2f}, "
+            print(f"{key:32s} diff RMS {100 * r['rms_diff_m']:6.2f} cm (w/o first 5 s {100 * r['rms_diff_after_first_5s_m']:5.2f}, GNSS {100 * r['rms_diff_with_gnss_m']:5.2f}, "
                   f"outages {100 * r['rms_diff_in_outages_m']:6.2f}, max {100 * r['max_diff_m']:6.1f}) | end ekf "
                   + " ".join(f"{x:.2f}" for x in r["ekf_end_m"]) + " inc " + " ".join(f"{x:.2f}" for x in r["inc_end_m"])
                   + f" | {r['ekf_s']:.0f}+{r['inc_s']:.0f} s | cal {r['calibration_end_ekf_inc']}", flush=True)
