@@ -1,15 +1,24 @@
 """Vehicle-sensor factors of strategies 2-4 for the builder: WSS at each node, GL/YRS
 between nodes (the paper's eqs; the physics is `vehnav.models`).
 
-WSS (eq (24)) at node k from the rear-wheel average (eq (9)) of the wheel sample at t_k:
+WSS (eq (24)) at every node k, standstill included (a zero-velocity update there), from
+the rear-wheel average (eq (9)) at t_k, the wheel samples interpolated between their
+mid-interval times (as the filter, `vehnav.ekf.run`):
 
 * case I (strategy 2), eq (12): ``[0, v_WSS, 0]``, two non-holonomic constraints with
   ``BuildOptions``-level sigma ``nhc_sigma_mps`` (the paper gives none);
 * case II (strategy 3), eq (13): lateral ``(V_GY^v)_x`` of the GL/YRS-propagated velocity
   (eqs (16), (10)), variance eq (27), moved to the rear axle (``- L_r gamma``, eq (11)'s
-  numerator) because the predicted velocity is the rear axle's;
+  numerator) because the predicted velocity is the rear axle's; the b-v heading held at its
+  prior mean (not observable in case II; the filter's ``CASE2_HOLD_BV_HEADING``);
 * case III (strategy 4), eq (14): decomposed by the rear side-slip angle eq (11), variances
-  eqs (28)(29).
+  eqs (28)(29); ``beta_r = 0`` with variance 1 rad^2 below 0.5 m/s (the filter's fallback).
+
+The yaw rate of eqs (11)/(13) is the one at the node (mean of the interval's last two
+samples, the filter's). These choices make the incremental solver match the filter
+(issue 7; `benchmarks/incremental_vs_ekf_probe.py`, seed 1, 530 s, RMS of the horizontal
+difference over the drive: S2 15.0 -> 2.6 cm, S3 29.2 -> 4.4 cm; S4 25.7 -> 23.1 cm,
+the pull-away with 0.4 rad of rear side slip in outage 1, unresolved).
 
 For cases II/III the GL/YRS velocity ``V_WSS`` is built from is a function of the
 variables (`vehnav.factors.wss.wss_factor_gy`): eq (16) from ``V0`` = eq (17) of the
