@@ -11,7 +11,19 @@ and each outage's end error of both. Results -> ``benchmarks/results/incremental
     .venv/bin/python benchmarks/incremental_vs_ekf_probe.py --seed 1 --duration-s 530 \
         --strategies 2,3,4 --variants base,white_ekf,no_glyrs
 
-Variants (``VARIANTS``): each is a context manager patching the EKF and/or the graph.
+Variants (``VARIANTS``): each is a context manager patching the EKF and/or the graph;
+``a+b`` combines them; ``before`` reverts the graph changes of issue 7.
+
+Found (seed 1, 530 s; RMS of the horizontal difference over the drive, before -> after):
+S2 15.0 -> 2.6 cm (wheel speed at the node time: 15.0 -> 8.4 alone; WSS factor also at
+standstill: 15.0 -> 8.5 alone), S3 29.2 -> 4.4 cm (b-v heading held in case II as the
+filter: 26 -> 4.4 with the others), S4 25.7 -> 23.1 cm (left: not the GL/YRS factor, not
+the noise levels, not the cached linearization, not the d/dG(k-1) columns; the two
+estimators' S4 calibration differs before outage 1 already, the filter's b-v roll/pitch
+and b-GY pitch 9-12 sigma from truth at 530 s, the graph's within 1.7 sigma except the
+b-v heading). Seed 2, 530 s: S2 22.6 -> 6.0, S3 35.0 -> 6.4, S4 41.4 -> 17.5 cm (3.2,
+3.9, 16.8 without the first 5 s: the filter's first DD update after the static
+alignment is 1.9 m off, the incremental 0.8 m, in every strategy).
 """
 
 from __future__ import annotations
@@ -255,6 +267,23 @@ def v_ekf_no_bias_var():
         return orig(V0, cov_V0, var_f, 0.0 * np.asarray(var_b), var_gamma, 0.0, gamma, d, dt_s)
 
     with _patch(VAR, "glyrs_velocity_cov", cov):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_creep():
+    """Graph WSS factor skipped where the wheels creep (0 < v < 0.5 m/s), kept at v = 0."""
+    from vehnav.graph import vehicle as gv
+
+    orig = gv.VehicleFactors._wss_factor
+
+    def f(self, k, values):
+        v = self._v_wss(self.b.t_nodes[k])
+        if v is None or 0.0 < abs(v) < 0.5:
+            return None
+        return orig(self, k, values)
+
+    with _patch(gv.VehicleFactors, "_wss_factor", f):
         yield
 
 
