@@ -342,3 +342,68 @@ def test_same_seed_gives_byte_identical_files(tmp_path):
     for n in names:
         assert (a / n).read_bytes() == (b / n).read_bytes(), n
     assert (a / "imu.csv").read_bytes() != (c / "imu.csv").read_bytes()
+
+
+def test_estimator_slip_config_finds_the_injected_slips_with_few_false_events(drive, cal):
+    """All three estimators' arcs (`ESTIMATOR_SLIP_CONFIG`): every injected rover slip starts
+    a new arc at its epoch, and no false event falls on a satellite the DDs use (above the
+    15 deg mask; the simulator's SNR is 35 + 15 sin(el) dB-Hz). Below it the geometry-free
+    test does false-alarm (5 deg satellites: its fixed 3.5 cm floor is ~2 sigma there),
+    harmlessly. The default Doppler threshold floods a 1 Hz drive with false events."""
+    from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG, SlipConfig, detect_slips
+    from vehnav.io.rinex import read_obs
+
+    snr_mask = 35.0 + 15.0 * np.sin(np.radians(15.0))
+    true = {(s["sat"], s["t_gps_s"]) for s in cal["gnss"]["rover_cycle_slips"]}
+    for rx in (read_obs(drive.rover_obs), read_obs(drive.base_obs)):
+        events = detect_slips(rx, ESTIMATOR_SLIP_CONFIG).events
+        found = {(e.sat, e.t_gps_s) for e in events}
+        if rx.marker != "BASE":
+            assert true <= found
+            assert len(detect_slips(rx, SlipConfig()).events) > 20 * len(found)
+        sats = list(rx.sats)
+        false_used = [e for e in events if (e.sat, e.t_gps_s) not in true
+                      and rx.snr1_dbhz[e.epoch, sats.index(e.sat)] >= snr_mask]
+        assert false_used == []
+
+
+def test_effective_wss_scale_carries_the_mean_drive_slip(drive, cal):
+    """``[wheels] S_effective`` (what a slip-free eq (22) can recover) is the tyre scale
+    divided by ``1 +`` the speed-squared-weighted mean rear slip of the truth; the rear-drive
+    car's traction makes it smaller than ``S_eq22``."""
+    tr = drive.truth
+    k, v = tr.extras["kappa_rear"], tr.extras["speed_mps"]
+    m = v > 0.5
+    kbar = float((k * v * v)[m].sum() / (v * v)[m].sum())
+    assert kbar > 1e-3                                  # traction, drag and rolling resistance
+    s, s_eff = cal["wheels"]["S_eq22"], cal["wheels"]["S_effective"]
+    assert cal["wheels"]["longitudinal_slip"] is True
+    assert s_eff == pytest.approx(s / (1.0 + kbar), abs=5e-5)
+    assert s - s_eff > 0.5 * s * kbar
+
+
+def test_wheels_without_slip_follow_the_paper_model():
+    """``WheelErrorModel(longitudinal_slip=False)``: the rear-wheel average is the rear axle's
+    forward speed times ``1 + e`` (no noise: exact to the interval averaging), so the
+    effective scale is the tyre's ``1 / (1 + e)``; with slip the same motion reads faster."""
+    from vehnav.sim import vehicle_sensors as vs
+    from vehnav.sim.library import paper_scenario
+    from vehnav.sim.scenario import build
+
+    b = build(paper_scenario(), duration_s=420.0)
+    spec = paper_config().wheels
+    t = np.arange(1, int(420.0 * spec.rate_hz) + 1) / spec.rate_hz
+    off = vs.WheelErrorModel(longitudinal_slip=False)
+    on = vs.WheelErrorModel()
+    free = vs.rolling_speeds(b, t, with_slip=False)
+    slip = vs.rolling_speeds(b, t)
+    moving = free[:, 2] > 1.0
+    assert moving.sum() > 1000
+    # rolling with slip is (1 + kappa) times the free rolling speed
+    assert np.all(slip[moving, 2] > free[moving, 2] * (1 - 0.05))
+    assert np.abs(slip[moving, 2] / free[moving, 2] - 1).max() > 1e-3
+    zero = np.random.default_rng(0)
+    _, roll_off = vs.wheel_speeds(b, t, spec, zero, off)
+    _, roll_on = vs.wheel_speeds(b, t, spec, zero, on)
+    assert vs.effective_scale(b, t, roll_off, spec, off) == pytest.approx(1 / (1 + off.radius_scale_error), abs=1e-12)
+    assert vs.effective_scale(b, t, roll_on, spec, on) < 1 / (1 + on.radius_scale_error) - 5e-4
