@@ -276,7 +276,7 @@ def test_wss_gy_factor_equals_the_models_and_jacobians(case, form):
     else:
         W = mwss.wss_vector_case3(v_wss, mwss.rear_side_slip(V_v, gam, L_R_1))
     z, _ = mwss.wss_residual(p.atDouble(S), W, p.atVector(M_BV), R1, p.atVector(V(1)), mwss.omega_eb_b(gyro1, R1),
-                             LEVER_RA_1, form=form, lateral_from_wheels=(case != 2))
+                             LEVER_RA_1, form=form, lateral_from_wheels=(case != 2), vertical_from_wheels=False)
     np.testing.assert_allclose(fac.unwhitenedError(p), z, rtol=0, atol=1e-12)
     d = worst_relative_difference(fac, p, step=1e-6)
     print(f"\nWSS case {case} ({form}, 8 keys) Jacobians vs central differences: {d:.1e}")
@@ -318,3 +318,88 @@ def test_wss_factor_jacobians_equal_the_models(form):
     np.testing.assert_allclose(A[:, 6:9], J["v_e"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(A[:, 9], J["S"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(A[:, 10:13], J["angles_bv"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_wss_gy_factor_holds_the_bv_heading(case):
+    """``hold_bv_heading_rad``: the factor uses the held constant, not M_BV's third angle
+    (the filter's CASE2_HOLD_BV_HEADING): equal to the free factor evaluated with the
+    angle replaced, independent of the variable's heading, Jacobians still exact."""
+    rng = np.random.default_rng(40 + case)
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    lever_gy = np.array([0.1, 0.4, -1.1])
+    p = _perturbed_interval_values(vals, rng)
+    p.insert(M_BV, np.array([0.01, -0.02, 0.05]))
+    p.insert(S, 1.01)
+    iv, _, _ = _interval_at(p, f, gamma, T, lever_gy, gyro0, gyro1)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    gm = float(np.mean(gamma))
+    args = (X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, iv, gm, L_R_1, cov, LEVER_RA_1, gyro1)
+    held = fwss.wss_factor_gy(*args, hold_bv_heading_rad=0.0)
+    free = fwss.wss_factor_gy(*args)
+    q = gtsam.Values(p)
+    q.update(M_BV, np.array([0.01, -0.02, 0.0]))
+    np.testing.assert_allclose(held.unwhitenedError(p), free.unwhitenedError(q), rtol=0, atol=1e-12)
+    # the heading moves the free factor, not the held one
+    assert np.max(np.abs(free.unwhitenedError(p) - free.unwhitenedError(q))) > 1e-3
+    A = held.linearize(p).jacobian()[0]
+    col = 6 + 3 + 1 + 2          # X(1) 6, V(1) 3, S 1, then M_BV's third angle
+    assert np.max(np.abs(A[:, col])) == 0.0
+    d = worst_relative_difference(held, p, step=1e-6)
+    assert d < 1e-6
+
+
+def test_wss_gy_factor_case3_slow_fallback():
+    """Case III below ``slow_mps`` of (V_GY^v)_y: beta_r = 0, so V_WSS = (0, v, 0) and the
+    residual is that of case I's vector (a zero-velocity update at standstill)."""
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(3)
+    iv, _, _ = _interval_at(vals, f, gamma, T, None, None, None)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+    gm = float(np.mean(gamma))
+    args = (X(1), V(1), S, M_BV, 3, v_wss, X(0), V(0), G(0), M_BGY, iv, gm, L_R_1, cov, LEVER_RA_1, gyro1)
+    fast = fwss.wss_factor_gy(*args, slow_mps=0.5)          # 10 m/s: eq (11)
+    slow = fwss.wss_factor_gy(*args, slow_mps=20.0)         # forced fallback
+    case1 = fwss.wss_factor(X(1), V(1), S, M_BV, np.array([0.0, v_wss, 0.0]), cov, LEVER_RA_1, gyro1)
+    np.testing.assert_allclose(slow.unwhitenedError(vals), case1.unwhitenedError(vals), rtol=0, atol=1e-12)
+    # at truth the vehicle slips (rear-axle lateral L_r gamma): eq (11) fits it, beta = 0 does not
+    assert np.max(np.abs(fast.unwhitenedError(vals))) < 2e-5
+    assert abs(slow.unwhitenedError(vals)[0]) > 0.5 * L_R_1 * 0.2
+    assert worst_relative_difference(slow, vals, step=1e-6) < 1e-6
+
+
+def test_case1_factor_constraint_rows_equal_the_model():
+    """The graph's case I factor (``constraint_rows=(0, 2)``): residual equal to the
+    model's with the lateral and vertical rows as constraints, its S column zero on them,
+    Jacobians equal to central differences."""
+    R, v_e, ang, scale, gyro, V_WSS = _wss_truth(15)
+    Vm = np.array([0.0, V_WSS[1] + 0.04, 0.0])
+    f = fwss.wss_factor(X(0), V(0), S, M_BV, Vm, [0.05**2, 0.1**2, 0.1**2], LEVER_RA, gyro, constraint_rows=(0, 2))
+    vals = _wss_values(R, v_e, ang, scale)
+    z, _ = mwss.wss_residual(scale, Vm, ang, R, v_e, mwss.omega_eb_b(gyro, R), LEVER_RA, form="divided",
+                             lateral_from_wheels=False, vertical_from_wheels=False)
+    np.testing.assert_allclose(f.unwhitenedError(vals), z, rtol=0, atol=1e-12)
+    A = f.linearize(vals).jacobian()[0]
+    assert A[0, 9] == 0.0 and A[2, 9] == 0.0 and A[1, 9] != 0.0
+    assert worst_relative_difference(f, vals, step=1e-6) < 1e-6
+
+
+def test_zupt_factor_zero_at_rest_and_jacobians():
+    """`zupt_factor`: the rear-axle centre at rest in v (car standing, gyro reading only the
+    Earth rate) gives zero error; keys X, V only; at a moving point its residual is the
+    case I factor's with V_WSS = 0 (S and M_BV held), Jacobians equal central differences."""
+    rng = np.random.default_rng(21)
+    R = frames.R_e_b_from_rpa(LLH[0], LLH[1], 0.02, -0.01, 1.3)
+    gyro_rest = R.T @ frames.earth_rate_e()
+    ang = rng.normal(0, 0.02, 3)
+    f = fwss.zupt_factor(X(0), V(0), ang, [0.03**2, 0.1**2, 0.1**2], LEVER_RA, gyro_rest)
+    assert list(f.keys()) == [X(0), V(0)]
+    rest = gtsam.Values()
+    rest.insert(X(0), gtsam.Pose3(gtsam.Rot3(R), frames.llh_to_ecef(LLH)))
+    rest.insert(V(0), np.zeros(3))
+    np.testing.assert_allclose(f.unwhitenedError(rest), 0.0, atol=1e-12)
+    R2, v_e, ang2, scale, gyro, _ = _wss_truth(16)
+    f2 = fwss.zupt_factor(X(0), V(0), ang2, [0.03**2, 0.1**2, 0.1**2], LEVER_RA, gyro)
+    full = fwss.wss_factor(X(0), V(0), S, M_BV, np.zeros(3), [1.0] * 3, LEVER_RA, gyro, form="paper")
+    vals = _wss_values(R2, v_e, ang2, scale)
+    np.testing.assert_allclose(f2.unwhitenedError(vals), full.unwhitenedError(vals), atol=1e-12)
+    assert worst_relative_difference(f2, vals, step=1e-6) < 1e-6

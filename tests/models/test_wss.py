@@ -103,11 +103,12 @@ def test_eq22_jacobians(seed, with_lever):
 
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("form", ["paper", "divided"])
-@pytest.mark.parametrize("lateral_from_wheels", [True, False])
-def test_eq24_residual_jacobians(seed, form, lateral_from_wheels):
+@pytest.mark.parametrize("lateral_from_wheels,vertical_from_wheels", [(True, True), (False, True), (False, False)])
+def test_eq24_residual_jacobians(seed, form, lateral_from_wheels, vertical_from_wheels):
     p = _point(seed)
     args = dict(S=p["S"], V_WSS=p["V"], angles_bv_rad=p["angles"], R_e_b=p["R_e_b"], v_e=p["v_e"],
-                omega_eb_b_radps=p["w"], lever_b_m=p["lever"], form=form, lateral_from_wheels=lateral_from_wheels)
+                omega_eb_b_radps=p["w"], lever_b_m=p["lever"], form=form, lateral_from_wheels=lateral_from_wheels,
+                vertical_from_wheels=vertical_from_wheels)
 
     def f(**kw):
         return wss.wss_residual(**{**args, **kw})[0]
@@ -204,3 +205,24 @@ def test_omega_eb_b_removes_earth_rate():
     gyro_at_rest = R.T @ frames.earth_rate_e()
     np.testing.assert_allclose(wss.omega_eb_b(gyro_at_rest, R), 0.0, atol=1e-20)
     np.testing.assert_allclose(wss.omega_eb_b(gyro_at_rest + [0, 0, 0.2], R), [0, 0, 0.2], atol=1e-18)
+
+
+@pytest.mark.parametrize("form", ["paper", "divided"])
+def test_constraint_rows_do_not_depend_on_the_scale(form):
+    """Case I's lateral and vertical rows are non-holonomic constraints (``V_WSS`` 0 there):
+    flagged as such they are ``0 - pred_i`` in both forms and independent of ``S``; the
+    wheel row keeps the form's scale. Unflagged, the divided form's ``- pred_i / S`` would
+    depend on ``S`` (what made least squares raise it at standstill)."""
+    p = _point(3)
+    V = np.array([0.0, 12.0, 0.0])
+    args = dict(V_WSS=V, angles_bv_rad=p["angles"], R_e_b=p["R_e_b"], v_e=p["v_e"], omega_eb_b_radps=p["w"],
+                lever_b_m=p["lever"], form=form)
+    pred = wss.predicted_velocity_v(p["angles"], p["R_e_b"], p["v_e"], p["w"], p["lever"])
+    z1, J = wss.wss_residual(S=0.98, lateral_from_wheels=False, vertical_from_wheels=False, **args)
+    z2, _ = wss.wss_residual(S=1.03, lateral_from_wheels=False, vertical_from_wheels=False, **args)
+    np.testing.assert_allclose(z1[[0, 2]], -pred[[0, 2]], atol=1e-12)
+    np.testing.assert_allclose(z1[[0, 2]], z2[[0, 2]], atol=1e-12)
+    assert J["S"][0] == 0.0 and J["S"][2] == 0.0 and abs(J["S"][1]) > 1.0
+    if form == "divided":
+        zu, _ = wss.wss_residual(S=0.98, **args)
+        assert abs(zu[0] - z1[0]) > 1e-4

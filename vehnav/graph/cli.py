@@ -107,9 +107,13 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     if strategy > 1:
         # stage 2: the vehicle factors about the GNSS/INS solution (a good V0 for eq (16)
         # and for the case II/III measurements), then the whole graph
-        from vehnav.graph.vehicle import VehicleFactors
+        from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
 
-        vf = VehicleFactors(b, drive)
+        # the smoother estimates the case II b-v heading (the incremental solver holds it, as
+        # the filter does, to match it): over the whole drive it is weakly observable, and held
+        # at a prior 2.5 deg from the truth it cost accuracy (seed 1, S3, max in outage 1:
+        # 0.11 m estimated, 0.255 m held) and put 1 - cos(2.5 deg) into the WSS scale
+        vf = VehicleFactors(b, drive, VehicleOptions(case2_hold_bv_heading=False))
         vf.add_all(res.values)
         b.vehicle_factors = vf
         t_s1 = res.time_s

@@ -167,8 +167,16 @@ def predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=N
 
 # --- eq (24) -----------------------------------------------------------------------------
 def wss_residual(S, V_WSS, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None, form="paper",
-                 lateral_from_wheels=True):
+                 lateral_from_wheels=True, vertical_from_wheels=True):
     """Eq. (24) residual and its Jacobians.
+
+    ``vertical_from_wheels=False`` (and ``lateral_from_wheels=False`` for case I's lateral
+    0): the row is a non-holonomic constraint, not a wheel speed: ``V_WSS_i - pred_i``
+    whatever the form. In the paper form the constraint rows are that anyway (``S 0``);
+    in the divided form ``0 - pred_i / S`` would make the constraint depend on ``S``, and
+    least squares would raise ``S`` to shrink every constraint residual (at standstill,
+    with no wheel information on ``S``, that is all it sees: the graph's WSS scale rose
+    5 sigma above the filter's on a 470-s drive with a 40-s static start).
 
     ``lateral_from_wheels=False`` (case II, eq (13)): the lateral component of ``V_WSS``
     is the GL/YRS velocity, not a wheel speed, so the WSS scale ``S`` does not apply to
@@ -206,14 +214,16 @@ def wss_residual(S, V_WSS, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None, lev
         J["V_WSS"] = np.eye(3)
     else:
         raise ValueError(f"form must be 'paper' or 'divided', got {form!r}")
-    if not lateral_from_wheels:
+    for i, from_wheels in ((0, lateral_from_wheels), (2, vertical_from_wheels)):
+        if from_wheels:
+            continue
         z = z.copy()
-        z[..., 0] = V_WSS[..., 0] - pred[..., 0]
+        z[..., i] = V_WSS[..., i] - pred[..., i]
         for k, v in Jp.items():
             J[k] = J[k].copy()
-            J[k][..., 0, :] = -v[..., 0, :]
+            J[k][..., i, :] = -v[..., i, :]
         J["S"] = J["S"].copy()
-        J["S"][..., 0] = 0.0
+        J["S"][..., i] = 0.0
         J["V_WSS"] = J["V_WSS"].copy()
-        J["V_WSS"][..., 0, 0] = 1.0
+        J["V_WSS"][..., i, i] = 1.0
     return z, J
