@@ -54,3 +54,11 @@ def test_error_over_sigma_at_the_last_row(truth):
     s = sig["wss_scale"]
     assert c.z["wss_scale_effective"] == pytest.approx((0.985 + 2.0 * s - 0.9825) / s)
     assert check_at_end(SimpleNamespace(t_gps_s=np.array([0.0]), calibration={}, calibration_sigma={}), tr, path) is None
+
+
+def test_truth_without_the_simulator_tables_is_an_error_naming_the_file(tmp_path, truth):
+    _, tr = truth
+    path = tmp_path / "truth.toml"
+    path.write_text("[wheels]\nS_eq22 = 0.985\n")
+    with pytest.raises(ValueError, match=r"truth.toml: no \[wheels\] b_to_v_deg"):
+        truth_calibration(path, tr, 0)

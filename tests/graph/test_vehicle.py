@@ -38,3 +38,16 @@ def test_case2_holds_the_bv_heading_at_its_prior_and_others_do_not():
     assert _factors(t, np.ones(t.size), strategy=3)._held_bv_heading() == 0.02
     assert _factors(t, np.ones(t.size), strategy=2)._held_bv_heading() is None
     assert _factors(t, np.ones(t.size), strategy=4)._held_bv_heading() is None
+
+
+def test_vehicle_options_refuse_unknown_choices():
+    """A mistyped option is an error naming the option, not silently the other choice."""
+    import pytest
+
+    from vehnav.graph.vehicle import VehicleOptions
+
+    with pytest.raises(ValueError, match="glyrs_noise"):
+        VehicleOptions(glyrs_noise="whit")
+    with pytest.raises(ValueError, match="wss_yaw_rate"):
+        VehicleOptions(wss_yaw_rate="mean")
+    assert VehicleOptions(glyrs_noise="per_sample", wss_yaw_rate="interval").glyrs_noise == "per_sample"

@@ -50,6 +50,10 @@ class CalibrationCheck:
 def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
     """The true calibration in the estimators' names and conventions at truth row ``i``."""
     tt = tomllib.loads(Path(truth_toml).read_text())
+    for table, key in (("wheels", "S_eq22"), ("wheels", "b_to_v_deg"), ("glyrs", "b_to_gy_deg")):
+        if key not in tt.get(table, {}):
+            raise ValueError(f"{truth_toml}: no [{table}] {key} (the simulator's truth.toml has it; "
+                             "is this a simulated drive?)")
     bv = np.radians(tt["wheels"]["b_to_v_deg"])
     bgy = np.radians(tt["glyrs"]["b_to_gy_deg"])
     ex = truth.extras

@@ -1,12 +1,12 @@
 """Vehicle-sensor factors of strategies 2-4 for the builder: WSS at each node, GL/YRS
 between nodes (the paper's eqs; the physics is `vehnav.models`).
 
-WSS (eq (24)) at every node k, standstill included (there a zero-velocity update on
-``X(k), V(k)`` only, `vehnav.factors.wss.zupt_factor`: at rest the factor has no
-information on ``S`` or ``M_BV``, and with their keys in it tied the incremental ``S`` to
-the static start), from
-the rear-wheel average (eq (9)) at t_k, the wheel samples interpolated between their
-mid-interval times (as the filter, `vehnav.ekf.run`):
+WSS (eq (24)) at every node k from the rear-wheel average (eq (9)) at t_k, the wheel
+samples interpolated between their mid-interval times (as the filter, `vehnav.ekf.run`).
+Standstill included: where both rear wheels read 0 in cases I and III the factor is a
+zero-velocity update on ``X(k), V(k)`` only (`vehnav.factors.wss.zupt_factor`: at rest it
+has no information on ``S`` or ``M_BV``, and with their keys in it tied the incremental
+``S`` to the static start); case II keeps its GL/YRS lateral row there:
 
 * case I (strategy 2), eq (12): ``[0, v_WSS, 0]``, two non-holonomic constraints with
   ``BuildOptions``-level sigma ``nhc_sigma_mps`` (the paper gives none);
@@ -76,6 +76,11 @@ class VehicleOptions:
     case2_hold_bv_heading: bool = True
     # yaw rate of eqs (11)/(13) at the node: "node" (last two samples) or "interval" (mean)
     wss_yaw_rate: str = "node"
+
+    def __post_init__(self):
+        for name, allowed in (("glyrs_noise", ("white", "per_sample")), ("wss_yaw_rate", ("node", "interval"))):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"VehicleOptions.{name}: expected one of {allowed}, got {getattr(self, name)!r}")
 
 
 class VehicleFactors:
