@@ -110,7 +110,7 @@ def v_no_glyrs():
         cov_V = U.VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
                                          kf.P[U.S.DYAW, U.S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
         self.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": dt_s, "cov_V_GY": cov_V,
-                     "gamma": float(np.mean(gamma[-2:])) - e.yrs_bias_radps, "nis_glyrs": None}
+                     "gamma_meas": float(np.mean(gamma[-2:])), "nis_glyrs": None}
         self.last["V_GY"] = self.gy_velocity(e)
         return None
 
@@ -284,6 +284,26 @@ def v_no_creep():
         return orig(self, k, values)
 
     with _patch(gv.VehicleFactors, "_wss_factor", f):
+        yield
+
+
+@contextlib.contextmanager
+def v_ekf_wss_no_bias_cols():
+    """EKF cases II/III WSS update without the GL/YRS-bias columns (their variance in the
+    noise instead, eq (26) as printed): the filter before issue 7's fix."""
+    from vehnav.ekf import updates as U
+
+    with _patch(U, "WSS_GLYRS_BIAS_COLUMNS", False):
+        yield
+
+
+@contextlib.contextmanager
+def v_ekf_no_zupt():
+    """EKF WSS update at standstill as at any speed (S, misalignment columns kept), case
+    III's lateral variance not floored: the filter before issue 7's standstill fix."""
+    from vehnav.ekf import updates as U
+
+    with _patch(U, "ZUPT_AT_STANDSTILL", False):
         yield
 
 

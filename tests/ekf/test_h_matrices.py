@@ -209,7 +209,7 @@ def _with_glyrs_interval(strategy, rng):
     f_gy = G.specific_force_gy(rng.normal(0, 1, 20), rng.normal(0, 1, 20))
     gamma = 0.15 + rng.normal(0, 0.05, 20)
     vu.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": 1.0, "cov_V_GY": 0.01 * np.eye(3),
-               "gamma": float(gamma[-1])}
+               "cov_V_GY_sensor": 0.005 * np.eye(3), "gamma_meas": float(gamma[-1])}
     return est, kf, vu
 
 
@@ -236,10 +236,14 @@ def test_wss_H_eq24_cases_II_III_V_WSS_follows_the_misalignments(strategy):
     H[:, S.V_] = J["v_e"]
     H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ est.nav.R_e_b.T @ frames.skew(frames.earth_rate_e())
     H[:, S.BG] = J["omega_eb_b"]
-    H[:, :15] += J["V_WSS"] @ dV[:, 6:]
+    H[:, :15] += J["V_WSS"] @ dV[:, 6:21]
     H[:, S.BV], H[:, S.BGY] = H_bv, H_bgy
-    cols = np.r_[0:15, S.S_]
+    # eq (16)'s GL/YRS biases enter V_WSS (and beta through gamma = gamma_meas - d_yaw)
+    H[:, S.BGL] = J["V_WSS"] @ dV[:, 21:23]
+    H[:, S.DYAW] = J["V_WSS"] @ dV[:, 23]
+    cols = np.r_[0:15, S.S_, S.DYAW, S.BGL]
     _check(H[:, cols], Hn[:, cols], rel=1e-5, abs_=1e-7)
+    assert np.abs(H[:, [S.DYAW, S.BGL.start]]).max() > 1e-3        # the columns are not empty
     # the lateral row hardly depends on the b-v heading (it cancels between eq (10) and
     # eq (22)); eq (24) with V_WSS fixed gives ~|V| there
     assert abs(H_bv[0, 2]) < 0.1 * abs(J["angles_bv"][0, 2])
@@ -279,3 +283,31 @@ def test_case2_holds_the_unobservable_bv_heading():
     vu.wss_update(12.3, 12.5)
     assert kf.est.bv_rad[2] == g0 and kf.P[S.BV.start + 2, S.BV.start + 2] == P0
     assert np.abs(kf.est.bv_rad[:2] - a0).max() > 1e-6
+
+
+@pytest.mark.parametrize("strategy", [2, 3, 4])
+def test_wss_update_at_standstill_is_a_zero_velocity_update(strategy):
+    """Both rear wheels read 0: eq (24) updates the INS states only (the graph's
+    `zupt_factor`); S, the misalignments and the GL/YRS biases do not move, and in case III
+    the lateral variance (eq (29): 0 at v = beta = 0) is floored at the wheel-speed variance."""
+    rng = np.random.default_rng(8)
+    est, kf, vu = _with_glyrs_interval(strategy, rng)
+    kf.est.nav.v_e = kf.est.nav.R_e_b @ np.array([0.003, -0.002, 0.001])   # ~at rest, not exactly
+    seen = {}
+    upd = kf.update
+
+    def spy(z, H, R):
+        seen.update(z=z, H=H, R=R)
+        return upd(z, H, R)
+
+    kf.update = spy
+    cal = np.r_[S.S_, S.BV.start:S.BV.stop, S.DYAW, S.BGL.start:S.BGL.stop, S.BGY.start:S.BGY.stop]
+    before = kf.est.wss_scale, kf.est.bv_rad.copy(), kf.est.bgy_rad.copy()
+    vu.wss_update(0.0, 0.0)
+    assert np.all(seen["H"][:, cal] == 0.0)
+    assert np.abs(seen["H"][:, S.V_]).max() > 0.5                # velocity observed
+    assert kf.est.wss_scale == before[0]
+    np.testing.assert_array_equal(kf.est.bv_rad, before[1])
+    np.testing.assert_array_equal(kf.est.bgy_rad, before[2])
+    if strategy == 4:
+        assert seen["R"][0, 0] >= vu.var_wss

@@ -45,6 +45,18 @@ Choices the paper leaves open (documented, constants below):
   ``(V_GY^v)_x - L_r gamma`` (the point eq (11) refers to) when ``CASE2_LATERAL = "rear"``;
   ``"paper"`` uses ``(V_GY^v)_x`` as eq (13) prints. Case III falls back to beta = 0 with
   a large variance when ``|(V_GY^v)_y| < 0.5 m/s`` (eq (11) is undefined at standstill).
+* ``WSS_GLYRS_BIAS_COLUMNS``: cases II/III compute V_WSS from eq (16), which contains the
+  GL/YRS biases (``b_GL``, and ``d_Yaw`` also through eq (11)'s ``gamma``). They are
+  states, so their errors go into eq (24)'s design matrix and eq (26)'s covariance of the
+  WSS measurement keeps only the sensor terms, as the graph's WSS factor, which carries
+  ``G(k-1)``. Off: the bias variances in the noise and no columns (eq (26) as printed),
+  i.e. a slowly varying error treated as white noise at every update.
+* ``ZUPT_AT_STANDSTILL``: both rear wheels read 0: eq (24) as a zero-velocity update on
+  the INS states only (the graph's ``zupt_factor``). Case III's eq (29) lateral variance
+  is floored at the wheel-speed variance (it is 0 at ``v = beta = 0``), as the graph. With
+  neither (before), the zero-variance lateral row at rest, whose b-v columns are
+  ``~|v_hat|`` (mm/s), moved the b-v roll/pitch to 5 sigma during the static start of the
+  simulated paper drive (seed 1, strategy 4) and kept them at 5-12 sigma.
 * ``CASE2_HOLD_BV_HEADING``: in case II the b-v heading misalignment (eq (1)'s gamma) is
   not observable: the lateral row's ``(R_v_b R_GY_b^T V^GY)_x - (R_v_b R_b_e v)_x`` does
   not depend on it, and the longitudinal row's derivative is the rear axle's lateral
@@ -76,6 +88,8 @@ CASE2_LATERAL = "rear"
 SLOW_MPS = 0.5
 V0_MODE = "tied"
 CASE2_HOLD_BV_HEADING = True
+WSS_GLYRS_BIAS_COLUMNS = True
+ZUPT_AT_STANDSTILL = True
 _OMEGA_SKEW = frames.skew(frames.earth_rate_e())
 
 
@@ -215,9 +229,11 @@ class VehicleUpdater:
         var_b[:2, :2] = kf.P[S.BGL, S.BGL]
         cov_V = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, var_b, self.var_gamma,
                                        kf.P[S.DYAW, S.DYAW], float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
-        g_now = float(np.mean(gamma[-2:])) - e.yrs_bias_radps
-        self.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": dt_s, "cov_V_GY": cov_V, "gamma": g_now,
-                     "nis_glyrs": nis}
+        g_now = float(np.mean(gamma[-2:]))      # the yaw rate at the interval's end, uncorrected
+        cov_V_sensor = VAR.glyrs_velocity_cov(self.V0_GY, self.cov_V0, self.var_f, 0.0, self.var_gamma, 0.0,
+                                              float(np.mean(gamma)), e.yrs_bias_radps, dt_s)
+        self.last = {"f_gy": f_gy, "gamma_samples": gamma, "dt_s": dt_s, "cov_V_GY": cov_V, "gamma_meas": g_now,
+                     "cov_V_GY_sensor": cov_V_sensor, "nis_glyrs": nis}
         self.last["V_GY"] = self.gy_velocity(e)
         return nis
 
@@ -252,8 +268,9 @@ class VehicleUpdater:
         dV_dins[:, S.R_] = J10["V_GY"] @ Jp["g_gy"] @ Jg["g_e"] @ gravity_gradient_e(est.nav.r_e)
         if V0_MODE == "tied":
             dV_dins += J10["V_GY"] @ Jp["V0_GY"] @ MIS.dcm(est.bgy_rad) @ self.H0_b
+        dV_dbias = J10["V_GY"] @ np.column_stack([Jp["b_gl"], Jp["d_yaw"]])
         return (W.gy_velocity_in_v(V_GY, est.bv_rad, est.bgy_rad), J10["angles_bv"],
-                J10["angles_bGY"] + J10["V_GY"] @ dV_dbgy, dV_dins)
+                J10["angles_bGY"] + J10["V_GY"] @ dV_dbgy, dV_dins, dV_dbias)
 
     # --- eq (24) -----------------------------------------------------------------------------
     def wss_vector(self, v_wss_mps, est: S.Estimate | None = None):
@@ -270,17 +287,24 @@ class VehicleUpdater:
         GL/YRS integration noise.
         """
         e = self.kf.est if est is None else est
-        dV = np.zeros((3, 6 + S.N_INS))
+        dV = np.zeros((3, 6 + S.N_INS + 3))
         if self.case == 1 or not self.last:
             return W.wss_vector_case1(v_wss_mps), VAR.wss_measurement_cov(1, self.var_wss, self.var_nhc), np.nan, dV
-        V_v, dVv_bv, dVv_bgy, dVv_ins = self.gy_velocity_in_v(e)                         # eq (10)
-        dVv = np.hstack([dVv_bv, dVv_bgy, dVv_ins])
-        C_v = VAR.gy_velocity_cov_in_v(self.last["cov_V_GY"], e.bv_rad, e.bgy_rad)        # eq (27)
-        gam = self.last["gamma"]
+        V_v, dVv_bv, dVv_bgy, dVv_ins, dVv_bias = self.gy_velocity_in_v(e)               # eq (10)
+        if not WSS_GLYRS_BIAS_COLUMNS:
+            dVv_bias = np.zeros((3, 3))
+        dVv = np.hstack([dVv_bv, dVv_bgy, dVv_ins, dVv_bias])
+        cov_V_GY = self.last.get("cov_V_GY_sensor", self.last["cov_V_GY"]) if WSS_GLYRS_BIAS_COLUMNS else self.last["cov_V_GY"]
+        C_v = VAR.gy_velocity_cov_in_v(cov_V_GY, e.bv_rad, e.bgy_rad)                    # eq (27)
+        gam = self.last["gamma_meas"] - e.yrs_bias_radps     # eq (11)'s yaw rate at the update
+        # gamma = gamma_meas - d_yaw: d gamma / d dd_yaw = -1 (computed-minus-true)
+        dgam = np.zeros(dVv.shape[1])
+        if WSS_GLYRS_BIAS_COLUMNS:
+            dgam[-1] = -1.0
         if self.case == 2:
             lat = V_v[0] - (self.L_r_m * gam if CASE2_LATERAL == "rear" else 0.0)
             var_lat = C_v[0, 0] + (self.L_r_m ** 2 * self.var_gamma if CASE2_LATERAL == "rear" else 0.0)
-            dV[0] = dVv[0]
+            dV[0] = dVv[0] - (self.L_r_m * dgam if CASE2_LATERAL == "rear" else 0.0)
             return (W.wss_vector_case2(v_wss_mps, lat),
                     VAR.wss_measurement_cov(2, self.var_wss, self.var_nhc, var_lateral=var_lat), np.nan, dV)
         if abs(V_v[1]) < SLOW_MPS:
@@ -289,8 +313,9 @@ class VehicleUpdater:
             beta = float(W.rear_side_slip(V_v, gam, self.L_r_m))                       # eq (11)
             var_beta = float(VAR.side_slip_variance(V_v, gam, self.L_r_m, C_v[0, 0], C_v[1, 1],
                                                     self.var_gamma))                     # eq (28)
-            dbx, dby, _ = W.rear_side_slip_partials(V_v, gam, self.L_r_m)
-            dV = np.outer(W.wss_vector_case3_jacobians(v_wss_mps, beta)["beta_r"], dbx * dVv[0] + dby * dVv[1])
+            dbx, dby, dbg = W.rear_side_slip_partials(V_v, gam, self.L_r_m)
+            dV = np.outer(W.wss_vector_case3_jacobians(v_wss_mps, beta)["beta_r"],
+                          dbx * dVv[0] + dby * dVv[1] + dbg * dgam)
         return (W.wss_vector_case3(v_wss_mps, beta),
                 VAR.wss_measurement_cov(3, self.var_wss, self.var_nhc, v_wss_mps=v_wss_mps, beta_r_rad=beta,
                                         var_beta=var_beta), beta, dV)                    # eq (29)
@@ -311,6 +336,15 @@ class VehicleUpdater:
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
         V_WSS, C_WSS, beta, dV_WSS = self.wss_vector(v_wss)
+        if self.case == 3:
+            # at standstill eq (29)'s lateral variance vanishes (v = 0, beta = 0): a zero-
+            # variance row whose calibration columns are ~|v_hat| ~ mm/s made the filter
+            # move the b-v roll/pitch 5 sigma during the static start. Floored at the
+            # wheel-speed variance, as the graph (`vehnav.graph.vehicle`)
+            C_WSS = C_WSS.copy()
+            C_WSS[0, 0] = max(C_WSS[0, 0], self.var_wss)
+        if v_wss == 0.0 and ZUPT_AT_STANDSTILL:
+            return self._zupt(C_WSS)
         z, J = self.wss_residual(e, V_WSS, kf.last_gyro_raw_radps)
         H = np.zeros((3, kf.n))
         H[:, S.S_] = J["S"]
@@ -320,7 +354,9 @@ class VehicleUpdater:
         H[:, S.BGY] = J["V_WSS"] @ dV_WSS[:, 3:6]
         H[:, S.BG] = J["omega_eb_b"]
         H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
-        H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:]                  # V_WSS through V0 (cases II, III)
+        H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:6 + S.N_INS]       # V_WSS through V0 (cases II, III)
+        H[:, S.BGL] = J["V_WSS"] @ dV_WSS[:, 6 + S.N_INS:8 + S.N_INS]  # and through eq (16)'s biases
+        H[:, S.DYAW] = J["V_WSS"] @ dV_WSS[:, 8 + S.N_INS]
         if self.case == 2 and CASE2_HOLD_BV_HEADING:
             H[:, S.BV.start + 2] = 0.0
         R = e.wss_scale ** 2 * C_WSS
@@ -328,5 +364,23 @@ class VehicleUpdater:
             R[0, 0] = C_WSS[0, 0]                                      # the GL/YRS lateral is not scaled
         nis = kf.update(z, H, R)
         self.last["beta_r"] = beta
+        self.last["nis_wss"] = nis
+        return nis
+
+    def _zupt(self, C_WSS):
+        """Both rear wheels read 0: eq (24) as a zero-velocity update of the rear-axle
+        centre, ``0 - R_v_b (R_b_e v_e + w_eb_b x lever)``, on the INS states only (the
+        graph's `vehnav.factors.wss.zupt_factor`). At zero speed the wheel speed carries
+        no information on ``S`` (it multiplies 0) nor, to first order, on the misalignments
+        (they rotate a zero vector); their columns, ~|v_hat|, would only let noise move them."""
+        kf = self.kf
+        e = kf.est
+        z, J = self.wss_residual(e, np.zeros(3), kf.last_gyro_raw_radps)
+        H = np.zeros((3, kf.n))
+        H[:, S.V_] = J["v_e"]
+        H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW
+        H[:, S.BG] = J["omega_eb_b"]
+        nis = kf.update(z, H, np.asarray(C_WSS, float))
+        self.last["beta_r"] = 0.0 if self.case == 3 else np.nan
         self.last["nis_wss"] = nis
         return nis
