@@ -311,3 +311,39 @@ def test_wss_update_at_standstill_is_a_zero_velocity_update(strategy):
     np.testing.assert_array_equal(kf.est.bgy_rad, before[2])
     if strategy == 4:
         assert seen["R"][0, 0] >= vu.var_wss
+
+
+def test_first_float_epoch_uses_the_code_once(epoch):
+    """One DD epoch from a prior with new (float) ambiguities: at a single epoch the phase
+    with free ambiguities carries no position information, so the position after the code
+    and phase updates equals that after the code update alone. The new ambiguity states
+    start diffuse (`NEW_AMB_SIGMA_CYC`); a code-minus-phase prior (the epoch's code again,
+    without its DD correlation) moved it by decimetres to metres."""
+    from vehnav.ekf.dd_updates import DDProcessor, dd_range_model
+    from vehnav.gnss.dd import stacked_covariance
+
+    ep, base = epoch
+    cfg = paper_config()
+    R, v, r, _, _ = cd.truth(cd.Profile(), np.array([ep.t_gps_s - cd.T_GPS0]), cfg.wheels.rear_axle_lever_b_m)
+
+    def filt():
+        est = S.Estimate(NavState(ep.t_gps_s, R[0], v[0], r[0] + np.array([2.0, -1.5, 1.0])))
+        P0 = np.r_[np.full(3, 10.0**2), np.full(3, 0.1**2), np.full(3, 1e-3**2), np.full(3, 1e-3**2),
+                   np.full(3, 1e-5**2)]
+        kf = ErrorStateEKF(cfg, 1, est, P0)
+        kf.last_gyro_raw_radps = np.zeros(3)
+        return kf, DDProcessor(kf, cfg.gnss.antenna_lever_b_m, base, use_doppler=False)
+
+    kf, ddp = filt()
+    ddp.process(ep, fix=False)
+    r_both = kf.est.nav.r_e.copy()
+    kf2, ddp2 = filt()
+    freqs = [f for f in ddp2.freqs if f in ep.dd_phase_m]
+    rho, Hpos = dd_range_model(kf2.est, ep, ddp2.lever_b, base, kf2.n, 0.0)
+    kf2.update(np.concatenate([ep.dd_code_m[f] - rho for f in freqs]), np.vstack([Hpos] * len(freqs)),
+               stacked_covariance(ep, "code", freqs))
+    r_code = kf2.est.nav.r_e
+    d = np.linalg.norm(r_both - r_code)
+    print(f"code+phase vs code-only position after one float epoch: {d * 1000:.2f} mm "
+          f"(moved {np.linalg.norm(r_code - r[0] - [2.0, -1.5, 1.0]):.2f} m by the code)")
+    assert d < 0.01

@@ -19,7 +19,9 @@ in cycles, one filter state per (frequency, satellite, arc). The SD parametrisat
 one unobservable common mode per frequency; it is pinned by a tight prior on the first
 ambiguity of a frequency and every later one is initialised *relative* to an existing
 state (``N_new = N_k - c`` from the code-minus-phase DD, with the correlations that
-implies), so the common mode stays pinned through arc changes.
+implies), so the common mode stays pinned through arc changes. The new state's own
+variance is diffuse (``NEW_AMB_SIGMA_CYC``): the code-minus-phase value is only a
+starting point, the epoch's DD code enters once, through the update.
 
 Fixing: float DD ambiguities ``a = A N`` (``A``: the epoch's ``D`` on the ambiguity
 columns, both frequencies), ``Q_a = A P_NN A^T`` from the filter covariance; LAMBDA with
@@ -46,6 +48,11 @@ _OMEGA_SKEW = frames.skew(frames.earth_rate_e())
 PIN_SIGMA_CYC = 1e-2       # prior on the first ambiguity of a frequency (pins the SD common mode)
 HOLD_SIGMA_CYC = 1e-3      # sigma of a fixed integer combination
 FIXED_SIGMA_CYC = 0.02     # a DD ambiguity with a smaller sigma counts as fixed
+# prior sigma of a new ambiguity about its code-minus-phase value: diffuse, so the epoch's
+# DD code is used once (in the update), not also through the prior (which, with the
+# code-minus-phase variance and no DD correlation, had put the first float epoch of the
+# simulated paper drive 1.9 m off, the graph's 0.9 m; the graph has no such prior)
+NEW_AMB_SIGMA_CYC = 100.0
 
 
 def range_and_gradient(r_sat_e_tx, r_rx_e):
@@ -145,7 +152,6 @@ class DDProcessor:
         lam = ep.wavelength_m[f]
         # code-minus-phase DD per target: lambda (N_ref - N_j) ~ c_j
         c = (ep.dd_phase_m[f] - ep.dd_code_m[f]) / lam
-        var_c = np.diag(ep.cov_code_m2[f] + ep.cov_phase_m2[f]) / lam ** 2
         have = [k in kf.amb_index for k in keys]
         if not have[0]:
             # reference missing: from an existing target k, N_ref = N_k + c_k
@@ -155,7 +161,7 @@ class DDProcessor:
                 idx = kf.amb_state(keys[j])
                 J = np.zeros(kf.n)
                 J[idx] = 1.0
-                kf.add_ambiguity(keys[0], kf.est.amb_cyc[idx - kf.nb] + c[j - 1], J, var_c[j - 1])
+                kf.add_ambiguity(keys[0], kf.est.amb_cyc[idx - kf.nb] + c[j - 1], J, NEW_AMB_SIGMA_CYC ** 2)
             else:
                 kf.add_ambiguity(keys[0], 0.0, None, PIN_SIGMA_CYC ** 2)
             have[0] = True
@@ -164,7 +170,7 @@ class DDProcessor:
             if not have[j]:
                 J = np.zeros(kf.n)
                 J[iref] = 1.0
-                kf.add_ambiguity(keys[j], kf.est.amb_cyc[iref - kf.nb] - c[j - 1], J, var_c[j - 1])
+                kf.add_ambiguity(keys[j], kf.est.amb_cyc[iref - kf.nb] - c[j - 1], J, NEW_AMB_SIGMA_CYC ** 2)
         t = ep.t_gps_s
         for k in keys:
             self.last_seen[k] = t
