@@ -3,10 +3,10 @@ between nodes (the paper's eqs; the physics is `vehnav.models`).
 
 WSS (eq (24)) at every node k from the rear-wheel average (eq (9)) at t_k, the wheel
 samples interpolated between their mid-interval times (as the filter, `vehnav.ekf.run`).
-Standstill included: where both rear wheels read 0 in cases I and III the factor is a
+Standstill included: where both rear wheels read 0 the factor is, in every case, a
 zero-velocity update on ``X(k), V(k)`` only (`vehnav.factors.wss.zupt_factor`: at rest it
 has no information on ``S`` or ``M_BV``, and with their keys in it tied the incremental
-``S`` to the static start); case II keeps its GL/YRS lateral row there:
+``S`` to the static start), with the case's covariance:
 
 * case I (strategy 2), eq (12): ``[0, v_WSS, 0]``, two non-holonomic constraints with
   ``BuildOptions``-level sigma ``nhc_sigma_mps`` (the paper gives none);
@@ -232,7 +232,7 @@ class VehicleFactors:
                 # at standstill (v = 0) eq (29)'s lateral variance vanishes: floored at the
                 # wheel-speed variance (the filter's is 0 there, a hard constraint)
                 cov[0, 0] = max(cov[0, 0], var_wss)
-            if v == 0.0 and self.case == 3:
+            if v == 0.0:
                 return self._zupt(k, values, cov)
             return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, K.X(k - 1), K.V(k - 1), K.G(k - 1),
                                       K.M_BGY, interval, gamma_mean, self.L_r, cov, self.lever_ra, self.gyro_at(t),
