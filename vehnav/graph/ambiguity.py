@@ -48,10 +48,10 @@ def integer_constraint_factor(keys, Zp, zp_plus_offset, sigma_cyc: float = 1e-3)
 
 
 def fix_and_resolve(builder, float_result: batch.LMResult, ratio_threshold: float = 3.0,
-                    params: batch.LMParams | None = None, sigma_cyc: float = 1e-3):
-    """LAMBDA on the float solution, add the fixed combinations, re-solve.
-    Returns ``(LMResult, AmbiguityFix)``; the float result is returned unchanged when no
-    subset passes the ratio test."""
+                    params: batch.LMParams | None = None, sigma_cyc: float = 1e-3, blocks=None):
+    """LAMBDA on the float solution, add the fixed combinations, re-solve (``blocks``:
+    `vehnav.graph.batch.optimize`'s). Returns ``(LMResult, AmbiguityFix)``; the float
+    result is returned unchanged when no subset passes the ratio test."""
     book = builder.amb
     keys = [k for k in book.value if k not in book.pinned]
     if not keys:
@@ -72,5 +72,5 @@ def fix_and_resolve(builder, float_result: batch.LMResult, ratio_threshold: floa
     if fr.a_fixed is not None:
         for k, a, off in zip(keys, fr.a_fixed, offset):
             start.update(k, float(a + off))
-    res = batch.optimize(builder.graph, start, params)
+    res = batch.optimize(builder.graph, start, params, blocks=blocks)
     return res, AmbiguityFix(keys, offset, a_hat, fr, idx)

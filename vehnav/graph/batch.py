@@ -197,14 +197,57 @@ def _to_vector_values(x: np.ndarray, keys_dims) -> gtsam.VectorValues:
     return out
 
 
+def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
+    """``(linearize, error)`` of ``graph`` with the factors of ``blocks`` (objects with
+    ``replacements()``, ``prepare``, ``release``, ``error``: e.g.
+    `vehnav.factors.vehicle_block.VehicleBlock`) evaluated by them: their replay factors
+    take the originals' places (same factor order), the rest is GTSAM's."""
+    if blocks is None:
+        return graph.linearize, graph.error
+    blocks = list(blocks) if isinstance(blocks, (list, tuple)) else [blocks]
+    rep: dict[int, object] = {}
+    for blk in blocks:
+        rep.update(blk.replacements())
+    if any(not 0 <= i < graph.size() for i in rep):
+        raise ValueError("optimize: a block replaces a factor index outside the graph")
+    solve, native = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
+    for i in range(graph.size()):
+        f = graph.at(i)
+        if f is None:
+            continue
+        if i in rep:
+            solve.add(rep[i])
+        else:
+            solve.add(f)
+            native.add(f)
+
+    def linearize(values):
+        for blk in blocks:
+            blk.prepare(values)
+        try:
+            return solve.linearize(values)
+        finally:
+            for blk in blocks:
+                blk.release()
+
+    def error(values):
+        return float(native.error(values)) + sum(blk.error(values) for blk in blocks)
+
+    return linearize, error
+
+
 def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
-             params: LMParams | None = None, ordering: gtsam.Ordering | None = None) -> LMResult:
-    """Damped LM from ``initial``; returns the optimum (a new `Values`) and diagnostics."""
+             params: LMParams | None = None, ordering: gtsam.Ordering | None = None, blocks=None) -> LMResult:
+    """Damped LM from ``initial``; returns the optimum (a new `Values`) and diagnostics.
+    ``blocks``: factor blocks linearized vectorized in place of the graph's factors they
+    cover (`vehnav.graph.vehicle.VehicleFactors.block`; same residuals, Jacobians and noise
+    models, so the same optimum); the elimination ordering is still that of ``graph``."""
     p = params or LMParams()
     t_start = time.perf_counter()
     values = gtsam.Values(initial)
     if ordering is None:
         ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
+    graph_linearize, graph_error = _evaluators(graph, blocks)
     kd = _keys_dims(values)
     n_dim = sum(d for _, d in kd)
     lam, nu = p.lambda_initial, 2.0
@@ -214,7 +257,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
     # case) brings its own linearization for the next iteration: one evaluation of the
     # Python factors per iteration instead of two. Further trials of an iteration (lambda
     # raised after a rejection) evaluate the error only.
-    linear = graph.linearize(values)
+    linear = graph_linearize(values)
     n_lin = 1
     err = _linear_error(linear, values)
     err0 = err
@@ -249,7 +292,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 d_acc = acc.step(f, scale)
                 if d_acc is not None and model_decrease > 0:
                     cand = values.retract(_to_vector_values(d_acc, kd))
-                    cand_linear = graph.linearize(cand)
+                    cand_linear = graph_linearize(cand)
                     n_lin += 1
                     cand_err = _linear_error(cand_linear, cand)
                     if p.verbose:
@@ -271,12 +314,12 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                 try_accel = False
             new_values = values.retract(delta)
             if trial == 0:
-                new_linear = graph.linearize(new_values)
+                new_linear = graph_linearize(new_values)
                 n_lin += 1
                 new_err = _linear_error(new_linear, new_values)
             else:
                 new_linear = None
-                new_err = graph.error(new_values)
+                new_err = graph_error(new_values)
             rho = (err - new_err) / model_decrease if model_decrease > 0 else -1.0
             if p.verbose:
                 print(f"  it {it:3d} lambda {lam:9.2e} F {err:.6e} -> {new_err:.6e} rho {rho:+.3f}")
@@ -294,7 +337,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
                         acc.reset()
                         try_accel = False
                 if new_linear is None:
-                    new_linear = graph.linearize(new_values)
+                    new_linear = graph_linearize(new_values)
                     n_lin += 1
                 values, err, linear = new_values, new_err, new_linear
                 history.append(err)
@@ -355,14 +398,27 @@ def marginals(result: LMResult) -> MarginalCovariances:
     return MarginalCovariances(lin, result.values)
 
 
-def smooth(builder, params: LMParams | None = None, recompensations: int = 1, initial=None) -> LMResult:
+def vehicle_blocks(builder, vectorized: bool = True):
+    """The ``blocks`` argument of `optimize` for a builder's graph: its vehicle factors as
+    one `vehnav.factors.vehicle_block.VehicleBlock` (built anew: call after any refresh),
+    or None (no vehicle factors, or ``vectorized=False``: GTSAM linearizes the CustomFactors)."""
+    vf = getattr(builder, "vehicle_factors", None)
+    if not vectorized or vf is None or not vf.specs:
+        return None
+    return vf.block()
+
+
+def smooth(builder, params: LMParams | None = None, recompensations: int = 1, initial=None,
+           vectorized: bool = True) -> LMResult:
     """Batch smoothing of a `vehnav.graph.builder.GraphBuilder`'s graph: LM from its
     initial values (or ``initial``), then ``recompensations`` times: rebuild the IMU
-    compensation about the solution (`GraphBuilder.recompensate_imu`) and re-solve."""
-    res = optimize(builder.graph, builder.initial if initial is None else initial, params)
+    compensation about the solution (`GraphBuilder.recompensate_imu`) and re-solve.
+    ``vectorized``: the vehicle factors through `vehicle_blocks` (the same optimum)."""
+    res = optimize(builder.graph, builder.initial if initial is None else initial, params,
+                   blocks=vehicle_blocks(builder, vectorized))
     for _ in range(recompensations):
         builder.recompensate_imu(res.values)
-        res2 = optimize(builder.graph, res.values, params)
+        res2 = optimize(builder.graph, res.values, params, blocks=vehicle_blocks(builder, vectorized))
         res2.initial_error = res.initial_error
         res2.iterations += res.iterations
         res2.time_s += res.time_s

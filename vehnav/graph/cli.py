@@ -59,8 +59,10 @@ def cfg_missing(drive) -> bool:
     return drive.config.wheels is None or drive.config.glyrs is None
 
 
-def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
-    """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``."""
+def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, vectorized: bool = True):
+    """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``.
+    ``vectorized``: LM linearizes the vehicle factors as one block
+    (`vehnav.factors.vehicle_block`; the same optimum), else as GTSAM CustomFactors."""
     import gtsam  # noqa: F401  (import cost only when solving)
 
     from vehnav.factors.imu import ImuData
@@ -117,7 +119,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
         vf.add_all(res.values)
         b.vehicle_factors = vf
         t_s1 = res.time_s
-        res = batch.optimize(b.graph, res.values, params)
+        res = batch.optimize(b.graph, res.values, params, blocks=batch.vehicle_blocks(b, vectorized))
         res.time_s += t_s1
         if not quiet:
             print(f"batch: + {len(vf.wss_index)} WSS (case {vf.case}) and {len(vf.glyrs_index)} GL/YRS factors",
@@ -127,9 +129,10 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None):
     # about the float solution, then LAMBDA and the fixed re-solve (or a float re-solve)
     b.recompensate_imu(res.values)
     t_float = res.time_s
-    res, fix = fix_and_resolve(b, res, params=params)
+    blocks = batch.vehicle_blocks(b, vectorized)          # rebuilt after the refresh
+    res, fix = fix_and_resolve(b, res, params=params, blocks=blocks)
     if fix is None or not fix.result.fixed:
-        res = batch.optimize(b.graph, res.values, params)
+        res = batch.optimize(b.graph, res.values, params, blocks=blocks)
     res.time_s += t_float
     if not quiet:
         r = None if fix is None else fix.result

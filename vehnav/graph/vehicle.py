@@ -47,7 +47,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
-from vehnav.factors import wss as fwss
+from vehnav.factors.vehicle_block import FactorSpec, VehicleBlock
 from vehnav.graph import keys as K
 from vehnav.models import glyrs as mgl
 from vehnav.models import variances as mvar
@@ -98,6 +98,8 @@ class VehicleFactors:
         self.wss_index: dict[int, int] = {}
         self.glyrs_index: dict[int, int] = {}
         self.glyrs_info: dict[int, tuple] = {}
+        # graph index -> (FactorSpec, the CustomFactor built from it): `block`'s input
+        self.specs: dict[int, tuple] = {}
         self._wheel_dt = float(np.median(np.diff(self.wheels.t_gps_s))) if self.wheels.t_gps_s.size > 1 else 0.0
         imu = builder.imu
         self._imu_t = imu.t
@@ -137,9 +139,11 @@ class VehicleFactors:
         b = self.b
         if k > 0:
             self._add_glyrs(k, values)
-        f = self._wss_factor(k, values)
-        if f is not None:
+        spec = self._wss_factor(k, values)
+        if spec is not None:
+            f = spec.build()
             self.wss_index[k] = b._add(f)
+            self.specs[self.wss_index[k]] = (spec, f)
 
     def _propagation(self, k, values):
         """`GlyrsPropagation` of interval (k-1, k] expanded about ``values``, its gravity
@@ -178,14 +182,17 @@ class VehicleFactors:
         prop, ge0, ge1, cov, gamma_mean, d_hat = out
         t0, t1 = self.b.t_nodes[k - 1], self.b.t_nodes[k]
         interval = fgl.GlyrsInterval(prop, ge0, ge1, self.lever_gy, self.gyro_at(t0), self.gyro_at(t1))
-        f = fgl.glyrs_factor_interval(K.X(k - 1), K.V(k - 1), K.X(k), K.V(k), K.G(k - 1), K.M_BGY, interval, cov)
-        return f, (interval, cov, gamma_mean, d_hat)
+        spec = FactorSpec("glyrs", dict(X_i=K.X(k - 1), V_i=K.V(k - 1), X_j=K.X(k), V_j=K.V(k), G_i=K.G(k - 1),
+                                        mount_key=K.M_BGY, interval=interval, cov_mps2=cov))
+        return spec, (interval, cov, gamma_mean, d_hat)
 
     def _add_glyrs(self, k, values):
-        f, info = self._glyrs_factor(k, values)
-        if f is not None:
+        spec, info = self._glyrs_factor(k, values)
+        if spec is not None:
+            f = spec.build()
             self.glyrs_index[k] = self.b._add(f)
             self.glyrs_info[k] = info
+            self.specs[self.glyrs_index[k]] = (spec, f)
 
     def add_all(self, values) -> None:
         """Vehicle factors of every node about ``values`` (after a GNSS/INS solve)."""
@@ -234,19 +241,23 @@ class VehicleFactors:
                 cov[0, 0] = max(cov[0, 0], var_wss)
             if v == 0.0:
                 return self._zupt(k, values, cov)
-            return fwss.wss_factor_gy(K.X(k), K.V(k), K.S, K.M_BV, self.case, v, K.X(k - 1), K.V(k - 1), K.G(k - 1),
-                                      K.M_BGY, interval, gamma_mean, self.L_r, cov, self.lever_ra, self.gyro_at(t),
-                                      hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps)
+            return FactorSpec("wss_gy", dict(
+                pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV, case=self.case, v_wss_mps=v,
+                prev_pose_key=K.X(k - 1), prev_vel_key=K.V(k - 1), glyrs_bias_key=K.G(k - 1), mount_gy_key=K.M_BGY,
+                interval=interval, gamma_mean_radps=gamma_mean, L_r_m=self.L_r, cov_V_WSS=cov, lever_b=self.lever_ra,
+                gyro_radps=self.gyro_at(t), hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps))
         if v == 0.0:
             return self._zupt(k, values, cov)
-        return fwss.wss_factor(K.X(k), K.V(k), K.S, K.M_BV, V_WSS, cov, self.lever_ra, self.gyro_at(t),
-                               constraint_rows=(0, 2))
+        return FactorSpec("wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV, V_WSS=V_WSS,
+                                      cov_V_WSS=cov, lever_b=self.lever_ra, gyro_radps=self.gyro_at(t),
+                                      constraint_rows=(0, 2)))
 
     def _zupt(self, k, values, cov):
         """Both rear wheels read 0: eq (24) as a zero-velocity update on ``X(k), V(k)``
         (`vehnav.factors.wss.zupt_factor`: no information on ``S`` or ``M_BV`` at rest)."""
         ang_bv = np.array(values.atVector(K.M_BV), float)
-        return fwss.zupt_factor(K.X(k), K.V(k), ang_bv, cov, self.lever_ra, self.gyro_at(self.b.t_nodes[k]))
+        return FactorSpec("zupt", dict(pose_key=K.X(k), vel_key=K.V(k), angles_bv_rad=ang_bv, cov_V_WSS=cov,
+                                       lever_b=self.lever_ra, gyro_radps=self.gyro_at(self.b.t_nodes[k])))
 
     def _held_bv_heading(self):
         """Case II: the b-v heading held at its prior mean ([wheels] ``mount_rad``), as the
@@ -259,15 +270,25 @@ class VehicleFactors:
         """Re-expand the GL/YRS propagations and recompute the case II/III WSS
         measurements about ``values``; replace the factors in the graph."""
         for k, idx in self.glyrs_index.items():
-            f, info = self._glyrs_factor(k, values)
+            spec, info = self._glyrs_factor(k, values)
+            f = spec.build()
             self.b.graph.replace(idx, f)
             self.glyrs_info[k] = info
+            self.specs[idx] = (spec, f)
         if self.case == 1:
             return
         for k, idx in self.wss_index.items():
-            f = self._wss_factor(k, values)
-            if f is not None:
+            spec = self._wss_factor(k, values)
+            if spec is not None:
+                f = spec.build()
                 self.b.graph.replace(idx, f)
+                self.specs[idx] = (spec, f)
+
+    def block(self) -> VehicleBlock:
+        """The vehicle factors now in the graph as one `vehnav.factors.vehicle_block.VehicleBlock`
+        (vectorized linearization for the batch LM, `vehnav.graph.batch.optimize`'s
+        ``blocks``), from the same `FactorSpec`s; build it again after `refresh_wss`."""
+        return VehicleBlock([(idx, spec, f) for idx, (spec, f) in sorted(self.specs.items())])
 
 
 __all__ = ["VehicleFactors", "VehicleOptions"]

@@ -1,0 +1,190 @@
+"""`vehnav.factors.vehicle_block.VehicleBlock`: the vectorized vehicle factors equal the
+CustomFactors they replace (linear factors, error, batch optimum) on a short simulated
+drive with standstill, pull-away and cruise, strategies 2-4."""
+
+import gtsam
+import numpy as np
+import pytest
+
+from vehnav.graph import batch
+from vehnav.graph import keys as K
+
+
+@pytest.fixture(scope="module")
+def drive_setup(tmp_path_factory):
+    """A 70-s straight drive (20 s standstill, pull-away, cruise), its DD epochs and the
+    initial states of 1-Hz nodes (as `vehnav.graph.cli.solve_drive`)."""
+    from vehnav.factors.imu import ImuData
+    from vehnav.graph.cli import prepare
+    from vehnav.graph.initial import initial_states
+    from vehnav.io.drive_dir import read_drive
+    from vehnav.sim.simulate import simulate
+
+    out = tmp_path_factory.mktemp("straight")
+    simulate(out, "straight", seed=2, duration_s=70.0)
+    drive = read_drive(out, with_truth=False)
+    cfg = drive.config
+    epochs, fix_t, fix_r, base_e, _ = prepare(drive)
+    imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
+    ep_t = np.array([ep.t_gps_s for ep in epochs])
+    t0, t1 = ep_t[ep_t >= imu.t[1]][0], min(ep_t[-1], imu.t[-1])
+    tn = t0 + np.arange(int(np.floor(t1 - t0 + 1e-9)) + 1)
+    tn = imu.t[np.clip(np.searchsorted(imu.t, tn - 1e-7), 0, imu.t.size - 1)]
+    by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
+    Ts, vs = initial_states(tn, fix_t, fix_r, imu, np.asarray(cfg.gnss.antenna_lever_b_m, float))
+    return drive, imu, base_e, tn, Ts, vs, [by_t.get(round(float(t), 3)) for t in tn]
+
+
+_GNSS_INS = {}
+
+
+def _graph(drive_setup, strategy, **vehicle_options):
+    """Builder with the vehicle factors added about the GNSS/INS solution (solve_drive's stage 2)."""
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+    from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
+
+    drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy))
+    b.add_nodes(tn, Ts, vs, eps)
+    if strategy not in _GNSS_INS:
+        _GNSS_INS[strategy] = batch.optimize(b.graph, b.initial, batch.LMParams(max_iterations=20)).values
+    vf = VehicleFactors(b, drive, VehicleOptions(**vehicle_options))
+    vf.add_all(_GNSS_INS[strategy])
+    b.vehicle_factors = vf
+    return b, vf, gtsam.Values(_GNSS_INS[strategy])
+
+
+def _perturbed(values, seed):
+    """A seeded random state near ``values`` (attitudes, velocities, biases, calibration)."""
+    rng = np.random.default_rng(seed)
+    out = gtsam.Values(values)
+    for key in values.keys():
+        c = chr(gtsam.Symbol(key).chr())
+        if c == "x":
+            T = values.atPose3(key)
+            out.update(key, gtsam.Pose3(T.rotation().compose(gtsam.Rot3.Expmap(rng.normal(0, 0.01, 3))),
+                                        T.translation() + rng.normal(0, 0.5, 3)))
+        elif c == "v":
+            out.update(key, values.atVector(key) + rng.normal(0, 0.3, 3))
+        elif c == "g":
+            out.update(key, values.atVector(key) + rng.normal(0, [0.02, 0.02, 0.002]))
+    out.update(K.S, values.atDouble(K.S) + 0.01)
+    out.update(K.M_BV, values.atVector(K.M_BV) + rng.normal(0, 0.02, 3))
+    out.update(K.M_BGY, values.atVector(K.M_BGY) + rng.normal(0, 0.02, 3))
+    return out
+
+
+def _worst_linear_difference(b, blk, values):
+    """max |A_block - A_custom| / max(1, |A_custom|) and max |b_block - b_custom| over the
+    block's factors, keys compared in order."""
+    worst = 0.0
+    for i, lf in zip(blk.indices, blk.linearize(values)):
+        ref = b.graph.at(i).linearize(values)
+        assert list(lf.keys()) == list(ref.keys())
+        A1, b1 = lf.jacobian()
+        A0, b0 = ref.jacobian()
+        worst = max(worst, np.max(np.abs(A1 - A0)) / max(1.0, np.max(np.abs(A0))), np.max(np.abs(b1 - b0)))
+    return worst
+
+
+CASES = [
+    (2, {}, {"wss", "zupt", "glyrs"}),
+    (3, {"case2_hold_bv_heading": True}, {"wss_gy", "zupt", "glyrs"}),
+    (3, {"case2_hold_bv_heading": False}, {"wss_gy", "zupt", "glyrs"}),
+    (4, {}, {"wss_gy", "zupt", "glyrs"}),
+    (4, {"min_speed_mps": 4.0}, {"wss_gy", "zupt", "glyrs"}),      # more nodes on eq (11)'s slow fallback
+]
+
+
+@pytest.mark.parametrize("strategy,opts,kinds", CASES)
+def test_block_linearization_and_error_equal_the_custom_factors(drive_setup, strategy, opts, kinds):
+    b, vf, values = _graph(drive_setup, strategy, **opts)
+    assert {spec.kind for spec, _ in vf.specs.values()} == kinds
+    blk = vf.block()
+    assert blk.indices == sorted(vf.specs)
+    if strategy == 4:
+        # the slow fallback (beta_r = 0) is taken at some moving nodes, eq (11) at others
+        iv = vf.glyrs_info
+        slow = [k for k in vf.wss_index if k in iv and vf._v_wss(vf.b.t_nodes[k]) > 0
+                and abs(iv[k][0].prop.V_hat[1]) < vf.opt.min_speed_mps]
+        assert len(slow) >= 1
+    for seed in (None, 1, 2):
+        vals = values if seed is None else _perturbed(values, seed)
+        d = _worst_linear_difference(b, blk, vals)
+        e_ref = sum(b.graph.at(i).error(vals) for i in blk.indices)
+        e_blk = blk.error(vals)
+        print(f"\nS{strategy} {opts} seed {seed}: worst A/b difference {d:.1e}, F {e_blk:.6e} vs {e_ref:.6e}")
+        assert d < 1e-9
+        assert abs(e_blk - e_ref) <= 1e-10 * max(1.0, e_ref)
+
+
+def test_block_refuses_stale_use(drive_setup):
+    """A replay factor linearized outside prepare()/release() raises (no stale answers)."""
+    b, vf, values = _graph(drive_setup, 4)
+    blk = vf.block()
+    i = blk.indices[0]
+    with pytest.raises(RuntimeError):
+        blk.replacements()[i].linearize(values)
+
+
+def test_case2_standstill_uses_the_zero_velocity_factor(drive_setup):
+    """Cases I, II and III alike: a node with both rear wheels at 0 has the zero-velocity
+    factor on X(k), V(k) only."""
+    for strategy in (2, 3, 4):
+        b, vf, _ = _graph(drive_setup, strategy)
+        for k, idx in vf.wss_index.items():
+            spec = vf.specs[idx][0]
+            assert (spec.kind == "zupt") == (vf._v_wss(vf.b.t_nodes[k]) == 0.0)
+            if spec.kind == "zupt":
+                assert list(b.graph.at(idx).keys()) == [K.X(k), K.V(k)]
+
+
+def _max_difference(v1, v0):
+    dp = dr = 0.0
+    for key in v0.keys():
+        c = chr(gtsam.Symbol(key).chr())
+        if c == "x":
+            T0, T1 = v0.atPose3(key), v1.atPose3(key)
+            dp = max(dp, float(np.max(np.abs(T1.translation() - T0.translation()))))
+            dr = max(dr, float(np.max(np.abs(T0.rotation().logmap(T1.rotation())))))
+    return dp, dr
+
+
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
+    """LM with the vectorized block follows LM with the CustomFactors: after two
+    iterations the iterates agree to a few ulps of the ECEF coordinates (1.4e-9 m each),
+    and both converge to the same optimum. Converged, both stop at the round-off floor of
+    F (the DD residuals of ~2e7 m ranges: F moves by ~1e-7 with an ulp of position, the
+    last trials' rho are +-100s), where the two paths part at the micrometre level; with
+    a refresh of the GL/YRS expansions and WSS noise models in between (block rebuilt)."""
+    b, vf, values = _graph(drive_setup, strategy)
+    p2 = batch.LMParams(max_iterations=2, accel_depth=0)
+    ref = batch.optimize(b.graph, values, p2)
+    vec = batch.optimize(b.graph, values, p2, blocks=vf.block())
+    dp, dr = _max_difference(vec.values, ref.values)
+    print(f"\nS{strategy}, 2 iterations: max |dp| {dp:.1e} m, |drot| {dr:.1e} rad")
+    assert dp < 1e-7 and dr < 1e-9
+    p = batch.LMParams(max_iterations=100, relative_error_tol=1e-12)
+    ref = batch.optimize(b.graph, values, p)
+    vec = batch.optimize(b.graph, values, p, blocks=vf.block())
+    dp, dr = _max_difference(vec.values, ref.values)
+    print(f"S{strategy}, converged: F {vec.error:.9e} vs {ref.error:.9e}; max |dp| {dp:.1e} m, |drot| {dr:.1e} rad; "
+          f"{vec.linearizations} vs {ref.linearizations} linearizations")
+    assert dp < 1e-5 and dr < 1e-8
+    assert abs(vec.error - ref.error) <= 1e-8 * ref.error
+    # the final linearization (marginals, LAMBDA) includes the block: the same system
+    p0 = batch.LMParams(max_iterations=0)
+    lin_ref = batch.optimize(b.graph, ref.values, p0).linear
+    lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=vf.block()).linear
+    assert lin_vec.size() == lin_ref.size()
+    H_ref, H_vec = lin_ref.augmentedHessian(), lin_vec.augmentedHessian()
+    assert np.max(np.abs(H_vec - H_ref)) <= 1e-9 * np.max(np.abs(H_ref))
+    # refresh about the solution (new expansions and noise models): rebuilt block, same again
+    vf.refresh_wss(ref.values)
+    blk = vf.block()
+    assert _worst_linear_difference(b, blk, _perturbed(ref.values, 3)) < 1e-9
+    ref2 = batch.optimize(b.graph, ref.values, p2)
+    vec2 = batch.optimize(b.graph, ref.values, p2, blocks=blk)
+    dp, dr = _max_difference(vec2.values, ref2.values)
+    assert dp < 1e-7 and dr < 1e-9
