@@ -2,7 +2,8 @@
 
     python benchmarks/batch_drive_time.py [--minutes 30] [--seed 1] [--strategies 1 2 3 4]
                                           [--scenario racetrack|paper] [--profile 3 4]
-                                          [--work DIR] [--tag NAME]
+                                          [--work DIR] [--tag NAME] [--scalar]
+                                          [--solutions DIR]
 
 Drive: `vehnav.sim.library.racetrack_scenario` cut to ``--minutes`` (as
 ``benchmarks/incremental_latency.py`` simulates it: 100 s static alignment, 180-s laps,
@@ -150,7 +151,7 @@ def instrumented(timer: PhaseTimer):
             setattr(owner, attr, orig)
 
 
-def run_strategy(root: Path, strategy: int) -> dict:
+def run_strategy(root: Path, strategy: int, vectorized: bool = True, solutions: Path | None = None) -> dict:
     from vehnav.graph.cli import solve_drive
     from vehnav.io.drive_dir import read_drive
 
@@ -160,14 +161,19 @@ def run_strategy(root: Path, strategy: int) -> dict:
     timer = PhaseTimer()
     w0, c0 = time.perf_counter(), time.process_time()
     with instrumented(timer):
-        sol, info = solve_drive(drive, strategy, quiet=True)
+        sol, info = solve_drive(drive, strategy, quiet=True, vectorized=vectorized)
     timer.close()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    if solutions is not None:
+        from vehnav.io.solution_csv import write_solution_csv
+
+        (solutions / f"s{strategy}").mkdir(parents=True, exist_ok=True)
+        write_solution_csv(sol, solutions / f"s{strategy}" / "solution.csv")
     out = dict(strategy=strategy, nodes=info["nodes"], factors=info["factors"], read_drive_s=read_w,
                read_drive_cpu_s=read_c, solve_s=wall, solve_cpu_s=cpu,
                phases_s=dict(timer.wall), phases_cpu_s=dict(timer.cpu), lm_calls=timer.lm_calls,
                lm_iterations=sum(c["iterations"] for c in timer.lm_calls), final_error=info["final_error"],
-               n_fixed=info["n_fixed"], n_ambiguities=info["n_ambiguities"])
+               n_fixed=info["n_fixed"], n_ambiguities=info["n_ambiguities"], vectorized=vectorized)
     truth = read_drive(root).truth
     if truth is not None:
         import numpy as np
@@ -215,6 +221,9 @@ def main() -> int:
     ap.add_argument("--profile", type=int, nargs="*", default=[])
     ap.add_argument("--work", default="/tmp/vehnav-batch-drive-time")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--scalar", action="store_true",
+                    help="vehicle factors as CustomFactors in LM (solve_drive(vectorized=False))")
+    ap.add_argument("--solutions", default=None, help="write each strategy's solution.csv under DIR/sN/")
     args = ap.parse_args()
     from vehnav.sim.simulate import simulate
 
@@ -238,7 +247,8 @@ def main() -> int:
                    scenario=args.scenario, minutes=args.minutes if args.scenario == "racetrack" else None,
                    seed=args.seed, strategies={})
     for s in args.strategies:
-        r = run_strategy(root, s)
+        r = run_strategy(root, s, vectorized=not args.scalar,
+                         solutions=None if args.solutions is None else Path(args.solutions))
         results["strategies"][str(s)] = r
         ph, pc = r["phases_s"], r["phases_cpu_s"]
         lm = ", ".join(f"{c['iterations']}" for c in r["lm_calls"])

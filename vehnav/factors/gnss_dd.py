@@ -159,90 +159,110 @@ def code_factor_from_epoch(ep, freq: str, pose_key: int, base_e, lever_b) -> gts
                           ep.cov_code_m2[freq], lever_b, ep.D)
 
 
-def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
-                    code: dict, phase_cross: dict | None = None, code_cross: dict | None = None) -> gtsam.CustomFactor:
+class DDEpochModel:
     """All DD phases and codes of one epoch in one factor (residuals bundled: the geometry
     is computed once and Python is entered once per epoch; NOTES-gtsam.md measured 12x
-    faster linearization at 10 rows than one factor per row).
+    faster linearization at 10 rows than one factor per row). `factor` is the
+    `CustomFactor`; the batch smoother's vectorized block
+    (`vehnav.factors.gnss_dd_block`) reads the same constants (``geo``, ``amb_M``,
+    ``obs_all``, ``n_blocks``, ``keys``, ``noise``).
 
     ``phase``: freq -> (amb_keys, dd_phase_m, cov_m2, wavelength_m); ``code``: freq ->
     (dd_code_m, cov_m2). Rows: the phase blocks in the order of ``phase``, then the code
     blocks; the covariance is block diagonal (full within each block). The same residuals
     as `dd_phase_factor` and `dd_code_factor` (tested).
     """
-    geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
-    m, n = geo.D.shape
-    keys = [pose_key]
-    blocks = []          # (row slice, obs, lamD or None, key indices)
-    covs = []
-    names = []           # ("phase" | "code", freq) per block
-    row = 0
-    for freq, (amb_keys, obs, cov, lam) in phase.items():
-        idx = []
-        for k in amb_keys:
-            k = int(k)
-            if k not in keys:
-                keys.append(k)
-            idx.append(keys.index(k))
-        blocks.append((slice(row, row + m), np.asarray(obs, float), float(lam) * geo.D, idx))
-        covs.append(np.asarray(cov, float))
-        names.append(("phase", freq))
-        row += m
-    for freq, (obs, cov) in code.items():
-        blocks.append((slice(row, row + m), np.asarray(obs, float), None, None))
-        covs.append(np.asarray(cov, float))
-        names.append(("code", freq))
-        row += m
-    Sigma = np.zeros((row, row))
-    for (sl, _, _, _), C in zip(blocks, covs):
-        Sigma[sl, sl] = np.diag(C) if C.ndim == 1 else C
-    cross = {"phase": phase_cross or {}, "code": code_cross or {}}
-    for a, (kind_a, fa) in enumerate(names):
-        for b, (kind_b, fb) in enumerate(names):
-            if b <= a or kind_a != kind_b or (fa, fb) not in cross[kind_a] and (fb, fa) not in cross[kind_a]:
+
+    def __init__(self, pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
+                 code: dict, phase_cross: dict | None = None, code_cross: dict | None = None):
+        geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
+        m, n = geo.D.shape
+        keys = [pose_key]
+        blocks = []          # (row slice, obs, lamD or None, key indices)
+        covs = []
+        names = []           # ("phase" | "code", freq) per block
+        row = 0
+        for freq, (amb_keys, obs, cov, lam) in phase.items():
+            idx = []
+            for k in amb_keys:
+                k = int(k)
+                if k not in keys:
+                    keys.append(k)
+                idx.append(keys.index(k))
+            blocks.append((slice(row, row + m), np.asarray(obs, float), float(lam) * geo.D, idx))
+            covs.append(np.asarray(cov, float))
+            names.append(("phase", freq))
+            row += m
+        for freq, (obs, cov) in code.items():
+            blocks.append((slice(row, row + m), np.asarray(obs, float), None, None))
+            covs.append(np.asarray(cov, float))
+            names.append(("code", freq))
+            row += m
+        Sigma = np.zeros((row, row))
+        for (sl, _, _, _), C in zip(blocks, covs):
+            Sigma[sl, sl] = np.diag(C) if C.ndim == 1 else C
+        cross = {"phase": phase_cross or {}, "code": code_cross or {}}
+        for a, (kind_a, fa) in enumerate(names):
+            for b, (kind_b, fb) in enumerate(names):
+                if b <= a or kind_a != kind_b or (fa, fb) not in cross[kind_a] and (fb, fa) not in cross[kind_a]:
+                    continue
+                C = cross[kind_a][(fa, fb)] if (fa, fb) in cross[kind_a] else cross[kind_a][(fb, fa)].T
+                Sigma[blocks[a][0], blocks[b][0]] = C
+                Sigma[blocks[b][0], blocks[a][0]] = C.T
+        self.geo = geo
+        self.pose_key = int(pose_key)
+        self.keys = keys
+        self.noise = gtsam.noiseModel.Gaussian.Covariance(Sigma)
+        amb_cols = {}
+        for sl, _, lamD, idx in blocks:
+            if lamD is None:
                 continue
-            C = cross[kind_a][(fa, fb)] if (fa, fb) in cross[kind_a] else cross[kind_a][(fb, fa)].T
-            Sigma[blocks[a][0], blocks[b][0]] = C
-            Sigma[blocks[b][0], blocks[a][0]] = C.T
-    noise = gtsam.noiseModel.Gaussian.Covariance(Sigma)
-    n_keys = len(keys)
-    amb_cols = {}
-    for sl, _, lamD, idx in blocks:
-        if lamD is None:
-            continue
-        for c, ki in enumerate(idx):
-            col = amb_cols.setdefault(ki, np.zeros((row, 1)))
-            col[sl, 0] += lamD[:, c]
-    obs_all = np.concatenate([b[1] for b in blocks])
-    amb_keys_only = keys[1:]
-    n_amb = len(amb_keys_only)
-    n_blocks = len(blocks)
-    # all phase blocks' ambiguity terms as one (rows, n_amb) matrix: pred += M N
-    amb_M = np.zeros((row, n_amb))
-    for ki, col in amb_cols.items():
-        amb_M[:, ki - 1] = col[:, 0]
-    amb_H = [amb_cols[ki] for ki in range(1, n_keys)]
+            for c, ki in enumerate(idx):
+                col = amb_cols.setdefault(ki, np.zeros((row, 1)))
+                col[sl, 0] += lamD[:, c]
+        self.obs_all = np.concatenate([b[1] for b in blocks])
+        self.amb_keys = keys[1:]
+        self.n_blocks = len(blocks)
+        # all phase blocks' ambiguity terms as one (rows, n_amb) matrix: pred += M N
+        self.amb_M = np.zeros((row, len(self.amb_keys)))
+        for ki, col in amb_cols.items():
+            self.amb_M[:, ki - 1] = col[:, 0]
+        self.amb_H = [amb_cols[ki] for ki in range(1, len(keys))]
 
-    def error(this, values, H):
-        dd, J = geo.dd_range(values.atPose3(pose_key), H is not None)
-        pred = np.tile(dd, n_blocks)
-        if n_amb:
-            pred += amb_M @ np.array([values.atDouble(k) for k in amb_keys_only])
+    def error(self, this, values, H):
+        dd, J = self.geo.dd_range(values.atPose3(self.pose_key), H is not None)
+        pred = np.tile(dd, self.n_blocks)
+        if self.amb_keys:
+            pred += self.amb_M @ np.array([values.atDouble(k) for k in self.amb_keys])
         if H is not None:
-            H[0] = np.tile(J, (n_blocks, 1))
-            for ki in range(1, n_keys):
-                H[ki] = amb_H[ki - 1]
-        return pred - obs_all
+            H[0] = np.tile(J, (self.n_blocks, 1))
+            for ki, col in enumerate(self.amb_H):
+                H[ki + 1] = col
+        return pred - self.obs_all
 
-    return gtsam.CustomFactor(noise, keys, error)
+    def factor(self) -> gtsam.CustomFactor:
+        return gtsam.CustomFactor(self.noise, self.keys, self.error)
 
 
-def epoch_factor_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),
-                            use_code: bool = True) -> gtsam.CustomFactor:
-    """`dd_epoch_factor` for a `vehnav.gnss.dd.DDEpoch`: ``amb_keys_of_freq[freq]`` are the SD
+def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
+                    code: dict, phase_cross: dict | None = None, code_cross: dict | None = None) -> gtsam.CustomFactor:
+    """`DDEpochModel`'s factor: all DD phases and codes of one epoch in one factor."""
+    return DDEpochModel(pose_key, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase, code, phase_cross,
+                        code_cross).factor()
+
+
+def epoch_model_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),
+                           use_code: bool = True) -> DDEpochModel:
+    """`DDEpochModel` of a `vehnav.gnss.dd.DDEpoch`: ``amb_keys_of_freq[freq]`` are the SD
     ambiguity keys of the epoch's satellites (order of ``ep.arc``)."""
     phase = {f: (amb_keys_of_freq[f], ep.dd_phase_m[f], ep.cov_phase_m2[f], ep.wavelength_m[f])
              for f in freqs if f in ep.dd_phase_m}
     code = {f: (ep.dd_code_m[f], ep.cov_code_m2[f]) for f in freqs if use_code and f in ep.dd_code_m}
-    return dd_epoch_factor(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code,
-                           getattr(ep, "cov_phase_cross_m2", None), getattr(ep, "cov_code_cross_m2", None))
+    return DDEpochModel(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code,
+                        getattr(ep, "cov_phase_cross_m2", None), getattr(ep, "cov_code_cross_m2", None))
+
+
+def epoch_factor_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),
+                            use_code: bool = True) -> gtsam.CustomFactor:
+    """`dd_epoch_factor` for a `vehnav.gnss.dd.DDEpoch` (`epoch_model_from_epoch`'s factor)."""
+    return epoch_model_from_epoch(ep, pose_key, amb_keys_of_freq, base_e, lever_b, freqs, use_code).factor()

@@ -9,6 +9,15 @@ at 100 or 100,000 variables. The linear algebra stays native: the damped
 `GaussianFactorGraph` is eliminated by GTSAM's multifrontal solver with a COLAMD
 ordering computed once.
 
+Factor blocks (``optimize(..., blocks=)``): the vehicle factors (WSS, GL/YRS) are
+linearized all at once in numpy by `vehnav.factors.vehicle_block.VehicleBlock` instead of
+one Python callback each (~200 us of 3x3 arithmetic per factor); replay factors with the
+originals' keys and noise models take their places in the graph that is linearized, so
+the linear system, the accept test's ``F`` and the final linearization (marginals,
+LAMBDA) are those of the CustomFactors (tested to 1e-9). Measured on the 30-min
+racetrack drive (`benchmarks/batch_drive_time.py`), LM CPU time S3 47.1 -> 22.5 s,
+S4 59.4 -> 27.8 s, iterations unchanged.
+
 Algorithm (Nielsen's damping update, the gain ratio of Madsen, Nielsen & Tingleff,
 "Methods for non-linear least squares problems", 2004, sec. 3.2): at ``x`` solve
 ``min_d ||A d - b||^2 + lambda ||D d||^2`` (``D = I``, or the square root of the
@@ -398,14 +407,24 @@ def marginals(result: LMResult) -> MarginalCovariances:
     return MarginalCovariances(lin, result.values)
 
 
-def vehicle_blocks(builder, vectorized: bool = True):
-    """The ``blocks`` argument of `optimize` for a builder's graph: its vehicle factors as
-    one `vehnav.factors.vehicle_block.VehicleBlock` (built anew: call after any refresh),
-    or None (no vehicle factors, or ``vectorized=False``: GTSAM linearizes the CustomFactors)."""
-    vf = getattr(builder, "vehicle_factors", None)
-    if not vectorized or vf is None or not vf.specs:
+def factor_blocks(builder, vectorized: bool = True):
+    """The ``blocks`` argument of `optimize` for a builder's graph: its vehicle factors
+    (`vehnav.factors.vehicle_block.VehicleBlock`) and its per-epoch DD factors
+    (`vehnav.factors.gnss_dd_block.DDBlock`), built anew (call after any refresh of the
+    factors); None with ``vectorized=False`` (GTSAM linearizes the CustomFactors) or when
+    the graph has neither."""
+    if not vectorized:
         return None
-    return vf.block()
+    from vehnav.factors.gnss_dd_block import DDBlock
+
+    blocks = []
+    vf = getattr(builder, "vehicle_factors", None)
+    if vf is not None and vf.specs:
+        blocks.append(vf.block())
+    dd = getattr(builder, "dd_models", None)
+    if dd:
+        blocks.append(DDBlock([(i, m, f) for i, (m, f) in sorted(dd.items())]))
+    return blocks or None
 
 
 def smooth(builder, params: LMParams | None = None, recompensations: int = 1, initial=None,
@@ -413,12 +432,12 @@ def smooth(builder, params: LMParams | None = None, recompensations: int = 1, in
     """Batch smoothing of a `vehnav.graph.builder.GraphBuilder`'s graph: LM from its
     initial values (or ``initial``), then ``recompensations`` times: rebuild the IMU
     compensation about the solution (`GraphBuilder.recompensate_imu`) and re-solve.
-    ``vectorized``: the vehicle factors through `vehicle_blocks` (the same optimum)."""
+    ``vectorized``: the vehicle and DD factors through `factor_blocks` (the same optimum)."""
     res = optimize(builder.graph, builder.initial if initial is None else initial, params,
-                   blocks=vehicle_blocks(builder, vectorized))
+                   blocks=factor_blocks(builder, vectorized))
     for _ in range(recompensations):
         builder.recompensate_imu(res.values)
-        res2 = optimize(builder.graph, res.values, params, blocks=vehicle_blocks(builder, vectorized))
+        res2 = optimize(builder.graph, res.values, params, blocks=factor_blocks(builder, vectorized))
         res2.initial_error = res.initial_error
         res2.iterations += res.iterations
         res2.time_s += res.time_s

@@ -123,6 +123,8 @@ class GraphBuilder:
         self.imu_factor_index: list[int] = []
         self.amb = AmbiguityBook()
         self.epoch_of_node: dict[int, object] = {}
+        # graph index -> (DDEpochModel, its CustomFactor): the batch LM's vectorized DD block
+        self.dd_models: dict[int, tuple] = {}
         self._n_taken = 0
         self._new_values = gtsam.Values()
         self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
@@ -245,8 +247,10 @@ class GraphBuilder:
         if not keys_of:
             return
         if self.opt.bundle_epoch:
-            self._add(fdd.epoch_factor_from_epoch(ep, K.X(k), keys_of, self.base_e, self.lever_ant_b,
-                                                  tuple(keys_of), self.opt.use_code))
+            model = fdd.epoch_model_from_epoch(ep, K.X(k), keys_of, self.base_e, self.lever_ant_b, tuple(keys_of),
+                                               self.opt.use_code)
+            f = model.factor()
+            self.dd_models[self._add(f)] = (model, f)
             return
         for freq, keys in keys_of.items():
             self._add(fdd.dd_phase_factor(K.X(k), keys, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, self.base_e,

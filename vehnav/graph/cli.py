@@ -61,8 +61,8 @@ def cfg_missing(drive) -> bool:
 
 def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, vectorized: bool = True):
     """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``.
-    ``vectorized``: LM linearizes the vehicle factors as one block
-    (`vehnav.factors.vehicle_block`; the same optimum), else as GTSAM CustomFactors."""
+    ``vectorized``: LM linearizes the vehicle and DD factors in vectorized blocks
+    (`vehnav.graph.batch.factor_blocks`; the same optimum), else as GTSAM CustomFactors."""
     import gtsam  # noqa: F401  (import cost only when solving)
 
     from vehnav.factors.imu import ImuData
@@ -105,7 +105,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
         print(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
               f"{b.initial.size()} variables; built in {t_build:.1f} s", flush=True)
     params = lm_params or batch.LMParams(max_iterations=100, relative_error_tol=1e-6)
-    res = batch.optimize(b.graph, b.initial, params)
+    res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, vectorized))
     if strategy > 1:
         # stage 2: the vehicle factors about the GNSS/INS solution (a good V0 for eq (16)
         # and for the case II/III measurements), then the whole graph
@@ -119,7 +119,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
         vf.add_all(res.values)
         b.vehicle_factors = vf
         t_s1 = res.time_s
-        res = batch.optimize(b.graph, res.values, params, blocks=batch.vehicle_blocks(b, vectorized))
+        res = batch.optimize(b.graph, res.values, params, blocks=batch.factor_blocks(b, vectorized))
         res.time_s += t_s1
         if not quiet:
             print(f"batch: + {len(vf.wss_index)} WSS (case {vf.case}) and {len(vf.glyrs_index)} GL/YRS factors",
@@ -129,7 +129,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     # about the float solution, then LAMBDA and the fixed re-solve (or a float re-solve)
     b.recompensate_imu(res.values)
     t_float = res.time_s
-    blocks = batch.vehicle_blocks(b, vectorized)          # rebuilt after the refresh
+    blocks = batch.factor_blocks(b, vectorized)          # rebuilt after the refresh
     res, fix = fix_and_resolve(b, res, params=params, blocks=blocks)
     if fix is None or not fix.result.fixed:
         res = batch.optimize(b.graph, res.values, params, blocks=blocks)

@@ -1,6 +1,7 @@
-"""`vehnav.factors.vehicle_block.VehicleBlock`: the vectorized vehicle factors equal the
-CustomFactors they replace (linear factors, error, batch optimum) on a short simulated
-drive with standstill, pull-away and cruise, strategies 2-4."""
+"""`vehnav.factors.vehicle_block.VehicleBlock` and `vehnav.factors.gnss_dd_block.DDBlock`:
+the vectorized vehicle and DD factors equal the CustomFactors they replace (linear
+factors, error, batch optimum) on a short simulated drive with standstill, pull-away and
+cruise, strategies 1-4."""
 
 import gtsam
 import numpy as np
@@ -68,23 +69,29 @@ def _perturbed(values, seed):
             out.update(key, values.atVector(key) + rng.normal(0, 0.3, 3))
         elif c == "g":
             out.update(key, values.atVector(key) + rng.normal(0, [0.02, 0.02, 0.002]))
-    out.update(K.S, values.atDouble(K.S) + 0.01)
-    out.update(K.M_BV, values.atVector(K.M_BV) + rng.normal(0, 0.02, 3))
-    out.update(K.M_BGY, values.atVector(K.M_BGY) + rng.normal(0, 0.02, 3))
+    if values.exists(K.S):
+        out.update(K.S, values.atDouble(K.S) + 0.01)
+        out.update(K.M_BV, values.atVector(K.M_BV) + rng.normal(0, 0.02, 3))
+        out.update(K.M_BGY, values.atVector(K.M_BGY) + rng.normal(0, 0.02, 3))
     return out
 
 
-def _worst_linear_difference(b, blk, values):
-    """max |A_block - A_custom| / max(1, |A_custom|) and max |b_block - b_custom| over the
-    block's factors, keys compared in order."""
-    worst = 0.0
+def _linear_differences(b, blk, values):
+    """(max |A_block - A_custom| / max(1, |A_custom|), max |b_block - b_custom|) over the
+    block's factors (whitened), keys compared in order."""
+    worst_A = worst_b = 0.0
     for i, lf in zip(blk.indices, blk.linearize(values)):
         ref = b.graph.at(i).linearize(values)
         assert list(lf.keys()) == list(ref.keys())
         A1, b1 = lf.jacobian()
         A0, b0 = ref.jacobian()
-        worst = max(worst, np.max(np.abs(A1 - A0)) / max(1.0, np.max(np.abs(A0))), np.max(np.abs(b1 - b0)))
-    return worst
+        worst_A = max(worst_A, np.max(np.abs(A1 - A0)) / max(1.0, np.max(np.abs(A0))))
+        worst_b = max(worst_b, np.max(np.abs(b1 - b0)))
+    return worst_A, worst_b
+
+
+def _worst_linear_difference(b, blk, values):
+    return max(_linear_differences(b, blk, values))
 
 
 CASES = [
@@ -116,6 +123,35 @@ def test_block_linearization_and_error_equal_the_custom_factors(drive_setup, str
         print(f"\nS{strategy} {opts} seed {seed}: worst A/b difference {d:.1e}, F {e_blk:.6e} vs {e_ref:.6e}")
         assert d < 1e-9
         assert abs(e_blk - e_ref) <= 1e-10 * max(1.0, e_ref)
+
+
+@pytest.mark.parametrize("strategy", [1, 4])
+def test_dd_block_linearization_and_error_equal_the_custom_factors(drive_setup, strategy):
+    """The DD epoch block: A equal to rounding, b (whitened) to 1e-8: the residuals are
+    differences of ~2e7 m ranges, whose last bits (4e-9 m) depend on the order of the
+    sums; the whitened scale is 1 / (3 mm)."""
+    from vehnav.factors.gnss_dd_block import DDBlock
+
+    b, vf, values = _graph(drive_setup, strategy) if strategy > 1 else _graph_gnss(drive_setup)
+    blk = DDBlock([(i, m, f) for i, (m, f) in sorted(b.dd_models.items())])
+    assert len(blk.indices) > 30 and blk.indices == sorted(b.dd_models)
+    for seed in (None, 1, 2):
+        vals = values if seed is None else _perturbed(values, seed)
+        dA, db = _linear_differences(b, blk, vals)
+        e_ref = sum(b.graph.at(i).error(vals) for i in blk.indices)
+        e_blk = blk.error(vals)
+        print(f"\nDD S{strategy} seed {seed}: A {dA:.1e}, b {db:.1e}, F {e_blk:.9e} vs {e_ref:.9e}")
+        assert dA < 1e-9 and db < 1e-8
+        assert abs(e_blk - e_ref) <= 1e-10 * max(1.0, e_ref)
+
+
+def _graph_gnss(drive_setup):
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+
+    drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=1))
+    b.add_nodes(tn, Ts, vs, eps)
+    return b, None, gtsam.Values(b.initial)
 
 
 def test_block_refuses_stale_use(drive_setup):
@@ -152,31 +188,36 @@ def _max_difference(v1, v0):
 
 @pytest.mark.parametrize("strategy", [3, 4])
 def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
-    """LM with the vectorized block follows LM with the CustomFactors: after two
-    iterations the iterates agree to a few ulps of the ECEF coordinates (1.4e-9 m each),
-    and both converge to the same optimum. Converged, both stop at the round-off floor of
-    F (the DD residuals of ~2e7 m ranges: F moves by ~1e-7 with an ulp of position, the
-    last trials' rho are +-100s), where the two paths part at the micrometre level; with
-    a refresh of the GL/YRS expansions and WSS noise models in between (block rebuilt)."""
+    """LM with the vectorized blocks (vehicle and DD) follows LM with the CustomFactors:
+    after two iterations the iterates agree to a few ulps of the ECEF coordinates (1.4e-9 m
+    each), and both converge to the same optimum; then with a refresh of the GL/YRS
+    expansions and WSS noise models (blocks rebuilt). The 70-s float graph has a nearly
+    undetermined SD ambiguity (the undamped system is indeterminate at it), along which
+    LM stops wherever its path ends (positions 4e-5 m apart): a 1-cycle prior on every
+    ambiguity, in both solves, makes the optimum unique."""
     b, vf, values = _graph(drive_setup, strategy)
+    for key in b.amb.value:
+        b.graph.add(gtsam.PriorFactorDouble(key, values.atDouble(key), gtsam.noiseModel.Isotropic.Sigma(1, 1.0)))
+    blocks = batch.factor_blocks(b)
+    assert len(blocks) == 2                                   # vehicle and DD
     p2 = batch.LMParams(max_iterations=2, accel_depth=0)
     ref = batch.optimize(b.graph, values, p2)
-    vec = batch.optimize(b.graph, values, p2, blocks=vf.block())
+    vec = batch.optimize(b.graph, values, p2, blocks=blocks)
     dp, dr = _max_difference(vec.values, ref.values)
     print(f"\nS{strategy}, 2 iterations: max |dp| {dp:.1e} m, |drot| {dr:.1e} rad")
     assert dp < 1e-7 and dr < 1e-9
     p = batch.LMParams(max_iterations=100, relative_error_tol=1e-12)
     ref = batch.optimize(b.graph, values, p)
-    vec = batch.optimize(b.graph, values, p, blocks=vf.block())
+    vec = batch.optimize(b.graph, values, p, blocks=blocks)
     dp, dr = _max_difference(vec.values, ref.values)
     print(f"S{strategy}, converged: F {vec.error:.9e} vs {ref.error:.9e}; max |dp| {dp:.1e} m, |drot| {dr:.1e} rad; "
           f"{vec.linearizations} vs {ref.linearizations} linearizations")
-    assert dp < 1e-5 and dr < 1e-8
+    assert dp < 1e-6 and dr < 1e-8
     assert abs(vec.error - ref.error) <= 1e-8 * ref.error
     # the final linearization (marginals, LAMBDA) includes the block: the same system
     p0 = batch.LMParams(max_iterations=0)
     lin_ref = batch.optimize(b.graph, ref.values, p0).linear
-    lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=vf.block()).linear
+    lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=blocks).linear
     assert lin_vec.size() == lin_ref.size()
     H_ref, H_vec = lin_ref.augmentedHessian(), lin_vec.augmentedHessian()
     assert np.max(np.abs(H_vec - H_ref)) <= 1e-9 * np.max(np.abs(H_ref))
@@ -185,6 +226,6 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     blk = vf.block()
     assert _worst_linear_difference(b, blk, _perturbed(ref.values, 3)) < 1e-9
     ref2 = batch.optimize(b.graph, ref.values, p2)
-    vec2 = batch.optimize(b.graph, ref.values, p2, blocks=blk)
+    vec2 = batch.optimize(b.graph, ref.values, p2, blocks=batch.factor_blocks(b))
     dp, dr = _max_difference(vec2.values, ref2.values)
     assert dp < 1e-7 and dr < 1e-9

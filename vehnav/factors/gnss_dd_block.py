@@ -1,0 +1,146 @@
+"""Vectorized linearization of the per-epoch DD factors for the batch smoother.
+
+`vehnav.factors.gnss_dd.DDEpochModel` (all DD carrier phases and pseudoranges of one
+epoch, full DD covariance, ``DD = D (rho_rover - rho_base) + lambda D N``, Sagnac-corrected
+ranges, antenna lever arm) is one Python callback per epoch and linearization (~100 us:
+a quarter of the batch LM's linearization time on the 30-min drive once the vehicle
+factors were vectorized). `DDBlock` evaluates all epochs with the same number of
+satellites, frequency blocks and ambiguities at once over (E, n, 3) arrays, from the
+models' own constants (``geo``, ``amb_M``, ``obs_all``), in the order of operations of
+`_DDGeometry.dd_range` so the round-off of the ~2e7 m ranges is the same (the tests
+compare A and b with the CustomFactors').
+
+Why hand-written: as `vehnav.factors.vehicle_block` (GTSAM's Python `JacobianFactor`
+takes at most three keys; the whitening must be GTSAM's): a replay `CustomFactor` per
+epoch, with the model's keys and noise model, copies its rows of the precomputed arrays;
+the ambiguity columns ``lambda D`` are constants of the model.
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+
+from vehnav import frames
+
+_W_OVER_C = frames.OMEGA_IE_RADPS / frames.C_MPS
+
+
+class _Group:
+    """Epochs of one shape: n satellites, ``n_blocks`` frequency/kind blocks, n_amb ambiguities."""
+
+    def __init__(self, models, amb_row):
+        g = [m.geo for m in models]
+        self.sat = np.array([x.sat_rover for x in g])                 # (E, n, 3)
+        self.D = np.array([x.D for x in g])                            # (E, m, n)
+        self.lever = np.array([x.lever_b for x in g])                  # (E, 3)
+        self.mskew = np.array([x.minus_skew_lever for x in g])         # (E, 3, 3)
+        self.dd_base = np.array([x.dd_base for x in g])                # (E, m)
+        self.sagnac = np.array([x.sagnac_grad for x in g])             # (E, n, 3)
+        self.amb_M = np.array([m.amb_M for m in models])               # (E, rows, n_amb)
+        self.obs = np.array([m.obs_all for m in models])               # (E, rows)
+        self.nb = models[0].n_blocks
+        self.amb_idx = np.array([[amb_row[k] for k in m.amb_keys] for m in models], dtype=int).reshape(len(models), -1)
+        self.pose_keys = [m.pose_key for m in models]
+        self.W = np.array([m.noise.R() for m in models])               # (E, rows, rows)
+
+    def evaluate(self, R, t, N_all, jacobians):
+        """``z`` (E, rows) and the pose Jacobian (E, rows, 6), as `DDEpochModel.error`."""
+        r = t + np.einsum("eij,ej->ei", R, self.lever)
+        s = self.sat
+        d = s - r[:, None, :]
+        L = np.sqrt(np.einsum("enj,enj->en", d, d))
+        rho = L + _W_OVER_C * (s[:, :, 0] * r[:, None, 1] - s[:, :, 1] * r[:, None, 0])
+        dd = np.einsum("emn,en->em", self.D, rho) - self.dd_base
+        pred = np.tile(dd, (1, self.nb))
+        if self.amb_idx.shape[1]:
+            pred = pred + np.einsum("erk,ek->er", self.amb_M, N_all[self.amb_idx])
+        z = pred - self.obs
+        if not jacobians:
+            return z, None
+        U = self.sagnac - d / L[:, :, None]
+        DU = self.D @ U
+        J = np.empty(dd.shape + (6,))
+        J[:, :, :3] = DU @ (R @ self.mskew)
+        J[:, :, 3:] = DU @ R
+        return z, np.tile(J, (1, self.nb, 1))
+
+
+class DDBlock:
+    """The DD epoch factors of a graph, linearized together; the interface of
+    `vehnav.factors.vehicle_block.VehicleBlock` (``replacements``, ``prepare``, ``release``,
+    ``linearize``, ``error``). ``entries``: ``(graph index, DDEpochModel, its CustomFactor)``."""
+
+    def __init__(self, entries):
+        self.entries = list(entries)
+        amb = sorted({k for _, m, _ in self.entries for k in m.amb_keys})
+        self._amb_keys = amb
+        amb_row = {k: i for i, k in enumerate(amb)}
+        shapes: dict[tuple, list] = {}
+        for e in self.entries:
+            m = e[1]
+            shapes.setdefault((m.geo.D.shape, m.n_blocks, len(m.amb_keys)), []).append(e)
+        self._groups = [(_Group([e[1] for e in es], amb_row), es) for es in shapes.values()]
+        self._pose_keys = sorted({m.pose_key for _, m, _ in self.entries})
+        self._prow = {k: i for i, k in enumerate(self._pose_keys)}
+        self._z = self._H = None
+        self._replay = {}
+        for gi, (_, es) in enumerate(self._groups):
+            for row, (index, model, factor) in enumerate(es):
+                self._replay[int(index)] = self._replay_factor(gi, row, model, factor)
+
+    def _replay_factor(self, gi, row, model, factor):
+        block = self
+        amb_H = model.amb_H
+
+        def error(this, values, H):
+            if block._z is None:
+                raise RuntimeError("DDBlock replay factor used outside prepare()/release()")
+            if H is not None:
+                H[0] = block._H[gi][row]
+                for ki, col in enumerate(amb_H):
+                    H[ki + 1] = col
+            return block._z[gi][row]
+
+        return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
+
+    def replacements(self) -> dict[int, gtsam.CustomFactor]:
+        return dict(self._replay)
+
+    @property
+    def indices(self) -> list[int]:
+        return sorted(self._replay)
+
+    def _evaluate(self, values, jacobians):
+        poses = [values.atPose3(k) for k in self._pose_keys]
+        R_all = np.array([T.rotation().matrix() for T in poses]).reshape(-1, 3, 3)
+        t_all = np.array([T.translation() for T in poses]).reshape(-1, 3)
+        N_all = np.array([values.atDouble(k) for k in self._amb_keys])
+        out = []
+        for grp, _ in self._groups:
+            i = [self._prow[k] for k in grp.pose_keys]
+            out.append(grp.evaluate(R_all[i], t_all[i], N_all, jacobians))
+        return out
+
+    def prepare(self, values) -> None:
+        out = self._evaluate(values, True)
+        self._z = [np.ascontiguousarray(z) for z, _ in out]
+        self._H = [np.ascontiguousarray(h) for _, h in out]
+
+    def release(self) -> None:
+        self._z = self._H = None
+
+    def linearize(self, values) -> list[gtsam.GaussianFactor]:
+        self.prepare(values)
+        try:
+            return [self._replay[i].linearize(values) for i in self.indices]
+        finally:
+            self.release()
+
+    def error(self, values) -> float:
+        out = self._evaluate(values, False)
+        return float(sum(0.5 * np.sum(np.einsum("eij,ej->ei", grp.W, z) ** 2)
+                         for (grp, _), (z, _) in zip(self._groups, out)))
+
+
+__all__ = ["DDBlock"]
