@@ -15,7 +15,8 @@ GNSS epochs):
 * the epoch's DD carrier phases and pseudoranges of all frequencies in one factor
   (`vehnav.factors.gnss_dd.dd_epoch_factor`, full DD covariance per block;
   ``bundle_epoch=False``: one factor per frequency and kind), with SD ambiguities per
-  satellite arc and frequency;
+  satellite arc and frequency; the bundled factors' `vehnav.factors.gnss_dd.DDEpochModel`
+  kept in ``dd_models`` by graph index (the batch LM's vectorized DD block);
 * strategies 2-4: ``G(k)`` with its Gauss-Markov factor, the drive-wide ``S``, ``M_BV``,
   ``M_BGY`` with their TOML priors, and the vehicle factors of
   `vehnav.graph.vehicle.VehicleFactors` (set ``vehicle_factors`` before adding nodes, or

@@ -32,6 +32,10 @@ lateral velocity would re-measure the solver's own velocity, as in the EKF befor
 ``V0`` was tied to the error state.) `refresh_wss` re-expands the propagations (first
 order in ``d_Yaw``) and the noise models about a new estimate.
 
+Every factor is made from a `vehnav.factors.vehicle_block.FactorSpec` (its constructor and
+arguments, kept in ``specs`` by graph index): the incremental solvers use the
+CustomFactors, the batch LM the vectorized `block` built from the same specs.
+
 GL/YRS between k-1 and k (all of strategies 2-4): eq (4) specific forces and the paper's
 clockwise yaw rate (`vehnav.models.glyrs.paper_gamma`) of the samples in (t_{k-1}, t_k];
 noise = the white sensor noise of the interval means integrated over dt
