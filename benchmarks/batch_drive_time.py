@@ -26,6 +26,11 @@ the inner one), in wall-clock and process CPU time:
 * ``output``: `solution_from_values` minus its marginal queries;
 * ``other``: the rest of ``solve_drive`` (LAMBDA, bookkeeping).
 
+``--scalar``: LM with the vehicle and DD factors as GTSAM CustomFactors
+(``solve_drive(vectorized=False)``) instead of the vectorized blocks
+(`vehnav.graph.batch.factor_blocks`); ``--solutions DIR``: each strategy's
+``solution.csv`` under ``DIR/sN/`` (compare two with ``benchmarks/batch_same_optimum.py``).
+
 ``--profile 3 4``: an extra cProfile run of those strategies; the top functions by
 cumulative and by internal time are printed and saved next to the JSON. Writes
 ``benchmarks/results/batch_drive_time[-TAG].json``. The machine is shared: wall clock
@@ -43,7 +48,26 @@ from other jobs 2-3 on the 2 cores):
 
 (in brackets: a second run of the same code under heavier load; run-to-run noise ~10 %.)
 
-After, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
+Vectorized factor blocks (branch vecveh), measured 2026-12-14, same drive, process CPU s
+(load 1.5-2.5 on the 2 cores; "scalar" = the same code with ``--scalar``):
+
+    strategy   before (efb2f83)      after (vecveh)        scalar   LM iterations
+               total   LM            total   LM            LM
+    S1         25.3    3.6           27.6    2.4           4.2      6 (4+2)
+    S2         43.0   10.1           44.1    5.0          11.7      9 (4+3+2)
+    S3         83.4   47.1           56.4   18.2          48.5     28 (4+21+3)
+    S4         99.4   59.4           58.5   21.9          55.6     31 (4+24+3)
+
+(efb2f83 took 28 and 31 LM iterations in S3/S4 on this run, not the 21 and 26 listed
+for c4b586a above; not investigated. The S1/S2 totals did not fall: GNSS preprocessing
+went 10.7 -> 11.8-12.0 s with the machine's load, more than LM saved.) After,
+S4 by phase: GNSS preprocessing 12.2, build 7.8, IMU compensation 3.9, vehicle-factor
+refresh 5.1, LM 21.9, marginals 5.8, output 1.2. Same optimum (`batch_same_optimum.py`,
+vectorized vs ``--scalar``): positions within 2.1e-8 m, velocities 2.7e-9 m/s, marginal
+position sigmas 1.3e-10 m, calibration 2.1e-6 sigma, every strategy. The rest of LM: 31
+eliminations (~10 s profiled), replay callbacks (~12 us each, 3 per node), damping graphs.
+
+c4b586a, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
 it), IMU compensation 3.7, vehicle-factor refresh 4.6, LM 48.5, marginals 5.9, output
 1.4. cProfile of S3 (before; profiler overhead ~1.5x): 32 linearizations 59.9 s, of
 which the WSS callbacks 25.5 s, GL/YRS 19.5 s, DD 17.4 s; elimination 9.5 s (36 solves);

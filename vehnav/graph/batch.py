@@ -9,14 +9,16 @@ at 100 or 100,000 variables. The linear algebra stays native: the damped
 `GaussianFactorGraph` is eliminated by GTSAM's multifrontal solver with a COLAMD
 ordering computed once.
 
-Factor blocks (``optimize(..., blocks=)``): the vehicle factors (WSS, GL/YRS) are
-linearized all at once in numpy by `vehnav.factors.vehicle_block.VehicleBlock` instead of
-one Python callback each (~200 us of 3x3 arithmetic per factor); replay factors with the
-originals' keys and noise models take their places in the graph that is linearized, so
-the linear system, the accept test's ``F`` and the final linearization (marginals,
-LAMBDA) are those of the CustomFactors (tested to 1e-9). Measured on the 30-min
-racetrack drive (`benchmarks/batch_drive_time.py`), LM CPU time S3 47.1 -> 22.5 s,
-S4 59.4 -> 27.8 s, iterations unchanged.
+Factor blocks (``optimize(..., blocks=)``, `factor_blocks`): the vehicle factors (WSS,
+GL/YRS; `vehnav.factors.vehicle_block.VehicleBlock`) and the per-epoch DD factors
+(`vehnav.factors.gnss_dd_block.DDBlock`) are linearized all at once in numpy instead of
+one Python callback each (~200 us of 3x3 arithmetic per vehicle factor, ~100 us per DD
+epoch); replay factors with the originals' keys and noise models take their places in
+the graph that is linearized, so the linear system, the accept test's ``F`` and the final
+linearization (marginals, LAMBDA) are those of the CustomFactors (tested to 1e-9).
+Measured on the 30-min racetrack drive (`benchmarks/batch_drive_time.py`), LM CPU time
+S2 10.1 -> 5.0 s, S3 47.1 -> 18.2 s, S4 59.4 -> 21.9 s, iterations unchanged, positions
+within 2e-8 m of the CustomFactors' solution.
 
 Algorithm (Nielsen's damping update, the gain ratio of Madsen, Nielsen & Tingleff,
 "Methods for non-linear least squares problems", 2004, sec. 3.2): at ``x`` solve
