@@ -2,7 +2,8 @@
 
     python benchmarks/batch_drive_time.py [--minutes 30] [--seed 1] [--strategies 1 2 3 4]
                                           [--scenario racetrack|paper] [--profile 3 4]
-                                          [--work DIR] [--tag NAME]
+                                          [--work DIR] [--tag NAME] [--scalar]
+                                          [--solutions DIR]
 
 Drive: `vehnav.sim.library.racetrack_scenario` cut to ``--minutes`` (as
 ``benchmarks/incremental_latency.py`` simulates it: 100 s static alignment, 180-s laps,
@@ -25,6 +26,11 @@ the inner one), in wall-clock and process CPU time:
 * ``output``: `solution_from_values` minus its marginal queries;
 * ``other``: the rest of ``solve_drive`` (LAMBDA, bookkeeping).
 
+``--scalar``: LM with the vehicle and DD factors as GTSAM CustomFactors
+(``solve_drive(vectorized=False)``) instead of the vectorized blocks
+(`vehnav.graph.batch.factor_blocks`); ``--solutions DIR``: each strategy's
+``solution.csv`` under ``DIR/sN/`` (compare two with ``benchmarks/batch_same_optimum.py``).
+
 ``--profile 3 4``: an extra cProfile run of those strategies; the top functions by
 cumulative and by internal time are printed and saved next to the JSON. Writes
 ``benchmarks/results/batch_drive_time[-TAG].json``. The machine is shared: wall clock
@@ -42,7 +48,26 @@ from other jobs 2-3 on the 2 cores):
 
 (in brackets: a second run of the same code under heavier load; run-to-run noise ~10 %.)
 
-After, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
+Vectorized factor blocks (branch vecveh), measured 2026-12-14, same drive, process CPU s
+(load 1.5-2.5 on the 2 cores; "scalar" = the same code with ``--scalar``):
+
+    strategy   before (efb2f83)      after (vecveh)        scalar   LM iterations
+               total   LM            total   LM            LM
+    S1         25.3    3.6           27.6    2.4           4.2      6 (4+2)
+    S2         43.0   10.1           44.1    5.0          11.7      9 (4+3+2)
+    S3         83.4   47.1           56.4   18.2          48.5     28 (4+21+3)
+    S4         99.4   59.4           58.5   21.9          55.6     31 (4+24+3)
+
+(efb2f83 took 28 and 31 LM iterations in S3/S4 on this run, not the 21 and 26 listed
+for c4b586a above; not investigated. The S1/S2 totals did not fall: GNSS preprocessing
+went 10.7 -> 11.8-12.0 s with the machine's load, more than LM saved.) After,
+S4 by phase: GNSS preprocessing 12.2, build 7.8, IMU compensation 3.9, vehicle-factor
+refresh 5.1, LM 21.9, marginals 5.8, output 1.2. Same optimum (`batch_same_optimum.py`,
+vectorized vs ``--scalar``): positions within 2.1e-8 m, velocities 2.7e-9 m/s, marginal
+position sigmas 1.3e-10 m, calibration 2.1e-6 sigma, every strategy. The rest of LM: 31
+eliminations (~10 s profiled), replay callbacks (~12 us each, 3 per node), damping graphs.
+
+c4b586a, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
 it), IMU compensation 3.7, vehicle-factor refresh 4.6, LM 48.5, marginals 5.9, output
 1.4. cProfile of S3 (before; profiler overhead ~1.5x): 32 linearizations 59.9 s, of
 which the WSS callbacks 25.5 s, GL/YRS 19.5 s, DD 17.4 s; elimination 9.5 s (36 solves);
@@ -150,7 +175,7 @@ def instrumented(timer: PhaseTimer):
             setattr(owner, attr, orig)
 
 
-def run_strategy(root: Path, strategy: int) -> dict:
+def run_strategy(root: Path, strategy: int, vectorized: bool = True, solutions: Path | None = None) -> dict:
     from vehnav.graph.cli import solve_drive
     from vehnav.io.drive_dir import read_drive
 
@@ -160,14 +185,19 @@ def run_strategy(root: Path, strategy: int) -> dict:
     timer = PhaseTimer()
     w0, c0 = time.perf_counter(), time.process_time()
     with instrumented(timer):
-        sol, info = solve_drive(drive, strategy, quiet=True)
+        sol, info = solve_drive(drive, strategy, quiet=True, vectorized=vectorized)
     timer.close()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    if solutions is not None:
+        from vehnav.io.solution_csv import write_solution_csv
+
+        (solutions / f"s{strategy}").mkdir(parents=True, exist_ok=True)
+        write_solution_csv(sol, solutions / f"s{strategy}" / "solution.csv")
     out = dict(strategy=strategy, nodes=info["nodes"], factors=info["factors"], read_drive_s=read_w,
                read_drive_cpu_s=read_c, solve_s=wall, solve_cpu_s=cpu,
                phases_s=dict(timer.wall), phases_cpu_s=dict(timer.cpu), lm_calls=timer.lm_calls,
                lm_iterations=sum(c["iterations"] for c in timer.lm_calls), final_error=info["final_error"],
-               n_fixed=info["n_fixed"], n_ambiguities=info["n_ambiguities"])
+               n_fixed=info["n_fixed"], n_ambiguities=info["n_ambiguities"], vectorized=vectorized)
     truth = read_drive(root).truth
     if truth is not None:
         import numpy as np
@@ -215,6 +245,9 @@ def main() -> int:
     ap.add_argument("--profile", type=int, nargs="*", default=[])
     ap.add_argument("--work", default="/tmp/vehnav-batch-drive-time")
     ap.add_argument("--tag", default="")
+    ap.add_argument("--scalar", action="store_true",
+                    help="vehicle factors as CustomFactors in LM (solve_drive(vectorized=False))")
+    ap.add_argument("--solutions", default=None, help="write each strategy's solution.csv under DIR/sN/")
     args = ap.parse_args()
     from vehnav.sim.simulate import simulate
 
@@ -238,7 +271,8 @@ def main() -> int:
                    scenario=args.scenario, minutes=args.minutes if args.scenario == "racetrack" else None,
                    seed=args.seed, strategies={})
     for s in args.strategies:
-        r = run_strategy(root, s)
+        r = run_strategy(root, s, vectorized=not args.scalar,
+                         solutions=None if args.solutions is None else Path(args.solutions))
         results["strategies"][str(s)] = r
         ph, pc = r["phases_s"], r["phases_cpu_s"]
         lm = ", ".join(f"{c['iterations']}" for c in r["lm_calls"])
