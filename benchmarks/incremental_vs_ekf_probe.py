@@ -87,8 +87,17 @@ def v_white_ekf():
 
 @contextlib.contextmanager
 def v_per_sample_graph():
-    """Graph GL/YRS sensor variances per sample (not / n), as the EKF (Table 1, conservative)."""
+    """Graph GL/YRS sensor variances per sample (not / n), as the EKF (Table 1, conservative);
+    the incremental solver's default since issue 7's third round."""
     with _graph_options(glyrs_noise="per_sample"):
+        yield
+
+
+@contextlib.contextmanager
+def v_white_graph():
+    """Graph GL/YRS sensor variances of the interval means (per-sample / n), the batch
+    smoother's and the incremental solver's before issue 7's third round."""
+    with _graph_options(glyrs_noise="white"):
         yield
 
 

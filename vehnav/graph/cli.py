@@ -114,8 +114,10 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
         # the smoother estimates the case II b-v heading (the incremental solver holds it, as
         # the filter does, to match it): over the whole drive it is weakly observable, and held
         # at a prior 2.5 deg from the truth it cost accuracy (seed 1, S3, max in outage 1:
-        # 0.11 m estimated, 0.255 m held) and put 1 - cos(2.5 deg) into the WSS scale
-        vf = VehicleFactors(b, drive, VehicleOptions(case2_hold_bv_heading=False))
+        # 0.11 m estimated, 0.255 m held) and put 1 - cos(2.5 deg) into the WSS scale; and the
+        # GL/YRS noise is that of the interval means of white samples (the incremental solver
+        # takes the filter's conservative per-sample value)
+        vf = VehicleFactors(b, drive, VehicleOptions(case2_hold_bv_heading=False, glyrs_noise="white"))
         vf.add_all(res.values)
         b.vehicle_factors = vf
         t_s1 = res.time_s

@@ -69,9 +69,12 @@ class VehicleOptions:
     # stop in outage 1 (seed 1, 530 s: end error 2.67 m vs the filter's 2.19)
     min_speed_mps: float = 0.5
     # GL/YRS sensor variance of an interval: "white" = Table 1's per-sample variance / n
-    # (the interval mean of n white samples), "per_sample" = Table 1's per-sample value
-    # (the filter's, `vehnav.ekf.updates`: conservative)
-    glyrs_noise: str = "white"
+    # (the interval mean of n white samples; the batch smoother's, `vehnav.graph.cli`),
+    # "per_sample" = Table 1's per-sample value (the filter's, `vehnav.ekf.updates`:
+    # conservative). The incremental solver takes the filter's: with "white" its S4
+    # latest state differed from the filter's by 14.8 / 15.3 cm RMS over the 530-s paper
+    # drive (seeds 1 / 2), with "per_sample" 4.0 / 7.8 cm (S2, S3: 2.8-4.8 cm either way)
+    glyrs_noise: str = "per_sample"
     # case II: the b-v heading is not observable (lateral row independent of it, the
     # longitudinal trades it with S); estimated, it fitted the drive-wheel slip (seed 1,
     # 530 s, S3: 4.5 deg, the incremental-filter difference 26 cm RMS): held at its prior
