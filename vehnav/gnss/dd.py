@@ -94,7 +94,7 @@ import numpy as np
 
 from vehnav.gnss.ephemeris import Ephemerides, geometric_range_m, transmit_time_and_position
 from vehnav.gnss.signals import GAMMA_L1_L2, LAMBDA_L1_M, LAMBDA_L2_M
-from vehnav.gnss.spp import elevation_rad, spp_epoch
+from vehnav.gnss.spp import SppBatch, elevation_rad
 from vehnav.io.rinex import ObsData
 
 log = logging.getLogger(__name__)
@@ -407,16 +407,62 @@ def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usa
 
 
 def rover_positions_spp(rover: ObsData, eph: Ephemerides, r0_e=None) -> np.ndarray:
-    """Per-epoch SPP rover positions (NaN rows, logged, where SPP fails)."""
-    out = np.full((rover.n_epochs, 3), np.nan)
+    """Per-epoch SPP rover positions (NaN rows, logged, where SPP fails).
+
+    Each epoch's iteration starts at the previous successful fix (the first at ``r0_e``,
+    else the header position), as an epoch-by-epoch loop of ``spp_epoch`` would. That
+    chain is solved with all epochs at once (`vehnav.gnss.spp.SppBatch`) as a fixed
+    point: pass 1 starts every epoch at ``r0_e``; each further pass re-solves only the
+    epochs whose start (the previous pass's preceding fix) moved by more than 1 um. A
+    converged Gauss-Newton forgets its start (it stops at steps < 0.1 mm; the next step
+    would be ~1e-11 m), so two passes usually settle every epoch; epochs still unsettled
+    after ``_SPP_MAX_PASSES`` are solved one by one in order, exactly the loop.
+    """
     p = _code(rover, "L1")
     x0 = r0_e if r0_e is not None else rover.approx_r_e
-    for k in range(rover.n_epochs):
-        fix = spp_epoch(eph, rover.sats, rover.t_gps_s[k], p[k], r0_e=x0)
-        if fix is not None:
-            out[k] = fix.r_e
-            x0 = fix.r_e
+    start0 = np.full(3, np.nan) if x0 is None else np.asarray(x0, float)
+    n = rover.n_epochs
+    batch = SppBatch(eph, rover.sats, rover.t_gps_s, p)
+    out = np.full((n, 3), np.nan)
+    ok = np.zeros(n, dtype=bool)
+    why: list = [None] * n
+    starts = np.broadcast_to(start0, (n, 3)).copy()
+    todo = np.arange(n)
+
+    def store(rows, res):
+        out[rows], ok[rows] = res.r_e, res.ok
+        for i, r in zip(rows, res.why):
+            why[i] = r
+
+    def chained_starts():
+        last_ok = np.maximum.accumulate(np.where(ok, np.arange(n), -1))
+        prev = np.r_[-1, last_ok[:-1]]
+        return np.where((prev >= 0)[:, None], out[np.maximum(prev, 0)], start0)
+
+    for _ in range(_SPP_MAX_PASSES):
+        store(todo, batch.solve(todo, starts[todo]))
+        new = chained_starts()
+        same = (np.all(np.abs(new - starts) <= 1e-6, axis=1)
+                | (np.all(np.isnan(new), axis=1) & np.all(np.isnan(starts), axis=1)))
+        starts = new
+        todo = np.flatnonzero(~same)
+        if todo.size == 0:
+            break
+    else:
+        k0 = int(todo[0])                              # the loop itself, from the first unsettled
+        before = np.flatnonzero(ok[:k0])
+        start = out[before[-1]] if before.size else start0
+        for k in range(k0, n):
+            store(np.array([k]), batch.solve(np.array([k]), start[None, :]))
+            if ok[k]:
+                start = out[k]
+    for msg in why:
+        if msg is not None:
+            log.info("%s", msg)
     return out
+
+
+_SPP_MAX_PASSES = 10
 
 
 def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e=None,

@@ -147,18 +147,46 @@ class Ephemerides:
         half_fit_s = np.where(self.fit_interval_h > 0, self.fit_interval_h * 1800.0, 0.0)
         limit_s = np.maximum(max_age_s, half_fit_s)
         healthy = self.health == 0
-        # all (query, record) pairs at once, in chunks of queries (was a loop over satellites:
-        # 60 % of the per-epoch SPP time in the incremental latency benchmark)
-        chunk = max(1, 2_000_000 // len(self.sat))
-        for a in range(0, t_a.size, chunk):
-            sl = slice(a, a + chunk)
-            dt = np.abs(t_a[sl, None] - self.toe_gps_s[None, :])
-            usable = (sat_a[sl, None] == self.sat[None, :]) & healthy[None, :] & (dt <= limit_s[None, :])
+        if t_a.size * len(self.sat) <= 200_000:
+            # a few epochs: all (query, record) pairs at once (was a loop over satellites:
+            # 60 % of the per-epoch SPP time in the incremental latency benchmark)
+            self._select_among(idx, np.arange(t_a.size), np.arange(len(self.sat)), sat_a, t_a,
+                               limit_s, healthy, match_sat=True)
+            return idx
+        # many epochs (a whole file at once): per satellite, its queries against its own
+        # records only; the same nearest-toe rule (argmin over records in file order)
+        names, inv = np.unique(sat_a, return_inverse=True)
+        by_sat = self._records_by_sat()
+        for i, name in enumerate(names):
+            rec = by_sat.get(str(name))
+            if rec is not None:
+                self._select_among(idx, np.flatnonzero(inv == i), rec, sat_a, t_a, limit_s,
+                                   healthy, match_sat=False)
+        return idx
+
+    def _records_by_sat(self) -> dict:
+        """Satellite id -> its record indices in file order (cached on first use)."""
+        cache = self.__dict__.get("_by_sat")
+        if cache is None:
+            cache = {str(s): np.flatnonzero(self.sat == s) for s in np.unique(self.sat)}
+            object.__setattr__(self, "_by_sat", cache)
+        return cache
+
+    def _select_among(self, idx, q, rec, sat_a, t_a, limit_s, healthy, match_sat: bool):
+        """Fill ``idx[q]`` with the nearest usable record among ``rec`` (ascending indices),
+        in chunks of queries; ``match_sat``: the records are not all of the queries' sat."""
+        chunk = max(1, 2_000_000 // max(rec.size, 1))
+        toe, lim, ok_rec = self.toe_gps_s[rec], limit_s[rec], healthy[rec]
+        for a in range(0, q.size, chunk):
+            qs = q[a:a + chunk]
+            dt = np.abs(t_a[qs, None] - toe[None, :])
+            usable = ok_rec[None, :] & (dt <= lim[None, :])
+            if match_sat:
+                usable &= sat_a[qs, None] == self.sat[rec][None, :]
             dt = np.where(usable, dt, np.inf)
             best = np.argmin(dt, axis=1)
             ok = np.isfinite(dt[np.arange(best.size), best])
-            idx[sl][ok] = best[ok]
-        return idx
+            idx[qs[ok]] = rec[best[ok]]
 
     def available(self, sat, t_gps_s, max_age_s: float = MAX_AGE_S) -> np.ndarray:
         """Boolean per (sat, t): a usable record exists (``select`` != -1)."""
