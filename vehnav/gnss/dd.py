@@ -216,6 +216,68 @@ def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: f
     return phase, code, phase_x, code_x, doppler
 
 
+class _RefFormCovariance:
+    """``dd_covariances`` for the ``D = [1 | -I]`` of `form_dd`, many epochs of one config.
+
+    ``D diag(x) D^T`` is then ``x_ref 1 1^T + diag(x_targets)`` (and ``D F = F_ref -
+    F_targets``): every entry is one addition of exact products (the +-1 of ``D``), so this
+    equals the two matrix products of ``dd_covariances`` bit for bit, at a fraction of
+    the cost of ~10 small products per epoch; the inflation factors, which depend on the
+    configuration only, are computed once.
+    """
+
+    def __init__(self, config: DDConfig):
+        self.config = config
+        m = config.multipath_share
+        n = max(int(round(config.averaging_window_s / config.epoch_interval_s)), 1)
+        rho_r = np.exp(-config.epoch_interval_s / config.multipath_tau_rover_s)
+        rho_b = np.exp(-config.epoch_interval_s / config.multipath_tau_base_s)
+        self.f_r = correlation_inflation(n, rho_r) if m else 1.0
+        self.f_b = correlation_inflation(n, rho_b) if m else 1.0
+        self.n_avg = n
+
+    @staticmethod
+    def _ddt(x):
+        """``D diag(x) D^T`` for ``D = [1 | -I]`` (x: ref first)."""
+        out = np.full((x.size - 1, x.size - 1), x[0])
+        out[np.diag_indices(x.size - 1)] = x[0] + x[1:]
+        return out
+
+    def __call__(self, el_rover_rad, el_base_rad, baseline_m: float):
+        """``(phase, code, phase_cross, code_cross, doppler)`` as ``dd_covariances``."""
+        config = self.config
+        s2_r = 1.0 / np.sin(el_rover_rad) ** 2
+        s2_b = 1.0 / np.sin(el_base_rad) ** 2
+        m = config.multipath_share
+        gm = m * (s2_r * self.f_r + s2_b * self.f_b)
+        w2 = (1.0 - m) * (s2_r + s2_b) + gm
+        w2_common = config.multipath_l1_l2_correlation * gm
+        k = el_rover_rad.size - 1
+        ion = np.zeros((k, k))
+        if config.iono_gradient_ppm > 0:
+            s_ion = config.iono_gradient_ppm * 1e-6 * baseline_m
+            F = thin_shell_obliquity(el_rover_rad)
+            DF = F[0] - F[1:]
+            ion += self.n_avg * s_ion**2 * np.outer(DF, DF)
+        if config.iono_zenith_l1_m > 0:
+            dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
+            ion += self._ddt(self.n_avg * (config.iono_zenith_l1_m * dF) ** 2)
+        g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
+        cp = self._ddt(config.sigma_phase_zenith_m**2 * w2)
+        cc = self._ddt(config.sigma_code_zenith_m**2 * w2)
+        phase = {f: cp + g_ion[f] ** 2 * ion for f in config.freqs}
+        code = {f: cc + g_ion[f] ** 2 * ion for f in config.freqs}
+        cd = self._ddt(config.sigma_doppler_zenith_hz**2 * (s2_r + s2_b))
+        doppler = {f: cd.copy() for f in config.freqs}
+        phase_x = {}
+        if len(config.freqs) > 1:
+            cx = self._ddt(config.sigma_phase_zenith_m**2 * w2_common)
+            for i, fa in enumerate(config.freqs):
+                for fb in config.freqs[i + 1:]:
+                    phase_x[(fa, fb)] = cx + g_ion[fa] * g_ion[fb] * ion
+        return phase, code, phase_x, {}, doppler
+
+
 def stacked_covariance(ep, kind: str, freqs) -> np.ndarray:
     """Covariance of the DDs of ``freqs`` stacked in that order (``kind``: "phase" or
     "code"), with the cross-frequency blocks (`DDEpoch.cov_phase_cross_m2`)."""
@@ -540,24 +602,33 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
     ref = None
     ref_arc = None
     lam = {f: _PHASE[f][1] for f in config.freqs}
+    # why each tracked but unusable satellite is excluded (first failing condition)
+    f0 = config.freqs[0]
+    tracked = np.isfinite(ph_r[f0]) | np.isfinite(ph_b[f0])
+    reason = np.where(~geo_ok, 1, np.where(~obs_ok, 2, np.where(~mask_ok, 3, 4)))
+    reason = np.where(tracked & ~usable, reason, 0)
+    why_text = (None, "no ephemeris/code", "observable missing", "below mask", "no arc")
+    common_l = common.tolist()
+    t_rov = rover.t_gps_s[ir]
+    t_bas = base.t_gps_s[ib]
+    covariance = _RefFormCovariance(config)
+    d_of_n: dict = {}
+    sd_ph = {f: ph_r[f] - ph_b[f] for f in config.freqs}
+    sd_co = {f: co_r[f] - co_b[f] for f in config.freqs}
+    dop_ok = {f: np.isfinite(dop_r[f]) & np.isfinite(dop_b[f]) for f in config.freqs}
     for k in range(ir.size):
         u = np.flatnonzero(usable[k])
-        excluded = {}
-        for j in np.flatnonzero(~usable[k]):
-            if not (np.isfinite(ph_r[config.freqs[0]][k, j]) or np.isfinite(ph_b[config.freqs[0]][k, j])):
-                continue                                       # not tracked at all
-            why = ("no ephemeris/code" if not geo_ok[k, j] else "observable missing"
-                   if not obs_ok[k, j] else "below mask" if not mask_ok[k, j] else "no arc")
-            excluded[common[j]] = why
+        excluded = {common_l[j]: why_text[reason[k, j]] for j in np.flatnonzero(reason[k])}
+        for why in excluded.values():
             report[why] = report.get(why, 0) + 1
         if u.size < 2:
-            log.info("t_gps_s=%.3f: %d usable satellites (< 2): no DD", rover.t_gps_s[ir[k]], u.size)
+            log.info("t_gps_s=%.3f: %d usable satellites (< 2): no DD", t_rov[k], u.size)
             report["epochs with < 2 satellites"] = report.get("epochs with < 2 satellites", 0) + 1
             ref = None
             continue
-        keys = [(common[j], int(ar[k, j]), int(ab[k, j])) for j in u]
-        arc_ids = np.array([combined.setdefault(key, len(combined)) for key in keys])
-        names = list(common[u])
+        names = [common_l[j] for j in u]
+        arc_ids = np.array([combined.setdefault(key, len(combined))
+                            for key in zip(names, ar[k, u].tolist(), ab[k, u].tolist())])
         changed = False
         if ref is None or ref not in names or arc_ids[names.index(ref)] != ref_arc:
             changed = ref is not None
@@ -567,18 +638,27 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
         order = np.r_[iref, np.delete(np.arange(u.size), iref)]
         uo = u[order]
         n = uo.size
-        D = np.c_[np.ones((n - 1, 1)), -np.eye(n - 1)]
+        if n not in d_of_n:
+            D = np.zeros((n - 1, n))
+            D[:, 0] = 1.0
+            D[np.arange(n - 1), np.arange(1, n)] = -1.0
+            d_of_n[n] = D
+        D = d_of_n[n].copy()
+        # D @ x is x_ref - x_targets (one exact-product addition per row: bit for bit the same)
         ddp, ddc, ddd = {}, {}, {}
         for f in config.freqs:
-            ddp[f] = D @ (ph_r[f][k, uo] - ph_b[f][k, uo])
-            ddc[f] = D @ (co_r[f][k, uo] - co_b[f][k, uo])
-            if np.all(np.isfinite(dop_r[f][k, uo])) and np.all(np.isfinite(dop_b[f][k, uo])):
-                ddd[f] = D @ (dop_r[f][k, uo] - dop_b[f][k, uo])
-        cvp, cvc, xp, xc, cvd = dd_covariances(config, D, el_r[k, uo], el_b[k, uo],
-                                               float(np.linalg.norm(r_rov[k] - r_base_e)))
+            x = sd_ph[f][k, uo]
+            ddp[f] = x[0] - x[1:]
+            x = sd_co[f][k, uo]
+            ddc[f] = x[0] - x[1:]
+            if dop_ok[f][k, uo].all():
+                x = dop_r[f][k, uo] - dop_b[f][k, uo]
+                ddd[f] = x[0] - x[1:]
+        cvp, cvc, xp, xc, cvd = covariance(el_r[k, uo], el_b[k, uo],
+                                             float(np.linalg.norm(r_rov[k] - r_base_e)))
         cvd = {f: cvd[f] for f in ddd}
         epochs.append(DDEpoch(
-            t_gps_s=float(rover.t_gps_s[ir[k]]), t_base_gps_s=float(base.t_gps_s[ib[k]]),
+            t_gps_s=float(t_rov[k]), t_base_gps_s=float(t_bas[k]),
             ref_sat=str(ref), ref_changed=changed, sats=common[uo[1:]], all_sats=common[uo],
             arc=arc_ids[order], D=D, elev_rover_rad=el_r[k, uo], elev_base_rad=el_b[k, uo],
             r_sat_rover_e_tx=rs_r[k, uo], r_sat_base_e_tx=rs_b[k, uo],
