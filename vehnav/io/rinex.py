@@ -26,7 +26,8 @@ Speed (measured, georinex 1.16.2): the 1 h / 30 s station files read in ~0.05 s;
 synthetic 1 h / 1 Hz / 10-satellite file reads in 1.1 s as RINEX 2.11 but 33 s as
 RINEX 3.03 (georinex's obs3 reader builds one xarray Dataset per epoch, ~6 ms each, and
 concatenates; chunking does not remove the per-epoch floor): write 1 Hz drives as
-RINEX 2.11. ``meas=`` restricts georinex to the observables the project uses and
+RINEX 2.11. Plain RINEX 2 files are parsed by `vehnav.io.rinex_obs2` instead (georinex's
+result with numpy, ~10x faster; anything unusual still goes to georinex). ``meas=`` restricts georinex to the observables the project uses and
 ``use="G"`` to GPS; its ``fast=`` option only exists for RINEX 2.
 """
 
@@ -42,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.gpstime import t_gps_s_from_datetime64
+from vehnav.io.rinex_obs2 import read_obs2_grid
 
 log = logging.getLogger(__name__)
 
@@ -332,10 +334,15 @@ def read_obs(path, require=("l1_cyc", "c1_m")) -> ObsData:
         want = ", ".join(f"{q} ({_CODES[q][0] if version < 3 else '/'.join(_CODES[q][1])})"
                          for q in missing)
         raise RinexError(f"{path}: header observation types {types} lack required {want}")
-    try:
-        ds = _georinex_load(path, use="G", useindicators=True, meas=sorted(set(codes.values())))
-    except Exception as exc:
-        raise _translate(path, lines, exc, "observation records") from exc
+    meas = sorted(set(codes.values()))
+    # RINEX 2: the same grids georinex would return, parsed with numpy (`rinex_obs2`); None
+    # outside the plain case, and georinex reads the file (its errors translated below)
+    ds = read_obs2_grid(path, lines, end, types, meas, _EPOCH2) if version < 3 else None
+    if ds is None:
+        try:
+            ds = _georinex_load(path, use="G", useindicators=True, meas=meas)
+        except Exception as exc:
+            raise _translate(path, lines, exc, "observation records") from exc
     if ds is None or "time" not in ds.dims or ds.sizes["time"] == 0:
         raise RinexError(f"{path}: georinex returned no GPS epochs ({n_struct} epoch records "
                          "in the file: no GPS satellites?)")
