@@ -217,63 +217,67 @@ def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: f
 
 
 class _RefFormCovariance:
-    """``dd_covariances`` for the ``D = [1 | -I]`` of `form_dd`, many epochs of one config.
+    """``dd_covariances`` for the ``D = [1 | -I]`` of `form_dd`, all epochs of one config.
 
     ``D diag(x) D^T`` is then ``x_ref 1 1^T + diag(x_targets)`` (and ``D F = F_ref -
-    F_targets``): every entry is one addition of exact products (the +-1 of ``D``), so this
-    equals the two matrix products of ``dd_covariances`` bit for bit, at a fraction of
-    the cost of ~10 small products per epoch; the inflation factors, which depend on the
-    configuration only, are computed once.
+    F_targets``): every entry is one addition of exact products (the +-1 of ``D``), the
+    same arithmetic as the two matrix products of ``dd_covariances``. The per-satellite
+    terms (``x``: unit weights times sigma^2, obliquities) are computed once for the
+    whole (epoch x satellite) grid, and the inflation factors, which depend on the
+    configuration only, once; an epoch then costs a few (m x m) additions instead of
+    ~10 small matrix products.
     """
 
-    def __init__(self, config: DDConfig):
-        self.config = config
-        m = config.multipath_share
-        n = max(int(round(config.averaging_window_s / config.epoch_interval_s)), 1)
-        rho_r = np.exp(-config.epoch_interval_s / config.multipath_tau_rover_s)
-        rho_b = np.exp(-config.epoch_interval_s / config.multipath_tau_base_s)
-        self.f_r = correlation_inflation(n, rho_r) if m else 1.0
-        self.f_b = correlation_inflation(n, rho_b) if m else 1.0
+    def __init__(self, config: DDConfig, el_rover_rad, el_base_rad):
+        self.config = c = config
+        m = c.multipath_share
+        n = max(int(round(c.averaging_window_s / c.epoch_interval_s)), 1)
+        f_r = correlation_inflation(n, np.exp(-c.epoch_interval_s / c.multipath_tau_rover_s)) if m else 1.0
+        f_b = correlation_inflation(n, np.exp(-c.epoch_interval_s / c.multipath_tau_base_s)) if m else 1.0
         self.n_avg = n
+        with np.errstate(invalid="ignore", divide="ignore"):     # NaN where no satellite
+            s2_r = 1.0 / np.sin(el_rover_rad) ** 2
+            s2_b = 1.0 / np.sin(el_base_rad) ** 2
+            gm = m * (s2_r * f_r + s2_b * f_b)
+            w2 = (1.0 - m) * (s2_r + s2_b) + gm
+            self.x_phase = c.sigma_phase_zenith_m**2 * w2
+            self.x_code = c.sigma_code_zenith_m**2 * w2
+            self.x_cross = c.sigma_phase_zenith_m**2 * (c.multipath_l1_l2_correlation * gm)
+            self.x_doppler = c.sigma_doppler_zenith_hz**2 * (s2_r + s2_b)
+            if c.iono_gradient_ppm > 0 or c.iono_zenith_l1_m > 0:
+                self.F_r = thin_shell_obliquity(el_rover_rad)
+                self.x_iono = n * (c.iono_zenith_l1_m * (self.F_r - thin_shell_obliquity(el_base_rad))) ** 2
 
     @staticmethod
     def _ddt(x):
         """``D diag(x) D^T`` for ``D = [1 | -I]`` (x: ref first)."""
-        out = np.full((x.size - 1, x.size - 1), x[0])
-        out[np.diag_indices(x.size - 1)] = x[0] + x[1:]
-        return out
+        return np.diag(x[1:]) + x[0]
 
-    def __call__(self, el_rover_rad, el_base_rad, baseline_m: float):
-        """``(phase, code, phase_cross, code_cross, doppler)`` as ``dd_covariances``."""
-        config = self.config
-        s2_r = 1.0 / np.sin(el_rover_rad) ** 2
-        s2_b = 1.0 / np.sin(el_base_rad) ** 2
-        m = config.multipath_share
-        gm = m * (s2_r * self.f_r + s2_b * self.f_b)
-        w2 = (1.0 - m) * (s2_r + s2_b) + gm
-        w2_common = config.multipath_l1_l2_correlation * gm
-        k = el_rover_rad.size - 1
-        ion = np.zeros((k, k))
-        if config.iono_gradient_ppm > 0:
-            s_ion = config.iono_gradient_ppm * 1e-6 * baseline_m
-            F = thin_shell_obliquity(el_rover_rad)
+    def __call__(self, k: int, sats, baseline_m: float):
+        """``(phase, code, phase_cross, code_cross, doppler)`` of epoch ``k`` for satellite
+        columns ``sats`` (ref first), as ``dd_covariances``."""
+        c = self.config
+        m = sats.size - 1
+        ion = np.zeros((m, m))
+        if c.iono_gradient_ppm > 0:
+            s_ion = c.iono_gradient_ppm * 1e-6 * baseline_m
+            F = self.F_r[k, sats]
             DF = F[0] - F[1:]
             ion += self.n_avg * s_ion**2 * np.outer(DF, DF)
-        if config.iono_zenith_l1_m > 0:
-            dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
-            ion += self._ddt(self.n_avg * (config.iono_zenith_l1_m * dF) ** 2)
+        if c.iono_zenith_l1_m > 0:
+            ion += self._ddt(self.x_iono[k, sats])
         g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
-        cp = self._ddt(config.sigma_phase_zenith_m**2 * w2)
-        cc = self._ddt(config.sigma_code_zenith_m**2 * w2)
-        phase = {f: cp + g_ion[f] ** 2 * ion for f in config.freqs}
-        code = {f: cc + g_ion[f] ** 2 * ion for f in config.freqs}
-        cd = self._ddt(config.sigma_doppler_zenith_hz**2 * (s2_r + s2_b))
-        doppler = {f: cd.copy() for f in config.freqs}
+        cp = self._ddt(self.x_phase[k, sats])
+        cc = self._ddt(self.x_code[k, sats])
+        phase = {f: cp + g_ion[f] ** 2 * ion for f in c.freqs}
+        code = {f: cc + g_ion[f] ** 2 * ion for f in c.freqs}
+        cd = self._ddt(self.x_doppler[k, sats])
+        doppler = {f: cd.copy() for f in c.freqs}
         phase_x = {}
-        if len(config.freqs) > 1:
-            cx = self._ddt(config.sigma_phase_zenith_m**2 * w2_common)
-            for i, fa in enumerate(config.freqs):
-                for fb in config.freqs[i + 1:]:
+        if len(c.freqs) > 1:
+            cx = self._ddt(self.x_cross[k, sats])
+            for i, fa in enumerate(c.freqs):
+                for fb in c.freqs[i + 1:]:
                     phase_x[(fa, fb)] = cx + g_ion[fa] * g_ion[fb] * ion
         return phase, code, phase_x, {}, doppler
 
@@ -611,7 +615,7 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
     common_l = common.tolist()
     t_rov = rover.t_gps_s[ir]
     t_bas = base.t_gps_s[ib]
-    covariance = _RefFormCovariance(config)
+    covariance = _RefFormCovariance(config, el_r, el_b)
     d_of_n: dict = {}
     sd_ph = {f: ph_r[f] - ph_b[f] for f in config.freqs}
     sd_co = {f: co_r[f] - co_b[f] for f in config.freqs}
@@ -635,9 +639,10 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             ref = names[int(np.argmax(el_r[k, u]))]
         iref = names.index(ref)
         ref_arc = arc_ids[iref]
-        order = np.r_[iref, np.delete(np.arange(u.size), iref)]
+        n = u.size
+        order = np.arange(n)                 # [ref, the others in column order]
+        order[0], order[1:iref + 1] = iref, np.arange(iref)
         uo = u[order]
-        n = uo.size
         if n not in d_of_n:
             D = np.zeros((n - 1, n))
             D[:, 0] = 1.0
@@ -654,8 +659,7 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             if dop_ok[f][k, uo].all():
                 x = dop_r[f][k, uo] - dop_b[f][k, uo]
                 ddd[f] = x[0] - x[1:]
-        cvp, cvc, xp, xc, cvd = covariance(el_r[k, uo], el_b[k, uo],
-                                             float(np.linalg.norm(r_rov[k] - r_base_e)))
+        cvp, cvc, xp, xc, cvd = covariance(k, uo, float(np.linalg.norm(r_rov[k] - r_base_e)))
         cvd = {f: cvd[f] for f in ddd}
         epochs.append(DDEpoch(
             t_gps_s=float(t_rov[k]), t_base_gps_s=float(t_bas[k]),
