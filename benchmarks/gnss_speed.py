@@ -1,17 +1,32 @@
-"""Benchmark: DD formation + satellite orbits for 1 h of 1 Hz data, 10 satellites.
+"""Benchmark: GNSS preprocessing speed: DD formation + orbits, SPP, cycle slips, RINEX.
 
 Synthetic base and rover observations (L1/L2 phase and code from the broadcast orbits of
-brdc1820.10n, static receivers 2.6 km apart, no atmosphere) are built first (not timed); then
-``form_dd`` is timed: epoch matching, satellite positions at transmission for both
-receivers (light time, Sagnac, clocks), elevations, slip-arc bookkeeping, the
-millisecond-jump check, DDs and their covariances. Target < 10 s. Prints the seconds
-and writes ``benchmarks/results/gnss_speed.json``.
+brdc1820.10n, static receivers 2.6 km apart, no atmosphere, 1 h at 1 Hz, 10 satellites)
+are built first (not timed); then timed on them: ``form_dd`` (epoch matching, satellite
+positions at transmission for both receivers (light time, Sagnac, clocks), elevations,
+slip-arc bookkeeping, the millisecond-jump check, DDs and their covariances; target
+< 10 s), ``rover_positions_spp`` (SPP of every rover epoch) and ``detect_slips`` (both
+receivers). With ``--drive DIR`` (a drive directory, e.g. the 30-min racetrack drive of
+``benchmarks/batch_drive_time.py``), also the whole preprocessing of the estimators
+(`vehnav.graph.cli.prepare`: RINEX read, slips, SPP, DDs) by part. Process CPU seconds;
+writes ``benchmarks/results/gnss_speed.json``.
 
-    .venv/bin/python benchmarks/gnss_speed.py
+    .venv/bin/python benchmarks/gnss_speed.py [--drive DIR]
+
+Measured 2026-12-14 (CPU s, load 2-2.7 on the 2 cores; before = efb2f83, after = the
+vectorized preprocessing of branch gnssfast):
+
+    synthetic 1 h, 10 sats      before   after        30-min racetrack drive  before  after
+    form_dd                     2.67     0.73         read rover + base       1.50    0.35
+    rover_positions_spp         8.41     0.12         SPP                     5.11    0.09
+    detect_slips (both)         1.84     0.04         slips (both)            2.70    0.05
+                                                      form_dd                 2.01    0.55
+                                                      prepare (all)          10.9     1.4
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -20,9 +35,10 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.frames import C_MPS, ecef_to_llh, enu_to_ecef
-from vehnav.gnss.dd import DDConfig, form_dd
+from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
 from vehnav.gnss.ephemeris import load_nav, transmit_time_and_position
 from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG, detect_slips
 from vehnav.gnss.spp import elevation_rad
 from vehnav.io.rinex import QUANTITIES, ObsData
 
@@ -57,23 +73,64 @@ def synthetic(eph, r_e, t, n_sat=10, seed=0):
                    t_gps_s=t, sats=sats, obs=obs, lli1=z, lli2=z.copy())
 
 
+def cpu_s(f, *a, **kw):
+    """(result, process CPU seconds) of ``f(*a, **kw)``."""
+    c0 = time.process_time()
+    out = f(*a, **kw)
+    return out, time.process_time() - c0
+
+
+def drive_parts(root: Path) -> dict:
+    """CPU seconds of each part of `vehnav.graph.cli.prepare` on a drive directory."""
+    from vehnav.gnss import dd as dd_mod
+    from vehnav.gnss.ephemeris import load_nav as load
+    from vehnav.graph.cli import prepare
+    from vehnav.io.drive_dir import read_drive
+    from vehnav.io.rinex import read_obs
+
+    drive = read_drive(root, with_truth=False)
+    g = drive.config.gnss
+    t = {}
+    eph, t["load_nav"] = cpu_s(load, drive.nav)              # first: georinex's import
+    rover, t["read_rover"] = cpu_s(read_obs, drive.rover_obs)
+    base, t["read_base"] = cpu_s(read_obs, drive.base_obs)
+    spp, t["spp"] = cpu_s(rover_positions_spp, rover, eph)
+    (sr, sb), t["slips"] = cpu_s(lambda: (detect_slips(rover, ESTIMATOR_SLIP_CONFIG),
+                                          detect_slips(base, ESTIMATOR_SLIP_CONFIG)))
+    cfg = DDConfig.from_spec(g, averaging_window_s=dd_mod.SMOOTHER_AVERAGING_WINDOW_S)
+    base_e = np.asarray(g.base_ecef_m if g.base_ecef_m is not None else base.approx_r_e, float)
+    _, t["form_dd"] = cpu_s(form_dd, rover, base, eph, base_e, spp, cfg, arcs_rover=sr.arc,
+                            arcs_base=sb.arc)
+    _, t["prepare"] = cpu_s(prepare, drive)
+    return t
+
+
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--drive", default=None, help="also time `prepare` on this drive directory")
+    args = ap.parse_args()
     eph = load_nav(NAV)
     t = T0 + np.arange(3600.0)
     r_base = np.array([-2430697.0, -4704189.0, 3544329.0])
     r_rover = enu_to_ecef(np.array([2100.0, -1500.0, 5.0]), ecef_to_llh(r_base))   # ~2.6 km
     base = synthetic(eph, r_base, t, seed=1)
     rover = synthetic(eph, r_rover, t, seed=2)
-    t0 = time.perf_counter()
-    series = form_dd(rover, base, eph, r_base, r_rover_e=r_rover, config=DDConfig())
-    dt_s = time.perf_counter() - t0
+    series, dt_s = cpu_s(form_dd, rover, base, eph, r_base, r_rover_e=r_rover, config=DDConfig())
+    _, spp_s = cpu_s(rover_positions_spp, rover, eph)
+    _, slips_s = cpu_s(lambda: (detect_slips(rover), detect_slips(base)))
     n_dd = sum(ep.sats.size for ep in series.epochs)
     result = {"benchmark": "gnss_speed", "seconds": dt_s, "target_s": 10.0,
+              "spp_seconds": spp_s, "slips_seconds": slips_s,
               "epochs": len(series.epochs), "satellites": int(rover.sats.size),
               "dd_rows_per_freq": n_dd, "python": platform.python_version(),
               "machine": platform.machine()}
     print(f"DD formation + orbits, {len(series.epochs)} epochs x {rover.sats.size} satellites "
-          f"(1 h, 1 Hz, L1+L2): {dt_s:.2f} s (target < 10 s)")
+          f"(1 h, 1 Hz, L1+L2): {dt_s:.2f} s CPU (target < 10 s); SPP of every rover epoch "
+          f"{spp_s:.2f} s; cycle slips (both receivers) {slips_s:.2f} s")
+    if args.drive:
+        parts = drive_parts(Path(args.drive))
+        result["drive"] = {"path": args.drive, "cpu_s": parts}
+        print(f"drive {args.drive}: " + ", ".join(f"{k} {v:.2f} s" for k, v in parts.items()) + " (CPU)")
     out = Path(__file__).resolve().parent / "results" / "gnss_speed.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
