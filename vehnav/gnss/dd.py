@@ -92,8 +92,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vehnav.gnss.dd_covariance import (RefFormCovariance, correlation_inflation,  # noqa: F401
+                                       dd_covariances, stacked_covariance, thin_shell_obliquity)
 from vehnav.gnss.ephemeris import Ephemerides, geometric_range_m, transmit_time_and_position
-from vehnav.gnss.signals import GAMMA_L1_L2, LAMBDA_L1_M, LAMBDA_L2_M
+from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
 from vehnav.gnss.spp import SppBatch, elevation_rad
 from vehnav.io.rinex import ObsData
 
@@ -149,152 +151,6 @@ class DDConfig:
                    iono_gradient_ppm=spec.iono_gradient_ppm, iono_zenith_l1_m=spec.iono_zenith_l1_m,
                    epoch_interval_s=1.0 / spec.rover_rate_hz,
                    averaging_window_s=averaging_window_s, **kw)
-
-
-def correlation_inflation(n_epochs: int, rho: float) -> float:
-    """``f(N, rho) = 1 + (2/N) sum_{k=1}^{N-1} (N - k) rho^k``: the variance of the mean of
-    ``N`` samples of a unit first-order Gauss-Markov sequence with lag-one correlation
-    ``rho``, times ``N`` (Bayley & Hammersley 1946). ``f(1) = 1``; ``rho = 1``: ``N``."""
-    n = max(int(n_epochs), 1)
-    k = np.arange(1, n)
-    return float(1.0 + 2.0 / n * np.sum((n - k) * rho ** k))
-
-
-def thin_shell_obliquity(el_rad, shell_height_m: float = 350e3):
-    """Ionospheric mapping ``1 / sqrt(1 - (R cos el / (R + H))^2)`` (single layer)."""
-    from vehnav import frames
-
-    x = frames.A_M * np.cos(el_rad) / (frames.A_M + shell_height_m)
-    return 1.0 / np.sqrt(1.0 - x * x)
-
-
-def _unit_weights(config: DDConfig, s2_r, s2_b):
-    """Per-satellite SD variance per unit zenith sigma^2 (white + inflated Gauss-Markov),
-    and the part of it common to the two frequencies."""
-    m = config.multipath_share
-    n = max(int(round(config.averaging_window_s / config.epoch_interval_s)), 1)
-    f_r = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_rover_s)) if m else 1.0
-    f_b = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_base_s)) if m else 1.0
-    gm = m * (s2_r * f_r + s2_b * f_b)
-    return (1.0 - m) * (s2_r + s2_b) + gm, config.multipath_l1_l2_correlation * gm, n
-
-
-def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: float):
-    """DD covariances of one epoch (module docstring): ``(phase, code, phase_cross,
-    code_cross, doppler)``, the first two and the last ``freq -> (m, m)`` [m^2] / [Hz^2],
-    the cross ones ``(freq_a, freq_b) -> (m, m)`` for each pair of ``config.freqs``.
-    ``D`` (m, n) for satellites ``[ref, targets]`` with these elevations at rover and base."""
-    D = np.asarray(D, float)
-    s2_r = 1.0 / np.sin(np.asarray(el_rover_rad, float)) ** 2
-    s2_b = 1.0 / np.sin(np.asarray(el_base_rad, float)) ** 2
-    w2, w2_common, n_avg = _unit_weights(config, s2_r, s2_b)
-    m = D.shape[0]
-    ion = np.zeros((m, m))                      # L1, metres^2; L2: gamma (cross), gamma^2
-    if config.iono_gradient_ppm > 0:
-        s_ion = config.iono_gradient_ppm * 1e-6 * baseline_m
-        DF = D @ thin_shell_obliquity(el_rover_rad)
-        ion += n_avg * s_ion**2 * np.outer(DF, DF)
-    if config.iono_zenith_l1_m > 0:
-        dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
-        ion += n_avg * (D * (config.iono_zenith_l1_m * dF) ** 2) @ D.T
-    g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
-
-    def cov(sigma, w):
-        return (D * (sigma**2 * w)) @ D.T
-
-    phase = {f: cov(config.sigma_phase_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
-    code = {f: cov(config.sigma_code_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
-    doppler = {f: cov(config.sigma_doppler_zenith_hz, s2_r + s2_b) for f in config.freqs}
-    # code: no cross-frequency block. With it (L1/L2 code multipath correlation 1, inflated)
-    # the float graph of a 120-s simulated drive became numerically indeterminate in GTSAM's
-    # marginals (tests/e2e/test_batch_solve_e2e.py, seed 3); without it the code, 100x less
-    # precise than the phase, is over-weighted by at most (w/2 + m f) / ((w + m f) / 2) < 2.
-    phase_x, code_x = {}, {}
-    for i, fa in enumerate(config.freqs):
-        for fb in config.freqs[i + 1:]:
-            phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
-    return phase, code, phase_x, code_x, doppler
-
-
-class _RefFormCovariance:
-    """``dd_covariances`` for the ``D = [1 | -I]`` of `form_dd`, all epochs of one config.
-
-    ``D diag(x) D^T`` is then ``x_ref 1 1^T + diag(x_targets)`` (and ``D F = F_ref -
-    F_targets``): every entry is one addition of exact products (the +-1 of ``D``), the
-    same arithmetic as the two matrix products of ``dd_covariances``. The per-satellite
-    terms (``x``: unit weights times sigma^2, obliquities) are computed once for the
-    whole (epoch x satellite) grid, and the inflation factors, which depend on the
-    configuration only, once; an epoch then costs a few (m x m) additions instead of
-    ~10 small matrix products.
-    """
-
-    def __init__(self, config: DDConfig, el_rover_rad, el_base_rad):
-        self.config = c = config
-        m = c.multipath_share
-        n = max(int(round(c.averaging_window_s / c.epoch_interval_s)), 1)
-        f_r = correlation_inflation(n, np.exp(-c.epoch_interval_s / c.multipath_tau_rover_s)) if m else 1.0
-        f_b = correlation_inflation(n, np.exp(-c.epoch_interval_s / c.multipath_tau_base_s)) if m else 1.0
-        self.n_avg = n
-        with np.errstate(invalid="ignore", divide="ignore"):     # NaN where no satellite
-            s2_r = 1.0 / np.sin(el_rover_rad) ** 2
-            s2_b = 1.0 / np.sin(el_base_rad) ** 2
-            gm = m * (s2_r * f_r + s2_b * f_b)
-            w2 = (1.0 - m) * (s2_r + s2_b) + gm
-            self.x_phase = c.sigma_phase_zenith_m**2 * w2
-            self.x_code = c.sigma_code_zenith_m**2 * w2
-            self.x_cross = c.sigma_phase_zenith_m**2 * (c.multipath_l1_l2_correlation * gm)
-            self.x_doppler = c.sigma_doppler_zenith_hz**2 * (s2_r + s2_b)
-            if c.iono_gradient_ppm > 0 or c.iono_zenith_l1_m > 0:
-                self.F_r = thin_shell_obliquity(el_rover_rad)
-                self.x_iono = n * (c.iono_zenith_l1_m * (self.F_r - thin_shell_obliquity(el_base_rad))) ** 2
-
-    @staticmethod
-    def _ddt(x):
-        """``D diag(x) D^T`` for ``D = [1 | -I]`` (x: ref first)."""
-        return np.diag(x[1:]) + x[0]
-
-    def __call__(self, k: int, sats, baseline_m: float):
-        """``(phase, code, phase_cross, code_cross, doppler)`` of epoch ``k`` for satellite
-        columns ``sats`` (ref first), as ``dd_covariances``."""
-        c = self.config
-        m = sats.size - 1
-        ion = np.zeros((m, m))
-        if c.iono_gradient_ppm > 0:
-            s_ion = c.iono_gradient_ppm * 1e-6 * baseline_m
-            F = self.F_r[k, sats]
-            DF = F[0] - F[1:]
-            ion += self.n_avg * s_ion**2 * np.outer(DF, DF)
-        if c.iono_zenith_l1_m > 0:
-            ion += self._ddt(self.x_iono[k, sats])
-        g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
-        cp = self._ddt(self.x_phase[k, sats])
-        cc = self._ddt(self.x_code[k, sats])
-        phase = {f: cp + g_ion[f] ** 2 * ion for f in c.freqs}
-        code = {f: cc + g_ion[f] ** 2 * ion for f in c.freqs}
-        cd = self._ddt(self.x_doppler[k, sats])
-        doppler = {f: cd.copy() for f in c.freqs}
-        phase_x = {}
-        if len(c.freqs) > 1:
-            cx = self._ddt(self.x_cross[k, sats])
-            for i, fa in enumerate(c.freqs):
-                for fb in c.freqs[i + 1:]:
-                    phase_x[(fa, fb)] = cx + g_ion[fa] * g_ion[fb] * ion
-        return phase, code, phase_x, {}, doppler
-
-
-def stacked_covariance(ep, kind: str, freqs) -> np.ndarray:
-    """Covariance of the DDs of ``freqs`` stacked in that order (``kind``: "phase" or
-    "code"), with the cross-frequency blocks (`DDEpoch.cov_phase_cross_m2`)."""
-    cov = getattr(ep, f"cov_{kind}_m2")
-    cross = getattr(ep, f"cov_{kind}_cross_m2", None) or {}      # none: independent frequencies
-    m = ep.D.shape[0]
-    out = np.zeros((m * len(freqs), m * len(freqs)))
-    for a, fa in enumerate(freqs):
-        for b, fb in enumerate(freqs):
-            blk = cov[fa] if a == b else cross.get((fa, fb), cross[(fb, fa)].T if (fb, fa) in cross else None)
-            if blk is not None:
-                out[a * m:(a + 1) * m, b * m:(b + 1) * m] = blk
-    return out
 
 
 @dataclass(frozen=True)
@@ -602,7 +458,6 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             rs_r, vs_r = rs2[:, cr], vs2[:, cr]
             report["ms timing jumps repaired"] = int(np.count_nonzero(np.diff(np.r_[0.0, shift])))
     combined: dict = {}
-    epochs = []
     ref = None
     ref_arc = None
     lam = {f: _PHASE[f][1] for f in config.freqs}
@@ -615,11 +470,9 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
     common_l = common.tolist()
     t_rov = rover.t_gps_s[ir]
     t_bas = base.t_gps_s[ib]
-    covariance = _RefFormCovariance(config, el_r, el_b)
-    d_of_n: dict = {}
-    sd_ph = {f: ph_r[f] - ph_b[f] for f in config.freqs}
-    sd_co = {f: co_r[f] - co_b[f] for f in config.freqs}
-    dop_ok = {f: np.isfinite(dop_r[f]) & np.isfinite(dop_b[f]) for f in config.freqs}
+    # pass 1, epoch by epoch (the reference satellite depends on the previous epoch's):
+    # usable satellites, exclusions, reference, combined arc ids, the [ref, targets] order
+    sel = []                        # (k, uo, arc ids in that order, ref, changed, excluded)
     for k in range(ir.size):
         u = np.flatnonzero(usable[k])
         excluded = {common_l[j]: why_text[reason[k, j]] for j in np.flatnonzero(reason[k])}
@@ -639,44 +492,69 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             ref = names[int(np.argmax(el_r[k, u]))]
         iref = names.index(ref)
         ref_arc = arc_ids[iref]
-        n = u.size
-        order = np.arange(n)                 # [ref, the others in column order]
+        order = np.arange(u.size)            # [ref, the others in column order]
         order[0], order[1:iref + 1] = iref, np.arange(iref)
-        uo = u[order]
-        if n not in d_of_n:
-            D = np.zeros((n - 1, n))
-            D[:, 0] = 1.0
-            D[np.arange(n - 1), np.arange(1, n)] = -1.0
-            d_of_n[n] = D
-        D = d_of_n[n].copy()
-        # D @ x is x_ref - x_targets (one exact-product addition per row: bit for bit the same)
-        ddp, ddc, ddd = {}, {}, {}
+        sel.append((k, u[order], arc_ids[order], ref, changed, excluded))
+        if changed:
+            log.info("t_gps_s=%.3f: reference satellite changed to %s", float(t_rov[k]), ref)
+    # pass 2, all epochs with the same number of satellites at once: gathers, DDs
+    # (``D @ x`` is ``x_ref - x_targets``: one exact-product addition per row, bit for bit
+    # the same), covariances (`RefFormCovariance.batch`); each epoch's arrays are its
+    # slices of those stacks
+    covariance = RefFormCovariance(config, el_r, el_b)
+    per_sat = {"el_r": el_r, "el_b": el_b}
+    for name, g in (("ph_r", ph_r), ("ph_b", ph_b), ("co_r", co_r), ("co_b", co_b),
+                    ("dop_r", dop_r), ("dop_b", dop_b)):
+        per_sat.update({(name, f): g[f] for f in config.freqs})
+    built: dict = {}
+    by_n: dict = {}
+    for i, (k, uo, *_rest) in enumerate(sel):
+        by_n.setdefault(uo.size, []).append(i)
+    for n, idx in by_n.items():
+        kk = np.array([sel[i][0] for i in idx])
+        UO = np.stack([sel[i][1] for i in idx])
+        K = kk[:, None]
+        g = {name: v[K, UO] for name, v in per_sat.items()}
+        xyz = {name: v[K, UO] for name, v in (("rs_r", rs_r), ("rs_b", rs_b), ("vs_r", vs_r))}
+        baseline = [float(np.linalg.norm(r_rov[k] - r_base_e)) for k in kk]
+        cvp, cvc, xp, xc, cvd = covariance.batch(kk, UO, baseline)
+        dd = {}
         for f in config.freqs:
-            x = sd_ph[f][k, uo]
-            ddp[f] = x[0] - x[1:]
-            x = sd_co[f][k, uo]
-            ddc[f] = x[0] - x[1:]
-            if dop_ok[f][k, uo].all():
-                x = dop_r[f][k, uo] - dop_b[f][k, uo]
-                ddd[f] = x[0] - x[1:]
-        cvp, cvc, xp, xc, cvd = covariance(k, uo, float(np.linalg.norm(r_rov[k] - r_base_e)))
-        cvd = {f: cvd[f] for f in ddd}
+            x = g[("ph_r", f)] - g[("ph_b", f)]
+            dd[("phase", f)] = x[:, :1] - x[:, 1:]
+            x = g[("co_r", f)] - g[("co_b", f)]
+            dd[("code", f)] = x[:, :1] - x[:, 1:]
+            x = g[("dop_r", f)] - g[("dop_b", f)]
+            dd[("doppler", f)] = x[:, :1] - x[:, 1:]
+            dd[("doppler ok", f)] = (np.isfinite(g[("dop_r", f)]).all(axis=1)
+                                     & np.isfinite(g[("dop_b", f)]).all(axis=1))
+        D = np.zeros((len(idx), n - 1, n))
+        D[:, :, 0] = 1.0
+        D[:, np.arange(n - 1), np.arange(1, n)] = -1.0
+        names = common[UO]
+        for e, i in enumerate(idx):
+            built[i] = (g, xyz, dd, (cvp, cvc, xp, xc, cvd), D, names, e)
+    epochs = []
+    for i, (k, uo, arc, ref, changed, excluded) in enumerate(sel):
+        g, xyz, dd, (cvp, cvc, xp, xc, cvd), D, names, e = built[i]
+        freqs = config.freqs
+        ddd = {f: dd[("doppler", f)][e] for f in freqs if dd[("doppler ok", f)][e]}
         epochs.append(DDEpoch(
             t_gps_s=float(t_rov[k]), t_base_gps_s=float(t_bas[k]),
-            ref_sat=str(ref), ref_changed=changed, sats=common[uo[1:]], all_sats=common[uo],
-            arc=arc_ids[order], D=D, elev_rover_rad=el_r[k, uo], elev_base_rad=el_b[k, uo],
-            r_sat_rover_e_tx=rs_r[k, uo], r_sat_base_e_tx=rs_b[k, uo],
-            v_sat_rover_e_tx=vs_r[k, uo], wavelength_m=dict(lam),
+            ref_sat=str(ref), ref_changed=changed, sats=names[e, 1:], all_sats=names[e],
+            arc=arc, D=D[e], elev_rover_rad=g["el_r"][e], elev_base_rad=g["el_b"][e],
+            r_sat_rover_e_tx=xyz["rs_r"][e], r_sat_base_e_tx=xyz["rs_b"][e],
+            v_sat_rover_e_tx=xyz["vs_r"][e], wavelength_m=dict(lam),
             timing_shift_s=float(shift[k]),
-            phase_rover_m={f: ph_r[f][k, uo] for f in config.freqs},
-            phase_base_m={f: ph_b[f][k, uo] for f in config.freqs},
-            code_rover_m={f: co_r[f][k, uo] for f in config.freqs},
-            code_base_m={f: co_b[f][k, uo] for f in config.freqs},
-            dd_phase_m=ddp, dd_code_m=ddc, cov_phase_m2=cvp, cov_code_m2=cvc,
-            cov_phase_cross_m2=xp, cov_code_cross_m2=xc,
-            dd_doppler_hz=ddd, cov_doppler_hz2=cvd, excluded=excluded))
-        if changed:
-            log.info("t_gps_s=%.3f: reference satellite changed to %s", epochs[-1].t_gps_s, ref)
+            phase_rover_m={f: g[("ph_r", f)][e] for f in freqs},
+            phase_base_m={f: g[("ph_b", f)][e] for f in freqs},
+            code_rover_m={f: g[("co_r", f)][e] for f in freqs},
+            code_base_m={f: g[("co_b", f)][e] for f in freqs},
+            dd_phase_m={f: dd[("phase", f)][e] for f in freqs},
+            dd_code_m={f: dd[("code", f)][e] for f in freqs},
+            cov_phase_m2={f: cvp[f][e] for f in freqs}, cov_code_m2={f: cvc[f][e] for f in freqs},
+            cov_phase_cross_m2={key: v[e] for key, v in xp.items()}, cov_code_cross_m2={},
+            dd_doppler_hz=ddd, cov_doppler_hz2={f: cvd[f][e] for f in ddd}, excluded=excluded))
     if not epochs:
         raise DDError(f"no epoch of {rover.path} / {base.path} has two common usable satellites")
     return DDSeries(epochs=epochs, report=report)
