@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.gpstime import t_gps_s_from_datetime64
+from vehnav.io.rinex_nav2 import read_nav2_grid
 from vehnav.io.rinex_obs2 import read_obs2_grid
 
 log = logging.getLogger(__name__)
@@ -291,17 +292,22 @@ def _georinex_load(path: Path, **kw):
 
 
 def read_nav_dataset(path):
-    """Validated georinex dataset of the GPS records of a RINEX 2.11/3.x nav file."""
+    """Validated georinex dataset of the GPS records of a RINEX 2.11/3.x nav file (for RINEX 2
+    the same grids built by `vehnav.io.rinex_nav2`, without importing georinex)."""
     path = Path(path)
     lines = _read_lines(path)
     version, end, _ = _header(path, lines, "nav")
     n_gps = _check_nav_structure(path, lines, version, end)
     if n_gps == 0:
         raise RinexError(f"{path}: no GPS navigation records after the header")
-    try:
-        ds = _georinex_load(path, use="G")
-    except Exception as exc:
-        raise _translate(path, lines, exc, "navigation records") from exc
+    # RINEX 2: georinex's result without importing it (`rinex_nav2`); None outside the
+    # plain case, and georinex reads the file (its errors translated below)
+    ds = read_nav2_grid(path, lines, end) if version < 3 else None
+    if ds is None:
+        try:
+            ds = _georinex_load(path, use="G")
+        except Exception as exc:
+            raise _translate(path, lines, exc, "navigation records") from exc
     return ds, n_gps
 
 

@@ -40,8 +40,8 @@ _DIGIT_OR_BLANK[np.frombuffer(b" 0123456789", dtype=np.uint8)] = True
 _SUFFIX = re.compile(r"\.(\d\do|obs|rnx)$", re.IGNORECASE)
 
 
-class ObsGrid:
-    """The part of georinex's ``xarray.Dataset`` that ``read_obs`` uses (same names)."""
+class LabelledGrid:
+    """The part of a georinex ``xarray.Dataset`` that ``read_obs`` / ``load_nav`` use (same names)."""
 
     def __init__(self, time, sv, variables: dict, attrs: dict):
         self.dims = {"time": time.size, "sv": sv.size}
@@ -86,7 +86,7 @@ def _georinex_reads_time(ln: str):
 
 
 def read_obs2_grid(path, lines: list[str], end: int, types: list[str], meas: list[str],
-                   epoch_re) -> ObsGrid | None:
+                   epoch_re) -> LabelledGrid | None:
     """GPS observations of a RINEX 2 file as georinex reads them with ``use="G",
     useindicators=True, meas=meas``; ``None`` outside the plain case (module docstring).
     ``lines``: the file's lines, ``end``: index of END OF HEADER, ``types``: the header's
@@ -228,7 +228,7 @@ def read_obs2_grid(path, lines: list[str], end: int, types: list[str], meas: lis
         attrs["interval"] = None
     if attrs["interval"] is None:
         attrs["interval"] = float(np.median(np.diff(t) / np.timedelta64(1, "s")))
-    return ObsGrid(t, sv, {k: v[:, keep] for k, v in grids.items()}, attrs)
+    return LabelledGrid(t, sv, {k: v[:, keep] for k, v in grids.items()}, attrs)
 
 
 def _file_size(path) -> int:
