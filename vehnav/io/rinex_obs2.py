@@ -102,7 +102,7 @@ def read_obs2_grid(path, lines: list[str], end: int, types: list[str], meas: lis
     n_lines = ceil(n_obs / 5)
     used = [i for i, f in enumerate(types) if any(f.startswith(m) for m in meas)]
     times: list = []
-    records: list[str] = []
+    rec_line: list[int] = []            # first data line of each GPS record
     rec_epoch: list[int] = []
     rec_prn: list[int] = []
     i, n = end + 1, len(lines)
@@ -157,13 +157,13 @@ def read_obs2_grid(path, lines: list[str], end: int, types: list[str], meas: lis
                 return None
             prns.append(prn)
             a = i + s * n_lines
-            records.append("".join(f"{lines[a + r][:80]:80s}" for r in range(n_lines)))
+            rec_line.append(a)
             rec_epoch.append(k)
             rec_prn.append(prn)
         if not prns:
             return None                # georinex drops the epoch: let it say so
         i += nsat * n_lines
-    if not records:
+    if not rec_line:
         return None
     if n_long:
         # georinex preallocates this many epochs and fails beyond them: let it
@@ -175,13 +175,15 @@ def read_obs2_grid(path, lines: list[str], end: int, types: list[str], meas: lis
     if np.any(np.diff(t) <= np.timedelta64(0, "ns")):
         return None
     try:
-        raw = np.frombuffer("".join(records).encode("ascii"), dtype=np.uint8)
+        # every record's lines cut/padded to 80 columns, in one string
+        text = "".join([f"{lines[a + r][:80]:80s}" for a in rec_line for r in range(n_lines)])
+        raw = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
     except UnicodeEncodeError:
         return None
-    raw = raw.reshape(len(records), 80 * n_lines)[:, :n_obs * _FIELD]
+    raw = raw.reshape(len(rec_line), 80 * n_lines)[:, :n_obs * _FIELD]
     if not _ALLOWED[raw].all():
         return None
-    fields = raw.reshape(len(records), n_obs, _FIELD)
+    fields = raw.reshape(len(rec_line), n_obs, _FIELD)
     if not _DIGIT_OR_BLANK[fields[:, :, 14:]].all():
         return None
     blank = np.all(fields[:, :, :14] == ord(" "), axis=2)
