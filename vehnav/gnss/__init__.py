@@ -12,6 +12,8 @@ Public API (module: functions)
                 conditional_update(...), AmbiguityHold
     rtk:        solve_files(rover, base, nav), solve_static, solve_kinematic, write_csv,
                 add_arguments(parser) / run(args) for ``vehnav solve --mode rtk``
-    spp:        spp_epoch(...), elevation_rad(r_sat_e, r_rx_e)
+    spp:        spp_epoch(...), spp_epochs(...) / SppBatch (many epochs at once),
+                elevation_rad(r_sat_e, r_rx_e)
+    dd_covariance: dd_covariances(config, D, ...) (re-exported by dd)
     signals:    F_L1_HZ, F_L2_HZ, LAMBDA_L1_M, LAMBDA_L2_M
 """
