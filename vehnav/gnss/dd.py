@@ -336,8 +336,9 @@ def rover_positions_spp(rover: ObsData, eph: Ephemerides, r0_e=None) -> np.ndarr
     chain is solved with all epochs at once (`vehnav.gnss.spp.SppBatch`) as a fixed
     point: pass 1 starts every epoch at ``r0_e``; each further pass re-solves only the
     epochs whose start (the previous pass's preceding fix) moved by more than 1 um. A
-    converged Gauss-Newton forgets its start (it stops at steps < 0.1 mm; the next step
-    would be ~1e-11 m), so two passes usually settle every epoch; epochs still unsettled
+    converged Gauss-Newton all but forgets its start (it stops at steps < 0.1 mm), so two
+    passes usually settle every epoch, and the fixes equal the loop's to ~1e-8 m (measured
+    on the 30-min racetrack drive and the real station files); epochs still unsettled
     after ``_SPP_MAX_PASSES`` are solved one by one in order, exactly the loop.
     """
     p = _code(rover, "L1")

@@ -1,7 +1,8 @@
 """Cycle-slip detection for one receiver; every slip starts a new ambiguity arc.
 
-Tests, applied per satellite along time (causal: only past epochs are used, so the same
-code serves a real-time estimator):
+Tests, applied per satellite along time (causal: a test uses only past epochs, so the
+arcs are those a real-time estimator would see; `detect_slips` evaluates them on a whole
+file at once, vectorized along time, with the results of the epoch-by-epoch rule):
 
 1. **LLI**: bit 0 of the RINEX loss-of-lock indicator on L1 or L2 (bit 1 is the
    half-cycle/"opposite wavelength factor" flag, bit 2 anti-spoofing: neither is a slip).
