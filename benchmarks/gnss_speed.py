@@ -13,15 +13,19 @@ writes ``benchmarks/results/gnss_speed.json``.
 
     .venv/bin/python benchmarks/gnss_speed.py [--drive DIR]
 
-Measured 2026-12-14 (CPU s, load 2-2.7 on the 2 cores; before = efb2f83, after = the
-vectorized preprocessing of branch gnssfast):
+Measured 2026-12-14 (process CPU s, load 2.3-2.7 on the 2 cores, shared; before =
+efb2f83, after = the vectorized preprocessing of branch gnssfast, run back to back):
 
     synthetic 1 h, 10 sats      before   after        30-min racetrack drive  before  after
-    form_dd                     2.67     0.73         read rover + base       1.50    0.35
-    rover_positions_spp         8.41     0.12         SPP                     5.11    0.09
-    detect_slips (both)         1.84     0.04         slips (both)            2.70    0.05
-                                                      form_dd                 2.01    0.55
-                                                      prepare (all)          10.9     1.4
+    form_dd                     3.65     0.55         load_nav                0.05    0.02
+    rover_positions_spp         9.79     0.18         read rover + base       1.37    0.31
+    detect_slips (both)         5.25     0.08         SPP                     4.87    0.09
+                                                      slips (both)            2.79    0.05
+                                                      form_dd                 2.02    0.24
+                                                      prepare (all)          10.91    0.71
+
+(``load_nav`` here excludes importing georinex, ~0.6 s, which ``prepare`` paid before in a
+fresh process: the RINEX 2 readers no longer need it.)
 """
 
 from __future__ import annotations
