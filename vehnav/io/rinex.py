@@ -1,4 +1,5 @@
-"""RINEX 2.11 / 3.x GPS observation and navigation files, read through georinex.
+"""RINEX 2.11 / 3.x GPS observation and navigation files, read through georinex (plain
+RINEX 2 files: its result built by `vehnav.io.rinex_obs2` / `rinex_nav2`, much faster).
 
 ``read_obs(path) -> ObsData``: GPS-only typed observations on a (epoch x satellite)
 grid: ``t_gps_s``, ``sats`` ("G05"...), ``l1_cyc l2_cyc`` [cycles], ``c1_m p1_m p2_m``
@@ -7,8 +8,9 @@ grid: ``t_gps_s``, ``sats`` ("G05"...), ``l1_cyc l2_cyc`` [cycles], ``c1_m p1_m 
 RINEX codes used for each quantity. ``ObsData.epoch(k)`` gives one ``ObsEpoch`` with the
 satellites observed at that epoch.
 
-``read_nav_dataset(path)``: the georinex GPS navigation dataset, validated (the broadcast
-ephemeris module ``vehnav.gnss.ephemeris.load_nav`` builds on it).
+``read_nav_dataset(path)``: the georinex GPS navigation dataset (or, for RINEX 2, the same
+grids in a `rinex_obs2.LabelledGrid`), validated (the broadcast ephemeris module
+``vehnav.gnss.ephemeris.load_nav`` builds on it).
 
 Missing values: a NaN in an observable array means exactly "blank in the file" (RINEX
 leaves unobserved fields blank); every *parse* problem raises ``RinexError`` instead.
