@@ -92,9 +92,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vehnav.gnss.dd_covariance import (RefFormCovariance, correlation_inflation,  # noqa: F401
+                                       dd_covariances, stacked_covariance, thin_shell_obliquity)
 from vehnav.gnss.ephemeris import Ephemerides, geometric_range_m, transmit_time_and_position
-from vehnav.gnss.signals import GAMMA_L1_L2, LAMBDA_L1_M, LAMBDA_L2_M
-from vehnav.gnss.spp import elevation_rad, spp_epoch
+from vehnav.gnss.signals import LAMBDA_L1_M, LAMBDA_L2_M
+from vehnav.gnss.spp import SppBatch, elevation_rad
 from vehnav.io.rinex import ObsData
 
 log = logging.getLogger(__name__)
@@ -149,86 +151,6 @@ class DDConfig:
                    iono_gradient_ppm=spec.iono_gradient_ppm, iono_zenith_l1_m=spec.iono_zenith_l1_m,
                    epoch_interval_s=1.0 / spec.rover_rate_hz,
                    averaging_window_s=averaging_window_s, **kw)
-
-
-def correlation_inflation(n_epochs: int, rho: float) -> float:
-    """``f(N, rho) = 1 + (2/N) sum_{k=1}^{N-1} (N - k) rho^k``: the variance of the mean of
-    ``N`` samples of a unit first-order Gauss-Markov sequence with lag-one correlation
-    ``rho``, times ``N`` (Bayley & Hammersley 1946). ``f(1) = 1``; ``rho = 1``: ``N``."""
-    n = max(int(n_epochs), 1)
-    k = np.arange(1, n)
-    return float(1.0 + 2.0 / n * np.sum((n - k) * rho ** k))
-
-
-def thin_shell_obliquity(el_rad, shell_height_m: float = 350e3):
-    """Ionospheric mapping ``1 / sqrt(1 - (R cos el / (R + H))^2)`` (single layer)."""
-    from vehnav import frames
-
-    x = frames.A_M * np.cos(el_rad) / (frames.A_M + shell_height_m)
-    return 1.0 / np.sqrt(1.0 - x * x)
-
-
-def _unit_weights(config: DDConfig, s2_r, s2_b):
-    """Per-satellite SD variance per unit zenith sigma^2 (white + inflated Gauss-Markov),
-    and the part of it common to the two frequencies."""
-    m = config.multipath_share
-    n = max(int(round(config.averaging_window_s / config.epoch_interval_s)), 1)
-    f_r = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_rover_s)) if m else 1.0
-    f_b = correlation_inflation(n, np.exp(-config.epoch_interval_s / config.multipath_tau_base_s)) if m else 1.0
-    gm = m * (s2_r * f_r + s2_b * f_b)
-    return (1.0 - m) * (s2_r + s2_b) + gm, config.multipath_l1_l2_correlation * gm, n
-
-
-def dd_covariances(config: DDConfig, D, el_rover_rad, el_base_rad, baseline_m: float):
-    """DD covariances of one epoch (module docstring): ``(phase, code, phase_cross,
-    code_cross, doppler)``, the first two and the last ``freq -> (m, m)`` [m^2] / [Hz^2],
-    the cross ones ``(freq_a, freq_b) -> (m, m)`` for each pair of ``config.freqs``.
-    ``D`` (m, n) for satellites ``[ref, targets]`` with these elevations at rover and base."""
-    D = np.asarray(D, float)
-    s2_r = 1.0 / np.sin(np.asarray(el_rover_rad, float)) ** 2
-    s2_b = 1.0 / np.sin(np.asarray(el_base_rad, float)) ** 2
-    w2, w2_common, n_avg = _unit_weights(config, s2_r, s2_b)
-    m = D.shape[0]
-    ion = np.zeros((m, m))                      # L1, metres^2; L2: gamma (cross), gamma^2
-    if config.iono_gradient_ppm > 0:
-        s_ion = config.iono_gradient_ppm * 1e-6 * baseline_m
-        DF = D @ thin_shell_obliquity(el_rover_rad)
-        ion += n_avg * s_ion**2 * np.outer(DF, DF)
-    if config.iono_zenith_l1_m > 0:
-        dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
-        ion += n_avg * (D * (config.iono_zenith_l1_m * dF) ** 2) @ D.T
-    g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
-
-    def cov(sigma, w):
-        return (D * (sigma**2 * w)) @ D.T
-
-    phase = {f: cov(config.sigma_phase_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
-    code = {f: cov(config.sigma_code_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
-    doppler = {f: cov(config.sigma_doppler_zenith_hz, s2_r + s2_b) for f in config.freqs}
-    # code: no cross-frequency block. With it (L1/L2 code multipath correlation 1, inflated)
-    # the float graph of a 120-s simulated drive became numerically indeterminate in GTSAM's
-    # marginals (tests/e2e/test_batch_solve_e2e.py, seed 3); without it the code, 100x less
-    # precise than the phase, is over-weighted by at most (w/2 + m f) / ((w + m f) / 2) < 2.
-    phase_x, code_x = {}, {}
-    for i, fa in enumerate(config.freqs):
-        for fb in config.freqs[i + 1:]:
-            phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
-    return phase, code, phase_x, code_x, doppler
-
-
-def stacked_covariance(ep, kind: str, freqs) -> np.ndarray:
-    """Covariance of the DDs of ``freqs`` stacked in that order (``kind``: "phase" or
-    "code"), with the cross-frequency blocks (`DDEpoch.cov_phase_cross_m2`)."""
-    cov = getattr(ep, f"cov_{kind}_m2")
-    cross = getattr(ep, f"cov_{kind}_cross_m2", None) or {}      # none: independent frequencies
-    m = ep.D.shape[0]
-    out = np.zeros((m * len(freqs), m * len(freqs)))
-    for a, fa in enumerate(freqs):
-        for b, fb in enumerate(freqs):
-            blk = cov[fa] if a == b else cross.get((fa, fb), cross[(fb, fa)].T if (fb, fa) in cross else None)
-            if blk is not None:
-                out[a * m:(a + 1) * m, b * m:(b + 1) * m] = blk
-    return out
 
 
 @dataclass(frozen=True)
@@ -407,16 +329,63 @@ def _timing_jumps(rs_r, vs_r, rs_b, r_rov, r_base_e, ph_r, ph_b, co_r, co_b, usa
 
 
 def rover_positions_spp(rover: ObsData, eph: Ephemerides, r0_e=None) -> np.ndarray:
-    """Per-epoch SPP rover positions (NaN rows, logged, where SPP fails)."""
-    out = np.full((rover.n_epochs, 3), np.nan)
+    """Per-epoch SPP rover positions (NaN rows, logged, where SPP fails).
+
+    Each epoch's iteration starts at the previous successful fix (the first at ``r0_e``,
+    else the header position), as an epoch-by-epoch loop of ``spp_epoch`` would. That
+    chain is solved with all epochs at once (`vehnav.gnss.spp.SppBatch`) as a fixed
+    point: pass 1 starts every epoch at ``r0_e``; each further pass re-solves only the
+    epochs whose start (the previous pass's preceding fix) moved by more than 1 um. A
+    converged Gauss-Newton all but forgets its start (it stops at steps < 0.1 mm), so two
+    passes usually settle every epoch, and the fixes equal the loop's to ~1e-8 m (measured
+    on the 30-min racetrack drive and the real station files); epochs still unsettled
+    after ``_SPP_MAX_PASSES`` are solved one by one in order, exactly the loop.
+    """
     p = _code(rover, "L1")
     x0 = r0_e if r0_e is not None else rover.approx_r_e
-    for k in range(rover.n_epochs):
-        fix = spp_epoch(eph, rover.sats, rover.t_gps_s[k], p[k], r0_e=x0)
-        if fix is not None:
-            out[k] = fix.r_e
-            x0 = fix.r_e
+    start0 = np.full(3, np.nan) if x0 is None else np.asarray(x0, float)
+    n = rover.n_epochs
+    batch = SppBatch(eph, rover.sats, rover.t_gps_s, p)
+    out = np.full((n, 3), np.nan)
+    ok = np.zeros(n, dtype=bool)
+    why: list = [None] * n
+    starts = np.broadcast_to(start0, (n, 3)).copy()
+    todo = np.arange(n)
+
+    def store(rows, res):
+        out[rows], ok[rows] = res.r_e, res.ok
+        for i, r in zip(rows, res.why):
+            why[i] = r
+
+    def chained_starts():
+        last_ok = np.maximum.accumulate(np.where(ok, np.arange(n), -1))
+        prev = np.r_[-1, last_ok[:-1]]
+        return np.where((prev >= 0)[:, None], out[np.maximum(prev, 0)], start0)
+
+    for _ in range(_SPP_MAX_PASSES):
+        store(todo, batch.solve(todo, starts[todo]))
+        new = chained_starts()
+        same = (np.all(np.abs(new - starts) <= 1e-6, axis=1)
+                | (np.all(np.isnan(new), axis=1) & np.all(np.isnan(starts), axis=1)))
+        starts = new
+        todo = np.flatnonzero(~same)
+        if todo.size == 0:
+            break
+    else:
+        k0 = int(todo[0])                              # the loop itself, from the first unsettled
+        before = np.flatnonzero(ok[:k0])
+        start = out[before[-1]] if before.size else start0
+        for k in range(k0, n):
+            store(np.array([k]), batch.solve(np.array([k]), start[None, :]))
+            if ok[k]:
+                start = out[k]
+    for msg in why:
+        if msg is not None:
+            log.info("%s", msg)
     return out
+
+
+_SPP_MAX_PASSES = 10
 
 
 def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e=None,
@@ -490,63 +459,103 @@ def form_dd(rover: ObsData, base: ObsData, eph: Ephemerides, r_base_e, r_rover_e
             rs_r, vs_r = rs2[:, cr], vs2[:, cr]
             report["ms timing jumps repaired"] = int(np.count_nonzero(np.diff(np.r_[0.0, shift])))
     combined: dict = {}
-    epochs = []
     ref = None
     ref_arc = None
     lam = {f: _PHASE[f][1] for f in config.freqs}
+    # why each tracked but unusable satellite is excluded (first failing condition)
+    f0 = config.freqs[0]
+    tracked = np.isfinite(ph_r[f0]) | np.isfinite(ph_b[f0])
+    reason = np.where(~geo_ok, 1, np.where(~obs_ok, 2, np.where(~mask_ok, 3, 4)))
+    reason = np.where(tracked & ~usable, reason, 0)
+    why_text = (None, "no ephemeris/code", "observable missing", "below mask", "no arc")
+    common_l = common.tolist()
+    t_rov = rover.t_gps_s[ir]
+    t_bas = base.t_gps_s[ib]
+    # pass 1, epoch by epoch (the reference satellite depends on the previous epoch's):
+    # usable satellites, exclusions, reference, combined arc ids, the [ref, targets] order
+    sel = []                        # (k, uo, arc ids in that order, ref, changed, excluded)
     for k in range(ir.size):
         u = np.flatnonzero(usable[k])
-        excluded = {}
-        for j in np.flatnonzero(~usable[k]):
-            if not (np.isfinite(ph_r[config.freqs[0]][k, j]) or np.isfinite(ph_b[config.freqs[0]][k, j])):
-                continue                                       # not tracked at all
-            why = ("no ephemeris/code" if not geo_ok[k, j] else "observable missing"
-                   if not obs_ok[k, j] else "below mask" if not mask_ok[k, j] else "no arc")
-            excluded[common[j]] = why
+        excluded = {common_l[j]: why_text[reason[k, j]] for j in np.flatnonzero(reason[k])}
+        for why in excluded.values():
             report[why] = report.get(why, 0) + 1
         if u.size < 2:
-            log.info("t_gps_s=%.3f: %d usable satellites (< 2): no DD", rover.t_gps_s[ir[k]], u.size)
+            log.info("t_gps_s=%.3f: %d usable satellites (< 2): no DD", t_rov[k], u.size)
             report["epochs with < 2 satellites"] = report.get("epochs with < 2 satellites", 0) + 1
             ref = None
             continue
-        keys = [(common[j], int(ar[k, j]), int(ab[k, j])) for j in u]
-        arc_ids = np.array([combined.setdefault(key, len(combined)) for key in keys])
-        names = list(common[u])
+        names = [common_l[j] for j in u]
+        arc_ids = np.array([combined.setdefault(key, len(combined))
+                            for key in zip(names, ar[k, u].tolist(), ab[k, u].tolist())])
         changed = False
         if ref is None or ref not in names or arc_ids[names.index(ref)] != ref_arc:
             changed = ref is not None
             ref = names[int(np.argmax(el_r[k, u]))]
         iref = names.index(ref)
         ref_arc = arc_ids[iref]
-        order = np.r_[iref, np.delete(np.arange(u.size), iref)]
-        uo = u[order]
-        n = uo.size
-        D = np.c_[np.ones((n - 1, 1)), -np.eye(n - 1)]
-        ddp, ddc, ddd = {}, {}, {}
-        for f in config.freqs:
-            ddp[f] = D @ (ph_r[f][k, uo] - ph_b[f][k, uo])
-            ddc[f] = D @ (co_r[f][k, uo] - co_b[f][k, uo])
-            if np.all(np.isfinite(dop_r[f][k, uo])) and np.all(np.isfinite(dop_b[f][k, uo])):
-                ddd[f] = D @ (dop_r[f][k, uo] - dop_b[f][k, uo])
-        cvp, cvc, xp, xc, cvd = dd_covariances(config, D, el_r[k, uo], el_b[k, uo],
-                                               float(np.linalg.norm(r_rov[k] - r_base_e)))
-        cvd = {f: cvd[f] for f in ddd}
-        epochs.append(DDEpoch(
-            t_gps_s=float(rover.t_gps_s[ir[k]]), t_base_gps_s=float(base.t_gps_s[ib[k]]),
-            ref_sat=str(ref), ref_changed=changed, sats=common[uo[1:]], all_sats=common[uo],
-            arc=arc_ids[order], D=D, elev_rover_rad=el_r[k, uo], elev_base_rad=el_b[k, uo],
-            r_sat_rover_e_tx=rs_r[k, uo], r_sat_base_e_tx=rs_b[k, uo],
-            v_sat_rover_e_tx=vs_r[k, uo], wavelength_m=dict(lam),
-            timing_shift_s=float(shift[k]),
-            phase_rover_m={f: ph_r[f][k, uo] for f in config.freqs},
-            phase_base_m={f: ph_b[f][k, uo] for f in config.freqs},
-            code_rover_m={f: co_r[f][k, uo] for f in config.freqs},
-            code_base_m={f: co_b[f][k, uo] for f in config.freqs},
-            dd_phase_m=ddp, dd_code_m=ddc, cov_phase_m2=cvp, cov_code_m2=cvc,
-            cov_phase_cross_m2=xp, cov_code_cross_m2=xc,
-            dd_doppler_hz=ddd, cov_doppler_hz2=cvd, excluded=excluded))
+        order = np.arange(u.size)            # [ref, the others in column order]
+        order[0], order[1:iref + 1] = iref, np.arange(iref)
+        sel.append((k, u[order], arc_ids[order], ref, changed, excluded))
         if changed:
-            log.info("t_gps_s=%.3f: reference satellite changed to %s", epochs[-1].t_gps_s, ref)
+            log.info("t_gps_s=%.3f: reference satellite changed to %s", float(t_rov[k]), ref)
+    # pass 2, all epochs with the same number of satellites at once: gathers, DDs
+    # (``D @ x`` is ``x_ref - x_targets``: one exact-product addition per row, bit for bit
+    # the same), covariances (`RefFormCovariance.batch`); each epoch's arrays are its
+    # slices of those stacks
+    covariance = RefFormCovariance(config, el_r, el_b)
+    per_sat = {"el_r": el_r, "el_b": el_b}
+    for name, g in (("ph_r", ph_r), ("ph_b", ph_b), ("co_r", co_r), ("co_b", co_b),
+                    ("dop_r", dop_r), ("dop_b", dop_b)):
+        per_sat.update({(name, f): g[f] for f in config.freqs})
+    built: dict = {}
+    by_n: dict = {}
+    for i, (k, uo, *_rest) in enumerate(sel):
+        by_n.setdefault(uo.size, []).append(i)
+    for n, idx in by_n.items():
+        kk = np.array([sel[i][0] for i in idx])
+        UO = np.stack([sel[i][1] for i in idx])
+        K = kk[:, None]
+        g = {name: v[K, UO] for name, v in per_sat.items()}
+        xyz = {name: v[K, UO] for name, v in (("rs_r", rs_r), ("rs_b", rs_b), ("vs_r", vs_r))}
+        baseline = [float(np.linalg.norm(r_rov[k] - r_base_e)) for k in kk]
+        cvp, cvc, xp, xc, cvd = covariance.batch(kk, UO, baseline)
+        dd = {}
+        for f in config.freqs:
+            x = g[("ph_r", f)] - g[("ph_b", f)]
+            dd[("phase", f)] = x[:, :1] - x[:, 1:]
+            x = g[("co_r", f)] - g[("co_b", f)]
+            dd[("code", f)] = x[:, :1] - x[:, 1:]
+            x = g[("dop_r", f)] - g[("dop_b", f)]
+            dd[("doppler", f)] = x[:, :1] - x[:, 1:]
+            dd[("doppler ok", f)] = (np.isfinite(g[("dop_r", f)]).all(axis=1)
+                                     & np.isfinite(g[("dop_b", f)]).all(axis=1))
+        D = np.zeros((len(idx), n - 1, n))
+        D[:, :, 0] = 1.0
+        D[:, np.arange(n - 1), np.arange(1, n)] = -1.0
+        names = common[UO]
+        for e, i in enumerate(idx):
+            built[i] = (g, xyz, dd, (cvp, cvc, xp, xc, cvd), D, names, e)
+    epochs = []
+    for i, (k, uo, arc, ref, changed, excluded) in enumerate(sel):
+        g, xyz, dd, (cvp, cvc, xp, xc, cvd), D, names, e = built[i]
+        freqs = config.freqs
+        ddd = {f: dd[("doppler", f)][e] for f in freqs if dd[("doppler ok", f)][e]}
+        epochs.append(DDEpoch(
+            t_gps_s=float(t_rov[k]), t_base_gps_s=float(t_bas[k]),
+            ref_sat=str(ref), ref_changed=changed, sats=names[e, 1:], all_sats=names[e],
+            arc=arc, D=D[e], elev_rover_rad=g["el_r"][e], elev_base_rad=g["el_b"][e],
+            r_sat_rover_e_tx=xyz["rs_r"][e], r_sat_base_e_tx=xyz["rs_b"][e],
+            v_sat_rover_e_tx=xyz["vs_r"][e], wavelength_m=dict(lam),
+            timing_shift_s=float(shift[k]),
+            phase_rover_m={f: g[("ph_r", f)][e] for f in freqs},
+            phase_base_m={f: g[("ph_b", f)][e] for f in freqs},
+            code_rover_m={f: g[("co_r", f)][e] for f in freqs},
+            code_base_m={f: g[("co_b", f)][e] for f in freqs},
+            dd_phase_m={f: dd[("phase", f)][e] for f in freqs},
+            dd_code_m={f: dd[("code", f)][e] for f in freqs},
+            cov_phase_m2={f: cvp[f][e] for f in freqs}, cov_code_m2={f: cvc[f][e] for f in freqs},
+            cov_phase_cross_m2={key: v[e] for key, v in xp.items()}, cov_code_cross_m2={},
+            dd_doppler_hz=ddd, cov_doppler_hz2={f: cvd[f][e] for f in ddd}, excluded=excluded))
     if not epochs:
         raise DDError(f"no epoch of {rover.path} / {base.path} has two common usable satellites")
     return DDSeries(epochs=epochs, report=report)

@@ -1,4 +1,5 @@
-"""RINEX 2.11 / 3.x GPS observation and navigation files, read through georinex.
+"""RINEX 2.11 / 3.x GPS observation and navigation files, read through georinex (plain
+RINEX 2 files: its result built by `vehnav.io.rinex_obs2` / `rinex_nav2`, much faster).
 
 ``read_obs(path) -> ObsData``: GPS-only typed observations on a (epoch x satellite)
 grid: ``t_gps_s``, ``sats`` ("G05"...), ``l1_cyc l2_cyc`` [cycles], ``c1_m p1_m p2_m``
@@ -7,8 +8,9 @@ grid: ``t_gps_s``, ``sats`` ("G05"...), ``l1_cyc l2_cyc`` [cycles], ``c1_m p1_m 
 RINEX codes used for each quantity. ``ObsData.epoch(k)`` gives one ``ObsEpoch`` with the
 satellites observed at that epoch.
 
-``read_nav_dataset(path)``: the georinex GPS navigation dataset, validated (the broadcast
-ephemeris module ``vehnav.gnss.ephemeris.load_nav`` builds on it).
+``read_nav_dataset(path)``: the georinex GPS navigation dataset (or, for RINEX 2, the same
+grids in a `rinex_obs2.LabelledGrid`), validated (the broadcast ephemeris module
+``vehnav.gnss.ephemeris.load_nav`` builds on it).
 
 Missing values: a NaN in an observable array means exactly "blank in the file" (RINEX
 leaves unobserved fields blank); every *parse* problem raises ``RinexError`` instead.
@@ -26,7 +28,8 @@ Speed (measured, georinex 1.16.2): the 1 h / 30 s station files read in ~0.05 s;
 synthetic 1 h / 1 Hz / 10-satellite file reads in 1.1 s as RINEX 2.11 but 33 s as
 RINEX 3.03 (georinex's obs3 reader builds one xarray Dataset per epoch, ~6 ms each, and
 concatenates; chunking does not remove the per-epoch floor): write 1 Hz drives as
-RINEX 2.11. ``meas=`` restricts georinex to the observables the project uses and
+RINEX 2.11. Plain RINEX 2 files are parsed by `vehnav.io.rinex_obs2` instead (georinex's
+result with numpy, ~10x faster; anything unusual still goes to georinex). ``meas=`` restricts georinex to the observables the project uses and
 ``use="G"`` to GPS; its ``fast=`` option only exists for RINEX 2.
 """
 
@@ -42,6 +45,8 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.gpstime import t_gps_s_from_datetime64
+from vehnav.io.rinex_nav2 import read_nav2_grid
+from vehnav.io.rinex_obs2 import read_obs2_grid
 
 log = logging.getLogger(__name__)
 
@@ -289,17 +294,22 @@ def _georinex_load(path: Path, **kw):
 
 
 def read_nav_dataset(path):
-    """Validated georinex dataset of the GPS records of a RINEX 2.11/3.x nav file."""
+    """Validated georinex dataset of the GPS records of a RINEX 2.11/3.x nav file (for RINEX 2
+    the same grids built by `vehnav.io.rinex_nav2`, without importing georinex)."""
     path = Path(path)
     lines = _read_lines(path)
     version, end, _ = _header(path, lines, "nav")
     n_gps = _check_nav_structure(path, lines, version, end)
     if n_gps == 0:
         raise RinexError(f"{path}: no GPS navigation records after the header")
-    try:
-        ds = _georinex_load(path, use="G")
-    except Exception as exc:
-        raise _translate(path, lines, exc, "navigation records") from exc
+    # RINEX 2: georinex's result without importing it (`rinex_nav2`); None outside the
+    # plain case, and georinex reads the file (its errors translated below)
+    ds = read_nav2_grid(path, lines, end) if version < 3 else None
+    if ds is None:
+        try:
+            ds = _georinex_load(path, use="G")
+        except Exception as exc:
+            raise _translate(path, lines, exc, "navigation records") from exc
     return ds, n_gps
 
 
@@ -332,10 +342,15 @@ def read_obs(path, require=("l1_cyc", "c1_m")) -> ObsData:
         want = ", ".join(f"{q} ({_CODES[q][0] if version < 3 else '/'.join(_CODES[q][1])})"
                          for q in missing)
         raise RinexError(f"{path}: header observation types {types} lack required {want}")
-    try:
-        ds = _georinex_load(path, use="G", useindicators=True, meas=sorted(set(codes.values())))
-    except Exception as exc:
-        raise _translate(path, lines, exc, "observation records") from exc
+    meas = sorted(set(codes.values()))
+    # RINEX 2: the same grids georinex would return, parsed with numpy (`rinex_obs2`); None
+    # outside the plain case, and georinex reads the file (its errors translated below)
+    ds = read_obs2_grid(path, lines, end, types, meas, _EPOCH2) if version < 3 else None
+    if ds is None:
+        try:
+            ds = _georinex_load(path, use="G", useindicators=True, meas=meas)
+        except Exception as exc:
+            raise _translate(path, lines, exc, "observation records") from exc
     if ds is None or "time" not in ds.dims or ds.sizes["time"] == 0:
         raise RinexError(f"{path}: georinex returned no GPS epochs ({n_struct} epoch records "
                          "in the file: no GPS satellites?)")
