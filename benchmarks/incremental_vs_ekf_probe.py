@@ -24,6 +24,22 @@ and b-GY pitch 9-12 sigma from truth at 530 s, the graph's within 1.7 sigma exce
 b-v heading). Seed 2, 530 s: S2 22.6 -> 6.0, S3 35.0 -> 6.4, S4 41.4 -> 17.5 cm (3.2,
 3.9, 16.8 without the first 5 s: the filter's first DD update after the static
 alignment is 1.9 m off, the incremental 0.8 m, in every strategy).
+
+Third round (2026-12-14, 530 s, seeds 1 / 2, S4 unless said):
+
+* the filter's WSS update at standstill: eq (29)'s case-III lateral variance is 0 at rest
+  and the b-v columns ~|v_hat|; the filter moved the b-v roll/pitch to 5 sigma in the
+  static start. Zero-velocity update on the INS states and the variance floored, as the
+  graph (``ekf_no_zupt`` reverts it): seed 1 23.2 -> 14.8 cm, seed 2 unchanged;
+* the filter's new ambiguities with the code-minus-phase variance as prior (the code
+  counted twice): diffuse now; seed 2 16.1 -> 15.3 cm, with GNSS 5.6 -> 0.56 cm;
+* the GL/YRS noise of an interval: the filter's is Table 1's per-sample value, the
+  graph's was the interval mean's (/ 20). The incremental solver now takes the filter's
+  (``white_graph`` reverts it): 14.8 / 15.3 -> 4.0 / 7.8 cm; S2 3.2 / 2.8, S3 3.8 / 4.8 cm.
+  The other way round (``white_ekf``): S4 4.5 / 3.2 cm but S3 (seed 2) 4.4 -> 12.6 cm.
+  Not kept: the filter's ``V0`` as a cloned state (stochastic cloning of the interval
+  start, the graph's structure exactly) instead of tied to the current error state: S3
+  / S4 seed 2 5.4 / 16.6 cm (per-sample), 16.1 / 4.8 (white) -- no closer than the tie.
 """
 
 from __future__ import annotations
