@@ -127,7 +127,9 @@ def effective_scale(b: BuiltScenario, t_rel_s, rolling: np.ndarray, spec: WheelS
     without a slip term can recover (the tyre's mean drive slip is in it).
     ``rolling``: `wheel_speeds`'s second output at ``t_rel_s``."""
     dt = 1.0 / spec.rate_hz
-    free = interval_average(lambda tq: rolling_speeds(b, tq, with_slip=False), t_rel_s, dt)
+    # without slip ``rolling`` is already the slip-free average (`wheel_speeds`)
+    free = (interval_average(lambda tq: rolling_speeds(b, tq, with_slip=False), t_rel_s, dt)
+            if model.longitudinal_slip else np.asarray(rolling, float))
     v = 0.5 * (free[:, 2] + free[:, 3])
     w = (1.0 + model.radius_scale_error) * 0.5 * (rolling[:, 2] + rolling[:, 3])
     m = np.abs(w) > min_speed_mps
