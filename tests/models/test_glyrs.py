@@ -272,3 +272,55 @@ def test_paper_gamma_sign_matches_rotating_frame_kinematics():
     f = np.array([-omega_z * v_y, 0.0, 0.0])
     dV = velocity_derivative_gy(V, f, np.zeros(2), paper_gamma(omega_z), 0.0, np.zeros(3))
     np.testing.assert_allclose(dV[:2], 0.0, atol=1e-12)
+
+
+def _propagate_3x3(V0, f, gam, b, d, g, dt_s, method, vertical):
+    """Eq (16) sample by sample with explicit 3x3 matrices, (I - a J)^-1 by np.linalg.inv:
+    the reference for the complex-number recursion of `propagate_velocity_gy`."""
+    n = f.shape[0]
+    g = np.broadcast_to(np.asarray(g, float), (n, 3))
+    keep = np.array([1.0, 1.0, 0.0 if vertical == "hold" else 1.0])
+    Mk = keep[:, None] * glyrs.M[:, :2]
+    Ik = np.diag(keep)
+    u = (f @ glyrs.M.T - glyrs.M[:, :2] @ b + g) * keep
+    h = dt_s / n
+    V, dV0, db, dd, dg = np.asarray(V0, float).copy(), np.eye(3), np.zeros((3, 2)), np.zeros(3), np.zeros((3, 3))
+    for j in range(n):
+        w = gam[j] - d
+        if method == "euler":
+            A, Bh = np.eye(3) + h * w * glyrs.J, h * np.eye(3)
+            V_new = A @ V + h * u[j]
+            dd = A @ dd - h * (glyrs.J @ V)
+        else:
+            Binv = np.linalg.inv(np.eye(3) - 0.5 * h * w * glyrs.J)
+            A, Bh = Binv @ (np.eye(3) + 0.5 * h * w * glyrs.J), h * Binv
+            V_new = A @ V + Bh @ u[j]
+            dd = A @ dd - Binv @ (0.5 * h * (glyrs.J @ (V_new + V)))
+        dV0, db, dg = A @ dV0, A @ db - Bh @ Mk, A @ dg + Bh @ Ik
+        V = V_new
+    return V, {"V0_GY": dV0, "b_gl": db, "d_yaw": dd, "g_gy": dg}
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("method", ["euler", "trapezoid"])
+@pytest.mark.parametrize("vertical", ["paper", "hold"])
+def test_eq16_recursion_equals_3x3_matrices(seed, method, vertical):
+    """The complex (planar rotation) recursion is the 3x3 one: values and Jacobians to 1e-12
+    at random inputs (any n, per-sample or constant gravity, large rates)."""
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(10):
+        n = int(rng.integers(1, 40))
+        V0 = rng.normal(0.0, 10.0, 3)
+        f = rng.normal(0.0, 3.0, (n, 3))
+        gam = rng.normal(0.0, 0.5, n)
+        b, d = rng.normal(0.0, 0.1, 2), rng.normal(0.0, 0.01)
+        g = rng.normal(0.0, 5.0, (n, 3)) if rng.random() < 0.5 else rng.normal(0.0, 5.0, 3)
+        dt = rng.uniform(0.05, 2.0)
+        V_ref, J_ref = _propagate_3x3(V0, f, gam, b, d, g, dt, method, vertical)
+        V, Jp = glyrs.propagate_velocity_gy(V0, f, gam, b, d, g, dt, method, vertical, jacobians=True)
+        np.testing.assert_allclose(V, V_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(glyrs.propagate_velocity_gy(V0, f, gam, b, d, g, dt, method, vertical), V_ref,
+                                   rtol=0, atol=1e-12)
+        assert set(Jp) == set(J_ref)
+        for k in J_ref:
+            np.testing.assert_allclose(Jp[k], J_ref[k], rtol=0, atol=1e-12, err_msg=k)

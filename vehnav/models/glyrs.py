@@ -125,36 +125,49 @@ def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy
         return V, {"V0_GY": np.eye(3) + J * (w * dt_s), "b_gl": -Mk * dt_s,
                    "d_yaw": -(J @ V0) * dt_s, "g_gy": Ik * dt_s}
 
+    if method not in ("euler", "trapezoid"):
+        raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
+    # Sample by sample on the GY plane as complex numbers x + i y: J is the rotation
+    # generator about z (J (x, y, z) = (-y, x, 0), i.e. multiplication by i, z dropped), so
+    # one step is V+ = c V + s u with the complex scalars
+    #   euler:      c = 1 + i h w,                 s = h
+    #   trapezoid:  c = (1 + i a) / (1 - i a),     s = h / (1 - i a),   a = h w / 2
+    # ((I - a J)^-1 (I + a J) is the planar Cayley rotation); the z row is V_z+ = V_z + h u_z.
+    # The Jacobians follow the same recursion: d V / d V0 = prod c (a rotation), the input
+    # map q = sum_j (prod_{i>j} c_i) s_j (d/d g = q Ik, d/d b = -q Mk) and d/d d_yaw.
     h = dt_s / n
-    V = V0.copy()
-    dV0 = np.eye(3)
-    db = np.zeros((3, 2))
-    dd = np.zeros(3)
-    dg = np.zeros((3, 3))
-    for j in range(n):
-        w = gam[j] - d_yaw_radps
-        if method == "euler":
-            A = np.eye(3) + (h * w) * J
-            V_new = A @ V + h * u[j]
-            if jacobians:
-                dd = A @ dd - h * (J @ V)
-        elif method == "trapezoid":
-            Binv = np.linalg.inv(np.eye(3) - (0.5 * h * w) * J)
-            A = Binv @ (np.eye(3) + (0.5 * h * w) * J)
-            V_new = A @ V + h * (Binv @ u[j])
-            if jacobians:
-                dd = A @ dd - Binv @ (0.5 * h * (J @ (V_new + V)))
-        else:
-            raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
-        if jacobians:
-            Bh = h * (np.eye(3) if method == "euler" else Binv)
-            dV0 = A @ dV0
-            db = A @ db - Bh @ Mk
-            dg = A @ dg + Bh @ Ik
-        V = V_new
+    w = gam - d_yaw_radps
+    if method == "euler":
+        cs = (1.0 + 1j * (h * w)).tolist()
+        ss = [complex(h)] * n
+    else:
+        den = 1.0 - 1j * (0.5 * h * w)
+        cs = ((2.0 - den) / den).tolist()
+        ss = (h / den).tolist()
+    us = (u[:, 0] + 1j * u[:, 1]).tolist()
+    z = complex(V0[0], V0[1])
     if not jacobians:
-        return V
-    return V, {"V0_GY": dV0, "b_gl": db, "d_yaw": dd, "g_gy": dg}
+        for c, s_, uj in zip(cs, ss, us):
+            z = c * z + s_ * uj
+        return np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
+    C, q, dd = 1.0 + 0j, 0j, 0j
+    trap = method == "trapezoid"
+    for c, s_, uj in zip(cs, ss, us):
+        z_new = c * z + s_ * uj
+        if trap:
+            dd = c * dd - (0.5j * s_) * (z_new + z)
+        else:
+            dd = c * dd - (1j * h) * z
+        C = c * C
+        q = c * q + s_
+        z = z_new
+    V = np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
+    rot = lambda r: np.array([[r.real, -r.imag, 0.0], [r.imag, r.real, 0.0], [0.0, 0.0, 0.0]])  # noqa: E731
+    dV0 = rot(C)
+    dV0[2, 2] = 1.0
+    Q = rot(q)
+    Q[2, 2] = n * h
+    return V, {"V0_GY": dV0, "b_gl": -Q @ Mk, "d_yaw": np.array([dd.real, dd.imag, 0.0]), "g_gy": Q @ Ik}
 
 
 # --- eq (17) -----------------------------------------------------------------------------
