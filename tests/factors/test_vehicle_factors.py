@@ -403,3 +403,47 @@ def test_zupt_factor_zero_at_rest_and_jacobians():
     vals = _wss_values(R2, v_e, ang2, scale)
     np.testing.assert_allclose(f2.unwhitenedError(vals), full.unwhitenedError(vals), atol=1e-12)
     assert worst_relative_difference(f2, vals, step=1e-6) < 1e-6
+
+
+def test_glyrs_interval_velocity_reuses_only_the_same_point():
+    """`GlyrsInterval.velocity` keeps its last result: the same arguments give it back (read
+    only), any other point is computed afresh (equal to a new interval's answer)."""
+    rng = np.random.default_rng(41)
+    vals, f, gamma, T, gyro0, gyro1, _ = _wss_gy_truth(3)
+    p = _perturbed_interval_values(vals, rng)
+    lever = np.array([0.1, 0.3, -1.2])
+    iv, _, _ = _interval_at(p, f, gamma, T, lever, gyro0, gyro1)
+    from vehnav.models import misalignment
+
+    def args(q):
+        Rg, dRg = misalignment.dcm_and_jacobian_single(q.atVector(M_BGY))
+        return (q.atPose3(X(0)).rotation().matrix(), q.atVector(V(0)), q.atPose3(X(1)).rotation().matrix(),
+                q.atVector(G(0)), Rg, dRg)
+
+    def fresh(q, jac=True):
+        return fgl.GlyrsInterval(iv.prop, iv.ge_i, iv.ge_j, lever, gyro0, gyro1).velocity(*args(q), jac)
+
+    V1, H1 = iv.velocity(*args(p))
+    assert not V1.flags.writeable and not H1.flags.writeable
+    V2, H2 = iv.velocity(*args(p))
+    assert V2 is V1 and H2 is H1
+    # without Jacobians first, then with: computed again (the stored one has none)
+    q = _perturbed_interval_values(vals, rng)
+    Vq, Hq = iv.velocity(*args(q), False)
+    assert Hq is None
+    Vq2, Hq2 = iv.velocity(*args(q))
+    np.testing.assert_array_equal(Vq2, fresh(q)[0])
+    np.testing.assert_array_equal(Hq2, fresh(q)[1])
+    # each variable moved on its own: a different answer, the fresh interval's
+    for key in (X(0), V(0), X(1), G(0), M_BGY):
+        w = gtsam.Values(p)
+        if key in (X(0), X(1)):
+            w.update(key, p.atPose3(key).retract(np.r_[1e-9, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        else:
+            w.update(key, p.atVector(key) + 1e-9)
+        Vw, Hw = iv.velocity(*args(w))
+        V_ref, H_ref = fresh(w)
+        np.testing.assert_array_equal(Vw, V_ref)
+        np.testing.assert_array_equal(Hw, H_ref)
+        assert np.max(np.abs(Hw - H1)) > 0 or np.max(np.abs(Vw - V1)) > 0
+        np.testing.assert_array_equal(iv.velocity(*args(p))[1], H1)

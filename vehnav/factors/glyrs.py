@@ -144,6 +144,7 @@ class GlyrsInterval:
         self.c = (prop.V_hat - self.JV @ prop.V0_hat - J["b_gl"] @ prop.b_hat - J["d_yaw"] * prop.d_hat
                   - self.Jg @ prop.g_hat)
         self.JgH = 0.5 * self.Jg
+        self._last = None                                # (arguments, V16, H) of the last `velocity`
 
     def gy_point(self, R, v, gyro):
         """``(x, dx/dtheta_b)``: the GL/YRS point's velocity in b, ``R^T v + w_eb_b x lever``."""
@@ -159,17 +160,35 @@ class GlyrsInterval:
         """Eq (16) ``V^GY`` at node j and, with ``jacobians``, its derivatives (3, 15)
         w.r.t. ``theta_b`` of node i, ``v`` of node i, ``theta_b`` of node j, ``G(i)`` and
         ``M_BGY`` (3 columns each, in that order); ``Rg, dRg`` =
-        `misalignment.dcm_and_jacobian_single` of M_BGY."""
-        x0, dx0 = self.gy_point(R0, v0, self.gyro_i)
-        gb0, gb1 = R0.T @ self.ge_i, R1.T @ self.ge_j
+        `misalignment.dcm_and_jacobian_single` of M_BGY.
+
+        The last result is kept (read-only arrays) and returned again for bit-identical
+        arguments: the GL/YRS factor of the interval and the case II/III WSS factor at its
+        end node ask for the same point whenever the solver relinearizes both."""
+        key = (R0.tobytes(), v0.tobytes(), R1.tobytes(), bias.tobytes(), Rg.tobytes(), dRg.tobytes())
+        last = self._last
+        if last is not None and last[0] == key and (last[2] is not None or not jacobians):
+            return last[1], last[2]
+        R0T = R0.T
+        u = R0T @ v0                                   # `gy_point` at node i, inline
+        gb0, gb1 = R0T @ self.ge_i, R1.T @ self.ge_j
+        if self.use_lever:
+            W = R0T @ _W_IE_E
+            x0 = u + _cross(self.gyro_i - W, self.lever)
+        else:
+            x0 = u
         gs = gb0 + gb1
         JVRg = self.JV @ Rg
         JgRg = self.JgH @ Rg
         V16 = self.c + JVRg @ x0 + self.Jbias @ bias + JgRg @ gs
-        if not jacobians:
-            return V16, None
-        H = np.concatenate((JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0.T, JgRg @ _skew(gb1), self.Jbias,
-                            self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T), axis=1)
+        H = None
+        if jacobians:
+            dx0 = _skew(u) + self.S_lever @ _skew(W) if self.use_lever else _skew(u)
+            H = np.concatenate((JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0T, JgRg @ _skew(gb1), self.Jbias,
+                                self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T), axis=1)
+            H.flags.writeable = False
+        V16.flags.writeable = False
+        self._last = (key, V16, H)
         return V16, H
 
 

@@ -472,15 +472,17 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
 
 
 def _key_reader(key):
-    """Function reading a key's value from a `gtsam.Values` as a flat array (keys.py types)."""
+    """Function reading a key's value from a `gtsam.Values` exactly, as the bytes of its
+    flat float64 array or the hex string of a double (keys.py types): equal results,
+    bit-identical values (cheaper to compare than arrays: ~0.1 us vs 5 us)."""
     c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
     if c == "x":
-        return lambda v: v.atPose3(key).matrix().ravel()
+        return lambda v: v.atPose3(key).matrix().tobytes()
     if c == "b":
-        return lambda v: v.atConstantBias(key).vector()
+        return lambda v: v.atConstantBias(key).vector().tobytes()
     if c in "nop" or (c == "c" and i == 0):
-        return lambda v: np.array([v.atDouble(key)])
-    return lambda v: np.asarray(v.atVector(key))
+        return lambda v: v.atDouble(key).hex()
+    return lambda v: np.asarray(v.atVector(key), float).tobytes()
 
 
 def cached_linearization(factor) -> gtsam.CustomFactor:
@@ -494,19 +496,20 @@ def cached_linearization(factor) -> gtsam.CustomFactor:
     same point returns the stored result (bit-identical)."""
     keys = list(factor.keys())
     readers = [_key_reader(k) for k in keys]
-    state = {"x": None}
+    state = {"x": None, "slices": None}
 
     def error(this, values, H):
-        x = np.concatenate([r(values) for r in readers])
-        if state["x"] is None or not np.array_equal(x, state["x"]):
+        x = [r(values) for r in readers]
+        if x != state["x"]:
             A, b = factor.linearize(values).jacobian()
-            blocks, col = [], 0
-            zero = values.zeroVectors()
-            for k in keys:
-                d = zero.at(k).size
-                blocks.append(A[:, col:col + d])
-                col += d
-            state.update(x=x, e=-b, blocks=blocks)
+            if state["slices"] is None:           # the keys' tangent dimensions, once
+                zero, col, sl = values.zeroVectors(), 0, []
+                for k in keys:
+                    d = zero.at(k).size
+                    sl.append(slice(col, col + d))
+                    col += d
+                state["slices"] = sl
+            state.update(x=x, e=-b, blocks=[A[:, s] for s in state["slices"]])
         if H is not None:
             for i, blk in enumerate(state["blocks"]):
                 H[i] = blk
