@@ -324,3 +324,20 @@ def test_eq16_recursion_equals_3x3_matrices(seed, method, vertical):
         assert set(Jp) == set(J_ref)
         for k in J_ref:
             np.testing.assert_allclose(Jp[k], J_ref[k], rtol=0, atol=1e-12, err_msg=k)
+
+
+def test_eq6_eq17_single_path_equals_vectorized():
+    """One state (plain 3x3 products) gives the row of the vectorized call, to rounding."""
+    rng = np.random.default_rng(7)
+    n = 6
+    a = 0.05 * rng.normal(size=(n, 3))
+    R = np.stack([nd.random_rotation(rng) for _ in range(n)])
+    v, w, lev = 20.0 * rng.normal(size=(n, 3)), 0.3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    g_all = glyrs.gravity_gy(a, R, v)
+    p_all = glyrs.predicted_velocity_gy(a, R, v)
+    pl_all = glyrs.predicted_velocity_gy(a, R, v, w, lev)
+    for i in range(n):
+        np.testing.assert_allclose(glyrs.gravity_gy(a[i], R[i], v[i]), g_all[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(glyrs.predicted_velocity_gy(a[i], R[i], v[i]), p_all[i], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(glyrs.predicted_velocity_gy(a[i], R[i], v[i], w[i], lev[i]), pl_all[i],
+                                   rtol=0, atol=1e-12)

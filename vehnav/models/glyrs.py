@@ -34,6 +34,13 @@ def _mv(A, x):
     return np.einsum("...ij,...j->...i", A, x)
 
 
+def _single(angles, R, *vectors):
+    """One angle triple, one 3x3 rotation, 3-vectors (or None): the per-node path of the
+    estimators, by plain 3x3 products (equal to the vectorized one to rounding)."""
+    return (np.shape(angles) == (3,) and np.shape(R) == (3, 3)
+            and all(v is None or np.shape(v) == (3,) for v in vectors))
+
+
 # --- eqs (4)(6)(8) -----------------------------------------------------------------------
 def paper_gamma(yaw_rate_radps):
     """The paper's yaw rate ``gamma`` (clockwise positive) from the YRS reading of the drive
@@ -53,6 +60,8 @@ def specific_force_gy(gl1_mps2, gl2_mps2) -> np.ndarray:
 
 def gravity_gy(angles_bGY_rad, R_e_b, g_e) -> np.ndarray:
     """Eq. (6): ``g^GY = R_GY_b R_e_b^T g^e``."""
+    if _single(angles_bGY_rad, R_e_b, g_e):
+        return misalignment.dcm_and_jacobian_single(angles_bGY_rad)[0] @ (np.asarray(R_e_b, float).T @ g_e)
     R_GY_b = misalignment.dcm(angles_bGY_rad)
     return _mv(R_GY_b @ np.swapaxes(np.asarray(R_e_b, float), -1, -2), g_e)
 
@@ -179,6 +188,13 @@ def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps=None, lev
     integrates when the unit is not at the IMU (the paper omits it; 1 m at 0.3 rad/s is
     0.3 m/s).
     """
+    if _single(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m):
+        x_b = np.asarray(R_e_b, float).T @ np.asarray(v_e, float)
+        if lever_b_m is not None:
+            w, lev = np.asarray(omega_eb_b_radps, float), np.asarray(lever_b_m, float)
+            x_b = x_b + np.array([w[1] * lev[2] - w[2] * lev[1], w[2] * lev[0] - w[0] * lev[2],
+                                  w[0] * lev[1] - w[1] * lev[0]])
+        return misalignment.dcm_and_jacobian_single(angles_bGY_rad)[0] @ x_b
     R_GY_b = misalignment.dcm(angles_bGY_rad)
     x_b = _mv(np.swapaxes(np.asarray(R_e_b, float), -1, -2), v_e)
     if lever_b_m is not None:
