@@ -214,21 +214,26 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
             V_WSS = np.array([v * sb, v * cb, 0.0])                                          # eq (14)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, want)
         if want:
-            # rows x, y of d V_v / d(theta_{k-1}, v_{k-1}, theta_k, G(k-1), M_BGY | M_BV), (2, 18)
-            D = np.concatenate(((Rv[:2] @ Rg.T) @ J16, (dRv[:, :2] @ y).T), axis=1)
-            D[:, 12:15] += Rv[:2] @ (np.swapaxes(dRg, 1, 2) @ V16).T
+            # d(lateral quantity)/d(theta_{k-1}, v_{k-1}, theta_k, G(k-1), M_BGY | M_BV) (18,) as
+            # a row combination ``coef`` of the x, y rows of d V_v / d(...)
             if case == 2:
-                g = D[0]
-                g[11] += L_r                                   # d(-L_r (gamma_mean - d_Yaw))/d d_Yaw
-                col = np.array([J[4][0], 0.0, 0.0])
+                coef = (1.0, 0.0)
+            elif slow:
+                coef = None
             else:
                 den = u * u + V_v[1] * V_v[1]
-                if slow:
-                    g = np.zeros(D.shape[1])
-                else:
-                    g = (V_v[1] / den) * D[0] - (u / den) * D[1]  # d beta_r, eq (11) (partials as eq (28))
-                    g[11] += L_r * V_v[1] / den
-                col = J[4] * np.array([v * cb, -v * sb, 0.0])  # dz/dV_WSS dV_WSS/dbeta_r
+                coef = (V_v[1] / den, -u / den)                    # d beta_r, eq (11) (partials as eq (28))
+            if coef is None:
+                g = np.zeros(18)
+            else:
+                r = coef[0] * Rv[0] + coef[1] * Rv[1]             # coef @ Rv[:2]
+                g = np.concatenate(((r @ Rg.T) @ J16, (dRv[:, :2] @ y) @ coef))
+                g[12:15] += (np.swapaxes(dRg, 1, 2) @ V16) @ r
+                g[11] += L_r * coef[0]                             # d(-L_r (gamma_mean - d_Yaw))/d d_Yaw
+            if case == 2:
+                col = np.array([J[4][0], 0.0, 0.0])
+            else:
+                col = J[4] * np.array([v * cb, -v * sb, 0.0])      # dz/dV_WSS dV_WSS/dbeta_r
             dz = np.outer(col, g)
             H[0] = np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1)
             H[1] = J[1]
