@@ -447,3 +447,19 @@ def test_glyrs_interval_velocity_reuses_only_the_same_point():
         np.testing.assert_array_equal(Hw, H_ref)
         assert np.max(np.abs(Hw - H1)) > 0 or np.max(np.abs(Vw - V1)) > 0
         np.testing.assert_array_equal(iv.velocity(*args(p))[1], H1)
+
+
+def test_misalignment_dcm_memo_is_exact_and_read_only():
+    from vehnav.models import misalignment
+
+    rng = np.random.default_rng(43)
+    angles = [rng.normal(0, 0.05, 3) for _ in range(7)]
+    for _ in range(2):                       # the second pass partly from the memo (at most 4 kept)
+        for a in angles + [angles[0] + np.array([0.0, 0.0, 1e-16 + 1e-17])]:
+            R, dR = fgl.misalignment_dcm(a)
+            R_ref, dR_ref = misalignment.dcm_and_jacobian_single(a)
+            np.testing.assert_array_equal(R, R_ref)
+            np.testing.assert_array_equal(dR, dR_ref)
+            assert not R.flags.writeable and not dR.flags.writeable
+    assert len(fgl._DCM_LAST) <= 4
+    assert fgl.misalignment_dcm(angles[-1])[0] is fgl.misalignment_dcm(angles[-1].copy())[0]

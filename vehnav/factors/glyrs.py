@@ -106,6 +106,25 @@ class GlyrsPropagation:
                 + J["d_yaw"] * (d - self.d_hat) + J["g_gy"] @ (g - self.g_hat))
 
 
+_DCM_LAST: dict = {}
+
+
+def misalignment_dcm(angles):
+    """`misalignment.dcm_and_jacobian_single` of the angle triple ``angles``, remembered for
+    the last few bit-identical triples (read-only arrays): the drive-wide ``M_BGY`` / ``M_BV``
+    are the same in every factor the solver linearizes at one point."""
+    a = np.asarray(angles, dtype=float)
+    key = a.tobytes()
+    out = _DCM_LAST.get(key)
+    if out is None:
+        R, dR = misalignment.dcm_and_jacobian_single(a)
+        R.flags.writeable = dR.flags.writeable = False
+        if len(_DCM_LAST) >= 4:
+            _DCM_LAST.pop(next(iter(_DCM_LAST)))
+        out = _DCM_LAST[key] = (R, dR)
+    return out
+
+
 def _skew(x):
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
@@ -215,7 +234,7 @@ def glyrs_factor_interval(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, moun
     def error(this, values, H):
         R0 = values.atPose3(X_i).rotation().matrix()
         R1 = values.atPose3(X_j).rotation().matrix()
-        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_key))
+        Rg, dRg = misalignment_dcm(values.atVector(mount_key))
         want = H is not None
         V16, J16 = iv.velocity(R0, values.atVector(V_i), R1, values.atVector(G_i), Rg, dRg, want)
         x1, dx1 = iv.gy_point(R1, values.atVector(V_j), iv.gyro_j)   # eq (17) at node j

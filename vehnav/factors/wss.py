@@ -34,7 +34,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
-from vehnav.factors.glyrs import GlyrsInterval, _cross, _skew
+from vehnav.factors.glyrs import GlyrsInterval, _cross, _skew, misalignment_dcm
 from vehnav.models import misalignment
 from vehnav.models import wss as mwss
 
@@ -113,7 +113,7 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
-        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        Rv, dRv = misalignment_dcm(ang)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, H is not None)
         if H is not None:
             H[0] = np.concatenate((J[0], zeros33), axis=1)
@@ -195,10 +195,11 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
         bias = values.atVector(glyrs_bias_key)
         if hold is not None:
             ang = np.array([ang[0], ang[1], hold])
-        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        Rv, dRv = misalignment_dcm(ang)
         if hold is not None:
+            dRv = dRv.copy()
             dRv[2] = 0.0
-        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_gy_key))
+        Rg, dRg = misalignment_dcm(values.atVector(mount_gy_key))
         want = H is not None
         V16, J16 = iv.velocity(R0, values.atVector(prev_vel_key), R, bias, Rg, dRg, want)   # eq (16)
         y = Rg.T @ V16

@@ -47,6 +47,7 @@ misalignments (the batch's column names).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import sys
 import time
@@ -471,6 +472,7 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     return OnlineResult(filt, sm, info)
 
 
+@functools.lru_cache(maxsize=4096)
 def _key_reader(key):
     """Function reading a key's value from a `gtsam.Values` exactly, as the bytes of its
     flat float64 array or the hex string of a double (keys.py types): equal results,
