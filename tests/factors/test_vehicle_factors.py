@@ -463,3 +463,44 @@ def test_misalignment_dcm_memo_is_exact_and_read_only():
             assert not R.flags.writeable and not dR.flags.writeable
     assert len(fgl._DCM_LAST) <= 4
     assert fgl.misalignment_dcm(angles[-1])[0] is fgl.misalignment_dcm(angles[-1].copy())[0]
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_glyrs_and_wss_gy_factors_reuse_only_the_same_point(case):
+    """`fgl.LastPoint` in the GL/YRS and case II/III WSS factors: alternating points, with and
+    without Jacobians, each answer is a freshly built factor's (bit-identical)."""
+    rng = np.random.default_rng(44 + case)
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    lever = np.array([0.1, 0.3, -1.2])
+    pts = []
+    for _ in range(2):
+        p = _perturbed_interval_values(vals, rng)
+        p.insert(S, 1.0 + rng.normal(0, 0.01))
+        p.insert(M_BV, rng.normal(0, 0.01, 3))
+        pts.append(p)
+    p, q = pts
+    iv, ge0, ge1 = _interval_at(p, f, gamma, T, lever, gyro0, gyro1)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+
+    def build():
+        ivf = fgl.GlyrsInterval(iv.prop, ge0, ge1, lever, gyro0, gyro1)
+        return (fgl.glyrs_factor_interval(X(0), V(0), X(1), V(1), G(0), M_BGY, ivf, cov),
+                fwss.wss_factor_gy(X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, ivf,
+                                   float(np.mean(gamma)), L_R_1, cov, LEVER_RA_1, gyro1, slow_mps=0.5))
+
+    facs = build()
+    # one variable at a time moved by a tiny step: a new point for the factors
+    r = gtsam.Values(p)
+    r.update(S, p.atDouble(S) + 1e-9)
+    w = gtsam.Values(p)
+    w.update(V(1), p.atVector(V(1)) + np.array([0.0, 0.0, 1e-12]))
+    for point, jac in ((p, True), (p, True), (r, True), (p, True), (w, True), (q, False), (q, True), (p, False),
+                       (p, True)):
+        for fac, ref in zip(facs, build()):
+            if jac:
+                A, b = fac.linearize(point).jacobian()
+                A0, b0 = ref.linearize(point).jacobian()
+                np.testing.assert_array_equal(A, A0)
+                np.testing.assert_array_equal(b, b0)
+            else:
+                np.testing.assert_array_equal(fac.unwhitenedError(point), ref.unwhitenedError(point))

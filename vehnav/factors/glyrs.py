@@ -106,6 +106,35 @@ class GlyrsPropagation:
                 + J["d_yaw"] * (d - self.d_hat) + J["g_gy"] @ (g - self.g_hat))
 
 
+class LastPoint:
+    """A factor's last evaluation, ``z`` and its Jacobian blocks, given back for
+    bit-identical variables: iSAM2 relinearizes every factor that touches a moved variable
+    and linearizes some again at an unchanged point (measured on the 30-min racetrack, S4:
+    ~30 % of the GL/YRS and WSS calls). Replaces `vehnav.graph.online.cached_linearization`
+    for these factors, without its second callback layer and extra reads of the variables."""
+
+    __slots__ = ("key", "z", "blocks")
+
+    def __init__(self):
+        self.key, self.z, self.blocks = None, None, None
+
+    def lookup(self, key, H) -> bool:
+        """True (and ``H`` filled) if ``key`` is the stored point's and it has what is asked."""
+        if key != self.key or (H is not None and self.blocks is None):
+            return False
+        if H is not None:
+            for i, b in enumerate(self.blocks):
+                H[i] = b
+        return True
+
+    def store(self, key, z, blocks, H) -> None:
+        """Keep ``z`` and ``blocks`` (None without Jacobians) for ``key``; fill ``H``."""
+        self.key, self.z, self.blocks = key, z, blocks
+        if H is not None:
+            for i, b in enumerate(blocks):
+                H[i] = b
+
+
 _DCM_LAST: dict = {}
 
 
@@ -230,22 +259,26 @@ def glyrs_factor_interval(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, moun
     noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
     iv = interval
     zeros33 = np.zeros((3, 3))
+    last = LastPoint()
 
     def error(this, values, H):
         R0 = values.atPose3(X_i).rotation().matrix()
         R1 = values.atPose3(X_j).rotation().matrix()
-        Rg, dRg = misalignment_dcm(values.atVector(mount_key))
+        v0, v1, bias, ang = values.atVector(V_i), values.atVector(V_j), values.atVector(G_i), values.atVector(mount_key)
+        key = (R0.tobytes(), v0.tobytes(), R1.tobytes(), v1.tobytes(), bias.tobytes(), ang.tobytes())
+        if last.lookup(key, H):
+            return last.z
+        Rg, dRg = misalignment_dcm(ang)
         want = H is not None
-        V16, J16 = iv.velocity(R0, values.atVector(V_i), R1, values.atVector(G_i), Rg, dRg, want)
-        x1, dx1 = iv.gy_point(R1, values.atVector(V_j), iv.gyro_j)   # eq (17) at node j
+        V16, J16 = iv.velocity(R0, v0, R1, bias, Rg, dRg, want)
+        x1, dx1 = iv.gy_point(R1, v1, iv.gyro_j)   # eq (17) at node j
         z = V16 - Rg @ x1
+        blocks = None
         if want:
-            H[0] = np.concatenate((J16[:, 0:3], zeros33), axis=1)
-            H[1] = J16[:, 3:6]
-            H[2] = np.concatenate((J16[:, 6:9] - Rg @ dx1, zeros33), axis=1)
-            H[3] = -Rg @ R1.T
-            H[4] = J16[:, 9:12]
-            H[5] = J16[:, 12:15] - (dRg @ x1).T
+            blocks = [np.concatenate((J16[:, 0:3], zeros33), axis=1), J16[:, 3:6],
+                      np.concatenate((J16[:, 6:9] - Rg @ dx1, zeros33), axis=1), -Rg @ R1.T, J16[:, 9:12],
+                      J16[:, 12:15] - (dRg @ x1).T]
+        last.store(key, z, blocks, H)
         return z
 
     return gtsam.CustomFactor(noise, [X_i, V_i, X_j, V_j, G_i, mount_key], error)

@@ -34,7 +34,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
-from vehnav.factors.glyrs import GlyrsInterval, _cross, _skew, misalignment_dcm
+from vehnav.factors.glyrs import GlyrsInterval, LastPoint, _cross, _skew, misalignment_dcm
 from vehnav.models import misalignment
 from vehnav.models import wss as mwss
 
@@ -188,20 +188,26 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
     hold = None if hold_bv_heading_rad is None else float(hold_bv_heading_rad)
     iv = interval
     zeros33 = np.zeros((3, 3))
+    last = LastPoint()
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
         R0 = values.atPose3(prev_pose_key).rotation().matrix()
         bias = values.atVector(glyrs_bias_key)
+        v0, ang_gy = values.atVector(prev_vel_key), values.atVector(mount_gy_key)
+        key = (R.tobytes(), v_e.tobytes(), S.hex(), ang.tobytes(), R0.tobytes(), bias.tobytes(), v0.tobytes(),
+               ang_gy.tobytes())
+        if last.lookup(key, H):
+            return last.z
         if hold is not None:
             ang = np.array([ang[0], ang[1], hold])
         Rv, dRv = misalignment_dcm(ang)
         if hold is not None:
             dRv = dRv.copy()
             dRv[2] = 0.0
-        Rg, dRg = misalignment_dcm(values.atVector(mount_gy_key))
+        Rg, dRg = misalignment_dcm(ang_gy)
         want = H is not None
-        V16, J16 = iv.velocity(R0, values.atVector(prev_vel_key), R, bias, Rg, dRg, want)   # eq (16)
+        V16, J16 = iv.velocity(R0, v0, R, bias, Rg, dRg, want)                             # eq (16)
         y = Rg.T @ V16
         V_v = Rv @ y                                                                         # eq (10)
         gam = gam_m - bias[2]
@@ -236,14 +242,12 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
             else:
                 col = J[4] * np.array([v * cb, -v * sb, 0.0])      # dz/dV_WSS dV_WSS/dbeta_r
             dz = np.outer(col, g)
-            H[0] = np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1)
-            H[1] = J[1]
-            H[2] = J[2].reshape(3, 1)
-            H[3] = J[3] + dz[:, 15:18]
-            H[4] = np.concatenate((dz[:, 0:3], zeros33), axis=1)
-            H[5] = dz[:, 3:6]
-            H[6] = dz[:, 9:12]
-            H[7] = dz[:, 12:15]
+            blocks = [np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1), J[1], J[2].reshape(3, 1),
+                      J[3] + dz[:, 15:18], np.concatenate((dz[:, 0:3], zeros33), axis=1), dz[:, 3:6], dz[:, 9:12],
+                      dz[:, 12:15]]
+        else:
+            blocks = None
+        last.store(key, z, blocks, H)
         return z
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key, prev_pose_key, prev_vel_key,

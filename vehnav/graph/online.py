@@ -379,7 +379,11 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             vehicle.add(k, builder.initial)
         factors, values = builder.new_factors()
         if opt.cache_linearization:
-            factors = _cache_python_factors(factors)
+            n0 = builder.graph.size() - factors.size()      # the new factors' graph indices
+            own = set() if vehicle is None else {
+                i for i in range(factors.size())
+                if vehicle.specs.get(n0 + i, (None,))[0] is not None and vehicle.specs[n0 + i][0].kind in _SELF_CACHING}
+            factors = _cache_python_factors(factors, own)
         if k == 0:
             factors = _with_full_first_pose_prior(factors, T_prev, pose_cov0)
         else:
@@ -520,11 +524,18 @@ def cached_linearization(factor) -> gtsam.CustomFactor:
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(factor.dim()), keys, error)
 
 
-def _cache_python_factors(factors):
+# vehicle factor kinds (`vehnav.factors.vehicle_block.FactorSpec`) that keep their own last
+# linearization (`vehnav.factors.glyrs.LastPoint`): not wrapped by `cached_linearization`
+_SELF_CACHING = ("glyrs", "wss_gy")
+
+
+def _cache_python_factors(factors, skip=()):
+    """``factors`` with each Python factor, except those at the indices ``skip``, wrapped by
+    `cached_linearization`."""
     out = gtsam.NonlinearFactorGraph()
     for i in range(factors.size()):
         f = factors.at(i)
-        out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) else f)
+        out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) and i not in skip else f)
     return out
 
 
