@@ -31,6 +31,26 @@ average 5-6 on the 2 cores, so wall clock is ~3x CPU; CPU ms):
 On a quieter machine at the start of the session (load ~3, threshold 0.1, before the GNSS
 preprocessing fixes): update p50 2.6-2.8 ms, p99 4.1-5.0 ms wall, whole run 69x (10 min)
 and 48x (60 min) wall.
+
+Strategy 4, 30 min, 2026-12-14 (``--minutes 30 --strategy 4``; the main-branch code and this
+one run side by side, load average ~5 on the 2 cores, CPU time inflates by ~10 % at that
+load; GNSS preprocessing 0.8-1.1 s CPU):
+
+    code                          update CPU p50 p99   node CPU p99   loop CPU        whole run CPU
+    before (main 220063f)         9.3 14.0             28.2           37.2 s: 47x     40.0 s: 43x
+    after (issue 7 speed-up)      7.3 10.5             22.8           30.9 s: 56x     33.7 s: 52x
+
+Alone on a less loaded machine (load ~3): whole run 32.7 s CPU (53x), `run_incremental` alone
+29.5 s (59x). The filtered solution equals the old code's within 2.5e-7 m (end-of-outage
+errors within 1.2e-7 m). What changed: eq (16)'s sample loop as complex planar rotations
+(`vehnav.models.glyrs.propagate_velocity_gy`, 1.7 -> 0.16 ms per interval), the GL/YRS and
+case II/III WSS factors keep their last linearization (`vehnav.factors.glyrs.LastPoint`) and
+share eq (16) at one point, cheaper exact point compares in `cached_linearization`. Left
+(process CPU of `run_incremental` by part after the change, S4 30 min, 31.0 s at load 5):
+IMU preintegration with the exact strapdown compensation 8.8 s
+(`vehnav.ekf.mechanization.body_increments`, `strapdown_step`), the rest of
+`GraphBuilder.add_node` 2.1 s, iSAM2 updates with the Python callbacks 12.1 s, the vehicle
+factors' construction 3.0 s (`vehnav.graph.vehicle`), marginal covariances per node 1.9 s.
 """
 
 from __future__ import annotations
