@@ -41,7 +41,8 @@ load; GNSS preprocessing 0.8-1.1 s CPU):
     after (issue 7 speed-up)      7.3 10.5             22.8           30.9 s: 56x     33.7 s: 52x
 
 Alone on a less loaded machine (load ~3): whole run 32.7 s CPU (53x), `run_incremental` alone
-29.5 s (59x). The filtered solution equals the old code's within 2.5e-7 m (end-of-outage
+29.5 s (59x). Strategy 1, 30 min, the same code (load 5): update CPU p50 3.5 ms, p99 4.7 ms,
+whole run 21.2 s CPU (82x), 26.7 s wall (65x). The filtered solution equals the old code's within 2.5e-7 m (end-of-outage
 errors within 1.2e-7 m). What changed: eq (16)'s sample loop as complex planar rotations
 (`vehnav.models.glyrs.propagate_velocity_gy`, 1.7 -> 0.16 ms per interval), the GL/YRS and
 case II/III WSS factors keep their last linearization (`vehnav.factors.glyrs.LastPoint`) and
