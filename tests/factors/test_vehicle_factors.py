@@ -403,3 +403,104 @@ def test_zupt_factor_zero_at_rest_and_jacobians():
     vals = _wss_values(R2, v_e, ang2, scale)
     np.testing.assert_allclose(f2.unwhitenedError(vals), full.unwhitenedError(vals), atol=1e-12)
     assert worst_relative_difference(f2, vals, step=1e-6) < 1e-6
+
+
+def test_glyrs_interval_velocity_reuses_only_the_same_point():
+    """`GlyrsInterval.velocity` keeps its last result: the same arguments give it back (read
+    only), any other point is computed afresh (equal to a new interval's answer)."""
+    rng = np.random.default_rng(41)
+    vals, f, gamma, T, gyro0, gyro1, _ = _wss_gy_truth(3)
+    p = _perturbed_interval_values(vals, rng)
+    lever = np.array([0.1, 0.3, -1.2])
+    iv, _, _ = _interval_at(p, f, gamma, T, lever, gyro0, gyro1)
+    from vehnav.models import misalignment
+
+    def args(q):
+        Rg, dRg = misalignment.dcm_and_jacobian_single(q.atVector(M_BGY))
+        return (q.atPose3(X(0)).rotation().matrix(), q.atVector(V(0)), q.atPose3(X(1)).rotation().matrix(),
+                q.atVector(G(0)), Rg, dRg)
+
+    def fresh(q, jac=True):
+        return fgl.GlyrsInterval(iv.prop, iv.ge_i, iv.ge_j, lever, gyro0, gyro1).velocity(*args(q), jac)
+
+    V1, H1 = iv.velocity(*args(p))
+    assert not V1.flags.writeable and not H1.flags.writeable
+    V2, H2 = iv.velocity(*args(p))
+    assert V2 is V1 and H2 is H1
+    # without Jacobians first, then with: computed again (the stored one has none)
+    q = _perturbed_interval_values(vals, rng)
+    Vq, Hq = iv.velocity(*args(q), False)
+    assert Hq is None
+    Vq2, Hq2 = iv.velocity(*args(q))
+    np.testing.assert_array_equal(Vq2, fresh(q)[0])
+    np.testing.assert_array_equal(Hq2, fresh(q)[1])
+    # each variable moved on its own: a different answer, the fresh interval's
+    for key in (X(0), V(0), X(1), G(0), M_BGY):
+        w = gtsam.Values(p)
+        if key in (X(0), X(1)):
+            w.update(key, p.atPose3(key).retract(np.r_[1e-9, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        else:
+            w.update(key, p.atVector(key) + 1e-9)
+        Vw, Hw = iv.velocity(*args(w))
+        V_ref, H_ref = fresh(w)
+        np.testing.assert_array_equal(Vw, V_ref)
+        np.testing.assert_array_equal(Hw, H_ref)
+        assert np.max(np.abs(Hw - H1)) > 0 or np.max(np.abs(Vw - V1)) > 0
+        np.testing.assert_array_equal(iv.velocity(*args(p))[1], H1)
+
+
+def test_misalignment_dcm_memo_is_exact_and_read_only():
+    from vehnav.models import misalignment
+
+    rng = np.random.default_rng(43)
+    angles = [rng.normal(0, 0.05, 3) for _ in range(7)]
+    for _ in range(2):                       # the second pass partly from the memo (at most 4 kept)
+        for a in angles + [angles[0] + np.array([0.0, 0.0, 1e-16 + 1e-17])]:
+            R, dR = fgl.misalignment_dcm(a)
+            R_ref, dR_ref = misalignment.dcm_and_jacobian_single(a)
+            np.testing.assert_array_equal(R, R_ref)
+            np.testing.assert_array_equal(dR, dR_ref)
+            assert not R.flags.writeable and not dR.flags.writeable
+    assert len(fgl._DCM_LAST) <= 4
+    assert fgl.misalignment_dcm(angles[-1])[0] is fgl.misalignment_dcm(angles[-1].copy())[0]
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_glyrs_and_wss_gy_factors_reuse_only_the_same_point(case):
+    """`fgl.LastPoint` in the GL/YRS and case II/III WSS factors: alternating points, with and
+    without Jacobians, each answer is a freshly built factor's (bit-identical)."""
+    rng = np.random.default_rng(44 + case)
+    vals, f, gamma, T, gyro0, gyro1, v_wss = _wss_gy_truth(case)
+    lever = np.array([0.1, 0.3, -1.2])
+    pts = []
+    for _ in range(2):
+        p = _perturbed_interval_values(vals, rng)
+        p.insert(S, 1.0 + rng.normal(0, 0.01))
+        p.insert(M_BV, rng.normal(0, 0.01, 3))
+        pts.append(p)
+    p, q = pts
+    iv, ge0, ge1 = _interval_at(p, f, gamma, T, lever, gyro0, gyro1)
+    cov = np.diag([0.05, 0.05, 0.1]) ** 2
+
+    def build():
+        ivf = fgl.GlyrsInterval(iv.prop, ge0, ge1, lever, gyro0, gyro1)
+        return (fgl.glyrs_factor_interval(X(0), V(0), X(1), V(1), G(0), M_BGY, ivf, cov),
+                fwss.wss_factor_gy(X(1), V(1), S, M_BV, case, v_wss, X(0), V(0), G(0), M_BGY, ivf,
+                                   float(np.mean(gamma)), L_R_1, cov, LEVER_RA_1, gyro1, slow_mps=0.5))
+
+    facs = build()
+    # one variable at a time moved by a tiny step: a new point for the factors
+    r = gtsam.Values(p)
+    r.update(S, p.atDouble(S) + 1e-9)
+    w = gtsam.Values(p)
+    w.update(V(1), p.atVector(V(1)) + np.array([0.0, 0.0, 1e-12]))
+    for point, jac in ((p, True), (p, True), (r, True), (p, True), (w, True), (q, False), (q, True), (p, False),
+                       (p, True)):
+        for fac, ref in zip(facs, build()):
+            if jac:
+                A, b = fac.linearize(point).jacobian()
+                A0, b0 = ref.linearize(point).jacobian()
+                np.testing.assert_array_equal(A, A0)
+                np.testing.assert_array_equal(b, b0)
+            else:
+                np.testing.assert_array_equal(fac.unwhitenedError(point), ref.unwhitenedError(point))

@@ -106,6 +106,54 @@ class GlyrsPropagation:
                 + J["d_yaw"] * (d - self.d_hat) + J["g_gy"] @ (g - self.g_hat))
 
 
+class LastPoint:
+    """A factor's last evaluation, ``z`` and its Jacobian blocks, given back for
+    bit-identical variables: iSAM2 relinearizes every factor that touches a moved variable
+    and linearizes some again at an unchanged point (measured on the 30-min racetrack, S4:
+    ~30 % of the GL/YRS and WSS calls). Replaces `vehnav.graph.online.cached_linearization`
+    for these factors, without its second callback layer and extra reads of the variables."""
+
+    __slots__ = ("key", "z", "blocks")
+
+    def __init__(self):
+        self.key, self.z, self.blocks = None, None, None
+
+    def lookup(self, key, H) -> bool:
+        """True (and ``H`` filled) if ``key`` is the stored point's and it has what is asked."""
+        if key != self.key or (H is not None and self.blocks is None):
+            return False
+        if H is not None:
+            for i, b in enumerate(self.blocks):
+                H[i] = b
+        return True
+
+    def store(self, key, z, blocks, H) -> None:
+        """Keep ``z`` and ``blocks`` (None without Jacobians) for ``key``; fill ``H``."""
+        self.key, self.z, self.blocks = key, z, blocks
+        if H is not None:
+            for i, b in enumerate(blocks):
+                H[i] = b
+
+
+_DCM_LAST: dict = {}
+
+
+def misalignment_dcm(angles):
+    """`misalignment.dcm_and_jacobian_single` of the angle triple ``angles``, remembered for
+    the last few bit-identical triples (read-only arrays): the drive-wide ``M_BGY`` / ``M_BV``
+    are the same in every factor the solver linearizes at one point."""
+    a = np.asarray(angles, dtype=float)
+    key = a.tobytes()
+    out = _DCM_LAST.get(key)
+    if out is None:
+        R, dR = misalignment.dcm_and_jacobian_single(a)
+        R.flags.writeable = dR.flags.writeable = False
+        if len(_DCM_LAST) >= 4:
+            _DCM_LAST.pop(next(iter(_DCM_LAST)))
+        out = _DCM_LAST[key] = (R, dR)
+    return out
+
+
 def _skew(x):
     return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
@@ -144,6 +192,7 @@ class GlyrsInterval:
         self.c = (prop.V_hat - self.JV @ prop.V0_hat - J["b_gl"] @ prop.b_hat - J["d_yaw"] * prop.d_hat
                   - self.Jg @ prop.g_hat)
         self.JgH = 0.5 * self.Jg
+        self._last = None                                # (arguments, V16, H) of the last `velocity`
 
     def gy_point(self, R, v, gyro):
         """``(x, dx/dtheta_b)``: the GL/YRS point's velocity in b, ``R^T v + w_eb_b x lever``."""
@@ -159,17 +208,35 @@ class GlyrsInterval:
         """Eq (16) ``V^GY`` at node j and, with ``jacobians``, its derivatives (3, 15)
         w.r.t. ``theta_b`` of node i, ``v`` of node i, ``theta_b`` of node j, ``G(i)`` and
         ``M_BGY`` (3 columns each, in that order); ``Rg, dRg`` =
-        `misalignment.dcm_and_jacobian_single` of M_BGY."""
-        x0, dx0 = self.gy_point(R0, v0, self.gyro_i)
-        gb0, gb1 = R0.T @ self.ge_i, R1.T @ self.ge_j
+        `misalignment.dcm_and_jacobian_single` of M_BGY.
+
+        The last result is kept (read-only arrays) and returned again for bit-identical
+        arguments: the GL/YRS factor of the interval and the case II/III WSS factor at its
+        end node ask for the same point whenever the solver relinearizes both."""
+        key = (R0.tobytes(), v0.tobytes(), R1.tobytes(), bias.tobytes(), Rg.tobytes(), dRg.tobytes())
+        last = self._last
+        if last is not None and last[0] == key and (last[2] is not None or not jacobians):
+            return last[1], last[2]
+        R0T = R0.T
+        u = R0T @ v0                                   # `gy_point` at node i, inline
+        gb0, gb1 = R0T @ self.ge_i, R1.T @ self.ge_j
+        if self.use_lever:
+            W = R0T @ _W_IE_E
+            x0 = u + _cross(self.gyro_i - W, self.lever)
+        else:
+            x0 = u
         gs = gb0 + gb1
         JVRg = self.JV @ Rg
         JgRg = self.JgH @ Rg
         V16 = self.c + JVRg @ x0 + self.Jbias @ bias + JgRg @ gs
-        if not jacobians:
-            return V16, None
-        H = np.concatenate((JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0.T, JgRg @ _skew(gb1), self.Jbias,
-                            self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T), axis=1)
+        H = None
+        if jacobians:
+            dx0 = _skew(u) + self.S_lever @ _skew(W) if self.use_lever else _skew(u)
+            H = np.concatenate((JVRg @ dx0 + JgRg @ _skew(gb0), JVRg @ R0T, JgRg @ _skew(gb1), self.Jbias,
+                                self.JV @ (dRg @ x0).T + self.JgH @ (dRg @ gs).T), axis=1)
+            H.flags.writeable = False
+        V16.flags.writeable = False
+        self._last = (key, V16, H)
         return V16, H
 
 
@@ -192,22 +259,26 @@ def glyrs_factor_interval(X_i: int, V_i: int, X_j: int, V_j: int, G_i: int, moun
     noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
     iv = interval
     zeros33 = np.zeros((3, 3))
+    last = LastPoint()
 
     def error(this, values, H):
         R0 = values.atPose3(X_i).rotation().matrix()
         R1 = values.atPose3(X_j).rotation().matrix()
-        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_key))
+        v0, v1, bias, ang = values.atVector(V_i), values.atVector(V_j), values.atVector(G_i), values.atVector(mount_key)
+        key = (R0.tobytes(), v0.tobytes(), R1.tobytes(), v1.tobytes(), bias.tobytes(), ang.tobytes())
+        if last.lookup(key, H):
+            return last.z
+        Rg, dRg = misalignment_dcm(ang)
         want = H is not None
-        V16, J16 = iv.velocity(R0, values.atVector(V_i), R1, values.atVector(G_i), Rg, dRg, want)
-        x1, dx1 = iv.gy_point(R1, values.atVector(V_j), iv.gyro_j)   # eq (17) at node j
+        V16, J16 = iv.velocity(R0, v0, R1, bias, Rg, dRg, want)
+        x1, dx1 = iv.gy_point(R1, v1, iv.gyro_j)   # eq (17) at node j
         z = V16 - Rg @ x1
+        blocks = None
         if want:
-            H[0] = np.concatenate((J16[:, 0:3], zeros33), axis=1)
-            H[1] = J16[:, 3:6]
-            H[2] = np.concatenate((J16[:, 6:9] - Rg @ dx1, zeros33), axis=1)
-            H[3] = -Rg @ R1.T
-            H[4] = J16[:, 9:12]
-            H[5] = J16[:, 12:15] - (dRg @ x1).T
+            blocks = [np.concatenate((J16[:, 0:3], zeros33), axis=1), J16[:, 3:6],
+                      np.concatenate((J16[:, 6:9] - Rg @ dx1, zeros33), axis=1), -Rg @ R1.T, J16[:, 9:12],
+                      J16[:, 12:15] - (dRg @ x1).T]
+        last.store(key, z, blocks, H)
         return z
 
     return gtsam.CustomFactor(noise, [X_i, V_i, X_j, V_j, G_i, mount_key], error)

@@ -34,7 +34,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
-from vehnav.factors.glyrs import GlyrsInterval, _cross, _skew
+from vehnav.factors.glyrs import GlyrsInterval, LastPoint, _cross, _skew, misalignment_dcm
 from vehnav.models import misalignment
 from vehnav.models import wss as mwss
 
@@ -113,7 +113,7 @@ def wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, V_WS
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
-        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        Rv, dRv = misalignment_dcm(ang)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, H is not None)
         if H is not None:
             H[0] = np.concatenate((J[0], zeros33), axis=1)
@@ -188,19 +188,26 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
     hold = None if hold_bv_heading_rad is None else float(hold_bv_heading_rad)
     iv = interval
     zeros33 = np.zeros((3, 3))
+    last = LastPoint()
 
     def error(this, values, H):
         R, v_e, S, ang = _state(values, pose_key, vel_key, scale_key, mount_key)
         R0 = values.atPose3(prev_pose_key).rotation().matrix()
         bias = values.atVector(glyrs_bias_key)
+        v0, ang_gy = values.atVector(prev_vel_key), values.atVector(mount_gy_key)
+        key = (R.tobytes(), v_e.tobytes(), S.hex(), ang.tobytes(), R0.tobytes(), bias.tobytes(), v0.tobytes(),
+               ang_gy.tobytes())
+        if last.lookup(key, H):
+            return last.z
         if hold is not None:
             ang = np.array([ang[0], ang[1], hold])
-        Rv, dRv = misalignment.dcm_and_jacobian_single(ang)
+        Rv, dRv = misalignment_dcm(ang)
         if hold is not None:
+            dRv = dRv.copy()
             dRv[2] = 0.0
-        Rg, dRg = misalignment.dcm_and_jacobian_single(values.atVector(mount_gy_key))
+        Rg, dRg = misalignment_dcm(ang_gy)
         want = H is not None
-        V16, J16 = iv.velocity(R0, values.atVector(prev_vel_key), R, bias, Rg, dRg, want)   # eq (16)
+        V16, J16 = iv.velocity(R0, v0, R, bias, Rg, dRg, want)                             # eq (16)
         y = Rg.T @ V16
         V_v = Rv @ y                                                                         # eq (10)
         gam = gam_m - bias[2]
@@ -214,30 +221,33 @@ def wss_factor_gy(pose_key: int, vel_key: int, scale_key: int, mount_key: int, c
             V_WSS = np.array([v * sb, v * cb, 0.0])                                          # eq (14)
         z, J = ra.residual(R, v_e, S, Rv, dRv, V_WSS, want)
         if want:
-            # rows x, y of d V_v / d(theta_{k-1}, v_{k-1}, theta_k, G(k-1), M_BGY | M_BV), (2, 18)
-            D = np.concatenate(((Rv[:2] @ Rg.T) @ J16, (dRv[:, :2] @ y).T), axis=1)
-            D[:, 12:15] += Rv[:2] @ (np.swapaxes(dRg, 1, 2) @ V16).T
+            # d(lateral quantity)/d(theta_{k-1}, v_{k-1}, theta_k, G(k-1), M_BGY | M_BV) (18,) as
+            # a row combination ``coef`` of the x, y rows of d V_v / d(...)
             if case == 2:
-                g = D[0]
-                g[11] += L_r                                   # d(-L_r (gamma_mean - d_Yaw))/d d_Yaw
-                col = np.array([J[4][0], 0.0, 0.0])
+                coef = (1.0, 0.0)
+            elif slow:
+                coef = None
             else:
                 den = u * u + V_v[1] * V_v[1]
-                if slow:
-                    g = np.zeros(D.shape[1])
-                else:
-                    g = (V_v[1] / den) * D[0] - (u / den) * D[1]  # d beta_r, eq (11) (partials as eq (28))
-                    g[11] += L_r * V_v[1] / den
-                col = J[4] * np.array([v * cb, -v * sb, 0.0])  # dz/dV_WSS dV_WSS/dbeta_r
+                coef = (V_v[1] / den, -u / den)                    # d beta_r, eq (11) (partials as eq (28))
+            if coef is None:
+                g = np.zeros(18)
+            else:
+                r = coef[0] * Rv[0] + coef[1] * Rv[1]             # coef @ Rv[:2]
+                g = np.concatenate(((r @ Rg.T) @ J16, (dRv[:, :2] @ y) @ coef))
+                g[12:15] += (np.swapaxes(dRg, 1, 2) @ V16) @ r
+                g[11] += L_r * coef[0]                             # d(-L_r (gamma_mean - d_Yaw))/d d_Yaw
+            if case == 2:
+                col = np.array([J[4][0], 0.0, 0.0])
+            else:
+                col = J[4] * np.array([v * cb, -v * sb, 0.0])      # dz/dV_WSS dV_WSS/dbeta_r
             dz = np.outer(col, g)
-            H[0] = np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1)
-            H[1] = J[1]
-            H[2] = J[2].reshape(3, 1)
-            H[3] = J[3] + dz[:, 15:18]
-            H[4] = np.concatenate((dz[:, 0:3], zeros33), axis=1)
-            H[5] = dz[:, 3:6]
-            H[6] = dz[:, 9:12]
-            H[7] = dz[:, 12:15]
+            blocks = [np.concatenate((J[0] + dz[:, 6:9], zeros33), axis=1), J[1], J[2].reshape(3, 1),
+                      J[3] + dz[:, 15:18], np.concatenate((dz[:, 0:3], zeros33), axis=1), dz[:, 3:6], dz[:, 9:12],
+                      dz[:, 12:15]]
+        else:
+            blocks = None
+        last.store(key, z, blocks, H)
         return z
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key, prev_pose_key, prev_vel_key,

@@ -47,6 +47,7 @@ misalignments (the batch's column names).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import sys
 import time
@@ -378,7 +379,11 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
             vehicle.add(k, builder.initial)
         factors, values = builder.new_factors()
         if opt.cache_linearization:
-            factors = _cache_python_factors(factors)
+            n0 = builder.graph.size() - factors.size()      # the new factors' graph indices
+            own = set() if vehicle is None else {
+                i for i in range(factors.size())
+                if vehicle.specs.get(n0 + i, (None,))[0] is not None and vehicle.specs[n0 + i][0].kind in _SELF_CACHING}
+            factors = _cache_python_factors(factors, own)
         if k == 0:
             factors = _with_full_first_pose_prior(factors, T_prev, pose_cov0)
         else:
@@ -471,16 +476,19 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: OnlineOpti
     return OnlineResult(filt, sm, info)
 
 
+@functools.lru_cache(maxsize=4096)
 def _key_reader(key):
-    """Function reading a key's value from a `gtsam.Values` as a flat array (keys.py types)."""
+    """Function reading a key's value from a `gtsam.Values` exactly, as the bytes of its
+    flat float64 array or the hex string of a double (keys.py types): equal results,
+    bit-identical values (cheaper to compare than arrays: ~0.1 us vs 5 us)."""
     c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
     if c == "x":
-        return lambda v: v.atPose3(key).matrix().ravel()
+        return lambda v: v.atPose3(key).matrix().tobytes()
     if c == "b":
-        return lambda v: v.atConstantBias(key).vector()
+        return lambda v: v.atConstantBias(key).vector().tobytes()
     if c in "nop" or (c == "c" and i == 0):
-        return lambda v: np.array([v.atDouble(key)])
-    return lambda v: np.asarray(v.atVector(key))
+        return lambda v: v.atDouble(key).hex()
+    return lambda v: np.asarray(v.atVector(key), float).tobytes()
 
 
 def cached_linearization(factor) -> gtsam.CustomFactor:
@@ -494,19 +502,20 @@ def cached_linearization(factor) -> gtsam.CustomFactor:
     same point returns the stored result (bit-identical)."""
     keys = list(factor.keys())
     readers = [_key_reader(k) for k in keys]
-    state = {"x": None}
+    state = {"x": None, "slices": None}
 
     def error(this, values, H):
-        x = np.concatenate([r(values) for r in readers])
-        if state["x"] is None or not np.array_equal(x, state["x"]):
+        x = [r(values) for r in readers]
+        if x != state["x"]:
             A, b = factor.linearize(values).jacobian()
-            blocks, col = [], 0
-            zero = values.zeroVectors()
-            for k in keys:
-                d = zero.at(k).size
-                blocks.append(A[:, col:col + d])
-                col += d
-            state.update(x=x, e=-b, blocks=blocks)
+            if state["slices"] is None:           # the keys' tangent dimensions, once
+                zero, col, sl = values.zeroVectors(), 0, []
+                for k in keys:
+                    d = zero.at(k).size
+                    sl.append(slice(col, col + d))
+                    col += d
+                state["slices"] = sl
+            state.update(x=x, e=-b, blocks=[A[:, s] for s in state["slices"]])
         if H is not None:
             for i, blk in enumerate(state["blocks"]):
                 H[i] = blk
@@ -515,11 +524,18 @@ def cached_linearization(factor) -> gtsam.CustomFactor:
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(factor.dim()), keys, error)
 
 
-def _cache_python_factors(factors):
+# vehicle factor kinds (`vehnav.factors.vehicle_block.FactorSpec`) that keep their own last
+# linearization (`vehnav.factors.glyrs.LastPoint`): not wrapped by `cached_linearization`
+_SELF_CACHING = ("glyrs", "wss_gy")
+
+
+def _cache_python_factors(factors, skip=()):
+    """``factors`` with each Python factor, except those at the indices ``skip``, wrapped by
+    `cached_linearization`."""
     out = gtsam.NonlinearFactorGraph()
     for i in range(factors.size()):
         f = factors.at(i)
-        out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) else f)
+        out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) and i not in skip else f)
     return out
 
 

@@ -34,6 +34,13 @@ def _mv(A, x):
     return np.einsum("...ij,...j->...i", A, x)
 
 
+def _single(angles, R, *vectors):
+    """One angle triple, one 3x3 rotation, 3-vectors (or None): the per-node path of the
+    estimators, by plain 3x3 products (equal to the vectorized one to rounding)."""
+    return (np.shape(angles) == (3,) and np.shape(R) == (3, 3)
+            and all(v is None or np.shape(v) == (3,) for v in vectors))
+
+
 # --- eqs (4)(6)(8) -----------------------------------------------------------------------
 def paper_gamma(yaw_rate_radps):
     """The paper's yaw rate ``gamma`` (clockwise positive) from the YRS reading of the drive
@@ -53,6 +60,8 @@ def specific_force_gy(gl1_mps2, gl2_mps2) -> np.ndarray:
 
 def gravity_gy(angles_bGY_rad, R_e_b, g_e) -> np.ndarray:
     """Eq. (6): ``g^GY = R_GY_b R_e_b^T g^e``."""
+    if _single(angles_bGY_rad, R_e_b, g_e):
+        return misalignment.dcm_and_jacobian_single(angles_bGY_rad)[0] @ (np.asarray(R_e_b, float).T @ g_e)
     R_GY_b = misalignment.dcm(angles_bGY_rad)
     return _mv(R_GY_b @ np.swapaxes(np.asarray(R_e_b, float), -1, -2), g_e)
 
@@ -125,36 +134,49 @@ def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy
         return V, {"V0_GY": np.eye(3) + J * (w * dt_s), "b_gl": -Mk * dt_s,
                    "d_yaw": -(J @ V0) * dt_s, "g_gy": Ik * dt_s}
 
+    if method not in ("euler", "trapezoid"):
+        raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
+    # Sample by sample on the GY plane as complex numbers x + i y: J is the rotation
+    # generator about z (J (x, y, z) = (-y, x, 0), i.e. multiplication by i, z dropped), so
+    # one step is V+ = c V + s u with the complex scalars
+    #   euler:      c = 1 + i h w,                 s = h
+    #   trapezoid:  c = (1 + i a) / (1 - i a),     s = h / (1 - i a),   a = h w / 2
+    # ((I - a J)^-1 (I + a J) is the planar Cayley rotation); the z row is V_z+ = V_z + h u_z.
+    # The Jacobians follow the same recursion: d V / d V0 = prod c (a rotation), the input
+    # map q = sum_j (prod_{i>j} c_i) s_j (d/d g = q Ik, d/d b = -q Mk) and d/d d_yaw.
     h = dt_s / n
-    V = V0.copy()
-    dV0 = np.eye(3)
-    db = np.zeros((3, 2))
-    dd = np.zeros(3)
-    dg = np.zeros((3, 3))
-    for j in range(n):
-        w = gam[j] - d_yaw_radps
-        if method == "euler":
-            A = np.eye(3) + (h * w) * J
-            V_new = A @ V + h * u[j]
-            if jacobians:
-                dd = A @ dd - h * (J @ V)
-        elif method == "trapezoid":
-            Binv = np.linalg.inv(np.eye(3) - (0.5 * h * w) * J)
-            A = Binv @ (np.eye(3) + (0.5 * h * w) * J)
-            V_new = A @ V + h * (Binv @ u[j])
-            if jacobians:
-                dd = A @ dd - Binv @ (0.5 * h * (J @ (V_new + V)))
-        else:
-            raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
-        if jacobians:
-            Bh = h * (np.eye(3) if method == "euler" else Binv)
-            dV0 = A @ dV0
-            db = A @ db - Bh @ Mk
-            dg = A @ dg + Bh @ Ik
-        V = V_new
+    w = gam - d_yaw_radps
+    if method == "euler":
+        cs = (1.0 + 1j * (h * w)).tolist()
+        ss = [complex(h)] * n
+    else:
+        den = 1.0 - 1j * (0.5 * h * w)
+        cs = ((2.0 - den) / den).tolist()
+        ss = (h / den).tolist()
+    us = (u[:, 0] + 1j * u[:, 1]).tolist()
+    z = complex(V0[0], V0[1])
     if not jacobians:
-        return V
-    return V, {"V0_GY": dV0, "b_gl": db, "d_yaw": dd, "g_gy": dg}
+        for c, s_, uj in zip(cs, ss, us):
+            z = c * z + s_ * uj
+        return np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
+    C, q, dd = 1.0 + 0j, 0j, 0j
+    trap = method == "trapezoid"
+    for c, s_, uj in zip(cs, ss, us):
+        z_new = c * z + s_ * uj
+        if trap:
+            dd = c * dd - (0.5j * s_) * (z_new + z)
+        else:
+            dd = c * dd - (1j * h) * z
+        C = c * C
+        q = c * q + s_
+        z = z_new
+    V = np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
+    rot = lambda r: np.array([[r.real, -r.imag, 0.0], [r.imag, r.real, 0.0], [0.0, 0.0, 0.0]])  # noqa: E731
+    dV0 = rot(C)
+    dV0[2, 2] = 1.0
+    Q = rot(q)
+    Q[2, 2] = n * h
+    return V, {"V0_GY": dV0, "b_gl": -Q @ Mk, "d_yaw": np.array([dd.real, dd.imag, 0.0]), "g_gy": Q @ Ik}
 
 
 # --- eq (17) -----------------------------------------------------------------------------
@@ -166,6 +188,13 @@ def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps=None, lev
     integrates when the unit is not at the IMU (the paper omits it; 1 m at 0.3 rad/s is
     0.3 m/s).
     """
+    if _single(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m):
+        x_b = np.asarray(R_e_b, float).T @ np.asarray(v_e, float)
+        if lever_b_m is not None:
+            w, lev = np.asarray(omega_eb_b_radps, float), np.asarray(lever_b_m, float)
+            x_b = x_b + np.array([w[1] * lev[2] - w[2] * lev[1], w[2] * lev[0] - w[0] * lev[2],
+                                  w[0] * lev[1] - w[1] * lev[0]])
+        return misalignment.dcm_and_jacobian_single(angles_bGY_rad)[0] @ x_b
     R_GY_b = misalignment.dcm(angles_bGY_rad)
     x_b = _mv(np.swapaxes(np.asarray(R_e_b, float), -1, -2), v_e)
     if lever_b_m is not None:
