@@ -229,3 +229,69 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     vec2 = batch.optimize(b.graph, ref.values, p2, blocks=batch.factor_blocks(b))
     dp, dr = _max_difference(vec2.values, ref2.values)
     assert dp < 1e-7 and dr < 1e-9
+
+
+def test_batched_propagation_equals_the_models_per_interval():
+    """`vehnav.factors.glyrs_batch.propagate_grouped` = `vehnav.models.glyrs.propagate_velocity_gy`
+    (trapezoid, vertical hold, Jacobians) interval by interval, to 1e-12."""
+    from vehnav.factors.glyrs_batch import propagate_grouped
+    from vehnav.models import glyrs as mgl
+
+    rng = np.random.default_rng(5)
+    m = 40
+    ns = rng.choice([1, 19, 20, 21], m)
+    V0 = rng.normal(0, 10, (m, 3))
+    b, d, g = rng.normal(0, 0.1, (m, 2)), rng.normal(0, 0.01, m), rng.normal(0, 0.3, (m, 3))
+    dt = rng.uniform(0.9, 1.1, m)
+    fl = [rng.normal(0, 2, (n, 3)) for n in ns]
+    gl = [rng.normal(0, 0.3, n) for n in ns]
+    out = propagate_grouped(V0, fl, gl, b, d, g, dt)
+    for i in range(m):
+        V, J = mgl.propagate_velocity_gy(V0[i], fl[i], gl[i], b[i], d[i], g[i], dt[i], "trapezoid", "hold",
+                                         jacobians=True)
+        assert np.max(np.abs(V - out[i][0])) < 1e-12
+        for name in ("V0_GY", "b_gl", "d_yaw", "g_gy"):
+            assert np.max(np.abs(J[name] - out[i][1][name])) < 1e-12, name
+
+
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_vehicle_factors_batched_build_and_refresh_equal_per_node(drive_setup, strategy):
+    """`VehicleFactors.add_all` / ``refresh_wss`` (eq (16) expanded for all intervals at
+    once) give the factors node-by-node `add` gives: same propagation, covariances and
+    case II/III measurements, to 1e-12."""
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+    from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
+
+    b, vf, values = _graph(drive_setup, strategy)
+    drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+    b2 = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy))
+    b2.add_nodes(tn, Ts, vs, eps)
+    vf2 = VehicleFactors(b2, drive, VehicleOptions())
+    for k in range(len(b2.t_nodes)):
+        vf2.add(k, values)                       # the per-interval expansion
+
+    def compare(vfa, vfb):
+        assert sorted(vfa.specs) == sorted(vfb.specs)
+        for idx in vfa.specs:
+            sa, sb = vfa.specs[idx][0], vfb.specs[idx][0]
+            assert sa.kind == sb.kind
+            for name, va in sa.kwargs.items():
+                vb = sb.kwargs[name]
+                if name == "interval":
+                    for attr in ("c", "JV", "Jbias", "JgH"):
+                        assert np.max(np.abs(getattr(va, attr) - getattr(vb, attr))) < 1e-12, attr
+                elif isinstance(va, (np.ndarray, float)) and not isinstance(va, bool):
+                    assert np.max(np.abs(np.asarray(va) - np.asarray(vb))) < 1e-12, name
+    compare(vf, vf2)
+    moved = _perturbed(values, 11)
+    vf.refresh_wss(moved)
+    vf2._clear_expansions()
+    for k, idx in vf2.glyrs_index.items():          # per-interval refresh
+        spec, info = vf2._glyrs_factor(k, moved)
+        vf2.glyrs_info[k] = info
+        vf2.specs[idx] = (spec, spec.build())
+    for k, idx in vf2.wss_index.items():
+        spec = vf2._wss_factor(k, moved)
+        if spec is not None:
+            vf2.specs[idx] = (spec, spec.build())
+    compare(vf, vf2)

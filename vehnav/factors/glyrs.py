@@ -91,6 +91,22 @@ class GlyrsPropagation:
         self.method, self.vertical = method, vertical
         self.expand(V0_hat, b_hat, d_hat, g_hat)
 
+    @classmethod
+    def from_expansion(cls, f_gy, gamma_radps, dt_s, V0_hat, b_hat, d_hat, g_hat, V_hat, J, method="trapezoid",
+                       vertical="hold") -> "GlyrsPropagation":
+        """The propagation with its expansion ``V_hat, J`` computed elsewhere (the batch
+        smoother's `vehnav.factors.glyrs_batch.propagate_grouped`, tested equal to
+        `expand`'s to 1e-12): the same object without the per-interval sample loop."""
+        self = cls.__new__(cls)
+        self.f, self.gamma, self.dt = np.atleast_2d(f_gy), np.asarray(gamma_radps, float), float(dt_s)
+        self.method, self.vertical = method, vertical
+        self.V0_hat = np.asarray(V0_hat, float)
+        self.b_hat = np.asarray(b_hat, float)
+        self.d_hat = float(d_hat)
+        self.g_hat = np.asarray(g_hat, float)
+        self.V_hat, self.J = np.asarray(V_hat, float), dict(J)
+        return self
+
     def expand(self, V0_hat, b_hat, d_hat, g_hat) -> None:
         self.V0_hat = np.asarray(V0_hat, float)
         self.b_hat = np.asarray(b_hat, float)

@@ -51,6 +51,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
+from vehnav.factors import glyrs_batch
 from vehnav.factors.vehicle_block import FactorSpec, VehicleBlock
 from vehnav.graph import keys as K
 from vehnav.models import glyrs as mgl
@@ -152,9 +153,9 @@ class VehicleFactors:
             self.wss_index[k] = b._add(f)
             self.specs[self.wss_index[k]] = (spec, f)
 
-    def _propagation(self, k, values):
-        """`GlyrsPropagation` of interval (k-1, k] expanded about ``values``, its gravity
-        vectors and covariance; None without GL/YRS samples."""
+    def _propagation_inputs(self, k, values):
+        """Eq (16)'s inputs of interval (k-1, k] about ``values``: ``(f, gam, dt, V0, b_GL,
+        d_Yaw, g_gy, ge0, ge1)``; None without GL/YRS samples."""
         b = self.b
         t0, t1 = b.t_nodes[k - 1], b.t_nodes[k]
         f, gam = self._gl_samples(t0, t1)
@@ -169,7 +170,44 @@ class VehicleFactors:
         ge0 = frames.normal_gravity_e(np.asarray(T0.translation()))
         ge1 = frames.normal_gravity_e(np.asarray(T1.translation()))
         g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
-        prop = fgl.GlyrsPropagation(f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy)
+        return f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy, ge0, ge1
+
+    def _expand_all(self, ks, values) -> None:
+        """Eq (16) expanded for the intervals ending at the nodes ``ks`` at once
+        (`vehnav.factors.glyrs_batch.propagate_grouped`, equal to `GlyrsPropagation`'s
+        per-interval expansion to round-off); `_propagation` takes them from the cache
+        (cleared by `_clear_expansions`)."""
+        inp = {k: self._propagation_inputs(k, values) for k in ks}
+        inp = {k: x for k, x in inp.items() if x is not None}
+        kk = list(inp)
+        self._inputs_cache = inp
+        if not kk:
+            self._expansion_cache = {}
+            return
+        out = glyrs_batch.propagate_grouped(np.array([inp[k][3] for k in kk]), [inp[k][0] for k in kk],
+                                            [inp[k][1] for k in kk], np.array([inp[k][4] for k in kk]),
+                                            np.array([inp[k][5] for k in kk]), np.array([inp[k][6] for k in kk]),
+                                            np.array([inp[k][2] for k in kk]), vertical="hold")
+        self._expansion_cache = dict(zip(kk, out))
+
+    def _clear_expansions(self) -> None:
+        self._inputs_cache, self._expansion_cache = {}, {}
+
+    def _propagation(self, k, values):
+        """`GlyrsPropagation` of interval (k-1, k] expanded about ``values``, its gravity
+        vectors and covariance; None without GL/YRS samples."""
+        cached = getattr(self, "_inputs_cache", {}).pop(k, None)
+        inputs = cached if cached is not None else self._propagation_inputs(k, values)
+        if inputs is None:
+            return None
+        f, gam, dt, V0, b_gl, d_yaw, g_gy, ge0, ge1 = inputs
+        t0, t1 = self.b.t_nodes[k - 1], self.b.t_nodes[k]
+        exp = getattr(self, "_expansion_cache", {}).pop(k, None) if cached is not None else None
+        if exp is None:
+            prop = fgl.GlyrsPropagation(f, gam, dt, V0, b_gl, d_yaw, g_gy)
+        else:
+            prop = fgl.GlyrsPropagation.from_expansion(f, gam, dt, V0, b_gl, d_yaw, g_gy, exp[0], exp[1])
+        gb = np.array([b_gl[0], b_gl[1], d_yaw])
         gs = self.cfg.glyrs
         n = f.shape[0] if self.opt.glyrs_noise == "white" else 1
         var_f = mvar.specific_force_cov_gy(gs.gl1_sigma_mps2, gs.gl2_sigma_mps2) / n
@@ -203,8 +241,12 @@ class VehicleFactors:
 
     def add_all(self, values) -> None:
         """Vehicle factors of every node about ``values`` (after a GNSS/INS solve)."""
-        for k in range(len(self.b.t_nodes)):
-            self.add(k, values)
+        self._expand_all(range(1, len(self.b.t_nodes)), values)
+        try:
+            for k in range(len(self.b.t_nodes)):
+                self.add(k, values)
+        finally:
+            self._clear_expansions()
 
     def _wss_factor(self, k, values):
         t = self.b.t_nodes[k]
@@ -276,12 +318,16 @@ class VehicleFactors:
     def refresh_wss(self, values) -> None:
         """Re-expand the GL/YRS propagations and recompute the case II/III WSS
         measurements about ``values``; replace the factors in the graph."""
-        for k, idx in self.glyrs_index.items():
-            spec, info = self._glyrs_factor(k, values)
-            f = spec.build()
-            self.b.graph.replace(idx, f)
-            self.glyrs_info[k] = info
-            self.specs[idx] = (spec, f)
+        self._expand_all(list(self.glyrs_index), values)
+        try:
+            for k, idx in self.glyrs_index.items():
+                spec, info = self._glyrs_factor(k, values)
+                f = spec.build()
+                self.b.graph.replace(idx, f)
+                self.glyrs_info[k] = info
+                self.specs[idx] = (spec, f)
+        finally:
+            self._clear_expansions()
         if self.case == 1:
             return
         for k, idx in self.wss_index.items():
