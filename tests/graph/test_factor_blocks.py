@@ -295,3 +295,91 @@ def test_vehicle_factors_batched_build_and_refresh_equal_per_node(drive_setup, s
         if spec is not None:
             vf2.specs[idx] = (spec, spec.build())
     compare(vf, vf2)
+
+
+@pytest.mark.parametrize("strategy", [1, 4])
+def test_hessian_diagonal_from_sparse_jacobian_equals_factor_by_factor(drive_setup, strategy):
+    """`batch._hessian_diagonal` (column sums of squares of GTSAM's sparse Jacobian) equals
+    the per-factor reference, key by key, to 1e-12 relative (a key without a factor: zeros)."""
+    b, vf, values = _graph(drive_setup, strategy) if strategy > 1 else (None, None, None)
+    if b is None:
+        from vehnav.graph.builder import BuildOptions, GraphBuilder
+
+        drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+        b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=1))
+        b.add_nodes(tn, Ts, vs, eps)
+        values = b.initial
+    values = gtsam.Values(values)
+    values.insert(gtsam.symbol("z", 7), np.zeros(2))          # a variable no factor touches
+    linear = b.graph.linearize(values)
+    kd = batch._keys_dims(values)
+    fast, ref = batch._hessian_diagonal(linear, kd), batch._hessian_diagonal_by_factor(linear, kd)
+    assert sorted(fast) == sorted(ref)
+    for key in ref:
+        assert np.allclose(fast[key], ref[key], rtol=1e-12, atol=0.0), gtsam.DefaultKeyFormatter(key)
+    assert np.all(fast[gtsam.symbol("z", 7)] == 0.0)
+
+
+def _random_linear_graph(seed, n=60):
+    """A random Gaussian graph shaped like the drive's: a chain of nodes (dims 6, 3, 1),
+    drive-wide keys on every node's factor, "ambiguity" keys spanning random arcs."""
+    rng = np.random.default_rng(seed)
+    dims = {}
+    node = [gtsam.symbol("x", k) for k in range(n)]
+    for k in node:
+        dims[k] = int(rng.choice([1, 3, 6]))
+    glob = [gtsam.symbol("s", 0), gtsam.symbol("m", 0)]
+    dims[glob[0]], dims[glob[1]] = 1, 3
+    arcs = []
+    for a in range(8):
+        k0 = int(rng.integers(0, n - 5))
+        arcs.append((gtsam.symbol("n", a), k0, int(rng.integers(k0 + 3, n))))
+        dims[arcs[-1][0]] = 1
+    unit = gtsam.noiseModel.Unit.Create
+    g = gtsam.GaussianFactorGraph()
+
+    def mat(rows, key):
+        return rng.normal(0, 1, (rows, dims[key]))
+
+    g.add(gtsam.JacobianFactor(node[0], mat(dims[node[0]], node[0]) + 3 * np.eye(dims[node[0]]),
+                               rng.normal(size=dims[node[0]]), unit(dims[node[0]])))
+    for k in range(n - 1):
+        r = dims[node[k + 1]] + 2
+        g.add(gtsam.JacobianFactor(node[k], mat(r, node[k]), node[k + 1], mat(r, node[k + 1]), glob[k % 2],
+                                   mat(r, glob[k % 2]), rng.normal(size=r), unit(r)))
+    for key, k0, k1 in arcs:
+        for k in range(k0, k1 + 1):
+            g.add(gtsam.JacobianFactor(node[k], mat(2, node[k]), key, mat(2, key), rng.normal(size=2), unit(2)))
+    for key in glob:
+        g.add(gtsam.JacobianFactor(key, np.eye(dims[key]), np.zeros(dims[key]), unit(dims[key])))
+    return g, dims
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_block_marginals_equal_the_dense_inverse(seed):
+    """`vehnav.graph.bayes_tree_marginals.block_marginals` (one sweep over the Bayes tree)
+    equals the blocks of the inverse of the dense information matrix, for every key, to
+    1e-9 of the sigmas, and `gtsam.Marginals`' per-key answers (the reference it replaces)."""
+    from vehnav.graph.bayes_tree_marginals import block_marginals
+
+    g, dims = _random_linear_graph(seed)
+    keys = sorted(dims)
+    ordering = gtsam.Ordering()
+    for k in keys:
+        ordering.push_back(k)
+    H, _ = g.hessian(ordering)
+    P = np.linalg.inv(H)
+    off = np.cumsum([0] + [dims[k] for k in keys])
+    out = block_marginals(g, dims)
+    values = gtsam.Values()
+    for k in keys:
+        values.insert(k, np.zeros(dims[k]))
+    ref = gtsam.Marginals(g, values)
+    assert sorted(out) == keys
+    for i, k in enumerate(keys):
+        Pk = P[off[i]:off[i + 1], off[i]:off[i + 1]]
+        s = np.sqrt(np.diag(Pk))
+        assert np.max(np.abs(out[k] - Pk) / np.outer(s, s)) < 1e-9, gtsam.DefaultKeyFormatter(k)
+        assert np.max(np.abs(out[k] - ref.marginalCovariance(k)) / np.outer(s, s)) < 1e-9
+    mc = batch.MarginalCovariances(g, values)
+    assert np.allclose(mc.sigma(keys[5]), np.sqrt(np.diag(P[off[5]:off[6], off[5]:off[6]])), rtol=1e-9, atol=0)

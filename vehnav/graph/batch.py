@@ -72,8 +72,9 @@ decrease equals the previous trial's to 1e-3 therefore raises lambda 100x at onc
 trials there, and 20 -> 13 iterations (lambda then starts its 1/3-per-step descent from
 3e3 instead of 2e5).
 
-Marginal covariances come from the Bayes tree of the final linearization
-(`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
+Marginal covariances come from the Bayes tree of the final linearization: every key's
+in one sweep over the cliques (`vehnav.graph.bayes_tree_marginals`), joint ones from
+`gtsam.Marginals` on the linear graph; no dense inverse.
 """
 
 from __future__ import annotations
@@ -139,6 +140,26 @@ def _damping_graph(keys_dims: list[tuple[int, int]], lam: float, diag: dict[int,
 
 
 def _hessian_diagonal(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int, np.ndarray]:
+    """Diagonal of the Gauss-Newton Hessian ``A^T A`` per key, from GTSAM's sparse
+    (whitened) Jacobian of the whole linear graph: column sums of squares. The columns
+    follow the keys in ascending order (GTSAM's natural ordering), the last is ``b``.
+    (Factor by factor through ``jacobian()`` it took ~1.3 s per call on the 30-min drive;
+    `_hessian_diagonal_by_factor` is that reference, kept for the tests.)"""
+    dims = dict(keys_dims)
+    in_graph = sorted(linear.keys())          # the columns: keys with a factor, ascending
+    ijs = linear.sparseJacobian_()
+    n = sum(dims[k] for k in in_graph)
+    cols = ijs[1].astype(np.int64) - 1
+    keep = cols < n
+    diag = np.bincount(cols[keep], weights=ijs[2][keep] ** 2, minlength=n)
+    out, off = {key: np.zeros(dim) for key, dim in keys_dims}, 0
+    for key in in_graph:
+        out[key] = diag[off:off + dims[key]]
+        off += dims[key]
+    return out
+
+
+def _hessian_diagonal_by_factor(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int, np.ndarray]:
     out = {key: np.zeros(dim) for key, dim in keys_dims}
     for i in range(linear.size()):
         f = linear.at(i)
@@ -384,29 +405,48 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
 
 class MarginalCovariances:
     """Marginal covariances (tangent space of each variable) from the Bayes tree of a
-    linearization, computed per key on demand; no dense inverse of the information."""
+    linearization; no dense inverse of the information. ``cov`` / ``sigma`` of single
+    keys come from one top-down sweep over the cliques computing every key's marginal
+    at the first query (`vehnav.graph.bayes_tree_marginals.block_marginals`: 30-min
+    drive, 7199 keys, 6.4 s of per-key `gtsam.Marginals` queries -> ~1 s; equal to
+    round-off, tests); ``per_key=True`` keeps GTSAM's per-key queries. ``joint`` always
+    asks `gtsam.Marginals` (built on first use)."""
 
-    def __init__(self, linear: gtsam.GaussianFactorGraph, values: gtsam.Values):
-        self._m = gtsam.Marginals(linear, values)
+    def __init__(self, linear: gtsam.GaussianFactorGraph, values: gtsam.Values, per_key: bool = False):
+        self._linear, self._values = linear, values
+        self._m = None
+        self._blocks: dict[int, np.ndarray] | None = None
+        self._per_key = per_key
+
+    def _marginals(self) -> gtsam.Marginals:
+        if self._m is None:
+            self._m = gtsam.Marginals(self._linear, self._values)
+        return self._m
 
     def cov(self, key: int) -> np.ndarray:
-        return self._m.marginalCovariance(key)
+        if self._per_key:
+            return self._marginals().marginalCovariance(key)
+        if self._blocks is None:
+            from vehnav.graph.bayes_tree_marginals import block_marginals
+
+            self._blocks = block_marginals(self._linear, dict(_keys_dims(self._values)))
+        return self._blocks[key]
 
     def sigma(self, key: int) -> np.ndarray:
-        return np.sqrt(np.diag(self._m.marginalCovariance(key)))
+        return np.sqrt(np.diag(self.cov(key)))
 
     def joint(self, keys: list[int]) -> np.ndarray:
         """Joint marginal covariance of several keys, blocks in the order given."""
         kv = gtsam.KeyVector(keys)
-        return self._m.jointMarginalCovariance(kv).fullMatrix()
+        return self._marginals().jointMarginalCovariance(kv).fullMatrix()
 
 
-def marginals(result: LMResult) -> MarginalCovariances:
+def marginals(result: LMResult, per_key: bool = False) -> MarginalCovariances:
     """Marginals at the LM solution (reuses its final linearization)."""
     lin = result.linear if result.linear is not None else None
     if lin is None:
         raise ValueError("result has no final linearization")
-    return MarginalCovariances(lin, result.values)
+    return MarginalCovariances(lin, result.values, per_key=per_key)
 
 
 def factor_blocks(builder, vectorized: bool = True):
