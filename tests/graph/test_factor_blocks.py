@@ -383,3 +383,30 @@ def test_block_marginals_equal_the_dense_inverse(seed):
         assert np.max(np.abs(out[k] - ref.marginalCovariance(k)) / np.outer(s, s)) < 1e-9
     mc = batch.MarginalCovariances(g, values)
     assert np.allclose(mc.sigma(keys[5]), np.sqrt(np.diag(P[off[5]:off[6], off[5]:off[6]])), rtol=1e-9, atol=0)
+
+
+def test_grouped_damping_equals_per_key_damping(drive_setup):
+    """The grouped damping factors (`batch._damping_graph_grouped`) add the same ``lam I``
+    as one prior per key: same Hessian and the same damped solution (1e-10); no group
+    joins keys that share no factor."""
+    b, vf, values = _graph(drive_setup, 4)
+    kd = batch._keys_dims(values)
+    groups = batch._damping_groups(b.graph, kd)
+    assert sorted(k for g in groups for k, _ in g) == sorted(k for k, _ in kd)
+    together = [set(b.graph.at(i).keys()) for i in range(b.graph.size())]
+    for g in groups:
+        assert len(g) <= 3 and any({k for k, _ in g} <= s for s in together)
+    assert len(groups) < 0.6 * len(kd)
+    lam = 0.37
+    ordering = gtsam.Ordering()
+    for k, _ in kd:
+        ordering.push_back(k)
+    Ha, ga = batch._damping_graph(kd, lam, None).hessian(ordering)
+    Hb, gb = batch._damping_graph_grouped(groups, lam).hessian(ordering)
+    assert np.array_equal(Ha, Hb) and np.array_equal(ga, gb)
+    linear = b.graph.linearize(values)
+    da, db = linear.clone(), linear.clone()
+    da.push_back(batch._damping_graph(kd, lam, None))
+    db.push_back(batch._damping_graph_grouped(groups, lam))
+    xa, xb = da.optimize().vector(), db.optimize().vector()
+    assert np.max(np.abs(xa - xb)) <= 1e-10 * max(1.0, np.max(np.abs(xa)))

@@ -117,6 +117,63 @@ class LMResult:
     accelerated: int = 0                                  # accepted Anderson-accelerated steps
 
 
+def _damping_groups(graph: gtsam.NonlinearFactorGraph, keys_dims) -> list[list[tuple[int, int]]]:
+    """The variables in groups of up to three keys that share a factor of ``graph`` (so a
+    damping factor on a group adds no coupling the graph does not have); Python's
+    `gtsam.JacobianFactor` takes at most three keys. First the keys of one factor with the
+    same symbol index (e.g. ``X(k), V(k), B(k)`` of the IMU factor from k), largest sets
+    first; then the remaining keys of each factor together; the rest alone."""
+    dims = dict(keys_dims)
+    factor_keys = [[k for k in graph.at(i).keys() if k in dims] for i in range(graph.size())
+                   if graph.at(i) is not None]
+    cands = []
+    for keys in factor_keys:
+        by_index: dict[int, list[int]] = {}
+        for k in keys:
+            by_index.setdefault(gtsam.Symbol(k).index(), []).append(k)
+        for ks in by_index.values():
+            cands += [ks[j:j + 3] for j in range(0, len(ks), 3)]
+    taken: set[int] = set()
+    groups = []
+    for grp in sorted(cands, key=len, reverse=True):
+        if len(grp) > 1 and not taken.intersection(grp):
+            taken.update(grp)
+            groups.append([(k, dims[k]) for k in grp])
+    for keys in factor_keys:
+        free = [k for k in keys if k not in taken]
+        for j in range(0, len(free), 3):
+            grp = free[j:j + 3]
+            taken.update(grp)
+            groups.append([(k, dims[k]) for k in grp])
+    groups += [[(k, d)] for k, d in keys_dims if k not in taken]
+    return groups
+
+
+def _damping_graph_grouped(groups, lam: float) -> gtsam.GaussianFactorGraph:
+    """`_damping_graph` with ``D = I`` as one factor per group of `_damping_groups`: the
+    same ``lam I`` on every variable (the zero off-diagonal blocks are exact), a third of
+    the factors to build per trial (30-min drive: ~9000 -> ~3600, ~35 ms saved per trial)."""
+    g = gtsam.GaussianFactorGraph()
+    shared: dict[tuple, tuple] = {}
+    for grp in groups:
+        sig = tuple(d for _, d in grp)
+        if sig not in shared:
+            n = sum(sig)
+            eye, mats, off = np.eye(n), [], 0
+            for d in sig:
+                mats.append(np.ascontiguousarray(eye[:, off:off + d]))
+                off += d
+            shared[sig] = (mats, np.zeros(n), gtsam.noiseModel.Isotropic.Precision(n, lam))
+        mats, b, model = shared[sig]
+        if len(grp) == 1:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], b, model))
+        elif len(grp) == 2:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], grp[1][0], mats[1], b, model))
+        else:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], grp[1][0], mats[1], grp[2][0], mats[2], b, model))
+    return g
+
+
 def _damping_graph(keys_dims: list[tuple[int, int]], lam: float, diag: dict[int, np.ndarray] | None):
     """Prior factors ``sqrt(lam) D d = 0`` on every variable (added to the linear graph).
     With ``D = I`` the factors share one identity matrix and one isotropic noise model of
@@ -281,6 +338,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
     graph_linearize, graph_error = _evaluators(graph, blocks)
     kd = _keys_dims(values)
+    groups = _damping_groups(graph, kd)
     n_dim = sum(d for _, d in kd)
     lam, nu = p.lambda_initial, 2.0
     # F from the linearization: for Gaussian noise models the linear graph's error at
@@ -306,7 +364,8 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         prev_md = None
         for trial in range(p.max_inner):
             damped = linear.clone()
-            damped.push_back(_damping_graph(kd, lam, diag))
+            damped.push_back(_damping_graph(kd, lam, diag) if diag is not None
+                             else _damping_graph_grouped(groups, lam))
             try:
                 delta = damped.optimize(ordering)
             except RuntimeError:
