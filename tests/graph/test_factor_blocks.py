@@ -278,7 +278,7 @@ def test_vehicle_factors_batched_build_and_refresh_equal_per_node(drive_setup, s
             for name, va in sa.kwargs.items():
                 vb = sb.kwargs[name]
                 if name == "interval":
-                    for attr in ("c", "JV", "Jbias", "JgH"):
+                    for attr in ("c", "JV", "Jbias", "JgH", "ge_i", "ge_j", "gyro_i", "gyro_j"):
                         assert np.max(np.abs(getattr(va, attr) - getattr(vb, attr))) < 1e-12, attr
                 elif isinstance(va, (np.ndarray, float)) and not isinstance(va, bool):
                     assert np.max(np.abs(np.asarray(va) - np.asarray(vb))) < 1e-12, name

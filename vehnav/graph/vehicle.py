@@ -172,13 +172,52 @@ class VehicleFactors:
         g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
         return f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy, ge0, ge1
 
+    def _propagation_inputs_many(self, ks, values) -> dict:
+        """`_propagation_inputs` of the intervals ending at nodes ``ks`` (k >= 1), the
+        models' vectorized functions over all of them (eqs (4), (6), (17); the same
+        element-wise arithmetic, tested equal to 1e-12): k -> inputs, intervals without
+        GL/YRS samples left out."""
+        if not ks:
+            return {}
+        b = self.b
+        ks = np.asarray(ks, dtype=int)
+        tn = np.asarray(b.t_nodes, float)
+        t0, t1 = tn[ks - 1], tn[ks]
+        tg = self.gl.t_gps_s
+        # the samples in (t0, t1] of `_gl_samples`, as index ranges
+        lo = np.searchsorted(tg, t0 + 1e-7, side="right")
+        hi = np.searchsorted(tg, t1 + 1e-7, side="right")
+        f_all = mgl.specific_force_gy(self.gl.gl1_mps2, self.gl.gl2_mps2)
+        gam_all = mgl.paper_gamma(self.gl.yaw_rate_radps)
+        nodes = sorted(set(ks.tolist()) | set((ks - 1).tolist()))
+        row = {k: i for i, k in enumerate(nodes)}
+        poses = [values.atPose3(K.X(k)) for k in nodes]
+        R = np.array([T.rotation().matrix() for T in poses]).reshape(-1, 3, 3)
+        ge = frames.normal_gravity_e(np.array([np.asarray(T.translation()) for T in poses]).reshape(-1, 3))
+        i0, i1 = np.array([row[k] for k in ks - 1]), np.array([row[k] for k in ks])
+        R0, R1 = R[i0], R[i1]
+        v0 = np.array([values.atVector(K.V(k)) for k in ks - 1]).reshape(-1, 3)
+        gb = np.array([values.atVector(K.G(k)) for k in ks - 1]).reshape(-1, 3)
+        ang = values.atVector(K.M_BGY)
+        gi = np.clip(np.searchsorted(self._imu_t, t0 - 1e-7), 0, self._imu_t.size - 1)      # `gyro_at`
+        gyro0 = self._gyro[gi] - self.b.initial.atConstantBias(K.B(0)).gyroscope()
+        w0 = mwss.omega_eb_b(gyro0, R0)
+        V0 = mgl.predicted_velocity_gy(ang, R0, v0, w0, self.lever_gy)
+        g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge[i0]) + mgl.gravity_gy(ang, R1, ge[i1]))
+        out = {}
+        for m, k in enumerate(ks.tolist()):
+            if hi[m] <= lo[m]:
+                continue
+            out[k] = (f_all[lo[m]:hi[m]], gam_all[lo[m]:hi[m]], t1[m] - t0[m], V0[m], gb[m, :2], gb[m, 2], g_gy[m],
+                      ge[i0[m]], ge[i1[m]])
+        return out
+
     def _expand_all(self, ks, values) -> None:
         """Eq (16) expanded for the intervals ending at the nodes ``ks`` at once
         (`vehnav.factors.glyrs_batch.propagate_grouped`, equal to `GlyrsPropagation`'s
         per-interval expansion to round-off); `_propagation` takes them from the cache
         (cleared by `_clear_expansions`)."""
-        inp = {k: self._propagation_inputs(k, values) for k in ks}
-        inp = {k: x for k, x in inp.items() if x is not None}
+        inp = self._propagation_inputs_many(list(ks), values)
         kk = list(inp)
         self._inputs_cache = inp
         if not kk:
