@@ -1,5 +1,6 @@
 """Check that two batch solutions of the same drive are the same optimum (a speed change
-must not move it): positions within 1 mm, calibration within 0.01 sigma.
+must not move it): positions within 1 mm, calibration within 0.01 sigma (``--pos-tol``,
+``--cal-tol`` to tighten); also prints the differences of the marginal sigmas.
 
     vehnav solve DRIVE --mode batch --strategy N --out /tmp/before   # with the old code
     vehnav solve DRIVE --mode batch --strategy N --out /tmp/after    # with the new code
@@ -25,8 +26,16 @@ def compare(a, b, pos_tol_m: float = 1e-3, cal_tol_sigma: float = 0.01) -> tuple
     lines = []
     dr = np.linalg.norm(a.r_e - b.r_e, axis=1)
     dv = np.linalg.norm(a.v_e - b.v_e, axis=1)
-    lines.append(f"position: max |dr| {dr.max() * 1e3:.4f} mm (tolerance {pos_tol_m * 1e3:.1f} mm)")
-    lines.append(f"velocity: max |dv| {dv.max() * 1e3:.4f} mm/s")
+    lines.append(f"position: max |dr| {dr.max():.2e} m (tolerance {pos_tol_m:.1e} m)")
+    lines.append(f"velocity: max |dv| {dv.max():.2e} m/s")
+    if a.sigma_pos_enu_m is not None and b.sigma_pos_enu_m is not None:
+        lines.append(f"marginal position sigmas: max |d| {np.nanmax(np.abs(a.sigma_pos_enu_m - b.sigma_pos_enu_m)):.2e} m, "
+                     f"velocity {np.nanmax(np.abs(a.sigma_vel_enu_mps - b.sigma_vel_enu_mps)):.2e} m/s, "
+                     f"attitude {np.nanmax(np.abs(a.sigma_rpa_rad - b.sigma_rpa_rad)):.2e} rad")
+    for name, sa in a.calibration_sigma.items():
+        if name in b.calibration_sigma:
+            rel = np.nanmax(np.abs(np.asarray(sa) - np.asarray(b.calibration_sigma[name])) / np.asarray(sa))
+            lines.append(f"  sigma of {name:22s} max relative difference {rel:.2e}")
     worst = 0.0
     for name, val in a.calibration.items():
         if name not in b.calibration:
@@ -45,8 +54,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("before")
     ap.add_argument("after")
+    ap.add_argument("--pos-tol", type=float, default=1e-3, help="position tolerance [m]")
+    ap.add_argument("--cal-tol", type=float, default=0.01, help="calibration tolerance [sigma]")
     args = ap.parse_args()
-    ok, lines = compare(read_solution_csv(args.before), read_solution_csv(args.after))
+    ok, lines = compare(read_solution_csv(args.before), read_solution_csv(args.after), args.pos_tol, args.cal_tol)
     print("\n".join(lines))
     print("same optimum" if ok else "DIFFERENT")
     return 0 if ok else 1

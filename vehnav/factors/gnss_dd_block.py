@@ -22,6 +22,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
+from vehnav.factors.values_read import read_poses
 
 _W_OVER_C = frames.OMEGA_IE_RADPS / frames.C_MPS
 
@@ -112,9 +113,7 @@ class DDBlock:
         return sorted(self._replay)
 
     def _evaluate(self, values, jacobians):
-        poses = [values.atPose3(k) for k in self._pose_keys]
-        R_all = np.array([T.rotation().matrix() for T in poses]).reshape(-1, 3, 3)
-        t_all = np.array([T.translation() for T in poses]).reshape(-1, 3)
+        R_all, t_all = read_poses(values, self._pose_keys)
         N_all = np.array([values.atDouble(k) for k in self._amb_keys])
         out = []
         for grp, _ in self._groups:

@@ -36,6 +36,7 @@ import numpy as np
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
 from vehnav.factors import wss as fwss
+from vehnav.factors.values_read import read_poses, read_vectors
 from vehnav.models import misalignment
 
 _W_IE_E = frames.earth_rate_e()
@@ -286,9 +287,9 @@ class VehicleBlock:
 
     # ------------------------------------------------------------------ evaluation
     def _read(self, values):
-        P = np.array([values.atPose3(k).rotation().matrix() for k in self._pose_keys]).reshape(-1, 3, 3)
-        Vv = np.array([values.atVector(k) for k in self._vec_keys]).reshape(-1, 3)
-        return P, Vv
+        # all at once (`vehnav.factors.values_read`; key by key ~3 us each)
+        P, _ = read_poses(values, self._pose_keys)
+        return P, read_vectors(values, self._vec_keys, 3)
 
     def _evaluate(self, values, jacobians: bool):
         """Residuals (and Jacobian arrays per key slot) of every family."""
