@@ -270,9 +270,9 @@ class VehicleBlock:
             if block._z is None:
                 raise RuntimeError("VehicleBlock replay factor used outside prepare()/release()")
             if H is not None:
-                Hs = block._H[kind]
-                for j in range(len(Hs)):
-                    H[j] = Hs[j][row]
+                # one `extend` instead of an assignment per key
+                H.clear()
+                H.extend([h[row] for h in block._H[kind]])
             return block._z[kind][row]
 
         return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
