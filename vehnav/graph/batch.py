@@ -127,10 +127,11 @@ def _damping_groups(graph: gtsam.NonlinearFactorGraph, keys_dims) -> list[list[t
     factor_keys = [[k for k in graph.at(i).keys() if k in dims] for i in range(graph.size())
                    if graph.at(i) is not None]
     cands = []
+    index_mask = (1 << 56) - 1                     # a gtsam.Symbol's index: the low 7 bytes
     for keys in factor_keys:
         by_index: dict[int, list[int]] = {}
         for k in keys:
-            by_index.setdefault(gtsam.Symbol(k).index(), []).append(k)
+            by_index.setdefault(k & index_mask, []).append(k)
         for ks in by_index.values():
             cands += [ks[j:j + 3] for j in range(0, len(ks), 3)]
     taken: set[int] = set()
