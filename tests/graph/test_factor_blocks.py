@@ -410,3 +410,66 @@ def test_grouped_damping_equals_per_key_damping(drive_setup):
     db.push_back(batch._damping_graph_grouped(groups, lam))
     xa, xb = da.optimize().vector(), db.optimize().vector()
     assert np.max(np.abs(xa - xb)) <= 1e-10 * max(1.0, np.max(np.abs(xa)))
+
+
+def _reference_solution_arrays(t_nodes, values, m):
+    """`solution_from_values`' per-node formulas, node by node (the reference)."""
+    from vehnav import frames
+
+    n = len(t_nodes)
+    r, q, s_pos, s_vel, s_att, sb = (np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)),
+                                     np.empty((n, 3)), np.empty((n, 6)))
+    for k in range(n):
+        T = values.atPose3(K.X(k))
+        R = T.rotation().matrix()
+        r[k] = T.translation()
+        q[k] = frames.quat_from_dcm(R)
+        llh = frames.ecef_to_llh(r[k])
+        Ren = frames.R_e_n(llh[0], llh[1])
+        P = m.cov(K.X(k))
+        s_pos[k] = np.sqrt(np.diag(Ren.T @ R @ P[3:, 3:] @ R.T @ Ren))
+        s_vel[k] = np.sqrt(np.diag(Ren.T @ m.cov(K.V(k)) @ Ren))
+        R_nb = Ren.T @ R
+        Pa = R_nb @ P[:3, :3] @ R_nb.T
+        xh, yh = np.r_[R_nb[:2, 0], 0.0], np.r_[R_nb[:2, 1], 0.0]
+        xh /= np.linalg.norm(xh)
+        yh /= np.linalg.norm(yh)
+        s_att[k] = np.sqrt([yh @ Pa @ yh, xh @ Pa @ xh, Pa[2, 2]])
+        sb[k] = m.sigma(K.B(k))
+    return r, q, s_pos, s_vel, s_att, sb
+
+
+def test_solution_from_values_equals_the_per_node_formulas(drive_setup):
+    """`vehnav.graph.output.solution_from_values` (all nodes at once) = the per-node
+    formulas, to 1e-12 relative, on a strategy-4 graph's values and marginals."""
+    from vehnav.graph.output import solution_from_values
+
+    b, vf, values = _graph(drive_setup, 4)
+
+    class _RandomCovariances:
+        """Seeded random SPD covariances per key (the interface `solution_from_values` uses)."""
+
+        def __init__(self, dims):
+            rng = np.random.default_rng(4)
+            self.c = {}
+            for key, d in dims:
+                A = rng.normal(0, 0.1, (d, d))
+                self.c[key] = A @ A.T + 1e-4 * np.eye(d)
+
+        def cov(self, key):
+            return self.c[key]
+
+        def sigma(self, key):
+            return np.sqrt(np.diag(self.c[key]))
+
+    m = _RandomCovariances(batch._keys_dims(values))
+    sol = solution_from_values(b.t_nodes, values, m)
+    r, q, s_pos, s_vel, s_att, sb = _reference_solution_arrays(b.t_nodes, values, m)
+    assert np.array_equal(sol.r_e, r) and np.allclose(sol.q_e_b, q, rtol=0, atol=1e-15)
+    for got, ref in ((sol.sigma_pos_enu_m, s_pos), (sol.sigma_vel_enu_mps, s_vel), (sol.sigma_rpa_rad, s_att)):
+        assert np.allclose(got, ref, rtol=1e-12, atol=0)
+    assert np.allclose(sol.calibration_sigma["gyro_bias_z_radps"], sb[:, 5], rtol=1e-12, atol=0)
+    assert np.array_equal(sol.calibration["yrs_bias_radps"],
+                          np.array([-values.atVector(K.G(k))[2] for k in range(len(b.t_nodes))]))
+    bare = solution_from_values(b.t_nodes, values)
+    assert bare.sigma_pos_enu_m is None and np.array_equal(bare.v_e, sol.v_e)

@@ -32,55 +32,55 @@ def _enu_rot(r_e):
 
 def solution_from_values(t_nodes, values: gtsam.Values, marginals=None, label: str = "batch",
                          status: dict | None = None) -> Solution:
+    """The graph's estimate (and with ``marginals`` its sigmas) as a `Solution`; all nodes
+    at once (poses and vectors read in one call, `vehnav.factors.values_read`; the
+    per-node formulas of the module docstring as batched matrix products)."""
+    from vehnav.factors.values_read import read_poses, read_vectors
+
     n = len(t_nodes)
-    r = np.empty((n, 3))
-    v = np.empty((n, 3))
-    q = np.empty((n, 4))
-    s_pos = np.full((n, 3), np.nan)
-    s_vel = np.full((n, 3), np.nan)
-    s_att = np.full((n, 3), np.nan)
     cal: dict[str, np.ndarray] = {}
     cal_s: dict[str, np.ndarray] = {}
     names_b = [f"acc_bias_{c}_mps2" for c in "xyz"] + [f"gyro_bias_{c}_radps" for c in "xyz"]
-    for nm in names_b:
-        cal[nm], cal_s[nm] = np.full(n, np.nan), np.full(n, np.nan)
+    R, r = read_poses(values, [K.X(k) for k in range(n)])
+    v = read_vectors(values, [K.V(k) for k in range(n)], 3)
+    q = frames.quat_from_dcm(R) if n else np.zeros((0, 4))
+    bias = np.array([values.atConstantBias(K.B(k)).vector() for k in range(n)]).reshape(n, 6)
+    for i, nm in enumerate(names_b):
+        cal[nm] = bias[:, i].copy()
     has_g = values.exists(K.G(0))
     names_g = ["gl1_bias_mps2", "gl2_bias_mps2", "yrs_bias_radps"]
     if has_g:
-        for nm in names_g:
-            cal[nm], cal_s[nm] = np.full(n, np.nan), np.full(n, np.nan)
-    for k in range(n):
-        T = values.atPose3(K.X(k))
-        R = T.rotation().matrix()
-        r[k] = T.translation()
-        v[k] = values.atVector(K.V(k))
-        q[k] = frames.quat_from_dcm(R)
-        b = values.atConstantBias(K.B(k)).vector()
+        g = read_vectors(values, [K.G(k) for k in range(n)], 3)
+        cal["gl1_bias_mps2"], cal["gl2_bias_mps2"], cal["yrs_bias_radps"] = g[:, 0].copy(), g[:, 1].copy(), -g[:, 2]
+    s_pos = s_vel = s_att = None
+    if marginals is not None:
+        llh = frames.ecef_to_llh(r)
+        Ren = frames.R_e_n(llh[:, 0], llh[:, 1])                       # (n, 3, 3)
+        RenT = np.swapaxes(Ren, 1, 2)
+        P = np.array([marginals.cov(K.X(k)) for k in range(n)]).reshape(n, 6, 6)
+        Pv = np.array([marginals.cov(K.V(k)) for k in range(n)]).reshape(n, 3, 3)
+        R_nb = RenT @ R
+        # position: Ren^T R Sigma_tt R^T Ren; velocity: Ren^T Sigma_v Ren
+        Pt = R_nb @ P[:, 3:, 3:] @ np.swapaxes(R_nb, 1, 2)
+        s_pos = np.sqrt(np.diagonal(Pt, axis1=1, axis2=2))
+        s_vel = np.sqrt(np.diagonal(RenT @ Pv @ Ren, axis1=1, axis2=2))
+        Pa = R_nb @ P[:, :3, :3] @ np.swapaxes(R_nb, 1, 2)
+        xh = np.concatenate((R_nb[:, :2, 0], np.zeros((n, 1))), axis=1)
+        yh = np.concatenate((R_nb[:, :2, 1], np.zeros((n, 1))), axis=1)
+        xh /= np.maximum(np.linalg.norm(xh, axis=1), 1e-12)[:, None]
+        yh /= np.maximum(np.linalg.norm(yh, axis=1), 1e-12)[:, None]
+        quad = lambda u: np.einsum("ni,nij,nj->n", u, Pa, u)          # noqa: E731
+        s_att = np.sqrt(np.stack((quad(yh), quad(xh), Pa[:, 2, 2]), axis=1))   # roll about Y, pitch about X
+        sb = np.array([marginals.sigma(K.B(k)) for k in range(n)]).reshape(n, 6)
         for i, nm in enumerate(names_b):
-            cal[nm][k] = b[i]
+            cal_s[nm] = sb[:, i].copy()
         if has_g:
-            g = values.atVector(K.G(k))
-            cal["gl1_bias_mps2"][k], cal["gl2_bias_mps2"][k], cal["yrs_bias_radps"][k] = g[0], g[1], -g[2]
-        if marginals is not None:
-            Ren = _enu_rot(r[k])
-            P = marginals.cov(K.X(k))
-            Pt = Ren.T @ R @ P[3:, 3:] @ R.T @ Ren
-            s_pos[k] = np.sqrt(np.diag(Pt))
-            s_vel[k] = np.sqrt(np.diag(Ren.T @ marginals.cov(K.V(k)) @ Ren))
-            R_nb = Ren.T @ R
-            Pa = R_nb @ P[:3, :3] @ R_nb.T
-            xh = np.r_[R_nb[:2, 0], 0.0]
-            yh = np.r_[R_nb[:2, 1], 0.0]
-            xh /= max(np.linalg.norm(xh), 1e-12)
-            yh /= max(np.linalg.norm(yh), 1e-12)
-            s_att[k] = np.sqrt([yh @ Pa @ yh, xh @ Pa @ xh, Pa[2, 2]])   # roll about Y, pitch about X
-            sb = marginals.sigma(K.B(k))
-            for i, nm in enumerate(names_b):
-                cal_s[nm][k] = sb[i]
-            if has_g:
-                sg = marginals.sigma(K.G(k))
-                for i, nm in enumerate(names_g):
-                    cal_s[nm][k] = sg[i]
+            sg = np.array([marginals.sigma(K.G(k)) for k in range(n)]).reshape(n, 3)
+            for i, nm in enumerate(names_g):
+                cal_s[nm] = sg[:, i].copy()
+    else:
+        for nm in names_b + (names_g if has_g else []):
+            cal_s[nm] = np.full(n, np.nan)
     consts = []
     if values.exists(K.S):
         consts.append(("wss_scale", K.S, [None]))
@@ -96,8 +96,6 @@ def solution_from_values(t_nodes, values: gtsam.Values, marginals=None, label: s
             cal[nm] = np.full(n, val[i])
             cal_s[nm] = np.full(n, sig[i])
     return Solution(t_gps_s=np.asarray(t_nodes, float), r_e=r, v_e=v, q_e_b=q,
-                    sigma_pos_enu_m=None if marginals is None else s_pos,
-                    sigma_vel_enu_mps=None if marginals is None else s_vel,
-                    sigma_rpa_rad=None if marginals is None else s_att,
+                    sigma_pos_enu_m=s_pos, sigma_vel_enu_mps=s_vel, sigma_rpa_rad=s_att,
                     calibration=cal, calibration_sigma=cal_s if marginals is not None else {},
                     status=status or {}, label=label)
