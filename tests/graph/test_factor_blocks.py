@@ -218,7 +218,9 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     p0 = batch.LMParams(max_iterations=0)
     lin_ref = batch.optimize(b.graph, ref.values, p0).linear
     lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=blocks).linear
-    assert lin_vec.size() == lin_ref.size()
+    # (each node's GL/YRS and WSS rows are one merged factor: fewer factors, the same rows)
+    n_merged = sum(f is None for blk in blocks for f in getattr(blk, "solve_replacements", blk.replacements)().values())
+    assert n_merged > 0 and lin_vec.size() == lin_ref.size() - n_merged
     H_ref, H_vec = lin_ref.augmentedHessian(), lin_vec.augmentedHessian()
     assert np.max(np.abs(H_vec - H_ref)) <= 1e-9 * np.max(np.abs(H_ref))
     # refresh about the solution (new expansions and noise models): rebuilt block, same again
@@ -473,3 +475,36 @@ def test_solution_from_values_equals_the_per_node_formulas(drive_setup):
                           np.array([-values.atVector(K.G(k))[2] for k in range(len(b.t_nodes))]))
     bare = solution_from_values(b.t_nodes, values)
     assert bare.sigma_pos_enu_m is None and np.array_equal(bare.v_e, sol.v_e)
+
+
+@pytest.mark.parametrize("strategy", [2, 3, 4])
+def test_merged_node_replays_give_the_same_linear_system(drive_setup, strategy):
+    """`VehicleBlock.solve_replacements` (each node's GL/YRS and WSS replays as one factor)
+    linearize to the same information matrix, gradient and error as the separate replays
+    (which equal the CustomFactors, tests above), at a perturbed point; every original
+    index is covered once."""
+    b, vf, values = _graph(drive_setup, strategy)
+    blk = vf.block()
+    vals = _perturbed(values, 21)
+    sep, merged = blk.replacements(), blk.solve_replacements()
+    assert sorted(sep) == sorted(merged) and sum(f is None for f in merged.values()) > 0.8 * len(vf.glyrs_index)
+    ga, gb = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
+    for i in sorted(sep):
+        ga.add(sep[i])
+        if merged[i] is not None:
+            gb.add(merged[i])
+    blk.prepare(vals)
+    try:
+        la, lb = ga.linearize(vals), gb.linearize(vals)
+    finally:
+        blk.release()
+    ordering = gtsam.Ordering()
+    for k in sorted(set(la.keys())):
+        ordering.push_back(k)
+    Ha, ha = la.hessian(ordering)
+    Hb, hb = lb.hessian(ordering)
+    assert np.max(np.abs(Ha - Hb)) <= 1e-10 * np.max(np.abs(Ha))
+    assert np.max(np.abs(ha - hb)) <= 1e-10 * max(np.max(np.abs(ha)), 1.0)
+    zero = vals.zeroVectors()
+    assert la.error(zero) == pytest.approx(lb.error(zero), rel=1e-12)
+    assert lb.error(zero) == pytest.approx(blk.error(vals), rel=1e-10)

@@ -261,6 +261,85 @@ class VehicleBlock:
         for kind in _BUILDERS:
             for row, (index, _spec, factor) in enumerate(by_kind[kind]):
                 self._replay[int(index)] = self._replay_factor(kind, row, factor)
+        self._merge_nodes(by_kind)
+
+    # ------------------------------------------------------------------ merged replay factors
+    def _merge_nodes(self, by_kind) -> None:
+        """One replay factor per node for the GL/YRS factor ending at ``X(k)`` and the WSS
+        factor at ``X(k)``: their rows stacked over the union of their keys (zero blocks
+        where a factor lacks a key), noise ``R`` block-diagonal. The same rows, so the same
+        information and error; ~10 fewer key blocks handed over per node (each ~3 us) and
+        one callback instead of two. Groups of nodes with the same key pattern share the
+        stacking (done vectorized in `prepare`)."""
+        self._mgroups: list[dict] = []
+        self._merged_replay: dict[int, gtsam.CustomFactor | None] = {}
+        self._mH = self._mz = None
+        g = by_kind["glyrs"]
+        if not g:
+            return
+        by_xj = {list(e[2].keys())[2]: row for row, e in enumerate(g)}
+        for kind in ("wss_gy", "wss", "zupt"):
+            groups: dict[tuple, list] = {}
+            for rb, (_, _, fb) in enumerate(by_kind[kind]):
+                kb = list(fb.keys())
+                ra = by_xj.get(kb[0])
+                if ra is None:
+                    continue
+                ka = list(g[ra][2].keys())
+                union = ka + [k for k in kb if k not in ka]
+                pattern = (tuple(ka.index(k) if k in ka else -1 for k in union),
+                           tuple(kb.index(k) if k in kb else -1 for k in union))
+                groups.setdefault(pattern, []).append((ra, rb, union))
+            for pattern, pairs in groups.items():
+                gi = len(self._mgroups)
+                self._mgroups.append(dict(kind=kind, pattern=pattern, ra=np.array([p[0] for p in pairs]),
+                                          rb=np.array([p[1] for p in pairs])))
+                for m, (ra, rb, union) in enumerate(pairs):
+                    fa, fb = g[ra][2], by_kind[kind][rb][2]
+                    Ra, Rb = fa.noiseModel().R(), fb.noiseModel().R()
+                    R = np.zeros((Ra.shape[0] + Rb.shape[0],) * 2)
+                    R[:Ra.shape[0], :Ra.shape[0]], R[Ra.shape[0]:, Ra.shape[0]:] = Ra, Rb
+                    noise = gtsam.noiseModel.Gaussian.SqrtInformation(R)
+                    self._merged_replay[int(g[ra][0])] = self._merged_factor(gi, m, noise, union)
+                    self._merged_replay[int(by_kind[kind][rb][0])] = None
+
+    def _merged_factor(self, gi, row, noise, keys):
+        block = self
+
+        def error(this, values, H):
+            if block._mz is None:
+                raise RuntimeError("VehicleBlock replay factor used outside prepare()/release()")
+            if H is not None:
+                H.clear()
+                H.extend([h[row] for h in block._mH[gi]])
+            return block._mz[gi][row]
+
+        return gtsam.CustomFactor(noise, keys, error)
+
+    def _stack_merged(self) -> None:
+        self._mH, self._mz = [], []
+        for grp in self._mgroups:
+            Ha, Hb = self._H["glyrs"], self._H[grp["kind"]]
+            za, zb = self._z["glyrs"][grp["ra"]], self._z[grp["kind"]][grp["rb"]]
+            n = za.shape[0]
+            Hm = []
+            for ia, ib in zip(*grp["pattern"]):
+                top = Ha[ia][grp["ra"]] if ia >= 0 else None
+                bot = Hb[ib][grp["rb"]] if ib >= 0 else None
+                d = (top if top is not None else bot).shape[2]
+                top = np.zeros((n, za.shape[1], d)) if top is None else top
+                bot = np.zeros((n, zb.shape[1], d)) if bot is None else bot
+                Hm.append(np.ascontiguousarray(np.concatenate((top, bot), axis=1)))
+            self._mH.append(Hm)
+            self._mz.append(np.ascontiguousarray(np.concatenate((za, zb), axis=1)))
+
+    def solve_replacements(self) -> dict[int, gtsam.CustomFactor | None]:
+        """`replacements` with each node's GL/YRS and WSS replays merged (`_merge_nodes`):
+        graph index -> factor, or None where the merged factor at the other index covers
+        it (`vehnav.graph.batch.optimize` leaves that index out of the linearized graph)."""
+        out = dict(self._replay)
+        out.update(self._merged_replay)
+        return out
 
     # ------------------------------------------------------------------ replay factors
     def _replay_factor(self, kind, row, factor):
@@ -409,9 +488,11 @@ class VehicleBlock:
         z, H = self._evaluate(values, True)
         self._H = {k: [np.ascontiguousarray(h) for h in hs] for k, hs in H.items()}
         self._z = {k: np.ascontiguousarray(v) for k, v in z.items()}
+        self._stack_merged()
 
     def release(self) -> None:
         self._z, self._H = None, None
+        self._mz, self._mH = None, None
 
     def linearize(self, values) -> list[gtsam.GaussianFactor]:
         """The block's factors linearized at ``values``, in the order of `indices`."""

@@ -297,7 +297,8 @@ def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
     blocks = list(blocks) if isinstance(blocks, (list, tuple)) else [blocks]
     rep: dict[int, object] = {}
     for blk in blocks:
-        rep.update(blk.replacements())
+        # merged replays where the block has them (None: covered by another index's factor)
+        rep.update(getattr(blk, "solve_replacements", blk.replacements)())
     if any(not 0 <= i < graph.size() for i in rep):
         raise ValueError("optimize: a block replaces a factor index outside the graph")
     solve, native = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
@@ -306,7 +307,8 @@ def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
         if f is None:
             continue
         if i in rep:
-            solve.add(rep[i])
+            if rep[i] is not None:
+                solve.add(rep[i])
         else:
             solve.add(f)
             native.add(f)
