@@ -23,7 +23,12 @@ factors are linearized by GTSAM (whitening ``A = W H``, ``b = -W z``, as
 any other point raises instead of answering stale. `error(values)` is ``0.5 sum |W z|^2``
 with ``W`` each noise model's ``R``. `vehnav.graph.batch.optimize` (``blocks=``) swaps the
 replay factors in for the originals at the same graph indices (same elimination order and
-factor order); the incremental solvers keep the original factors.
+factor order); the incremental solvers keep the original factors. For the LM,
+`VehicleBlock.solve_replacements` merges each node's GL/YRS and WSS replays into one factor
+(their rows stacked over the union of their keys, block-diagonal ``R``: the same
+information, gradient and error; one callback and ~10 fewer key blocks per node). A
+callback hands its blocks over with one ``JacobianVector.extend`` (measured: 104 -> 77 us
+for a 17-key factor, against one assignment per key).
 """
 
 from __future__ import annotations

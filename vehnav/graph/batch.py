@@ -18,7 +18,11 @@ the graph that is linearized, so the linear system, the accept test's ``F`` and 
 linearization (marginals, LAMBDA) are those of the CustomFactors (tested to 1e-9).
 Measured on the 30-min racetrack drive (`benchmarks/batch_drive_time.py`), LM CPU time
 S2 10.1 -> 5.0 s, S3 47.1 -> 18.2 s, S4 59.4 -> 21.9 s, iterations unchanged, positions
-within 2e-8 m of the CustomFactors' solution.
+within 2e-8 m of the CustomFactors' solution. Since: each node's vehicle replays merged
+into one factor (`VehicleBlock.solve_replacements`; a block may map an index to None,
+covered by the merged factor at another index), poses and vectors read all at once, the
+damping priors in groups of up to three keys that share a factor (`_damping_groups`: the
+same ``lam I``), the Hessian diagonal of Anderson's scaling from GTSAM's sparse Jacobian.
 
 Algorithm (Nielsen's damping update, the gain ratio of Madsen, Nielsen & Tingleff,
 "Methods for non-linear least squares problems", 2004, sec. 3.2): at ``x`` solve
