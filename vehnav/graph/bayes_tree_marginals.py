@@ -78,7 +78,8 @@ def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
             raise np.linalg.LinAlgError(f"block_marginals: singular conditional (dtrtri info {info})")
         par = parent_of[fk]
         sep = keys[n_front:]
-        cov = np.empty((off, off))
+        keep = children_left[fk] > 0          # a leaf needs its frontal block only
+        cov = np.empty((off, off) if keep else (nf, nf))
         if sep:
             p_start, p_cov = joint[par]
             idx = np.array([i for k in sep for i in range(p_start[k], p_start[k] + dims[k])])
@@ -86,16 +87,17 @@ def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
             X = Rinv @ cond.S()
             S_fs = -X @ S_ss
             cov[:nf, :nf] = Rinv @ Rinv.T - S_fs @ X.T
-            cov[:nf, nf:] = S_fs
-            cov[nf:, :nf] = S_fs.T
-            cov[nf:, nf:] = S_ss
+            if keep:
+                cov[:nf, nf:] = S_fs
+                cov[nf:, :nf] = S_fs.T
+                cov[nf:, nf:] = S_ss
         else:
-            cov[:] = Rinv @ Rinv.T
+            cov[:nf, :nf] = Rinv @ Rinv.T
         for k in keys[:n_front]:
             a = start[k]
             P = cov[a:a + dims[k], a:a + dims[k]]
             out[k] = 0.5 * (P + P.T)
-        if children_left[fk]:
+        if keep:
             joint[fk] = (start, cov)
         if par is not None:
             children_left[par] -= 1
