@@ -67,6 +67,35 @@ vectorized vs ``--scalar``): positions within 2.1e-8 m, velocities 2.7e-9 m/s, m
 position sigmas 1.3e-10 m, calibration 2.1e-6 sigma, every strategy. The rest of LM: 31
 eliminations (~10 s profiled), replay callbacks (~12 us each, 3 per node), damping graphs.
 
+Branch batchspeed2 (issue 6), measured 2026-12-14 03:00-03:37, same drive and seed,
+process CPU s (wall in brackets), a 10-seed benchmark running alongside (load 3.5-5.7 on
+the 2 cores: wall is ~1.5-2x CPU). Before = main 220063f (``--tag b2-before``), after =
+16ac774 (``--tag b2-after``); ``python benchmarks/batch_drive_time.py --work /work/bdt
+--tag TAG --strategies 4 3 2 1 --solutions DIR``:
+
+    strategy   before           after           LM iterations (unchanged)
+    S1         16.2 (21.6)      11.5 (33.2)     6 (4+2)
+    S2         33.2 (38.3)      19.1 (41.3)     9 (4+3+2)
+    S3         48.6 (50.6)      31.3 (61.0)     28 (4+21+3)
+    S4         51.4 (76.4)      30.3 (48.4)     31 (4+24+3)
+
+    S4 by phase    gnss  build  imu   refresh  lm    marginals+output  other
+    before         0.9   9.9    4.6   5.1      22.3  6.4+1.5           0.7
+    after          0.9   3.8    4.1   1.2      15.1  4.2+0.1           0.8
+
+What changed: eq (16)'s expansion and its inputs for all intervals at once
+(`vehnav.factors.glyrs_batch`, build 9.9 -> 3.8, refresh 5.1 -> 1.2); every key's marginal
+from one Bayes-tree sweep (`vehnav.graph.bayes_tree_marginals`) instead of 7199
+`gtsam.Marginals` queries; in LM each node's GL/YRS and WSS replays merged into one
+factor, Jacobians handed over with one ``extend``, poses/vectors read at once
+(`vehnav.factors.values_read`), damping priors grouped, the Hessian diagonal from the
+sparse Jacobian (LM 22.3 -> 15.1); the output vectorized. Same optimum
+(``batch_same_optimum.py --pos-tol 1e-6 --cal-tol 1e-3``, after vs before, each
+strategy): positions within 1.8e-8 m, velocities 1.7e-9 m/s, calibration 2.5e-6 sigma,
+marginal position sigmas 1.8e-10 m. The marginals phase still costs ~4 s CPU: numpy's
+OpenBLAS threads spin on this loaded machine (the S1 sweep: 1.2 s CPU, 0.6 s with
+``OPENBLAS_NUM_THREADS=1``; scipy's ``solve_triangular`` took ~2 ms per 9x9 solve).
+
 c4b586a, S4 by phase (CPU s): GNSS preprocessing 10.7, build 7.0 (vehicle factors ~5 of
 it), IMU compensation 3.7, vehicle-factor refresh 4.6, LM 48.5, marginals 5.9, output
 1.4. cProfile of S3 (before; profiler overhead ~1.5x): 32 linearizations 59.9 s, of
