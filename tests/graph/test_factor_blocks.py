@@ -218,7 +218,9 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     p0 = batch.LMParams(max_iterations=0)
     lin_ref = batch.optimize(b.graph, ref.values, p0).linear
     lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=blocks).linear
-    assert lin_vec.size() == lin_ref.size()
+    # (each node's GL/YRS and WSS rows are one merged factor: fewer factors, the same rows)
+    n_merged = sum(f is None for blk in blocks for f in getattr(blk, "solve_replacements", blk.replacements)().values())
+    assert n_merged > 0 and lin_vec.size() == lin_ref.size() - n_merged
     H_ref, H_vec = lin_ref.augmentedHessian(), lin_vec.augmentedHessian()
     assert np.max(np.abs(H_vec - H_ref)) <= 1e-9 * np.max(np.abs(H_ref))
     # refresh about the solution (new expansions and noise models): rebuilt block, same again
@@ -229,3 +231,280 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     vec2 = batch.optimize(b.graph, ref.values, p2, blocks=batch.factor_blocks(b))
     dp, dr = _max_difference(vec2.values, ref2.values)
     assert dp < 1e-7 and dr < 1e-9
+
+
+def test_batched_propagation_equals_the_models_per_interval():
+    """`vehnav.factors.glyrs_batch.propagate_grouped` = `vehnav.models.glyrs.propagate_velocity_gy`
+    (trapezoid, vertical hold, Jacobians) interval by interval, to 1e-12."""
+    from vehnav.factors.glyrs_batch import propagate_grouped
+    from vehnav.models import glyrs as mgl
+
+    rng = np.random.default_rng(5)
+    m = 40
+    ns = rng.choice([1, 19, 20, 21], m)
+    V0 = rng.normal(0, 10, (m, 3))
+    b, d, g = rng.normal(0, 0.1, (m, 2)), rng.normal(0, 0.01, m), rng.normal(0, 0.3, (m, 3))
+    dt = rng.uniform(0.9, 1.1, m)
+    fl = [rng.normal(0, 2, (n, 3)) for n in ns]
+    gl = [rng.normal(0, 0.3, n) for n in ns]
+    out = propagate_grouped(V0, fl, gl, b, d, g, dt)
+    for i in range(m):
+        V, J = mgl.propagate_velocity_gy(V0[i], fl[i], gl[i], b[i], d[i], g[i], dt[i], "trapezoid", "hold",
+                                         jacobians=True)
+        assert np.max(np.abs(V - out[i][0])) < 1e-12
+        for name in ("V0_GY", "b_gl", "d_yaw", "g_gy"):
+            assert np.max(np.abs(J[name] - out[i][1][name])) < 1e-12, name
+
+
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_vehicle_factors_batched_build_and_refresh_equal_per_node(drive_setup, strategy):
+    """`VehicleFactors.add_all` / ``refresh_wss`` (eq (16) expanded for all intervals at
+    once) give the factors node-by-node `add` gives: same propagation, covariances and
+    case II/III measurements, to 1e-12."""
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+    from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
+
+    b, vf, values = _graph(drive_setup, strategy)
+    drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+    b2 = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy))
+    b2.add_nodes(tn, Ts, vs, eps)
+    vf2 = VehicleFactors(b2, drive, VehicleOptions())
+    for k in range(len(b2.t_nodes)):
+        vf2.add(k, values)                       # the per-interval expansion
+
+    def compare(vfa, vfb):
+        assert sorted(vfa.specs) == sorted(vfb.specs)
+        for idx in vfa.specs:
+            sa, sb = vfa.specs[idx][0], vfb.specs[idx][0]
+            assert sa.kind == sb.kind
+            for name, va in sa.kwargs.items():
+                vb = sb.kwargs[name]
+                if name == "interval":
+                    for attr in ("c", "JV", "Jbias", "JgH", "ge_i", "ge_j", "gyro_i", "gyro_j"):
+                        assert np.max(np.abs(getattr(va, attr) - getattr(vb, attr))) < 1e-12, attr
+                elif isinstance(va, (np.ndarray, float)) and not isinstance(va, bool):
+                    assert np.max(np.abs(np.asarray(va) - np.asarray(vb))) < 1e-12, name
+    compare(vf, vf2)
+    moved = _perturbed(values, 11)
+    vf.refresh_wss(moved)
+    vf2._clear_expansions()
+    for k, idx in vf2.glyrs_index.items():          # per-interval refresh
+        spec, info = vf2._glyrs_factor(k, moved)
+        vf2.glyrs_info[k] = info
+        vf2.specs[idx] = (spec, spec.build())
+    for k, idx in vf2.wss_index.items():
+        spec = vf2._wss_factor(k, moved)
+        if spec is not None:
+            vf2.specs[idx] = (spec, spec.build())
+    compare(vf, vf2)
+
+
+@pytest.mark.parametrize("strategy", [1, 4])
+def test_hessian_diagonal_from_sparse_jacobian_equals_factor_by_factor(drive_setup, strategy):
+    """`batch._hessian_diagonal` (column sums of squares of GTSAM's sparse Jacobian) equals
+    the per-factor reference, key by key, to 1e-12 relative (a key without a factor: zeros)."""
+    b, vf, values = _graph(drive_setup, strategy) if strategy > 1 else (None, None, None)
+    if b is None:
+        from vehnav.graph.builder import BuildOptions, GraphBuilder
+
+        drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+        b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=1))
+        b.add_nodes(tn, Ts, vs, eps)
+        values = b.initial
+    values = gtsam.Values(values)
+    values.insert(gtsam.symbol("z", 7), np.zeros(2))          # a variable no factor touches
+    linear = b.graph.linearize(values)
+    kd = batch._keys_dims(values)
+    fast, ref = batch._hessian_diagonal(linear, kd), batch._hessian_diagonal_by_factor(linear, kd)
+    assert sorted(fast) == sorted(ref)
+    for key in ref:
+        assert np.allclose(fast[key], ref[key], rtol=1e-12, atol=0.0), gtsam.DefaultKeyFormatter(key)
+    assert np.all(fast[gtsam.symbol("z", 7)] == 0.0)
+
+
+def _random_linear_graph(seed, n=60):
+    """A random Gaussian graph shaped like the drive's: a chain of nodes (dims 6, 3, 1),
+    drive-wide keys on every node's factor, "ambiguity" keys spanning random arcs."""
+    rng = np.random.default_rng(seed)
+    dims = {}
+    node = [gtsam.symbol("x", k) for k in range(n)]
+    for k in node:
+        dims[k] = int(rng.choice([1, 3, 6]))
+    glob = [gtsam.symbol("s", 0), gtsam.symbol("m", 0)]
+    dims[glob[0]], dims[glob[1]] = 1, 3
+    arcs = []
+    for a in range(8):
+        k0 = int(rng.integers(0, n - 5))
+        arcs.append((gtsam.symbol("n", a), k0, int(rng.integers(k0 + 3, n))))
+        dims[arcs[-1][0]] = 1
+    unit = gtsam.noiseModel.Unit.Create
+    g = gtsam.GaussianFactorGraph()
+
+    def mat(rows, key):
+        return rng.normal(0, 1, (rows, dims[key]))
+
+    g.add(gtsam.JacobianFactor(node[0], mat(dims[node[0]], node[0]) + 3 * np.eye(dims[node[0]]),
+                               rng.normal(size=dims[node[0]]), unit(dims[node[0]])))
+    for k in range(n - 1):
+        r = dims[node[k + 1]] + 2
+        g.add(gtsam.JacobianFactor(node[k], mat(r, node[k]), node[k + 1], mat(r, node[k + 1]), glob[k % 2],
+                                   mat(r, glob[k % 2]), rng.normal(size=r), unit(r)))
+    for key, k0, k1 in arcs:
+        for k in range(k0, k1 + 1):
+            g.add(gtsam.JacobianFactor(node[k], mat(2, node[k]), key, mat(2, key), rng.normal(size=2), unit(2)))
+    for key in glob:
+        g.add(gtsam.JacobianFactor(key, np.eye(dims[key]), np.zeros(dims[key]), unit(dims[key])))
+    return g, dims
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_block_marginals_equal_the_dense_inverse(seed):
+    """`vehnav.graph.bayes_tree_marginals.block_marginals` (one sweep over the Bayes tree)
+    equals the blocks of the inverse of the dense information matrix, for every key, to
+    1e-9 of the sigmas, and `gtsam.Marginals`' per-key answers (the reference it replaces)."""
+    from vehnav.graph.bayes_tree_marginals import block_marginals
+
+    g, dims = _random_linear_graph(seed)
+    keys = sorted(dims)
+    ordering = gtsam.Ordering()
+    for k in keys:
+        ordering.push_back(k)
+    H, _ = g.hessian(ordering)
+    P = np.linalg.inv(H)
+    off = np.cumsum([0] + [dims[k] for k in keys])
+    out = block_marginals(g, dims)
+    values = gtsam.Values()
+    for k in keys:
+        values.insert(k, np.zeros(dims[k]))
+    ref = gtsam.Marginals(g, values)
+    assert sorted(out) == keys
+    for i, k in enumerate(keys):
+        Pk = P[off[i]:off[i + 1], off[i]:off[i + 1]]
+        s = np.sqrt(np.diag(Pk))
+        assert np.max(np.abs(out[k] - Pk) / np.outer(s, s)) < 1e-9, gtsam.DefaultKeyFormatter(k)
+        assert np.max(np.abs(out[k] - ref.marginalCovariance(k)) / np.outer(s, s)) < 1e-9
+    mc = batch.MarginalCovariances(g, values)
+    assert np.allclose(mc.sigma(keys[5]), np.sqrt(np.diag(P[off[5]:off[6], off[5]:off[6]])), rtol=1e-9, atol=0)
+
+
+def test_grouped_damping_equals_per_key_damping(drive_setup):
+    """The grouped damping factors (`batch._damping_graph_grouped`) add the same ``lam I``
+    as one prior per key: same Hessian and the same damped solution (1e-10); no group
+    joins keys that share no factor."""
+    b, vf, values = _graph(drive_setup, 4)
+    kd = batch._keys_dims(values)
+    groups = batch._damping_groups(b.graph, kd)
+    assert sorted(k for g in groups for k, _ in g) == sorted(k for k, _ in kd)
+    together = [set(b.graph.at(i).keys()) for i in range(b.graph.size())]
+    for g in groups:
+        assert len(g) <= 3 and any({k for k, _ in g} <= s for s in together)
+    assert len(groups) < 0.6 * len(kd)
+    lam = 0.37
+    ordering = gtsam.Ordering()
+    for k, _ in kd:
+        ordering.push_back(k)
+    Ha, ga = batch._damping_graph(kd, lam, None).hessian(ordering)
+    Hb, gb = batch._damping_graph_grouped(groups, lam).hessian(ordering)
+    assert np.array_equal(Ha, Hb) and np.array_equal(ga, gb)
+    linear = b.graph.linearize(values)
+    da, db = linear.clone(), linear.clone()
+    da.push_back(batch._damping_graph(kd, lam, None))
+    db.push_back(batch._damping_graph_grouped(groups, lam))
+    xa, xb = da.optimize().vector(), db.optimize().vector()
+    assert np.max(np.abs(xa - xb)) <= 1e-10 * max(1.0, np.max(np.abs(xa)))
+
+
+def _reference_solution_arrays(t_nodes, values, m):
+    """`solution_from_values`' per-node formulas, node by node (the reference)."""
+    from vehnav import frames
+
+    n = len(t_nodes)
+    r, q, s_pos, s_vel, s_att, sb = (np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)),
+                                     np.empty((n, 3)), np.empty((n, 6)))
+    for k in range(n):
+        T = values.atPose3(K.X(k))
+        R = T.rotation().matrix()
+        r[k] = T.translation()
+        q[k] = frames.quat_from_dcm(R)
+        llh = frames.ecef_to_llh(r[k])
+        Ren = frames.R_e_n(llh[0], llh[1])
+        P = m.cov(K.X(k))
+        s_pos[k] = np.sqrt(np.diag(Ren.T @ R @ P[3:, 3:] @ R.T @ Ren))
+        s_vel[k] = np.sqrt(np.diag(Ren.T @ m.cov(K.V(k)) @ Ren))
+        R_nb = Ren.T @ R
+        Pa = R_nb @ P[:3, :3] @ R_nb.T
+        xh, yh = np.r_[R_nb[:2, 0], 0.0], np.r_[R_nb[:2, 1], 0.0]
+        xh /= np.linalg.norm(xh)
+        yh /= np.linalg.norm(yh)
+        s_att[k] = np.sqrt([yh @ Pa @ yh, xh @ Pa @ xh, Pa[2, 2]])
+        sb[k] = m.sigma(K.B(k))
+    return r, q, s_pos, s_vel, s_att, sb
+
+
+def test_solution_from_values_equals_the_per_node_formulas(drive_setup):
+    """`vehnav.graph.output.solution_from_values` (all nodes at once) = the per-node
+    formulas, to 1e-12 relative, on a strategy-4 graph's values and marginals."""
+    from vehnav.graph.output import solution_from_values
+
+    b, vf, values = _graph(drive_setup, 4)
+
+    class _RandomCovariances:
+        """Seeded random SPD covariances per key (the interface `solution_from_values` uses)."""
+
+        def __init__(self, dims):
+            rng = np.random.default_rng(4)
+            self.c = {}
+            for key, d in dims:
+                A = rng.normal(0, 0.1, (d, d))
+                self.c[key] = A @ A.T + 1e-4 * np.eye(d)
+
+        def cov(self, key):
+            return self.c[key]
+
+        def sigma(self, key):
+            return np.sqrt(np.diag(self.c[key]))
+
+    m = _RandomCovariances(batch._keys_dims(values))
+    sol = solution_from_values(b.t_nodes, values, m)
+    r, q, s_pos, s_vel, s_att, sb = _reference_solution_arrays(b.t_nodes, values, m)
+    assert np.array_equal(sol.r_e, r) and np.allclose(sol.q_e_b, q, rtol=0, atol=1e-15)
+    for got, ref in ((sol.sigma_pos_enu_m, s_pos), (sol.sigma_vel_enu_mps, s_vel), (sol.sigma_rpa_rad, s_att)):
+        assert np.allclose(got, ref, rtol=1e-12, atol=0)
+    assert np.allclose(sol.calibration_sigma["gyro_bias_z_radps"], sb[:, 5], rtol=1e-12, atol=0)
+    assert np.array_equal(sol.calibration["yrs_bias_radps"],
+                          np.array([-values.atVector(K.G(k))[2] for k in range(len(b.t_nodes))]))
+    bare = solution_from_values(b.t_nodes, values)
+    assert bare.sigma_pos_enu_m is None and np.array_equal(bare.v_e, sol.v_e)
+
+
+@pytest.mark.parametrize("strategy", [2, 3, 4])
+def test_merged_node_replays_give_the_same_linear_system(drive_setup, strategy):
+    """`VehicleBlock.solve_replacements` (each node's GL/YRS and WSS replays as one factor)
+    linearize to the same information matrix, gradient and error as the separate replays
+    (which equal the CustomFactors, tests above), at a perturbed point; every original
+    index is covered once."""
+    b, vf, values = _graph(drive_setup, strategy)
+    blk = vf.block()
+    vals = _perturbed(values, 21)
+    sep, merged = blk.replacements(), blk.solve_replacements()
+    assert sorted(sep) == sorted(merged) and sum(f is None for f in merged.values()) > 0.8 * len(vf.glyrs_index)
+    ga, gb = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
+    for i in sorted(sep):
+        ga.add(sep[i])
+        if merged[i] is not None:
+            gb.add(merged[i])
+    blk.prepare(vals)
+    try:
+        la, lb = ga.linearize(vals), gb.linearize(vals)
+    finally:
+        blk.release()
+    ordering = gtsam.Ordering()
+    for k in sorted(set(la.keys())):
+        ordering.push_back(k)
+    Ha, ha = la.hessian(ordering)
+    Hb, hb = lb.hessian(ordering)
+    assert np.max(np.abs(Ha - Hb)) <= 1e-10 * np.max(np.abs(Ha))
+    assert np.max(np.abs(ha - hb)) <= 1e-10 * max(np.max(np.abs(ha)), 1.0)
+    zero = vals.zeroVectors()
+    assert la.error(zero) == pytest.approx(lb.error(zero), rel=1e-12)
+    assert lb.error(zero) == pytest.approx(blk.error(vals), rel=1e-10)

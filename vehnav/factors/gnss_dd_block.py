@@ -22,6 +22,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
+from vehnav.factors.values_read import read_poses
 
 _W_OVER_C = frames.OMEGA_IE_RADPS / frames.C_MPS
 
@@ -91,15 +92,15 @@ class DDBlock:
 
     def _replay_factor(self, gi, row, model, factor):
         block = self
-        amb_H = model.amb_H
+        amb_H = list(model.amb_H)
 
         def error(this, values, H):
             if block._z is None:
                 raise RuntimeError("DDBlock replay factor used outside prepare()/release()")
             if H is not None:
-                H[0] = block._H[gi][row]
-                for ki, col in enumerate(amb_H):
-                    H[ki + 1] = col
+                # one `extend` instead of an assignment per key (~25 % of the callback)
+                H.clear()
+                H.extend([block._H[gi][row]] + amb_H)
             return block._z[gi][row]
 
         return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
@@ -112,9 +113,7 @@ class DDBlock:
         return sorted(self._replay)
 
     def _evaluate(self, values, jacobians):
-        poses = [values.atPose3(k) for k in self._pose_keys]
-        R_all = np.array([T.rotation().matrix() for T in poses]).reshape(-1, 3, 3)
-        t_all = np.array([T.translation() for T in poses]).reshape(-1, 3)
+        R_all, t_all = read_poses(values, self._pose_keys)
         N_all = np.array([values.atDouble(k) for k in self._amb_keys])
         out = []
         for grp, _ in self._groups:

@@ -18,7 +18,11 @@ the graph that is linearized, so the linear system, the accept test's ``F`` and 
 linearization (marginals, LAMBDA) are those of the CustomFactors (tested to 1e-9).
 Measured on the 30-min racetrack drive (`benchmarks/batch_drive_time.py`), LM CPU time
 S2 10.1 -> 5.0 s, S3 47.1 -> 18.2 s, S4 59.4 -> 21.9 s, iterations unchanged, positions
-within 2e-8 m of the CustomFactors' solution.
+within 2e-8 m of the CustomFactors' solution. Since: each node's vehicle replays merged
+into one factor (`VehicleBlock.solve_replacements`; a block may map an index to None,
+covered by the merged factor at another index), poses and vectors read all at once, the
+damping priors in groups of up to three keys that share a factor (`_damping_groups`: the
+same ``lam I``), the Hessian diagonal of Anderson's scaling from GTSAM's sparse Jacobian.
 
 Algorithm (Nielsen's damping update, the gain ratio of Madsen, Nielsen & Tingleff,
 "Methods for non-linear least squares problems", 2004, sec. 3.2): at ``x`` solve
@@ -72,8 +76,9 @@ decrease equals the previous trial's to 1e-3 therefore raises lambda 100x at onc
 trials there, and 20 -> 13 iterations (lambda then starts its 1/3-per-step descent from
 3e3 instead of 2e5).
 
-Marginal covariances come from the Bayes tree of the final linearization
-(`gtsam.Marginals` on the linear graph), key by key: no dense inverse.
+Marginal covariances come from the Bayes tree of the final linearization: every key's
+in one sweep over the cliques (`vehnav.graph.bayes_tree_marginals`), joint ones from
+`gtsam.Marginals` on the linear graph; no dense inverse.
 """
 
 from __future__ import annotations
@@ -116,6 +121,64 @@ class LMResult:
     accelerated: int = 0                                  # accepted Anderson-accelerated steps
 
 
+def _damping_groups(graph: gtsam.NonlinearFactorGraph, keys_dims) -> list[list[tuple[int, int]]]:
+    """The variables in groups of up to three keys that share a factor of ``graph`` (so a
+    damping factor on a group adds no coupling the graph does not have); Python's
+    `gtsam.JacobianFactor` takes at most three keys. First the keys of one factor with the
+    same symbol index (e.g. ``X(k), V(k), B(k)`` of the IMU factor from k), largest sets
+    first; then the remaining keys of each factor together; the rest alone."""
+    dims = dict(keys_dims)
+    factor_keys = [[k for k in graph.at(i).keys() if k in dims] for i in range(graph.size())
+                   if graph.at(i) is not None]
+    cands = []
+    index_mask = (1 << 56) - 1                     # a gtsam.Symbol's index: the low 7 bytes
+    for keys in factor_keys:
+        by_index: dict[int, list[int]] = {}
+        for k in keys:
+            by_index.setdefault(k & index_mask, []).append(k)
+        for ks in by_index.values():
+            cands += [ks[j:j + 3] for j in range(0, len(ks), 3)]
+    taken: set[int] = set()
+    groups = []
+    for grp in sorted(cands, key=len, reverse=True):
+        if len(grp) > 1 and not taken.intersection(grp):
+            taken.update(grp)
+            groups.append([(k, dims[k]) for k in grp])
+    for keys in factor_keys:
+        free = [k for k in keys if k not in taken]
+        for j in range(0, len(free), 3):
+            grp = free[j:j + 3]
+            taken.update(grp)
+            groups.append([(k, dims[k]) for k in grp])
+    groups += [[(k, d)] for k, d in keys_dims if k not in taken]
+    return groups
+
+
+def _damping_graph_grouped(groups, lam: float) -> gtsam.GaussianFactorGraph:
+    """`_damping_graph` with ``D = I`` as one factor per group of `_damping_groups`: the
+    same ``lam I`` on every variable (the zero off-diagonal blocks are exact), a third of
+    the factors to build per trial (30-min drive: ~9000 -> ~3600, ~35 ms saved per trial)."""
+    g = gtsam.GaussianFactorGraph()
+    shared: dict[tuple, tuple] = {}
+    for grp in groups:
+        sig = tuple(d for _, d in grp)
+        if sig not in shared:
+            n = sum(sig)
+            eye, mats, off = np.eye(n), [], 0
+            for d in sig:
+                mats.append(np.ascontiguousarray(eye[:, off:off + d]))
+                off += d
+            shared[sig] = (mats, np.zeros(n), gtsam.noiseModel.Isotropic.Precision(n, lam))
+        mats, b, model = shared[sig]
+        if len(grp) == 1:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], b, model))
+        elif len(grp) == 2:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], grp[1][0], mats[1], b, model))
+        else:
+            g.add(gtsam.JacobianFactor(grp[0][0], mats[0], grp[1][0], mats[1], grp[2][0], mats[2], b, model))
+    return g
+
+
 def _damping_graph(keys_dims: list[tuple[int, int]], lam: float, diag: dict[int, np.ndarray] | None):
     """Prior factors ``sqrt(lam) D d = 0`` on every variable (added to the linear graph).
     With ``D = I`` the factors share one identity matrix and one isotropic noise model of
@@ -139,6 +202,26 @@ def _damping_graph(keys_dims: list[tuple[int, int]], lam: float, diag: dict[int,
 
 
 def _hessian_diagonal(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int, np.ndarray]:
+    """Diagonal of the Gauss-Newton Hessian ``A^T A`` per key, from GTSAM's sparse
+    (whitened) Jacobian of the whole linear graph: column sums of squares. The columns
+    follow the keys in ascending order (GTSAM's natural ordering), the last is ``b``.
+    (Factor by factor through ``jacobian()`` it took ~1.3 s per call on the 30-min drive;
+    `_hessian_diagonal_by_factor` is that reference, kept for the tests.)"""
+    dims = dict(keys_dims)
+    in_graph = sorted(linear.keys())          # the columns: keys with a factor, ascending
+    ijs = linear.sparseJacobian_()
+    n = sum(dims[k] for k in in_graph)
+    cols = ijs[1].astype(np.int64) - 1
+    keep = cols < n
+    diag = np.bincount(cols[keep], weights=ijs[2][keep] ** 2, minlength=n)
+    out, off = {key: np.zeros(dim) for key, dim in keys_dims}, 0
+    for key in in_graph:
+        out[key] = diag[off:off + dims[key]]
+        off += dims[key]
+    return out
+
+
+def _hessian_diagonal_by_factor(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int, np.ndarray]:
     out = {key: np.zeros(dim) for key, dim in keys_dims}
     for i in range(linear.size()):
         f = linear.at(i)
@@ -218,7 +301,8 @@ def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
     blocks = list(blocks) if isinstance(blocks, (list, tuple)) else [blocks]
     rep: dict[int, object] = {}
     for blk in blocks:
-        rep.update(blk.replacements())
+        # merged replays where the block has them (None: covered by another index's factor)
+        rep.update(getattr(blk, "solve_replacements", blk.replacements)())
     if any(not 0 <= i < graph.size() for i in rep):
         raise ValueError("optimize: a block replaces a factor index outside the graph")
     solve, native = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
@@ -227,7 +311,8 @@ def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
         if f is None:
             continue
         if i in rep:
-            solve.add(rep[i])
+            if rep[i] is not None:
+                solve.add(rep[i])
         else:
             solve.add(f)
             native.add(f)
@@ -260,6 +345,7 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         ordering = gtsam.Ordering.ColamdNonlinearFactorGraph(graph)
     graph_linearize, graph_error = _evaluators(graph, blocks)
     kd = _keys_dims(values)
+    groups = _damping_groups(graph, kd)
     n_dim = sum(d for _, d in kd)
     lam, nu = p.lambda_initial, 2.0
     # F from the linearization: for Gaussian noise models the linear graph's error at
@@ -285,7 +371,8 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
         prev_md = None
         for trial in range(p.max_inner):
             damped = linear.clone()
-            damped.push_back(_damping_graph(kd, lam, diag))
+            damped.push_back(_damping_graph(kd, lam, diag) if diag is not None
+                             else _damping_graph_grouped(groups, lam))
             try:
                 delta = damped.optimize(ordering)
             except RuntimeError:
@@ -384,29 +471,48 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
 
 class MarginalCovariances:
     """Marginal covariances (tangent space of each variable) from the Bayes tree of a
-    linearization, computed per key on demand; no dense inverse of the information."""
+    linearization; no dense inverse of the information. ``cov`` / ``sigma`` of single
+    keys come from one top-down sweep over the cliques computing every key's marginal
+    at the first query (`vehnav.graph.bayes_tree_marginals.block_marginals`: 30-min
+    drive, 7199 keys, 6.4 s of per-key `gtsam.Marginals` queries -> ~1 s; equal to
+    round-off, tests); ``per_key=True`` keeps GTSAM's per-key queries. ``joint`` always
+    asks `gtsam.Marginals` (built on first use)."""
 
-    def __init__(self, linear: gtsam.GaussianFactorGraph, values: gtsam.Values):
-        self._m = gtsam.Marginals(linear, values)
+    def __init__(self, linear: gtsam.GaussianFactorGraph, values: gtsam.Values, per_key: bool = False):
+        self._linear, self._values = linear, values
+        self._m = None
+        self._blocks: dict[int, np.ndarray] | None = None
+        self._per_key = per_key
+
+    def _marginals(self) -> gtsam.Marginals:
+        if self._m is None:
+            self._m = gtsam.Marginals(self._linear, self._values)
+        return self._m
 
     def cov(self, key: int) -> np.ndarray:
-        return self._m.marginalCovariance(key)
+        if self._per_key:
+            return self._marginals().marginalCovariance(key)
+        if self._blocks is None:
+            from vehnav.graph.bayes_tree_marginals import block_marginals
+
+            self._blocks = block_marginals(self._linear, dict(_keys_dims(self._values)))
+        return self._blocks[key]
 
     def sigma(self, key: int) -> np.ndarray:
-        return np.sqrt(np.diag(self._m.marginalCovariance(key)))
+        return np.sqrt(np.diag(self.cov(key)))
 
     def joint(self, keys: list[int]) -> np.ndarray:
         """Joint marginal covariance of several keys, blocks in the order given."""
         kv = gtsam.KeyVector(keys)
-        return self._m.jointMarginalCovariance(kv).fullMatrix()
+        return self._marginals().jointMarginalCovariance(kv).fullMatrix()
 
 
-def marginals(result: LMResult) -> MarginalCovariances:
+def marginals(result: LMResult, per_key: bool = False) -> MarginalCovariances:
     """Marginals at the LM solution (reuses its final linearization)."""
     lin = result.linear if result.linear is not None else None
     if lin is None:
         raise ValueError("result has no final linearization")
-    return MarginalCovariances(lin, result.values)
+    return MarginalCovariances(lin, result.values, per_key=per_key)
 
 
 def factor_blocks(builder, vectorized: bool = True):
