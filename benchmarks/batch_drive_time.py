@@ -105,11 +105,14 @@ which the WSS callbacks 25.5 s, GL/YRS 19.5 s, DD 17.4 s; elimination 9.5 s (36 
 
 from __future__ import annotations
 
-import argparse
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # as `vehnav` does (`vehnav.cli.single_threaded_blas`)
+
+import argparse  # noqa: E402
 import cProfile
 import io
 import json
-import os
 import platform
 import pstats
 import time

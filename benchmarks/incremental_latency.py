@@ -56,9 +56,12 @@ factors' construction 3.0 s (`vehnav.graph.vehicle`), marginal covariances per n
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # as `vehnav` does (`vehnav.cli.single_threaded_blas`)
+
+import argparse  # noqa: E402
+import json
 import platform
 import time
 from pathlib import Path

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # name -> (module, one-line help, issue that builds it)
@@ -54,7 +55,17 @@ def not_implemented(prog: str, issue: int) -> int:
     return NOT_IMPLEMENTED
 
 
+def single_threaded_blas() -> None:
+    """One OpenBLAS thread unless the environment says otherwise (before numpy is
+    imported). vehnav's numpy work is 3x3 to ~100x100 matrices, where BLAS threads only
+    spin: on this 2-core machine under load the batch S4 30-min drive took 30.3 s CPU with
+    the default threads and 26.5 s with one (`benchmarks/batch_drive_time.py`), its
+    marginals 4.2 -> 1.1 s. GTSAM's own linear algebra (Eigen) is not affected."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def main(argv: list[str] | None = None) -> int:
+    single_threaded_blas()
     argv = list(sys.argv[1:] if argv is None else argv)
     top = _top_parser()
     if not argv or argv[0].startswith("-") or argv[0] not in COMMANDS:
