@@ -40,6 +40,8 @@ Third round (2026-12-14, 530 s, seeds 1 / 2, S4 unless said):
   Not kept: the filter's ``V0`` as a cloned state (stochastic cloning of the interval
   start, the graph's structure exactly) instead of tied to the current error state: S3
   / S4 seed 2 5.4 / 16.6 cm (per-sample), 16.1 / 4.8 (white) -- no closer than the tie.
+  ``no_relinearization`` (the smoother's factors kept at their first linearization point):
+  S4 seed 2 7.8 -> 4.8 cm but seed 1 4.0 -> 12.7 cm, S3 seed 2 unchanged -- inconclusive.
 """
 
 from __future__ import annotations
@@ -329,6 +331,23 @@ def v_ekf_no_zupt():
     from vehnav.ekf import updates as U
 
     with _patch(U, "ZUPT_AT_STANDSTILL", False):
+        yield
+
+
+@contextlib.contextmanager
+def v_no_relinearization():
+    """Incremental solver with a relinearization threshold of 1e9: every factor stays
+    linearized where it was added (at the IMU-predicted state), as a filter's update is
+    linearized once; tests whether the remaining difference is relinearization."""
+    from vehnav.graph import online as on
+
+    base = on.OnlineOptions
+
+    def opts(**kw):
+        kw.setdefault("relinearize_threshold", 1e9)
+        return base(**kw)
+
+    with _patch(on, "OnlineOptions", opts):
         yield
 
 
