@@ -22,6 +22,7 @@ import gtsam
 import numpy as np
 
 from vehnav import frames
+from vehnav.factors.replay_block import ReplayBlock
 from vehnav.factors.values_read import read_poses
 
 _W_OVER_C = frames.OMEGA_IE_RADPS / frames.C_MPS
@@ -67,7 +68,7 @@ class _Group:
         return z, np.tile(J, (1, self.nb, 1))
 
 
-class DDBlock:
+class DDBlock(ReplayBlock):
     """The DD epoch factors of a graph, linearized together; the interface of
     `vehnav.factors.vehicle_block.VehicleBlock` (``replacements``, ``prepare``, ``release``,
     ``linearize``, ``error``). ``entries``: ``(graph index, DDEpochModel, its CustomFactor)``."""
@@ -105,13 +106,6 @@ class DDBlock:
 
         return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
 
-    def replacements(self) -> dict[int, gtsam.CustomFactor]:
-        return dict(self._replay)
-
-    @property
-    def indices(self) -> list[int]:
-        return sorted(self._replay)
-
     def _evaluate(self, values, jacobians):
         R_all, t_all = read_poses(values, self._pose_keys)
         N_all = np.array([values.atDouble(k) for k in self._amb_keys])
@@ -128,13 +122,6 @@ class DDBlock:
 
     def release(self) -> None:
         self._z = self._H = None
-
-    def linearize(self, values) -> list[gtsam.GaussianFactor]:
-        self.prepare(values)
-        try:
-            return [self._replay[i].linearize(values) for i in self.indices]
-        finally:
-            self.release()
 
     def error(self, values) -> float:
         out = self._evaluate(values, False)

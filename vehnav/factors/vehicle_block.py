@@ -41,6 +41,7 @@ import numpy as np
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
 from vehnav.factors import wss as fwss
+from vehnav.factors.replay_block import ReplayBlock
 from vehnav.factors.values_read import read_poses, read_vectors
 from vehnav.models import misalignment
 
@@ -161,7 +162,7 @@ def _whitening(factors):
     return np.array([f.noiseModel().R() for f in factors])
 
 
-class VehicleBlock:
+class VehicleBlock(ReplayBlock):
     """The vehicle factors of a graph, linearized together (module docstring).
 
     ``entries``: ``(graph index, FactorSpec, CustomFactor built from it)``. Use
@@ -361,14 +362,6 @@ class VehicleBlock:
 
         return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
 
-    def replacements(self) -> dict[int, gtsam.CustomFactor]:
-        """Graph index -> replay factor (same keys and noise model as the original)."""
-        return dict(self._replay)
-
-    @property
-    def indices(self) -> list[int]:
-        return sorted(self._replay)
-
     # ------------------------------------------------------------------ evaluation
     def _read(self, values):
         # all at once (`vehnav.factors.values_read`; key by key ~3 us each)
@@ -498,14 +491,6 @@ class VehicleBlock:
     def release(self) -> None:
         self._z, self._H = None, None
         self._mz, self._mH = None, None
-
-    def linearize(self, values) -> list[gtsam.GaussianFactor]:
-        """The block's factors linearized at ``values``, in the order of `indices`."""
-        self.prepare(values)
-        try:
-            return [self._replay[i].linearize(values) for i in self.indices]
-        finally:
-            self.release()
 
     def error(self, values) -> float:
         """``0.5 sum |W z|^2`` over the block's factors at ``values``."""
