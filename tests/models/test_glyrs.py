@@ -341,3 +341,26 @@ def test_eq6_eq17_single_path_equals_vectorized():
         np.testing.assert_allclose(glyrs.predicted_velocity_gy(a[i], R[i], v[i]), p_all[i], rtol=0, atol=1e-12)
         np.testing.assert_allclose(glyrs.predicted_velocity_gy(a[i], R[i], v[i], w[i], lev[i]), pl_all[i],
                                    rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["euler", "trapezoid"])
+@pytest.mark.parametrize("vertical", ["hold", "paper"])
+def test_propagate_many_equals_one_by_one(method, vertical):
+    """`propagate_velocity_gy_many` (m intervals in lock step) = `propagate_velocity_gy`
+    interval by interval, value and every Jacobian, to round-off."""
+    rng = np.random.default_rng(21)
+    m, n = 7, 20
+    V0 = rng.normal(0, 8, (m, 3))
+    f = rng.normal(0, 2, (m, n, 3))
+    gam = rng.normal(0, 0.4, (m, n))
+    b = rng.normal(0, 0.05, (m, 2))
+    d = rng.normal(0, 0.01, m)
+    g = rng.normal(0, 0.3, (m, 3))
+    dt = rng.uniform(0.8, 1.2, m)
+    V, J = glyrs.propagate_velocity_gy_many(V0, f, gam, b, d, g, dt, method, vertical)
+    for i in range(m):
+        Vi, Ji = glyrs.propagate_velocity_gy(V0[i], f[i], gam[i], b[i], d[i], g[i], dt[i], method, vertical,
+                                             jacobians=True)
+        np.testing.assert_allclose(V[i], Vi, rtol=0, atol=1e-12)
+        for k in Ji:
+            np.testing.assert_allclose(J[k][i], Ji[k], rtol=0, atol=1e-12, err_msg=k)

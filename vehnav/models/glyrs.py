@@ -179,6 +179,64 @@ def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy
     return V, {"V0_GY": dV0, "b_gl": -Q @ Mk, "d_yaw": np.array([dd.real, dd.imag, 0.0]), "g_gy": Q @ Ik}
 
 
+def propagate_velocity_gy_many(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s,
+                               method="trapezoid", vertical="hold"):
+    """`propagate_velocity_gy` (``method`` "euler" or "trapezoid", with Jacobians) for m
+    intervals of n samples each, in lock step: the same complex planar recursion over (m,)
+    arrays (the loop over samples stays, the one over intervals goes). ``V0_GY`` (m, 3),
+    ``f_gy`` (m, n, 3), ``gamma_radps`` (m, n), ``b_gl_mps2`` (m, 2), ``d_yaw_radps`` (m,),
+    ``g_gy`` (m, 3), ``dt_s`` (m,). Returns ``V`` (m, 3) and the Jacobians ``V0_GY``
+    (m, 3, 3), ``b_gl`` (m, 3, 2), ``d_yaw`` (m, 3), ``g_gy`` (m, 3, 3). Eq (16)."""
+    if method not in ("euler", "trapezoid"):
+        raise ValueError(f"method must be 'euler' or 'trapezoid', got {method!r}")
+    V0 = np.asarray(V0_GY, dtype=float).reshape(-1, 3)
+    m = V0.shape[0]
+    f = np.asarray(f_gy, dtype=float).reshape(m, -1, 3)
+    n = f.shape[1]
+    gam = np.asarray(gamma_radps, dtype=float).reshape(m, n)
+    b3 = np.asarray(b_gl_mps2, dtype=float).reshape(m, 2) @ _M_B.T
+    d = np.asarray(d_yaw_radps, dtype=float).reshape(m)
+    g = np.asarray(g_gy, dtype=float).reshape(m, 3)
+    h = np.asarray(dt_s, dtype=float).reshape(m) / n
+    keep = np.array([1.0, 1.0, 0.0 if vertical == "hold" else 1.0])
+    Mk = keep[:, None] * _M_B
+    Ik = np.diag(keep)
+    u = ((f - b3[:, None, :]) @ M.T + g[:, None, :]) * keep           # (m, n, 3)
+    hw = h[:, None] * (gam - d[:, None])
+    if method == "euler":
+        cs = 1.0 + 1j * hw
+        ss = np.broadcast_to(h[:, None], (m, n)).astype(complex)
+    else:
+        den = 1.0 - 0.5j * hw
+        cs = (2.0 - den) / den
+        ss = h[:, None] / den
+    us = u[..., 0] + 1j * u[..., 1]
+    z = V0[:, 0] + 1j * V0[:, 1]
+    C = np.ones(m, dtype=complex)
+    q = np.zeros(m, dtype=complex)
+    dd = np.zeros(m, dtype=complex)
+    for j in range(n):
+        z_new = cs[:, j] * z + ss[:, j] * us[:, j]
+        if method == "trapezoid":
+            dd = cs[:, j] * dd - (0.5j * ss[:, j]) * (z_new + z)
+        else:
+            dd = cs[:, j] * dd - (1j * h) * z
+        C = cs[:, j] * C
+        q = cs[:, j] * q + ss[:, j]
+        z = z_new
+    V = np.column_stack([z.real, z.imag, V0[:, 2] + h * u[..., 2].sum(axis=1)])
+
+    def rot(r, zz):
+        R = np.zeros((m, 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = r.real, -r.imag, r.imag, r.real
+        R[:, 2, 2] = zz
+        return R
+
+    Q = rot(q, n * h)
+    return V, {"V0_GY": rot(C, 1.0), "b_gl": -Q @ Mk, "d_yaw": np.column_stack([dd.real, dd.imag, np.zeros(m)]),
+               "g_gy": Q @ Ik}
+
+
 # --- eq (17) -----------------------------------------------------------------------------
 def predicted_velocity_gy(angles_bGY_rad, R_e_b, v_e, omega_eb_b_radps=None, lever_b_m=None) -> np.ndarray:
     """Eq. (17): ``V^GY = R_GY_b R_e_b^T v_e`` (vectorized).
