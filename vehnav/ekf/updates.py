@@ -346,14 +346,10 @@ class VehicleUpdater:
         if v_wss == 0.0 and ZUPT_AT_STANDSTILL:
             return self._zupt(C_WSS)
         z, J = self.wss_residual(e, V_WSS, kf.last_gyro_raw_radps)
-        H = np.zeros((3, kf.n))
+        H = self._rear_axle_design(J, e)
         H[:, S.S_] = J["S"]
-        H[:, S.V_] = J["v_e"]
-        H[:, S.EPS] = J["eps_e"]
         H[:, S.BV] = J["angles_bv"] + J["V_WSS"] @ dV_WSS[:, :3]
         H[:, S.BGY] = J["V_WSS"] @ dV_WSS[:, 3:6]
-        H[:, S.BG] = J["omega_eb_b"]
-        H[:, S.EPS] -= J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW   # w_eb_b = w_ib_b - R_b_e w_ie
         H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:6 + S.N_INS]       # V_WSS through V0 (cases II, III)
         H[:, S.BGL] = J["V_WSS"] @ dV_WSS[:, 6 + S.N_INS:8 + S.N_INS]  # and through eq (16)'s biases
         H[:, S.DYAW] = J["V_WSS"] @ dV_WSS[:, 8 + S.N_INS]
@@ -367,6 +363,15 @@ class VehicleUpdater:
         self.last["nis_wss"] = nis
         return nis
 
+    def _rear_axle_design(self, J, est) -> np.ndarray:
+        """Eq (24)'s design matrix (3, n) through the predicted rear-axle velocity of eq (22)
+        alone: velocity, attitude and gyro bias (``w_eb_b = w_ib_b - R_b_e w_ie``)."""
+        H = np.zeros((3, self.kf.n))
+        H[:, S.V_] = J["v_e"]
+        H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ est.nav.R_e_b.T @ _OMEGA_SKEW
+        H[:, S.BG] = J["omega_eb_b"]
+        return H
+
     def _zupt(self, C_WSS):
         """Both rear wheels read 0: eq (24) as a zero-velocity update of the rear-axle
         centre, ``0 - R_v_b (R_b_e v_e + w_eb_b x lever)``, on the INS states only (the
@@ -376,11 +381,7 @@ class VehicleUpdater:
         kf = self.kf
         e = kf.est
         z, J = self.wss_residual(e, np.zeros(3), kf.last_gyro_raw_radps)
-        H = np.zeros((3, kf.n))
-        H[:, S.V_] = J["v_e"]
-        H[:, S.EPS] = J["eps_e"] - J["omega_eb_b"] @ e.nav.R_e_b.T @ _OMEGA_SKEW
-        H[:, S.BG] = J["omega_eb_b"]
-        nis = kf.update(z, H, np.asarray(C_WSS, float))
+        nis = kf.update(z, self._rear_axle_design(J, e), np.asarray(C_WSS, float))
         self.last["beta_r"] = 0.0 if self.case == 3 else np.nan
         self.last["nis_wss"] = nis
         return nis
