@@ -248,6 +248,18 @@ def v_graph_hold_heading_case3():
 
 
 @contextlib.contextmanager
+def v_hold_heading_case3():
+    """Both estimators hold the b-v heading at its prior mean in case III too (as in case
+    II): eq (14)'s V_WSS turns with the b-v heading as the predicted velocity does (eq (10)
+    rotates the GL/YRS velocity by the same R_v_b), so the heading is seen only through
+    eq (11)'s L_r gamma term."""
+    from vehnav.ekf import updates as U
+
+    with v_graph_hold_heading_case3(), _patch(U, "CASE3_HOLD_BV_HEADING", True):
+        yield
+
+
+@contextlib.contextmanager
 def v_graph_paper_beta_var():
     """Graph case III side-slip variance by eq (28) as printed (no x-y covariance), the EKF's."""
     from vehnav.graph import vehicle as gv
@@ -348,6 +360,64 @@ def v_no_relinearization():
         return base(**kw)
 
     with _patch(on, "OnlineOptions", opts):
+        yield
+
+
+def _lag(lag_s):
+    @contextlib.contextmanager
+    def variant():
+        """Incremental solver with a fixed-lag window of ``lag_s`` (default 5 s): a short
+        window leaves less of the past to relinearize (closer to a filter), a long one more."""
+        from vehnav.graph import online as on
+
+        base = on.OnlineOptions
+
+        def opts(**kw):
+            kw.setdefault("lag_s", lag_s)
+            return base(**kw)
+
+        with _patch(on, "OnlineOptions", opts):
+            yield
+    return variant
+
+
+v_lag1 = _lag(1.0)
+v_lag2 = _lag(2.0)
+v_lag15 = _lag(15.0)
+
+
+def _relin(threshold):
+    @contextlib.contextmanager
+    def variant():
+        """Incremental solver relinearizing a variable once its delta exceeds ``threshold``
+        (default 0.01: rad, m/s, m alike), closer to a filter's every-step relinearization."""
+        from vehnav.graph import online as on
+
+        base = on.OnlineOptions
+
+        def opts(**kw):
+            kw.setdefault("relinearize_threshold", threshold)
+            return base(**kw)
+
+        with _patch(on, "OnlineOptions", opts):
+            yield
+    return variant
+
+
+v_relin3 = _relin(1e-3)
+v_relin4 = _relin(1e-4)
+
+
+@contextlib.contextmanager
+def v_ekf_no_doppler():
+    """The filter without its DD Doppler updates (the graph had no Doppler factor before
+    issue 7's last round)."""
+    import functools
+
+    from vehnav.ekf import dd_updates as DU
+    from vehnav.ekf import run as R
+
+    with _patch(R, "DDProcessor", functools.partial(DU.DDProcessor, use_doppler=False)):
         yield
 
 

@@ -271,12 +271,13 @@ def test_V0_follows_feedback_inside_the_interval(monkeypatch):
     assert np.linalg.norm(vu.V0_b - V0_before) > 0.2
 
 
-def test_case2_holds_the_unobservable_bv_heading():
-    """Strategy 3 (case II): the WSS update leaves the b-v heading misalignment and its
-    variance alone (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`); the other b-v angles and
-    the scale are updated."""
+@pytest.mark.parametrize("strategy", [3, 4])
+def test_cases_2_and_3_hold_the_unobservable_bv_heading(strategy):
+    """Strategies 3 and 4 (cases II, III): the WSS update leaves the b-v heading
+    misalignment and its variance alone (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`,
+    ``CASE3_HOLD_BV_HEADING``); the other b-v angles and the scale are updated."""
     rng = np.random.default_rng(8)
-    est, kf, vu = _with_glyrs_interval(3, rng)
+    est, kf, vu = _with_glyrs_interval(strategy, rng)
     kf.P = np.diag(np.r_[np.full(15, 1e-4), 1e-4, np.full(3, 3e-3), np.full(6, 1e-4)])
     g0, P0 = float(kf.est.bv_rad[2]), kf.P[S.BV.start + 2, S.BV.start + 2]
     a0 = kf.est.bv_rad[:2].copy()

@@ -83,3 +83,31 @@ def test_jacobians_match_central_differences(seed):
     d = worst_relative_difference(f, _vals(T, sc["v"] + rng.normal(0, 1, 3)), step=1e-3)
     print(f"\nDD Doppler Jacobians vs central differences (seed {seed}): {d:.1e}")
     assert d < 1e-5
+
+
+def test_two_frequencies_in_one_factor_equal_the_two_single_factors():
+    """One factor per epoch for L1 and L2 (`dd_doppler_factor` with sequences): its
+    residual, Jacobians and whitened error are the two single-frequency factors stacked."""
+    sc = _scene(5)
+    dd1 = _true_doppler(sc) + 0.05
+    lam2 = 0.244210213424568
+    dd2 = -_true_doppler(sc) * LAM / lam2 - 0.03       # same range rate, L2 wavelength, offsets
+    m = dd1.size
+    c1 = 0.02**2 * (np.eye(m) + np.ones((m, m)))
+    c2 = 2.0 * c1
+    w_ib_b = sc["w_eb_b"] + sc["R0"].T @ frames.earth_rate_e()
+    args = (X(0), V(0), sc["sat"], sc["v_sat"], sc["sat"], sc["v_sat"], sc["base"])
+    both = fdop.dd_doppler_factor(*args, [dd1, dd2], [c1, c2], [LAM, lam2], LEVER_B, w_ib_b)
+    f1 = fdop.dd_doppler_factor(*args, dd1, c1, LAM, LEVER_B, w_ib_b)
+    f2 = fdop.dd_doppler_factor(*args, dd2, c2, lam2, LEVER_B, w_ib_b)
+    rng = np.random.default_rng(5)
+    T = gtsam.Pose3(gtsam.Rot3(sc["R0"]), sc["r0"]).retract(np.r_[rng.normal(0, 0.05, 3), rng.normal(0, 5, 3)])
+    vals = _vals(T, sc["v"] + rng.normal(0, 0.5, 3))
+    e = both.unwhitenedError(vals)
+    assert np.allclose(e, np.r_[f1.unwhitenedError(vals), f2.unwhitenedError(vals)], atol=1e-12)
+    assert abs(both.error(vals) - f1.error(vals) - f2.error(vals)) < 1e-9 * (1 + both.error(vals))
+    A, A1, A2 = (f.linearize(vals).jacobian()[0] for f in (both, f1, f2))
+    # whitened Jacobians: block diagonal covariance -> the single factors' rows up to an orthogonal
+    # transform per block; compare the information matrices
+    assert np.allclose(A.T @ A, A1.T @ A1 + A2.T @ A2, rtol=1e-9, atol=1e-6)
+    assert worst_relative_difference(both, vals, step=1e-3) < 1e-5

@@ -43,9 +43,10 @@ def _graph(drive_setup, strategy, **vehicle_options):
     """Builder with the vehicle factors added about the GNSS/INS solution (solve_drive's stage 2)."""
     from vehnav.graph.builder import BuildOptions, GraphBuilder
     from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
+    from vehnav.graph.cli import BATCH_USE_DOPPLER
 
     drive, imu, base_e, tn, Ts, vs, eps = drive_setup
-    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy))
+    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy, use_doppler=BATCH_USE_DOPPLER))
     b.add_nodes(tn, Ts, vs, eps)
     if strategy not in _GNSS_INS:
         _GNSS_INS[strategy] = batch.optimize(b.graph, b.initial, batch.LMParams(max_iterations=20)).values
@@ -263,10 +264,11 @@ def test_vehicle_factors_batched_build_and_refresh_equal_per_node(drive_setup, s
     case II/III measurements, to 1e-12."""
     from vehnav.graph.builder import BuildOptions, GraphBuilder
     from vehnav.graph.vehicle import VehicleFactors, VehicleOptions
+    from vehnav.graph.cli import BATCH_USE_DOPPLER
 
     b, vf, values = _graph(drive_setup, strategy)
     drive, imu, base_e, tn, Ts, vs, eps = drive_setup
-    b2 = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy))
+    b2 = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=strategy, use_doppler=BATCH_USE_DOPPLER))
     b2.add_nodes(tn, Ts, vs, eps)
     vf2 = VehicleFactors(b2, drive, VehicleOptions())
     for k in range(len(b2.t_nodes)):

@@ -7,7 +7,7 @@ import numpy as np
 from vehnav.graph.vehicle import VehicleFactors
 
 
-def _factors(t_wheel, speed_rear, strategy=2):
+def _factors(t_wheel, speed_rear, strategy=2, options=None):
     n = t_wheel.size
     sp = np.zeros((n, 4))
     sp[:, 2] = sp[:, 3] = speed_rear
@@ -15,7 +15,7 @@ def _factors(t_wheel, speed_rear, strategy=2):
     cfg = SimpleNamespace(wheels=SimpleNamespace(rear_axle_lever_b_m=(0.0, -1.3, -1.5), mount_rad=(0.0, 0.0, 0.02)),
                           glyrs=SimpleNamespace(lever_b_m=(0.0, 0.3, -1.3)))
     builder = SimpleNamespace(opt=SimpleNamespace(strategy=strategy), imu=SimpleNamespace(t=t_wheel, gyro=np.zeros((n, 3))))
-    return VehicleFactors(builder, SimpleNamespace(config=cfg, wheels=wheels, glyrs=None))
+    return VehicleFactors(builder, SimpleNamespace(config=cfg, wheels=wheels, glyrs=None), options)
 
 
 def test_wheel_speed_is_the_value_at_the_node_time():
@@ -33,11 +33,15 @@ def test_wheel_speed_is_the_value_at_the_node_time():
     assert vf._v_wss(t[-1] + 1.0) is None
 
 
-def test_case2_holds_the_bv_heading_at_its_prior_and_others_do_not():
+def test_cases_2_and_3_hold_the_bv_heading_at_its_prior_and_case_1_does_not():
     t = 100.0 + 0.05 * np.arange(1, 50)
     assert _factors(t, np.ones(t.size), strategy=3)._held_bv_heading() == 0.02
+    assert _factors(t, np.ones(t.size), strategy=4)._held_bv_heading() == 0.02
     assert _factors(t, np.ones(t.size), strategy=2)._held_bv_heading() is None
-    assert _factors(t, np.ones(t.size), strategy=4)._held_bv_heading() is None
+    # the options estimate it (the batch smoother's case II)
+    from vehnav.graph.vehicle import VehicleOptions
+    for s, opt in ((3, VehicleOptions(case2_hold_bv_heading=False)), (4, VehicleOptions(case3_hold_bv_heading=False))):
+        assert _factors(t, np.ones(t.size), strategy=s, options=opt)._held_bv_heading() is None
 
 
 def test_vehicle_options_refuse_unknown_choices():

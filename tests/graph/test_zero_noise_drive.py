@@ -48,6 +48,15 @@ def _epochs(cfg, base, rng):
         ant = r + R @ lever
         rho_r, rho_b = geometric_range_m(s, ant), geometric_range_m(s, base)
         ph_r = {f: rho_r + LAM[f] * N[f] for f in LAM}
+        # exact DD Doppler: the ranges of the moving antenna (lever arm included) and of
+        # the base differentiated in time (satellites moving)
+        h = 1e-3
+        rate = np.zeros((2, n))
+        for sgn in (1.0, -1.0):
+            Rh, _, rh, _, _ = at.state(np.array(t + sgn * h))
+            sh = sat0 + v_sat * (t + sgn * h - T0)
+            rate += sgn / (2 * h) * np.stack([geometric_range_m(sh, rh + Rh @ lever), geometric_range_m(sh, base)])
+        dd_rate = D @ (rate[0] - rate[1])
         out.append(DDEpoch(
             t_gps_s=t, t_base_gps_s=t, timing_shift_s=0.0, ref_sat=sats[0], ref_changed=False, sats=sats[1:], all_sats=sats,
             arc=np.arange(n), D=D, elev_rover_rad=el, elev_base_rad=el, r_sat_rover_e_tx=s, r_sat_base_e_tx=s,
@@ -55,7 +64,8 @@ def _epochs(cfg, base, rng):
             phase_base_m={f: rho_b for f in LAM}, code_rover_m={f: rho_r for f in LAM},
             code_base_m={f: rho_b for f in LAM}, dd_phase_m={f: D @ (ph_r[f] - rho_b) for f in LAM},
             dd_code_m={f: D @ (rho_r - rho_b) for f in LAM}, cov_phase_m2={f: cov for f in LAM},
-            cov_code_m2={f: cov * 1e4 for f in LAM}))
+            cov_code_m2={f: cov * 1e4 for f in LAM}, dd_doppler_hz={f: -dd_rate / LAM[f] for f in LAM},
+            cov_doppler_hz2={f: cov * 1e2 / LAM[f] ** 2 for f in LAM}))
     return out, N
 
 
@@ -108,6 +118,14 @@ def test_zero_noise_drive_graph_at_truth_and_optimum(problem):
           f"{res.iterations} it; max |dr| {worst_r * 1e3:.3f} mm, |dv| {worst_v * 1e3:.3f} mm/s, "
           f"|dtheta| {worst_a:.1e} rad")
     assert e_truth < 1.0                      # sum of squared whitened residuals / 2, ~1000 rows
+    # one DD Doppler factor (both frequencies) per GNSS node, zero at truth up to the body
+    # rate of its lever-arm velocity: the IMU sample ending at the node (the filter's) is the
+    # mean over the last 10 ms, the rate 5 ms before the node (Doppler sigma here 3 cm/s)
+    assert sorted(b.doppler_index) == list(range(len(b.t_nodes)))
+    e_dop = [b.graph.at(i).unwhitenedError(truth) for i in b.doppler_index.values()]
+    assert all(e.size == 12 for e in e_dop)
+    print(f"DD Doppler at truth: max |e| {max(np.max(np.abs(e)) for e in e_dop) * 1e3:.3f} mm/s")
+    assert max(np.max(np.abs(e)) for e in e_dop) < 3e-3
     assert res.initial_error > 1e4 * max(res.error, 1.0)
     assert worst_r < 1e-3 and worst_v < 1e-3 and worst_a < 1e-4
 

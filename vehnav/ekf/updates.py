@@ -64,6 +64,16 @@ Choices the paper leaves open (documented, constants below):
   ``cos(gamma)`` trade off). Updating it anyway fits the drive-wheel slip of the wheel
   speeds with ``(S, gamma)`` (seed 1: gamma 10 deg off at 16 sigma, S 1.7 % off); held, it
   stays at its prior, and its error only scales the wheel speed by ``cos(gamma)``.
+* ``CASE3_HOLD_BV_HEADING``: in case III too. Eq (14) decomposes the wheel speed by eq
+  (11)'s ``beta_r``, computed from eq (10)'s ``R_v_b R_GY_b^T V^GY``, which turns with the
+  b-v heading as the predicted rear-axle velocity ``R_v_b (...)`` does: to first order the
+  residual does not depend on it; it is seen only through eq (11)'s ``L_r gamma`` and the
+  difference between the GL/YRS and the INS velocities, i.e. through their errors.
+  Estimated (before), it ended 3-14 deg from the truth at a 1-1.5 deg sigma on the
+  simulated paper drive (10 seeds, S4: z -2 to -10), differently in the filter and the
+  incremental smoother, whose outage drifts then differed (incremental - filter 6.2 cm RMS,
+  10-seed mean). Held at its prior, S is unaffected (unlike case II: ``V_WSS`` turns with
+  the heading, its magnitude stays ``S v_WSS``).
 """
 
 from __future__ import annotations
@@ -88,6 +98,7 @@ CASE2_LATERAL = "rear"
 SLOW_MPS = 0.5
 V0_MODE = "tied"
 CASE2_HOLD_BV_HEADING = True
+CASE3_HOLD_BV_HEADING = True
 WSS_GLYRS_BIAS_COLUMNS = True
 ZUPT_AT_STANDSTILL = True
 _OMEGA_SKEW = frames.skew(frames.earth_rate_e())
@@ -353,7 +364,7 @@ class VehicleUpdater:
         H[:, :S.N_INS] += J["V_WSS"] @ dV_WSS[:, 6:6 + S.N_INS]       # V_WSS through V0 (cases II, III)
         H[:, S.BGL] = J["V_WSS"] @ dV_WSS[:, 6 + S.N_INS:8 + S.N_INS]  # and through eq (16)'s biases
         H[:, S.DYAW] = J["V_WSS"] @ dV_WSS[:, 8 + S.N_INS]
-        if self.case == 2 and CASE2_HOLD_BV_HEADING:
+        if (self.case == 2 and CASE2_HOLD_BV_HEADING) or (self.case == 3 and CASE3_HOLD_BV_HEADING):
             H[:, S.BV.start + 2] = 0.0
         R = e.wss_scale ** 2 * C_WSS
         if self.case == 2:

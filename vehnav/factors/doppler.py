@@ -54,19 +54,31 @@ def range_rates(sat_e, v_sat_e, r_rx_e, v_rx_e):
 
 
 def dd_doppler_factor(pose_key: int, vel_key: int, sat_rover_e, v_sat_rover_e, sat_base_e, v_sat_base_e,
-                      base_e, dd_doppler_hz, cov_hz2, wavelength_m: float, lever_b, w_ib_b,
+                      base_e, dd_doppler_hz, cov_hz2, wavelength_m, lever_b, w_ib_b,
                       D=None) -> gtsam.CustomFactor:
-    """All DD Dopplers of one epoch and frequency; satellites ``[ref, targets...]``."""
+    """All DD Dopplers of one epoch; satellites ``[ref, targets...]``.
+
+    One frequency: ``dd_doppler_hz`` (m,), ``cov_hz2`` (m, m) or (m,), ``wavelength_m`` a
+    number. Several frequencies in one factor (one callback per epoch: the range rates are
+    the same for all): sequences of those, one per frequency; the rows are stacked in that
+    order and the covariance is block diagonal."""
     sat_r = np.asarray(sat_rover_e, dtype=float)
     vs_r = np.asarray(v_sat_rover_e, dtype=float)
     sat_b = np.asarray(sat_base_e, dtype=float)
     vs_b = np.asarray(v_sat_base_e, dtype=float)
     n = sat_r.shape[0]
     D = dd_operator(n) if D is None else np.asarray(D, dtype=float)
-    lam = float(wavelength_m)
-    obs_mps = -lam * np.asarray(dd_doppler_hz, dtype=float)
-    cov = np.asarray(cov_hz2, dtype=float) * lam**2
-    noise = gtsam.noiseModel.Diagonal.Variances(cov) if cov.ndim == 1 else gtsam.noiseModel.Gaussian.Covariance(cov)
+    m = D.shape[0]
+    if np.ndim(wavelength_m) == 0:
+        dd_doppler_hz, cov_hz2, wavelength_m = [dd_doppler_hz], [cov_hz2], [wavelength_m]
+    n_f = len(wavelength_m)
+    obs_mps = np.concatenate([-float(lam) * np.asarray(d, dtype=float) for lam, d in zip(wavelength_m, dd_doppler_hz)])
+    cov = np.zeros((m * n_f, m * n_f))
+    for i, (lam, c) in enumerate(zip(wavelength_m, cov_hz2)):
+        c = np.asarray(c, dtype=float)
+        cov[i * m:(i + 1) * m, i * m:(i + 1) * m] = (np.diag(c) if c.ndim == 1 else c) * float(lam) ** 2
+    noise = gtsam.noiseModel.Gaussian.Covariance(cov) if n_f > 1 or np.asarray(cov_hz2[0]).ndim == 2 else \
+        gtsam.noiseModel.Diagonal.Variances(np.diag(cov))
     lever_b = np.asarray(lever_b, dtype=float).reshape(3)
     w_ib_b = np.asarray(w_ib_b, dtype=float).reshape(3)
     base_e = np.asarray(base_e, dtype=float).reshape(3)
@@ -90,16 +102,22 @@ def dd_doppler_factor(pose_key: int, vel_key: int, sat_rover_e, v_sat_rover_e, s
             dw_eb = -frames.skew(R.T @ _W_IE_E)                      # d w_eb_b / d omega
             J_v_rot = -R @ frames.skew(a_b) + R @ (-S_lever @ dw_eb)
             J_v = np.hstack([J_v_rot, np.zeros((3, 3))])
-            H[0] = D @ (G_r @ J_r + G_v @ J_v)
-            H[1] = D @ G_v
-        return D @ rate - dd_base - obs_mps
+            H[0] = np.tile(D @ (G_r @ J_r + G_v @ J_v), (n_f, 1))
+            H[1] = np.tile(D @ G_v, (n_f, 1))
+        return np.tile(D @ rate - dd_base, n_f) - obs_mps
 
     return gtsam.CustomFactor(noise, [pose_key, vel_key], error)
 
 
-def doppler_factor_from_epoch(ep, freq: str, pose_key: int, vel_key: int, base_e, lever_b, w_ib_b):
-    """`dd_doppler_factor` for a `vehnav.gnss.dd.DDEpoch` (base satellite velocities taken
-    equal to the rover's: same satellites, epochs within milliseconds)."""
+def doppler_factor_from_epoch(ep, freq, pose_key: int, vel_key: int, base_e, lever_b, w_ib_b):
+    """`dd_doppler_factor` for a `vehnav.gnss.dd.DDEpoch`, one frequency (a name) or several
+    (a sequence of names; those without Doppler skipped; None if none has it). Base
+    satellite velocities are taken equal to the rover's (same satellites, epochs within
+    milliseconds)."""
+    freqs = [freq] if isinstance(freq, str) else [f for f in freq if f in ep.dd_doppler_hz]
+    if not freqs:
+        return None
     return dd_doppler_factor(pose_key, vel_key, ep.r_sat_rover_e_tx, ep.v_sat_rover_e_tx, ep.r_sat_base_e_tx,
-                             ep.v_sat_rover_e_tx, base_e, ep.dd_doppler_hz[freq], ep.cov_doppler_hz2[freq],
-                             ep.wavelength_m[freq], lever_b, w_ib_b, ep.D)
+                             ep.v_sat_rover_e_tx, base_e, [ep.dd_doppler_hz[f] for f in freqs],
+                             [ep.cov_doppler_hz2[f] for f in freqs], [ep.wavelength_m[f] for f in freqs],
+                             lever_b, w_ib_b, ep.D)

@@ -17,6 +17,8 @@ GNSS epochs):
   ``bundle_epoch=False``: one factor per frequency and kind), with SD ambiguities per
   satellite arc and frequency; the bundled factors' `vehnav.factors.gnss_dd.DDEpochModel`
   kept in ``dd_models`` by graph index (the batch LM's vectorized DD block);
+* the epoch's DD Dopplers of all frequencies in one factor on ``X(k), V(k)``
+  (`vehnav.factors.doppler`; ``use_doppler=False``: none), as the filter's update;
 * strategies 2-4: ``G(k)`` with its Gauss-Markov factor, the drive-wide ``S``, ``M_BV``,
   ``M_BGY`` with their TOML priors, and the vehicle factors of
   `vehnav.graph.vehicle.VehicleFactors` (set ``vehicle_factors`` before adding nodes, or
@@ -43,6 +45,7 @@ import numpy as np
 
 from vehnav.config import DriveConfig
 from vehnav.factors import bias as fbias
+from vehnav.factors import doppler as fdop
 from vehnav.factors import gnss_dd as fdd
 from vehnav.factors import imu as fimu
 from vehnav.factors import priors as fpriors
@@ -56,6 +59,10 @@ class BuildOptions:
     strategy: int = 1
     freqs: tuple = ("L1", "L2")
     use_code: bool = True
+    # the epoch's DD Dopplers (all frequencies, one factor: `vehnav.factors.doppler`) on
+    # X(k), V(k), as the filter's Doppler update (`vehnav.ekf.dd_updates`; the paper's
+    # observables are DD Doppler, pseudorange and carrier phase)
+    use_doppler: bool = True
     bundle_epoch: bool = True            # one factor per epoch for all DD phases and codes
     first_pose_sigma: tuple = (0.5, 0.5, 0.5, 10.0, 10.0, 10.0)   # rad (body), m
     first_velocity_sigma_mps: float = 1.0
@@ -126,6 +133,7 @@ class GraphBuilder:
         self.epoch_of_node: dict[int, object] = {}
         # graph index -> (DDEpochModel, its CustomFactor): the batch LM's vectorized DD block
         self.dd_models: dict[int, tuple] = {}
+        self.doppler_index: dict[int, int] = {}   # node -> graph index of its DD Doppler factor
         self._n_taken = 0
         self._new_values = gtsam.Values()
         self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
@@ -178,9 +186,21 @@ class GraphBuilder:
             if abs(dd_epoch.t_gps_s - t_gps_s) > self.opt.epoch_match_tol_s:
                 raise ValueError(f"DD epoch at {dd_epoch.t_gps_s} given for node at {t_gps_s}")
             self.add_gnss(k, dd_epoch)
+            if self.opt.use_doppler and dd_epoch.dd_doppler_hz:
+                self._add_doppler(k, dd_epoch, bias)
         if self.vehicle_factors is not None:
             self.vehicle_factors.add(k, self.initial)
         return k
+
+    def _add_doppler(self, k: int, ep, bias) -> None:
+        """The DD Doppler factor of epoch ``ep`` on ``X(k), V(k)``; the body rate of the
+        antenna lever arm's velocity is the IMU sample ending at the node (the filter's
+        last gyro sample at the epoch) minus ``bias``'s gyro part."""
+        i = int(np.clip(np.searchsorted(self.imu.t, self.t_nodes[k] - 1e-7), 0, self.imu.t.size - 1))
+        w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray(bias.gyroscope(), float)
+        f = fdop.doppler_factor_from_epoch(ep, self.opt.freqs, K.X(k), K.V(k), self.base_e, self.lever_ant_b, w_ib_b)
+        if f is not None:
+            self.doppler_index[k] = self._add(f)
 
     def add_nodes(self, t_gps_s, T_e_b, v_e, dd_epochs) -> None:
         """`add_node` for a whole sequence (batch): the same graph, with the IMU

@@ -24,6 +24,24 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 
+# the batch smoother's vehicle-factor choices (`vehnav.graph.vehicle.VehicleOptions`; the
+# incremental solver keeps the defaults, the filter's); reasons in `solve_drive`. The case
+# III b-v heading is held, as in the filter: estimated, the smoother's S4 positions were
+# the same to the millimetre (seed 2, full paper drive) and the heading ended 2-5 deg from
+# the truth (10-seed bench of 2026-12-14: z -3.2, 4/10 seeds within 3 sigma)
+BATCH_VEHICLE_OPTIONS = dict(case2_hold_bv_heading=False, glyrs_noise="white")
+
+
+# the DD Doppler factors (`vehnav.graph.builder.BuildOptions.use_doppler`; the filter and
+# the incremental solver use them): off in the batch smoother. With the fixed carrier phase
+# at every epoch they add nothing measurable to a smoother -- full paper drive, seed 2: max
+# error in the four outages S1 0.087 0.058 0.064 0.111 m with, 0.083 0.055 0.059 0.106
+# without; S4 0.079 0.169 0.059 0.039 / 0.077 0.176 0.053 0.037; RMS with GNSS 1.11 cm and
+# NEES within 0.01 either way -- and, one Python callback per epoch, they doubled the LM
+# time (S1 1.9 -> 4.8 s, S4 4.4 -> 9.0 s CPU)
+BATCH_USE_DOPPLER = False
+
+
 def _in_outage(t, outages) -> bool:
     return any(o.start_gps_s <= t < o.end_gps_s for o in outages)
 
@@ -96,7 +114,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
     lever = np.asarray(cfg.gnss.antenna_lever_b_m, float)
     Ts, vs = initial_states(t_nodes, fix_t, fix_r, imu, lever)
-    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy))
+    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy, use_doppler=BATCH_USE_DOPPLER))
     eps = [by_t.get(round(float(t), 3)) for t in t_nodes]
     n_gnss = sum(ep is not None for ep in eps)
     b.add_nodes(t_nodes, Ts, vs, eps)
@@ -117,7 +135,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
         # 0.11 m estimated, 0.255 m held) and put 1 - cos(2.5 deg) into the WSS scale; and the
         # GL/YRS noise is that of the interval means of white samples (the incremental solver
         # takes the filter's conservative per-sample value)
-        vf = VehicleFactors(b, drive, VehicleOptions(case2_hold_bv_heading=False, glyrs_noise="white"))
+        vf = VehicleFactors(b, drive, VehicleOptions(**BATCH_VEHICLE_OPTIONS))
         vf.add_all(res.values)
         b.vehicle_factors = vf
         t_s1 = res.time_s

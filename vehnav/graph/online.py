@@ -16,7 +16,8 @@ only):
    node ``k-1`` (written into the builder's ``initial`` before `GraphBuilder.add_node`),
    and node ``k``'s initial value is that interval's prediction (strapdown from the
    estimate with the estimated bias);
-2. the builder's new factors and values go to the smoother; ambiguity keys of arcs still
+2. the builder's new factors and values go to the smoother (a GNSS epoch: the DD phase and
+   code factor and the DD Doppler factor, the filter's three updates); ambiguity keys of arcs still
    observed, and the drive-wide keys, are persistent (kept inside the window); an arc's
    key is released when the satellite starts a new arc (slip) or when it has not been
    observed for ``stale_s`` (as the filter drops stale ambiguity states);
@@ -30,7 +31,15 @@ only):
    *filtered* answer). Optionally (``smoothed=True``) each node's estimate as it leaves
    the window (fixed-lag smoothed by ``lag_s``) is returned too.
 
-Measured (see the report of issue 7 and ``benchmarks/incremental_latency.py``): on a
+The DD Doppler factor (`vehnav.factors.doppler`, since 2026-12-14): the filter had always
+used the Doppler and the graph had not; on the full paper drive (seeds 2 / 10, S4, the b-v
+heading held in both) the latest-state difference from the filter went 5.9 / 10.4 -> 5.0 /
+5.9 cm RMS and the S1 difference to 1.0 / 1.8 cm. Seed 10's first GNSS epoch was one of them:
+the LAMBDA ratio there was 3.006 in the filter and 2.972 here against the 3.0 threshold
+(the float ambiguity variances 1.7 % larger without the Doppler), so the filter fixed and
+this solver stayed float for one second, 2.7 m apart.
+
+Measured earlier (see the report of issue 7 and ``benchmarks/incremental_latency.py``): on a
 200-s paper drive (seed 1) the latest-state horizontal difference from the EKF with GNSS
 is 0.8 cm RMS (2.5 cm max) for strategy 1 and 1.2 cm for strategy 2; on a 10-min racetrack
 0.24 cm, with end-of-outage errors within 1 % of the filter's except for the first outage

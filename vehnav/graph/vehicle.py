@@ -15,7 +15,9 @@ has no information on ``S`` or ``M_BV``, and with their keys in it tied the incr
   numerator) because the predicted velocity is the rear axle's; the b-v heading held at its
   prior mean (not observable in case II; the filter's ``CASE2_HOLD_BV_HEADING``);
 * case III (strategy 4), eq (14): decomposed by the rear side-slip angle eq (11), variances
-  eqs (28)(29); ``beta_r = 0`` with variance 1 rad^2 below 0.5 m/s (the filter's fallback).
+  eqs (28)(29); ``beta_r = 0`` with variance 1 rad^2 below 0.5 m/s (the filter's fallback);
+  the b-v heading held at its prior mean too (seen only through eq (11)'s ``L_r gamma``
+  and the GL/YRS errors; the filter's ``CASE3_HOLD_BV_HEADING``).
 
 The yaw rate of eqs (11)/(13) is the one at the node (mean of the interval's last two
 samples, the filter's). These choices make the incremental solver match the filter
@@ -80,8 +82,16 @@ class VehicleOptions:
     # longitudinal trades it with S); estimated, it fitted the drive-wheel slip (seed 1,
     # 530 s, S3: 4.5 deg, the incremental-filter difference 26 cm RMS): held at its prior
     # mean in the WSS factors, as the filter (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`);
-    # the batch smoother (`vehnav.graph.cli.solve_drive`) estimates it
+    # the batch smoother (`vehnav.graph.cli.BATCH_VEHICLE_OPTIONS`) estimates it
     case2_hold_bv_heading: bool = True
+    # case III: the same. Eq (14) decomposes the wheel speed by eq (11)'s beta_r, computed
+    # from eq (10)'s V_GY^v = R_v_b R_GY_b^T V^GY, which turns with the b-v heading as the
+    # predicted rear-axle velocity does: the heading is seen only through eq (11)'s L_r gamma
+    # and the GL/YRS errors (V^GY - the INS velocity). Estimated, it went 3-14 deg from the
+    # truth at 1-1.5 deg sigma in the filter and the incremental solver (10-seed bench, S4,
+    # z -2 to -10) and apart from each other, so that their outage drifts differed
+    # (`vehnav.ekf.updates.CASE3_HOLD_BV_HEADING`)
+    case3_hold_bv_heading: bool = True
     # yaw rate of eqs (11)/(13) at the node: "node" (last two samples) or "interval" (mean)
     wss_yaw_rate: str = "node"
 
@@ -348,9 +358,10 @@ class VehicleFactors:
                                        lever_b=self.lever_ra, gyro_radps=self.gyro_at(self.b.t_nodes[k])))
 
     def _held_bv_heading(self):
-        """Case II: the b-v heading held at its prior mean ([wheels] ``mount_rad``), as the
-        filter (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`); None otherwise."""
-        if self.case == 2 and self.opt.case2_hold_bv_heading:
+        """Cases II and III: the b-v heading held at its prior mean ([wheels] ``mount_rad``),
+        as the filter (`vehnav.ekf.updates.CASE2_HOLD_BV_HEADING`, ``CASE3_HOLD_BV_HEADING``),
+        unless the options estimate it; None otherwise."""
+        if (self.case == 2 and self.opt.case2_hold_bv_heading) or (self.case == 3 and self.opt.case3_hold_bv_heading):
             return float(self.cfg.wheels.mount_rad[2])
         return None
 
