@@ -42,6 +42,24 @@ Third round (2026-12-14, 530 s, seeds 1 / 2, S4 unless said):
   / S4 seed 2 5.4 / 16.6 cm (per-sample), 16.1 / 4.8 (white) -- no closer than the tie.
   ``no_relinearization`` (the smoother's factors kept at their first linearization point):
   S4 seed 2 7.8 -> 4.8 cm but seed 1 4.0 -> 12.7 cm, S3 seed 2 unchanged -- inconclusive.
+
+Fourth round (2026-12-14, the full paper drive, ``--duration-s 0``, S4; RMS of the
+difference over the drive, 10-seed mean of the ``base`` of the time 6.17 cm):
+
+* the b-v heading in case III: at 530 s the filter's and the incremental's differed by up
+  to 7 deg (seed 2: -1.0 vs -8.4 deg, truth 2.5 deg) and moved with the smoother's lag
+  (``lag1``, ``lag2``, ``lag15``: -8.3 to -14.6 deg); at the end of the 10-seed bench it was
+  3-14 deg from the truth at 1-1.5 deg sigma in all modes. Eq (14)'s V_WSS turns with the
+  heading as the predicted velocity does, so it is seen only through eq (11)'s L_r gamma and
+  the GL/YRS errors. Held at the prior in both (``hold_heading_case3``, now the default):
+  6.17 -> 5.05 cm, every seed lower (seed 5 6.76 -> 3.76); the lag variants had not helped
+  (seeds 1 / 2: lag 1 s 3.86 / 8.21, 2 s 4.85 / 10.85, 15 s 7.41 / 12.49, 5 s 3.99 / 7.81);
+* the DD Doppler: the filter used it, the graph had no Doppler factor. ``ekf_no_doppler``
+  (with the hold): seed 2 5.93 -> 5.07, seed 10 10.40 -> 5.63 cm, the S1 difference 1.0 /
+  1.4 cm (was 3.5 cm, 10-seed mean); the graph's new Doppler factor instead (the default
+  now) gives the same: seed 2 5.03, seed 10 5.92, seed 1 4.74, seed 3 5.90 cm; S1 0.97,
+  1.75, 0.60 cm. Seed 10's first GNSS epoch was the coin flip of the ratio test (3.006 vs
+  2.972 against 3.0): without the Doppler the float ambiguity variances were 1.7 % larger.
 """
 
 from __future__ import annotations
