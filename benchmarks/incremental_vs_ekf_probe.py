@@ -381,49 +381,36 @@ def v_no_relinearization():
         yield
 
 
-def _lag(lag_s):
+def _online(doc, **defaults):
+    """A variant running the incremental solver with other `OnlineOptions` defaults."""
     @contextlib.contextmanager
     def variant():
-        """Incremental solver with a fixed-lag window of ``lag_s`` (default 5 s): a short
-        window leaves less of the past to relinearize (closer to a filter), a long one more."""
         from vehnav.graph import online as on
 
         base = on.OnlineOptions
 
         def opts(**kw):
-            kw.setdefault("lag_s", lag_s)
+            for k, v in defaults.items():
+                kw.setdefault(k, v)
             return base(**kw)
 
         with _patch(on, "OnlineOptions", opts):
             yield
+    variant.__doc__ = doc
     return variant
 
 
-v_lag1 = _lag(1.0)
-v_lag2 = _lag(2.0)
-v_lag15 = _lag(15.0)
+_LAG_DOC = ("Incremental solver with another fixed-lag window (default 5 s): a short window leaves less "
+            "of the past to relinearize (closer to a filter), a long one more.")
+v_lag1 = _online(_LAG_DOC, lag_s=1.0)
+v_lag2 = _online(_LAG_DOC, lag_s=2.0)
+v_lag15 = _online(_LAG_DOC, lag_s=15.0)
 
 
-def _relin(threshold):
-    @contextlib.contextmanager
-    def variant():
-        """Incremental solver relinearizing a variable once its delta exceeds ``threshold``
-        (default 0.01: rad, m/s, m alike), closer to a filter's every-step relinearization."""
-        from vehnav.graph import online as on
-
-        base = on.OnlineOptions
-
-        def opts(**kw):
-            kw.setdefault("relinearize_threshold", threshold)
-            return base(**kw)
-
-        with _patch(on, "OnlineOptions", opts):
-            yield
-    return variant
-
-
-v_relin3 = _relin(1e-3)
-v_relin4 = _relin(1e-4)
+_RELIN_DOC = ("Incremental solver relinearizing a variable once its delta exceeds a smaller threshold "
+              "(default 0.003: rad, m/s, m alike), closer to a filter's every-step relinearization.")
+v_relin3 = _online(_RELIN_DOC, relinearize_threshold=1e-3)
+v_relin4 = _online(_RELIN_DOC, relinearize_threshold=1e-4)
 
 
 @contextlib.contextmanager
