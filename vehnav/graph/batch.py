@@ -42,7 +42,11 @@ case (Madsen, Nielsen & Tingleff sec. 3.4): ``J^T J`` over-estimates the curvatu
 direction where the residuals' second derivatives cancel most of it. The direction is
 mostly ``M_BV``'s second and third angles (steps of 0.034 and 0.035 rad at iteration 15,
 shrinking by ~0.9 per iteration), with the positions of the nodes near the drive's end:
-a weakly observed misalignment, so where LM stops along it matters. Tried and not kept:
+a weakly observed misalignment, so where LM stops along it matters. Since the case III b-v heading
+is held at its prior (2026-12-14, `vehnav.graph.vehicle.VehicleOptions.case3_hold_bv_heading`)
+strategy 4 no longer has that direction: on the 30-min racetrack its LM iterations went 31 ->
+12, and they stay 12-14 from 10 to 60 min (they grew 14 / 31 / 45); case II, whose heading the
+smoother still estimates, takes 21-30 (`benchmarks/batch_drive_time.py`). Tried and not kept:
 a line search to ``alpha = 1 / (2 - rho)`` along accepted steps (the minimum of the
 quadratic through ``F(0)``, the model's slope and ``F(1)``) cut the iterations from 44 to
 28 but not the time (the steps alternate between two modes; the extra error evaluations
