@@ -60,6 +60,14 @@ difference over the drive, 10-seed mean of the ``base`` of the time 6.17 cm):
   now) gives the same: seed 2 5.03, seed 10 5.92, seed 1 4.74, seed 3 5.90 cm; S1 0.97,
   1.75, 0.60 cm. Seed 10's first GNSS epoch was the coin flip of the ratio test (3.006 vs
   2.972 against 3.0): without the Doppler the float ambiguity variances were 1.7 % larger.
+
+With both (the defaults), the window length (full drive, S4 / S2 RMS of the difference; the
+end-of-drive WSS scale incremental - filter): seed 2 lag 5 s 5.03 / 2.01 cm, -178 / -100 ppm;
+lag 10 s 4.17 / 1.99 cm, +8 / +15 ppm; lag 15 s 4.17 cm, +21 ppm. Seed 3: 5.90 / 4.75 cm,
+-449 / -204 ppm; 5.19 / 4.64 cm, -74 / +33 ppm; 5.20 cm, -24 ppm. Seed 1 S2: lag 1 / 5 / 15
+s +387 / -213 / +6 ppm (the filter's sigma of S: 80 ppm). The 10-s window costs 1.5x the CPU
+per update (`benchmarks/incremental_latency.py --lag-s 10`, S1 10 / 30 min: whole run 62 / 64x
+real time CPU against 84x), which would take S4 under the 50x target: the default stays 5 s.
 """
 
 from __future__ import annotations
@@ -405,6 +413,7 @@ _LAG_DOC = ("Incremental solver with another fixed-lag window (default 5 s): a s
 v_lag1 = _online(_LAG_DOC, lag_s=1.0)
 v_lag2 = _online(_LAG_DOC, lag_s=2.0)
 v_lag15 = _online(_LAG_DOC, lag_s=15.0)
+v_lag10 = _online(_LAG_DOC, lag_s=10.0)
 
 
 _RELIN_DOC = ("Incremental solver relinearizing a variable once its delta exceeds a smaller threshold "
