@@ -39,12 +39,12 @@ def range_rates(sat_e, v_sat_e, r_rx_e, v_rx_e):
     r = np.asarray(r_rx_e, dtype=float)
     vr = np.asarray(v_rx_e, dtype=float)
     d = s - r
-    L = np.linalg.norm(d, axis=-1, keepdims=True)
+    L = np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
     u = d / L
     dv = vs - vr
-    rate = np.sum(u * dv, axis=-1) + _W_OVER_C * (vs[:, 0] * r[1] + s[:, 0] * vr[1] - vs[:, 1] * r[0] - s[:, 1] * vr[0])
-    udv = np.sum(u * dv, axis=-1, keepdims=True)
-    G_r = -(dv - udv * u) / L                               # -dv^T (I - u u^T) / L
+    udv = np.einsum("ij,ij->i", u, dv)[:, None]
+    rate = udv[:, 0] + _W_OVER_C * (vs[:, 0] * r[1] + s[:, 0] * vr[1] - vs[:, 1] * r[0] - s[:, 1] * vr[0])
+    G_r = (udv * u - dv) / L                                # -dv^T (I - u u^T) / L
     G_r[:, 0] += -_W_OVER_C * vs[:, 1]
     G_r[:, 1] += _W_OVER_C * vs[:, 0]
     G_v = -u.copy()
@@ -91,18 +91,18 @@ def dd_doppler_factor(pose_key: int, vel_key: int, sat_rover_e, v_sat_rover_e, s
         v_e = values.atVector(vel_key)
         R = T.rotation().matrix()
         r_ant = np.asarray(T.translation(), dtype=float) + R @ lever_b
-        w_eb_b = w_ib_b - R.T @ _W_IE_E
-        a_b = np.cross(w_eb_b, lever_b)
+        RtW = R.T @ _W_IE_E
+        w_eb_b = w_ib_b - RtW
+        a_b = S_lever.T @ w_eb_b                                    # w_eb x lever (np.cross: 10x slower)
         v_ant = v_e + R @ a_b
         rate, G_r, G_v = range_rates(sat_r, vs_r, r_ant, v_ant)
         if H is not None:
-            J_r = np.hstack([-R @ S_lever, R])                       # d r_ant / d(omega, v)
-            # d v_ant / d omega = -R [a x] + R da/domega; a = w_eb x lever = -[lever x] w_eb,
-            # w_eb = w_ib - R^T W and d(R^T W)/d omega = [R^T W x]
-            dw_eb = -frames.skew(R.T @ _W_IE_E)                      # d w_eb_b / d omega
-            J_v_rot = -R @ frames.skew(a_b) + R @ (-S_lever @ dw_eb)
-            J_v = np.hstack([J_v_rot, np.zeros((3, 3))])
-            H[0] = np.tile(D @ (G_r @ J_r + G_v @ J_v), (n_f, 1))
+            # d r_ant / d(omega, v) = [-R [l x], R]; d v_ant / d omega = -R [a x] + R da/domega
+            # with a = w_eb x lever = -[lever x] w_eb, w_eb = w_ib - R^T W, d(R^T W)/d omega =
+            # [R^T W x]: da/domega = [lever x][R^T W x]
+            GrR, GvR = G_r @ R, G_v @ R
+            H_rot = -GrR @ S_lever - GvR @ frames.skew(a_b) + GvR @ (S_lever @ frames.skew(RtW))
+            H[0] = np.tile(D @ np.hstack([H_rot, GrR]), (n_f, 1))
             H[1] = np.tile(D @ G_v, (n_f, 1))
         return np.tile(D @ rate - dd_base, n_f) - obs_mps
 
