@@ -136,47 +136,73 @@ def propagate_velocity_gy(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy
 
     if method not in ("euler", "trapezoid"):
         raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
-    # Sample by sample on the GY plane as complex numbers x + i y: J is the rotation
-    # generator about z (J (x, y, z) = (-y, x, 0), i.e. multiplication by i, z dropped), so
-    # one step is V+ = c V + s u with the complex scalars
-    #   euler:      c = 1 + i h w,                 s = h
-    #   trapezoid:  c = (1 + i a) / (1 - i a),     s = h / (1 - i a),   a = h w / 2
-    # ((I - a J)^-1 (I + a J) is the planar Cayley rotation); the z row is V_z+ = V_z + h u_z.
-    # The Jacobians follow the same recursion: d V / d V0 = prod c (a rotation), the input
-    # map q = sum_j (prod_{i>j} c_i) s_j (d/d g = q Ik, d/d b = -q Mk) and d/d d_yaw.
     h = dt_s / n
-    w = gam - d_yaw_radps
+    cs, ss = _step_coefficients(h * (gam - d_yaw_radps), h, method)
+    us = u[:, 0] + 1j * u[:, 1]
+    z0 = complex(V0[0], V0[1])
+    vz = V0[2] + h * float(np.sum(u[:, 2]))
+    # Python complex scalars: ~3x faster than the (1,)-array form for one interval
+    z, C, q, dd = _planar_steps(cs.tolist(), ss.tolist(), us.tolist(), z0, h, method, jacobians)
+    V = np.array([z.real, z.imag, vz])
+    if not jacobians:
+        return V
+    jac = _planar_jacobians(np.array([C]), np.array([q]), np.array([dd]), np.array([n * h]), Mk, Ik)
+    return V, {k: v[0] for k, v in jac.items()}
+
+
+def _step_coefficients(hw, h, method):
+    """One sample's step of eq (16) on the GY plane as complex numbers x + i y: ``J`` is the
+    rotation generator about z (``J (x, y, z) = (-y, x, 0)``, multiplication by i, z
+    dropped), so ``V+ = c V + s u`` with (``hw = h (gamma - d_yaw)``, ``a = hw / 2``)
+
+    * euler: ``c = 1 + i hw``, ``s = h``;
+    * trapezoid: ``c = (1 + i a) / (1 - i a)``, ``s = h / (1 - i a)`` (``(I - a J)^-1 (I + a
+      J)`` is the planar Cayley rotation).
+
+    The z row is ``V_z+ = V_z + h u_z``. Returns ``(c, s)`` shaped as ``hw``."""
     if method == "euler":
-        cs = (1.0 + 1j * (h * w)).tolist()
-        ss = [complex(h)] * n
-    else:
-        den = 1.0 - 1j * (0.5 * h * w)
-        cs = ((2.0 - den) / den).tolist()
-        ss = (h / den).tolist()
-    us = (u[:, 0] + 1j * u[:, 1]).tolist()
-    z = complex(V0[0], V0[1])
+        return 1.0 + 1j * hw, np.broadcast_to(h, np.shape(hw)).astype(complex)
+    if method == "trapezoid":
+        den = 1.0 - 0.5j * hw
+        return (2.0 - den) / den, h / den
+    raise ValueError(f"method must be 'paper', 'euler' or 'trapezoid', got {method!r}")
+
+
+def _planar_steps(cs, ss, us, z, h, method, jacobians):
+    """The recursion over the samples (sequences of complex scalars, or of (m,) arrays for m
+    intervals in lock step): the final planar velocity ``z`` and, with ``jacobians``, its
+    derivatives: ``C = prod c`` (w.r.t. ``V0``, a rotation), the input map ``q = sum_j
+    (prod_{i>j} c_i) s_j`` (w.r.t. ``g``: ``q Ik``; ``b``: ``-q Mk``) and ``dd`` (w.r.t.
+    ``d_yaw``). Without ``jacobians`` the last three are None."""
     if not jacobians:
         for c, s_, uj in zip(cs, ss, us):
             z = c * z + s_ * uj
-        return np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
+        return z, None, None, None
     C, q, dd = 1.0 + 0j, 0j, 0j
     trap = method == "trapezoid"
     for c, s_, uj in zip(cs, ss, us):
         z_new = c * z + s_ * uj
-        if trap:
-            dd = c * dd - (0.5j * s_) * (z_new + z)
-        else:
-            dd = c * dd - (1j * h) * z
+        dd = c * dd - (0.5j * s_) * (z_new + z) if trap else c * dd - (1j * h) * z
         C = c * C
         q = c * q + s_
         z = z_new
-    V = np.array([z.real, z.imag, V0[2] + h * float(np.sum(u[:, 2]))])
-    rot = lambda r: np.array([[r.real, -r.imag, 0.0], [r.imag, r.real, 0.0], [0.0, 0.0, 0.0]])  # noqa: E731
-    dV0 = rot(C)
-    dV0[2, 2] = 1.0
-    Q = rot(q)
-    Q[2, 2] = n * h
-    return V, {"V0_GY": dV0, "b_gl": -Q @ Mk, "d_yaw": np.array([dd.real, dd.imag, 0.0]), "g_gy": Q @ Ik}
+    return z, C, q, dd
+
+
+def _planar_jacobians(C, q, dd, nh, Mk, Ik):
+    """Eq (16)'s Jacobian dict for m intervals from `_planar_steps`' (m,) ``C, q, dd`` and
+    the intervals' ``n h`` (m,)."""
+    m = C.shape[0]
+
+    def rot(r, zz):
+        R = np.zeros((m, 3, 3))
+        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = r.real, -r.imag, r.imag, r.real
+        R[:, 2, 2] = zz
+        return R
+
+    Q = rot(q, nh)
+    return {"V0_GY": rot(C, 1.0), "b_gl": -Q @ Mk, "d_yaw": np.column_stack([dd.real, dd.imag, np.zeros(m)]),
+            "g_gy": Q @ Ik}
 
 
 def propagate_velocity_gy_many(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps, g_gy, dt_s,
@@ -202,39 +228,11 @@ def propagate_velocity_gy_many(V0_GY, f_gy, gamma_radps, b_gl_mps2, d_yaw_radps,
     Mk = keep[:, None] * _M_B
     Ik = np.diag(keep)
     u = ((f - b3[:, None, :]) @ M.T + g[:, None, :]) * keep           # (m, n, 3)
-    hw = h[:, None] * (gam - d[:, None])
-    if method == "euler":
-        cs = 1.0 + 1j * hw
-        ss = np.broadcast_to(h[:, None], (m, n)).astype(complex)
-    else:
-        den = 1.0 - 0.5j * hw
-        cs = (2.0 - den) / den
-        ss = h[:, None] / den
+    cs, ss = _step_coefficients(h[:, None] * (gam - d[:, None]), h[:, None], method)
     us = u[..., 0] + 1j * u[..., 1]
-    z = V0[:, 0] + 1j * V0[:, 1]
-    C = np.ones(m, dtype=complex)
-    q = np.zeros(m, dtype=complex)
-    dd = np.zeros(m, dtype=complex)
-    for j in range(n):
-        z_new = cs[:, j] * z + ss[:, j] * us[:, j]
-        if method == "trapezoid":
-            dd = cs[:, j] * dd - (0.5j * ss[:, j]) * (z_new + z)
-        else:
-            dd = cs[:, j] * dd - (1j * h) * z
-        C = cs[:, j] * C
-        q = cs[:, j] * q + ss[:, j]
-        z = z_new
+    z, C, q, dd = _planar_steps(cs.T, ss.T, us.T, V0[:, 0] + 1j * V0[:, 1], h, method, True)
     V = np.column_stack([z.real, z.imag, V0[:, 2] + h * u[..., 2].sum(axis=1)])
-
-    def rot(r, zz):
-        R = np.zeros((m, 3, 3))
-        R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1] = r.real, -r.imag, r.imag, r.real
-        R[:, 2, 2] = zz
-        return R
-
-    Q = rot(q, n * h)
-    return V, {"V0_GY": rot(C, 1.0), "b_gl": -Q @ Mk, "d_yaw": np.column_stack([dd.real, dd.imag, np.zeros(m)]),
-               "g_gy": Q @ Ik}
+    return V, _planar_jacobians(C, q, dd, n * h, Mk, Ik)
 
 
 # --- eq (17) -----------------------------------------------------------------------------
