@@ -95,16 +95,10 @@ class DDBlock(ReplayBlock):
         block = self
         amb_H = list(model.amb_H)
 
-        def error(this, values, H):
-            if block._z is None:
-                raise RuntimeError("DDBlock replay factor used outside prepare()/release()")
-            if H is not None:
-                # one `extend` instead of an assignment per key (~25 % of the callback)
-                H.clear()
-                H.extend([block._H[gi][row]] + amb_H)
-            return block._z[gi][row]
+        def rows():
+            return None if block._z is None else (block._z[gi][row], [block._H[gi][row]] + amb_H)
 
-        return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
+        return self._replay_factor_of(factor.noiseModel(), list(factor.keys()), rows)
 
     def _evaluate(self, values, jacobians):
         R_all, t_all = read_poses(values, self._pose_keys)

@@ -33,6 +33,25 @@ class ReplayBlock:
     def indices(self) -> list[int]:
         return sorted(self._replay)
 
+    def _replay_factor_of(self, noise, keys, rows) -> gtsam.CustomFactor:
+        """A replay factor: ``rows()`` gives its residual rows and the list of its Jacobian
+        blocks from the arrays of the last `prepare`, or None once released (then the
+        callback raises a `RuntimeError` naming the block: no stale answers)."""
+        name = type(self).__name__
+
+        def error(this, values, H):
+            out = rows()
+            if out is None:
+                raise RuntimeError(f"{name} replay factor used outside prepare()/release()")
+            z, blocks = out
+            if H is not None:
+                # one `extend` instead of an assignment per key (~25 % of the callback)
+                H.clear()
+                H.extend(blocks)
+            return z
+
+        return gtsam.CustomFactor(noise, keys, error)
+
     def linearize(self, values) -> list[gtsam.GaussianFactor]:
         """The block's factors linearized at ``values``, in the order of `indices`."""
         self.prepare(values)

@@ -312,15 +312,10 @@ class VehicleBlock(ReplayBlock):
     def _merged_factor(self, gi, row, noise, keys):
         block = self
 
-        def error(this, values, H):
-            if block._mz is None:
-                raise RuntimeError("VehicleBlock replay factor used outside prepare()/release()")
-            if H is not None:
-                H.clear()
-                H.extend([h[row] for h in block._mH[gi]])
-            return block._mz[gi][row]
+        def rows():
+            return None if block._mz is None else (block._mz[gi][row], [h[row] for h in block._mH[gi]])
 
-        return gtsam.CustomFactor(noise, keys, error)
+        return self._replay_factor_of(noise, keys, rows)
 
     def _stack_merged(self) -> None:
         self._mH, self._mz = [], []
@@ -351,16 +346,10 @@ class VehicleBlock(ReplayBlock):
     def _replay_factor(self, kind, row, factor):
         block = self
 
-        def error(this, values, H):
-            if block._z is None:
-                raise RuntimeError("VehicleBlock replay factor used outside prepare()/release()")
-            if H is not None:
-                # one `extend` instead of an assignment per key
-                H.clear()
-                H.extend([h[row] for h in block._H[kind]])
-            return block._z[kind][row]
+        def rows():
+            return None if block._z is None else (block._z[kind][row], [h[row] for h in block._H[kind]])
 
-        return gtsam.CustomFactor(factor.noiseModel(), list(factor.keys()), error)
+        return self._replay_factor_of(factor.noiseModel(), list(factor.keys()), rows)
 
     # ------------------------------------------------------------------ evaluation
     def _read(self, values):
