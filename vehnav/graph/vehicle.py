@@ -118,6 +118,9 @@ class VehicleFactors:
         self.glyrs_info: dict[int, tuple] = {}
         # graph index -> (FactorSpec, the CustomFactor built from it): `block`'s input
         self.specs: dict[int, tuple] = {}
+        # `_expand_all`'s eq (16) inputs and expansions by node, taken by `_propagation`
+        self._inputs_cache: dict[int, tuple] = {}
+        self._expansion_cache: dict[int, tuple] = {}
         self._wheel_dt = float(np.median(np.diff(self.wheels.t_gps_s))) if self.wheels.t_gps_s.size > 1 else 0.0
         imu = builder.imu
         self._imu_t = imu.t
@@ -163,30 +166,12 @@ class VehicleFactors:
             self.wss_index[k] = b._add(f)
             self.specs[self.wss_index[k]] = (spec, f)
 
-    def _propagation_inputs(self, k, values):
-        """Eq (16)'s inputs of interval (k-1, k] about ``values``: ``(f, gam, dt, V0, b_GL,
-        d_Yaw, g_gy, ge0, ge1)``; None without GL/YRS samples."""
-        b = self.b
-        t0, t1 = b.t_nodes[k - 1], b.t_nodes[k]
-        f, gam = self._gl_samples(t0, t1)
-        if f.shape[0] == 0:
-            return None
-        T0, T1 = values.atPose3(K.X(k - 1)), values.atPose3(K.X(k))
-        R0, R1 = T0.rotation().matrix(), T1.rotation().matrix()
-        ang = values.atVector(K.M_BGY)
-        gb = values.atVector(K.G(k - 1))
-        w0 = mwss.omega_eb_b(self.gyro_at(t0), R0)
-        V0 = mgl.predicted_velocity_gy(ang, R0, values.atVector(K.V(k - 1)), w0, self.lever_gy)
-        ge0 = frames.normal_gravity_e(np.asarray(T0.translation()))
-        ge1 = frames.normal_gravity_e(np.asarray(T1.translation()))
-        g_gy = 0.5 * (mgl.gravity_gy(ang, R0, ge0) + mgl.gravity_gy(ang, R1, ge1))
-        return f, gam, t1 - t0, V0, gb[:2], gb[2], g_gy, ge0, ge1
-
     def _propagation_inputs_many(self, ks, values) -> dict:
-        """`_propagation_inputs` of the intervals ending at nodes ``ks`` (k >= 1), the
-        models' vectorized functions over all of them (eqs (4), (6), (17); the same
-        element-wise arithmetic, tested equal to 1e-12): k -> inputs, intervals without
-        GL/YRS samples left out."""
+        """Eq (16)'s inputs of the intervals (k-1, k] ending at the nodes ``ks`` (k >= 1)
+        about ``values``, the models' vectorized functions over all of them (eqs (4), (6),
+        (17)): k -> ``(f, gam, dt, V0, b_GL, d_Yaw, g_gy, ge0, ge1)``, intervals without
+        GL/YRS samples left out. One interval (the incremental solver's node) is the
+        ``ks = [k]`` case."""
         if not ks:
             return {}
         b = self.b
@@ -197,8 +182,10 @@ class VehicleFactors:
         # the samples in (t0, t1] of `_gl_samples`, as index ranges
         lo = np.searchsorted(tg, t0 + 1e-7, side="right")
         hi = np.searchsorted(tg, t1 + 1e-7, side="right")
-        f_all = mgl.specific_force_gy(self.gl.gl1_mps2, self.gl.gl2_mps2)
-        gam_all = mgl.paper_gamma(self.gl.yaw_rate_radps)
+        s0 = int(lo.min())
+        s1 = max(int(hi.max()), s0)
+        f_all = mgl.specific_force_gy(self.gl.gl1_mps2[s0:s1], self.gl.gl2_mps2[s0:s1])   # eq (4)
+        gam_all = mgl.paper_gamma(self.gl.yaw_rate_radps[s0:s1])
         nodes = sorted(set(ks.tolist()) | set((ks - 1).tolist()))
         row = {k: i for i, k in enumerate(nodes)}
         poses = [values.atPose3(K.X(k)) for k in nodes]
@@ -218,7 +205,7 @@ class VehicleFactors:
         for m, k in enumerate(ks.tolist()):
             if hi[m] <= lo[m]:
                 continue
-            out[k] = (f_all[lo[m]:hi[m]], gam_all[lo[m]:hi[m]], t1[m] - t0[m], V0[m], gb[m, :2], gb[m, 2], g_gy[m],
+            out[k] = (f_all[lo[m] - s0:hi[m] - s0], gam_all[lo[m] - s0:hi[m] - s0], t1[m] - t0[m], V0[m], gb[m, :2], gb[m, 2], g_gy[m],
                       ge[i0[m]], ge[i1[m]])
         return out
 
@@ -245,13 +232,13 @@ class VehicleFactors:
     def _propagation(self, k, values):
         """`GlyrsPropagation` of interval (k-1, k] expanded about ``values``, its gravity
         vectors and covariance; None without GL/YRS samples."""
-        cached = getattr(self, "_inputs_cache", {}).pop(k, None)
-        inputs = cached if cached is not None else self._propagation_inputs(k, values)
+        cached = self._inputs_cache.pop(k, None)
+        inputs = cached if cached is not None else self._propagation_inputs_many([k], values).get(k)
         if inputs is None:
             return None
         f, gam, dt, V0, b_gl, d_yaw, g_gy, ge0, ge1 = inputs
         t0, t1 = self.b.t_nodes[k - 1], self.b.t_nodes[k]
-        exp = getattr(self, "_expansion_cache", {}).pop(k, None) if cached is not None else None
+        exp = self._expansion_cache.pop(k, None) if cached is not None else None
         if exp is None:
             prop = fgl.GlyrsPropagation(f, gam, dt, V0, b_gl, d_yaw, g_gy)
         else:
