@@ -176,6 +176,22 @@ def test_case2_standstill_uses_the_zero_velocity_factor(drive_setup):
                 assert list(b.graph.at(idx).keys()) == [K.X(k), K.V(k)]
 
 
+def _hessian_diagonal_by_factor(linear, keys_dims):
+    """Reference for `batch._hessian_diagonal`: ``A^T A``'s diagonal factor by factor."""
+    out = {key: np.zeros(dim) for key, dim in keys_dims}
+    for i in range(linear.size()):
+        f = linear.at(i)
+        if f is None:
+            continue
+        A, _ = f.jacobian()
+        col = 0
+        for key in f.keys():
+            dim = out[key].size
+            out[key] += np.sum(A[:, col:col + dim] ** 2, axis=0)
+            col += dim
+    return out
+
+
 def _max_difference(v1, v0):
     dp = dr = 0.0
     for key in v0.keys():
@@ -220,7 +236,7 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     lin_ref = batch.optimize(b.graph, ref.values, p0).linear
     lin_vec = batch.optimize(b.graph, ref.values, p0, blocks=blocks).linear
     # (each node's GL/YRS and WSS rows are one merged factor: fewer factors, the same rows)
-    n_merged = sum(f is None for blk in blocks for f in getattr(blk, "solve_replacements", blk.replacements)().values())
+    n_merged = sum(f is None for blk in blocks for f in blk.solve_replacements().values())
     assert n_merged > 0 and lin_vec.size() == lin_ref.size() - n_merged
     H_ref, H_vec = lin_ref.augmentedHessian(), lin_vec.augmentedHessian()
     assert np.max(np.abs(H_vec - H_ref)) <= 1e-9 * np.max(np.abs(H_ref))
@@ -317,7 +333,7 @@ def test_hessian_diagonal_from_sparse_jacobian_equals_factor_by_factor(drive_set
     values.insert(gtsam.symbol("z", 7), np.zeros(2))          # a variable no factor touches
     linear = b.graph.linearize(values)
     kd = batch._keys_dims(values)
-    fast, ref = batch._hessian_diagonal(linear, kd), batch._hessian_diagonal_by_factor(linear, kd)
+    fast, ref = batch._hessian_diagonal(linear, kd), _hessian_diagonal_by_factor(linear, kd)
     assert sorted(fast) == sorted(ref)
     for key in ref:
         assert np.allclose(fast[key], ref[key], rtol=1e-12, atol=0.0), gtsam.DefaultKeyFormatter(key)

@@ -14,7 +14,7 @@ import gtsam
 
 
 class ReplayBlock:
-    """`replacements`, `indices` and `linearize` over the subclass's ``_replay`` and its
+    """`replacements`, `solve_replacements`, `indices` and `linearize` over the subclass's ``_replay`` and its
     ``prepare(values)`` / ``release()``."""
 
     _replay: dict[int, gtsam.CustomFactor]
@@ -28,6 +28,11 @@ class ReplayBlock:
     def replacements(self) -> dict[int, gtsam.CustomFactor]:
         """Graph index -> replay factor (same keys and noise model as the original)."""
         return dict(self._replay)
+
+    def solve_replacements(self) -> dict[int, gtsam.CustomFactor | None]:
+        """What `vehnav.graph.batch.optimize` swaps in: `replacements` unless a subclass
+        merges factors (an index mapped to None is covered by a merged factor elsewhere)."""
+        return self.replacements()
 
     @property
     def indices(self) -> list[int]:

@@ -210,7 +210,7 @@ def _hessian_diagonal(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int,
     (whitened) Jacobian of the whole linear graph: column sums of squares. The columns
     follow the keys in ascending order (GTSAM's natural ordering), the last is ``b``.
     (Factor by factor through ``jacobian()`` it took ~1.3 s per call on the 30-min drive;
-    `_hessian_diagonal_by_factor` is that reference, kept for the tests.)"""
+    the tests keep that as the reference.)"""
     dims = dict(keys_dims)
     in_graph = sorted(linear.keys())          # the columns: keys with a factor, ascending
     ijs = linear.sparseJacobian_()
@@ -222,21 +222,6 @@ def _hessian_diagonal(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int,
     for key in in_graph:
         out[key] = diag[off:off + dims[key]]
         off += dims[key]
-    return out
-
-
-def _hessian_diagonal_by_factor(linear: gtsam.GaussianFactorGraph, keys_dims) -> dict[int, np.ndarray]:
-    out = {key: np.zeros(dim) for key, dim in keys_dims}
-    for i in range(linear.size()):
-        f = linear.at(i)
-        if f is None:
-            continue
-        A, _ = f.jacobian()
-        col = 0
-        for key in f.keys():
-            dim = out[key].size
-            out[key] += np.sum(A[:, col:col + dim] ** 2, axis=0)
-            col += dim
     return out
 
 
@@ -297,7 +282,7 @@ def _to_vector_values(x: np.ndarray, keys_dims) -> gtsam.VectorValues:
 
 def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
     """``(linearize, error)`` of ``graph`` with the factors of ``blocks`` (objects with
-    ``replacements()``, ``prepare``, ``release``, ``error``: e.g.
+    ``solve_replacements()``, ``prepare``, ``release``, ``error``: e.g.
     `vehnav.factors.vehicle_block.VehicleBlock`) evaluated by them: their replay factors
     take the originals' places (same factor order), the rest is GTSAM's."""
     if blocks is None:
@@ -306,7 +291,7 @@ def _evaluators(graph: gtsam.NonlinearFactorGraph, blocks):
     rep: dict[int, object] = {}
     for blk in blocks:
         # merged replays where the block has them (None: covered by another index's factor)
-        rep.update(getattr(blk, "solve_replacements", blk.replacements)())
+        rep.update(blk.solve_replacements())
     if any(not 0 <= i < graph.size() for i in rep):
         raise ValueError("optimize: a block replaces a factor index outside the graph")
     solve, native = gtsam.NonlinearFactorGraph(), gtsam.NonlinearFactorGraph()
