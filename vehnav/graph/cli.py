@@ -27,18 +27,21 @@ log = logging.getLogger(__name__)
 # the batch smoother's vehicle-factor choices (`vehnav.graph.vehicle.VehicleOptions`; the
 # incremental solver keeps the defaults, the filter's); reasons in `solve_drive`. The case
 # III b-v heading is held, as in the filter: estimated, the smoother's S4 positions were
-# the same to the millimetre (seed 2, full paper drive) and the heading ended 2-5 deg from
-# the truth (10-seed bench of 2026-12-14: z -3.2, 4/10 seeds within 3 sigma)
+# the same to the millimetre (`benchmarks/batch_option_compare.py DRIVE --strategies 4
+# --compare case3_hold`, seed 2, full paper drive: max in the outages 0.077 0.176 0.053
+# 0.037 m either way) and the heading ended 2-5 deg from the truth (10-seed bench at
+# 220063f: z -3.2, 4/10 seeds within 3 sigma)
 BATCH_VEHICLE_OPTIONS = dict(case2_hold_bv_heading=False, glyrs_noise="white")
 
 
 # the DD Doppler factors (`vehnav.graph.builder.BuildOptions.use_doppler`; the filter and
 # the incremental solver use them): off in the batch smoother. With the fixed carrier phase
-# at every epoch they add nothing measurable to a smoother -- full paper drive, seed 2: max
-# error in the four outages S1 0.087 0.058 0.064 0.111 m with, 0.083 0.055 0.059 0.106
-# without; S4 0.079 0.169 0.059 0.039 / 0.077 0.176 0.053 0.037; RMS with GNSS 1.11 cm and
-# NEES within 0.01 either way -- and, one Python callback per epoch, they doubled the LM
-# time (S1 1.9 -> 4.8 s, S4 4.4 -> 9.0 s CPU)
+# at every epoch they add nothing measurable to a smoother, and, one Python callback per
+# epoch, they cost 1.7-2.1x the LM time. `benchmarks/batch_option_compare.py DRIVE
+# --strategies 1 4 --compare doppler`, full paper drive, seed 2, on / off: max error in the
+# four outages S1 0.087 0.058 0.064 0.111 / 0.083 0.055 0.059 0.106 m, S4 0.079 0.169 0.059
+# 0.039 / 0.077 0.176 0.053 0.037 m; RMS with GNSS 1.11 cm and NEES within 0.01 either way;
+# LM CPU S1 3.3 / 1.9 s, S4 7.3 / 3.4 s
 BATCH_USE_DOPPLER = False
 
 
