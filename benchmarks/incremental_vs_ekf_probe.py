@@ -59,7 +59,8 @@ difference over the drive, 10-seed mean of the ``base`` of the time 6.17 cm):
   1.4 cm (was 3.5 cm, 10-seed mean); the graph's new Doppler factor instead (the default
   now) gives the same: seed 2 5.03, seed 10 5.92, seed 1 4.74, seed 3 5.90 cm; S1 0.97,
   1.75, 0.60 cm. Seed 10's first GNSS epoch was the coin flip of the ratio test (3.006 vs
-  2.972 against 3.0): without the Doppler the float ambiguity variances were 1.7 % larger.
+  2.972 against 3.0); with the graph's Doppler it is 3.0012 and both fix. The float
+  ambiguity variances are still 1-2 % larger in the graph (`benchmarks/first_fix_compare.py`).
 
 With both (the defaults), the window length (full drive, S4 / S2 RMS of the difference; the
 end-of-drive WSS scale incremental - filter): seed 2 lag 5 s 5.03 / 2.01 cm, -178 / -100 ppm;

@@ -35,9 +35,10 @@ The DD Doppler factor (`vehnav.factors.doppler`, since 2026-12-14): the filter h
 used the Doppler and the graph had not; on the full paper drive (seeds 2 / 10, S4, the b-v
 heading held in both) the latest-state difference from the filter went 5.9 / 10.4 -> 5.0 /
 5.9 cm RMS and the S1 difference to 1.0 / 1.8 cm. Seed 10's first GNSS epoch was one of them:
-the LAMBDA ratio there was 3.006 in the filter and 2.972 here against the 3.0 threshold
-(the float ambiguity variances 1.7 % larger without the Doppler), so the filter fixed and
-this solver stayed float for one second, 2.7 m apart.
+the LAMBDA ratio there was 3.006 in the filter and 2.972 here against the 3.0 threshold, so the
+filter fixed and this solver stayed float for one second, 2.7 m apart; with the Doppler it is
+3.0012 here and both fix (`benchmarks/first_fix_compare.py`). The float ambiguity variances
+there are still 1-2 % larger here than in the filter (cause not found).
 
 Measured earlier (see the report of issue 7 and ``benchmarks/incremental_latency.py``): on a
 200-s paper drive (seed 1) the latest-state horizontal difference from the EKF with GNSS
