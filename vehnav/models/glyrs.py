@@ -169,7 +169,7 @@ def _step_coefficients(hw, h, method):
 
 
 def _planar_steps(cs, ss, us, z, h, method, jacobians):
-    """The recursion over the samples (sequences of complex scalars, or of (m,) arrays for m
+    """Eq (16)'s recursion over the samples (sequences of complex scalars, or of (m,) arrays for m
     intervals in lock step): the final planar velocity ``z`` and, with ``jacobians``, its
     derivatives: ``C = prod c`` (w.r.t. ``V0``, a rotation), the input map ``q = sum_j
     (prod_{i>j} c_i) s_j`` (w.r.t. ``g``: ``q Ik``; ``b``: ``-q Mk``) and ``dd`` (w.r.t.
