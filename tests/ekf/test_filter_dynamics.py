@@ -107,7 +107,11 @@ def test_gauss_markov_discrete_composes_to_graph_interval():
     for _ in range(20):
         var = phi * phi * var + q
     phi1, q1 = gauss_markov_discrete(sigma, tau, 1.0)
-    assert abs(phi ** 20 - phi1) < 1e-15
+    # numpy's SIMD exp is within an ulp or so of the rounded exp and differs between CPUs
+    # (np.exp(-0.05 / 600) is 1 ulp below math.exp on one machine here); phi^20 carries 20x
+    # that relative error: 40 eps. A first-order phi = 1 - dt / tau misses by 7e-8.
+    assert abs(phi ** 20 - phi1) <= 40 * np.finfo(float).eps * phi1
+    assert abs((1 - 0.05 / tau) ** 20 - phi1) > 1e-9
     assert abs(var - sigma ** 2 * (1 - np.exp(-2.0 / tau))) < 1e-15 * 1e3
     assert abs(var - q1) / q1 < 1e-12
 

@@ -247,7 +247,14 @@ def test_batch_solve_with_blocks_equals_without(drive_setup, strategy):
     ref2 = batch.optimize(b.graph, ref.values, p2)
     vec2 = batch.optimize(b.graph, ref.values, p2, blocks=batch.factor_blocks(b))
     dp, dr = _max_difference(vec2.values, ref2.values)
-    assert dp < 1e-7 and dr < 1e-9
+    # From the optimum the steps are small (S3: 1.3e-5 m, 8.2e-7 rad) and the S3 system is
+    # ill-conditioned along the weak ambiguity: the two solves agree to 0.4 % of the step
+    # (S4 < 0.01 %), while the stale block (not rebuilt) takes no step at all (100 %). The
+    # absolute bounds of the first comparison held on one CPU only: numpy's SIMD exp / sin
+    # differ by an ulp between CPUs, and this solve amplifies it.
+    sp, sr = _max_difference(ref2.values, ref.values)
+    assert sp > 1e-6 and sr > 1e-7
+    assert dp <= 0.02 * sp and dr <= 0.02 * sr
 
 
 def test_batched_propagation_equals_the_models_per_interval():
