@@ -17,7 +17,15 @@ the rows of the case's WSS factor at 1 Hz above 0.5 m/s, each with its sigma:
   matrix, which does not depend on the heading (`vehnav.ekf.updates`,
   ``CASE2_HOLD_BV_HEADING``), over ``(S, heading)`` -- the heading through the rear axle's
   lateral velocity ``v tan(beta_r)``, which correlates with the drive slip ``kappa``;
-* the fit with the heading held at the truth (the ``S_effective`` of ``truth.toml``).
+* the fit with the heading held at the truth (the ``S_effective`` of ``truth.toml``);
+* the same two cases with a drive-slip term the paper does not have, ``S v_WSS / (1 +
+  kappa_model)`` with ``kappa_model = k f`` or ``k+ max(f, 0) + k f`` (traction and braking
+  slopes: the car drives its rear wheels and brakes them 35 %), ``f`` the forward specific
+  force in v from the IMU (the 1-s mean of the samples, the truth's b-v mounting): what a
+  slip-slope state would buy. The IMU does not sense the resistive forces (rolling
+  resistance, drag) that the tyres carry at constant speed, so their share of the slip
+  stays in ``S`` with any such term: ``S_eq22`` (the radius alone) is not recoverable from
+  the wheel speeds and the IMU, only an effective scale.
 
 ``v`` is the rear-axle velocity in the true v frame ``(v tan beta_r, v, 0)`` (rigid body:
 the longitudinal speed is the same at every point); ``R`` the b-v heading error as the
@@ -50,7 +58,17 @@ from vehnav.ekf.updates import NHC_SIGMA_MPS
 from vehnav.models import misalignment as MIS
 
 
-def _truth(root: Path, step_s: float = 1.0):
+def _forward_specific_force(imu, R_v_b, t_q, window_s: float = 1.0):
+    """Mean forward (v-frame y) specific force [m/s^2] of the IMU samples in ``(t - window_s,
+    t]`` at each ``t_q``."""
+    f_y = imu.acc_mps2 @ R_v_b[1]
+    c = np.concatenate([[0.0], np.cumsum(f_y)])
+    hi = np.searchsorted(imu.t_gps_s, t_q, side="right")
+    lo = np.searchsorted(imu.t_gps_s, t_q - window_s, side="right")
+    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+
+
+def _truth(root: Path, step_s: float = 1.0, imu=None):
     import pandas as pd
 
     cols = ["t_gps_s", "speed_mps", "side_slip_cg_rad", "side_slip_rear_rad", "kappa_rear"]
@@ -61,15 +79,19 @@ def _truth(root: Path, step_s: float = 1.0):
     v = t.speed_mps.values * np.cos(t.side_slip_cg_rad.values)       # longitudinal, any point
     lat = v * np.tan(t.side_slip_rear_rad.values)                      # at the rear axle
     w = (1.0 + tt["wheels"]["radius_scale_error"]) * v * (1.0 + t.kappa_rear.values)
+    ang = np.radians(tt["wheels"]["b_to_v_deg"])
+    f = (np.zeros_like(v) if imu is None
+         else _forward_specific_force(imu, MIS.dcm(ang), t.t_gps_s.values, step_s))
     m = v > 0.5
-    return v[m], lat[m], w[m], np.radians(tt["wheels"]["b_to_v_deg"]), tt
+    return v[m], lat[m], w[m], ang, tt, f[m]
 
 
 def fit(root: Path) -> dict:
     from vehnav.io.drive_dir import read_drive
 
-    v, lat, w, ang, tt = _truth(root)
-    cfg = read_drive(root, with_truth=False).config
+    drive = read_drive(root, with_truth=False)
+    cfg = drive.config
+    v, lat, w, ang, tt, f = _truth(root, imu=drive.imu)
     sig_wss = cfg.wheels.sigma_mps / np.sqrt(2.0)
     V = np.stack([lat, v, np.zeros_like(v)], -1)
     R0 = MIS.dcm(ang)
@@ -78,10 +100,11 @@ def fit(root: Path) -> dict:
         R = MIS.dcm(ang + np.array([0.0, 0.0, dh])) @ R0.T           # estimated v <- true v
         return V @ R.T
 
-    def res_case(p, case):
-        S, dh = p
+    def res_case(p, case, slip=None):
+        S, dh = p[:2]
         P = pred(dh)
-        r = [(S * w - P[:, 1]) / sig_wss]
+        kappa = 0.0 if slip is None else slip @ p[2:]
+        r = [(S * w / (1.0 + kappa) - P[:, 1]) / sig_wss]
         if case == 1:
             r.append(-P[:, 0] / NHC_SIGMA_MPS)
         return np.concatenate(r)
@@ -95,6 +118,22 @@ def fit(root: Path) -> dict:
     for case in (1, 2):
         sol = least_squares(res_case, x0=[S_fixed, 0.0], args=(case,), xtol=1e-14, ftol=1e-14)
         out[f"case{case}"] = {"S": float(sol.x[0]), "heading_minus_truth_deg": float(np.degrees(sol.x[1]))}
+    # what a slip-slope term would buy (module docstring)
+    kappa = w / ((1.0 + tt["wheels"]["radius_scale_error"]) * v) - 1.0
+    slips = {"k f": f[:, None], "k+ f+ + k f": np.stack([np.maximum(f, 0.0), f], -1)}
+    out["slip_term"] = {}
+    for name, X in slips.items():
+        A = np.concatenate([np.ones((v.size, 1)), X], 1)
+        coef, *_ = np.linalg.lstsq(A, kappa, rcond=None)
+        r = kappa - A @ coef
+        row = {"kappa_r2": float(1.0 - r.var() / kappa.var()), "kappa_fit_offset": float(coef[0]),
+               "kappa_fit_slopes_s2pm": coef[1:].tolist()}
+        for case in (1, 2):
+            sol = least_squares(res_case, x0=[S_fixed, 0.0] + [0.0] * X.shape[1], args=(case, X),
+                                xtol=1e-14, ftol=1e-14)
+            row[f"case{case}"] = {"S": float(sol.x[0]), "heading_minus_truth_deg": float(np.degrees(sol.x[1])),
+                                  "slopes_s2pm": sol.x[2:].tolist()}
+        out["slip_term"][name] = row
     return out
 
 
@@ -144,6 +183,12 @@ def main(argv=None):
               f"  case I  (S2): S {r['case1']['S']:.6f}, b-v heading {r['case1']['heading_minus_truth_deg']:+.3f} deg from the truth\n"
               f"  case II (S3): S {r['case2']['S']:.6f}, b-v heading {r['case2']['heading_minus_truth_deg']:+.3f} deg from the truth",
               flush=True)
+        for name, row in r["slip_term"].items():
+            print(f"  with a slip term kappa = {name} (IMU forward specific force f; R^2 of kappa "
+                  f"{row['kappa_r2']:.2f}, offset {100 * row['kappa_fit_offset']:.3f} %):\n"
+                  + "\n".join(f"    case {c}: S {row[f'case{i}']['S']:.6f} ({1e6 * (row[f'case{i}']['S'] - r['S_eq22']):+.0f} "
+                               f"ppm from S_eq22), b-v heading {row[f'case{i}']['heading_minus_truth_deg']:+.3f} deg from the truth"
+                               for i, c in ((1, "I "), (2, "II"))), flush=True)
     if a.bench:
         cmp = against_bench(Path(a.bench), results[drives[0]])
         results["bench"] = {"dir": str(a.bench), "z": cmp}
