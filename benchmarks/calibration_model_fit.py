@@ -1,24 +1,11 @@
 """Diagnostic (issue 6): the WSS calibration each case's model *can* recover on a simulated
-drive, next to the simulator's physical truth.
+drive, next to the simulator's physical truth, and what a drive-slip term would change.
 
-The paper's WSS model (eqs (12)-(14), (22), (24)) has no drive-wheel slip: the simulated
-rear-drive car's rear wheels read ``(1 + e)(1 + kappa)`` times their longitudinal speed.
-A constant ``S`` and ``M_BV`` then cannot match the truth; what an estimator converges to
-is the constant calibration that best fits the model to the drive. This script computes
-that fit from the noise-free truth (``truth.csv``: speed, the rear side slip ``beta_r``,
-``kappa_rear``; ``truth.toml``: ``e``, ``b_to_v_deg``), one least-squares problem per case,
-the rows of the case's WSS factor at 1 Hz above 0.5 m/s, each with its sigma:
+The fits are `vehnav.eval.model_fit`'s (its docstring: the rows, the sigmas, the cases),
+which `vehnav bench` also prints as the ``*_model`` calibration rows. Here, besides:
 
-* case I (strategy 2): the longitudinal row ``S v_WSS - (R v)_y`` (sigma ``sigma_wss /
-  sqrt 2``) and the lateral non-holonomic row ``0 - (R v)_x`` (``NHC_SIGMA_MPS``), over
-  ``(S, b-v heading)``;
-* case II (strategy 3): the longitudinal row only: the lateral row compares the GL/YRS
-  velocity rotated by the estimated ``R_v_b`` with the INS velocity rotated by the same
-  matrix, which does not depend on the heading (`vehnav.ekf.updates`,
-  ``CASE2_HOLD_BV_HEADING``), over ``(S, heading)`` -- the heading through the rear axle's
-  lateral velocity ``v tan(beta_r)``, which correlates with the drive slip ``kappa``;
 * the fit with the heading held at the truth (the ``S_effective`` of ``truth.toml``);
-* the same two cases with a drive-slip term the paper does not have, ``S v_WSS / (1 +
+* the two cases with a drive-slip term the paper does not have, ``S v_WSS / (1 +
   kappa_model)`` with ``kappa_model = k f`` or ``k+ max(f, 0) + k f`` (traction and braking
   slopes: the car drives its rear wheels and brakes them 35 %), ``f`` the forward specific
   force in v from the IMU (the 1-s mean of the samples, the truth's b-v mounting): what a
@@ -26,11 +13,6 @@ the rows of the case's WSS factor at 1 Hz above 0.5 m/s, each with its sigma:
   resistance, drag) that the tyres carry at constant speed, so their share of the slip
   stays in ``S`` with any such term: ``S_eq22`` (the radius alone) is not recoverable from
   the wheel speeds and the IMU, only an effective scale.
-
-``v`` is the rear-axle velocity in the true v frame ``(v tan beta_r, v, 0)`` (rigid body:
-the longitudinal speed is the same at every point); ``R`` the b-v heading error as the
-estimators rotate (`vehnav.models.misalignment.dcm` about the truth). The vertical row and
-the b-v roll/pitch are left out (no vertical velocity in v: they fit to the truth).
 
     python benchmarks/calibration_model_fit.py DRIVE_DIR [DRIVE_DIR ...]
     python benchmarks/calibration_model_fit.py --bench BENCH_DIR     # a `vehnav bench --out` directory
@@ -48,13 +30,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import least_squares
 
-from vehnav.ekf.updates import NHC_SIGMA_MPS
+from vehnav.eval.model_fit import fit_case, truth_rows
 from vehnav.models import misalignment as MIS
 
 
@@ -68,59 +48,24 @@ def _forward_specific_force(imu, R_v_b, t_q, window_s: float = 1.0):
     return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
 
 
-def _truth(root: Path, step_s: float = 1.0, imu=None):
-    import pandas as pd
-
-    cols = ["t_gps_s", "speed_mps", "side_slip_cg_rad", "side_slip_rear_rad", "kappa_rear"]
-    t = pd.read_csv(root / "truth.csv", usecols=cols)
-    dt = float(np.median(np.diff(t.t_gps_s.values[:100])))
-    t = t.iloc[::max(int(round(step_s / dt)), 1)]
-    tt = tomllib.loads((root / "truth.toml").read_text())
-    v = t.speed_mps.values * np.cos(t.side_slip_cg_rad.values)       # longitudinal, any point
-    lat = v * np.tan(t.side_slip_rear_rad.values)                      # at the rear axle
-    w = (1.0 + tt["wheels"]["radius_scale_error"]) * v * (1.0 + t.kappa_rear.values)
-    ang = np.radians(tt["wheels"]["b_to_v_deg"])
-    f = (np.zeros_like(v) if imu is None
-         else _forward_specific_force(imu, MIS.dcm(ang), t.t_gps_s.values, step_s))
-    m = v > 0.5
-    return v[m], lat[m], w[m], ang, tt, f[m]
-
-
 def fit(root: Path) -> dict:
-    from vehnav.io.drive_dir import read_drive
+    from vehnav.io.drive_dir import read_drive, read_truth
 
     drive = read_drive(root, with_truth=False)
-    cfg = drive.config
-    v, lat, w, ang, tt, f = _truth(root, imu=drive.imu)
-    sig_wss = cfg.wheels.sigma_mps / np.sqrt(2.0)
-    V = np.stack([lat, v, np.zeros_like(v)], -1)
-    R0 = MIS.dcm(ang)
-
-    def pred(dh):
-        R = MIS.dcm(ang + np.array([0.0, 0.0, dh])) @ R0.T           # estimated v <- true v
-        return V @ R.T
-
-    def res_case(p, case, slip=None):
-        S, dh = p[:2]
-        P = pred(dh)
-        kappa = 0.0 if slip is None else slip @ p[2:]
-        r = [(S * w / (1.0 + kappa) - P[:, 1]) / sig_wss]
-        if case == 1:
-            r.append(-P[:, 0] / NHC_SIGMA_MPS)
-        return np.concatenate(r)
-
-    out = {"S_eq22": tt["wheels"]["S_eq22"], "S_effective_truth_toml": tt["wheels"].get("S_effective"),
-           "b_to_v_heading_deg": float(np.degrees(ang[2])),
-           "mean_kappa_rear": float(np.mean(w / ((1 + tt["wheels"]["radius_scale_error"]) * v)) - 1.0),
-           "corr_kappa_tan_beta_r": float(np.corrcoef(w / v, lat / v)[0, 1])}
+    rows = truth_rows(read_truth(root / drive.config.files.truth), root / "truth.toml", drive.config.wheels.sigma_mps)
+    v, w, lat = rows.v_mps, rows.w_mps, rows.lat_mps
+    e = rows.radius_scale_error
+    kappa = w / ((1.0 + e) * v) - 1.0
     S_fixed = float(v @ w / (w @ w))
-    out["heading_held"] = {"S": S_fixed}
+    out = {"S_eq22": rows.S_eq22, "b_to_v_heading_deg": float(np.degrees(rows.b_to_v_rad[2])),
+           "mean_kappa_rear": float(np.mean(kappa)), "corr_kappa_tan_beta_r": float(np.corrcoef(w / v, lat / v)[0, 1]),
+           "heading_held": {"S": S_fixed}}
     for case in (1, 2):
-        sol = least_squares(res_case, x0=[S_fixed, 0.0], args=(case,), xtol=1e-14, ftol=1e-14)
-        out[f"case{case}"] = {"S": float(sol.x[0]), "heading_minus_truth_deg": float(np.degrees(sol.x[1]))}
+        f = fit_case(rows, case)
+        out[f"case{case}"] = {"S": f["S"], "heading_minus_truth_deg": float(np.degrees(f["heading_minus_truth_rad"]))}
     # what a slip-slope term would buy (module docstring)
-    kappa = w / ((1.0 + tt["wheels"]["radius_scale_error"]) * v) - 1.0
-    slips = {"k f": f[:, None], "k+ f+ + k f": np.stack([np.maximum(f, 0.0), f], -1)}
+    fwd = _forward_specific_force(drive.imu, MIS.dcm(rows.b_to_v_rad), rows.t_gps_s)
+    slips = {"k f": fwd[:, None], "k+ f+ + k f": np.stack([np.maximum(fwd, 0.0), fwd], -1)}
     out["slip_term"] = {}
     for name, X in slips.items():
         A = np.concatenate([np.ones((v.size, 1)), X], 1)
@@ -129,10 +74,9 @@ def fit(root: Path) -> dict:
         row = {"kappa_r2": float(1.0 - r.var() / kappa.var()), "kappa_fit_offset": float(coef[0]),
                "kappa_fit_slopes_s2pm": coef[1:].tolist()}
         for case in (1, 2):
-            sol = least_squares(res_case, x0=[S_fixed, 0.0] + [0.0] * X.shape[1], args=(case, X),
-                                xtol=1e-14, ftol=1e-14)
-            row[f"case{case}"] = {"S": float(sol.x[0]), "heading_minus_truth_deg": float(np.degrees(sol.x[1])),
-                                  "slopes_s2pm": sol.x[2:].tolist()}
+            f = fit_case(rows, case, slip=X)
+            row[f"case{case}"] = {"S": f["S"], "heading_minus_truth_deg": float(np.degrees(f["heading_minus_truth_rad"])),
+                                  "slopes_s2pm": f["slopes"]}
         out["slip_term"][name] = row
     return out
 

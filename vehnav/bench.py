@@ -181,6 +181,7 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
     """Simulate one seed and run every mode and strategy on it: (runs, diffs, first-seed plot data or None)."""
     from vehnav.eval.calibration import check_at_end
     from vehnav.eval.metrics import position_errors, summarize
+    from vehnav.eval.model_fit import CASE_OF_STRATEGY, model_truth
     from vehnav.io.drive_dir import read_drive, read_truth
 
     runs: list[Run] = []
@@ -195,6 +196,7 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
     outages = drive.config.outages
     t_a, t_b = drive.time_span_gps_s()
     sols = {}
+    model_rows: dict[int, dict] = {}         # strategy -> its WSS model's optimum (vehnav.eval.model_fit)
     done = 0
     for mode in modes:
         for s in strategies:
@@ -204,7 +206,12 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
                 sols[mode, s] = sol
             dt = time.perf_counter() - t0
             summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
-            cal = check_at_end(sol, truth, root / "truth.toml") if (root / "truth.toml").is_file() else None
+            cal = None
+            if (root / "truth.toml").is_file():
+                if s not in model_rows:         # strategies 2, 3 (vehnav.eval.model_fit); {} for the others
+                    model_rows[s] = (model_truth(truth, root / "truth.toml", drive.config.wheels.sigma_mps, s)
+                                     if s in CASE_OF_STRATEGY else {})
+                cal = check_at_end(sol, truth, root / "truth.toml", model_rows[s])
             runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
                             [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages],
                             cal.z if cal else None, cal.error if cal else None))

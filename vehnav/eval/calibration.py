@@ -17,6 +17,10 @@ radius error. The simulated rear-drive car's wheels also slip (``1 + kappa``, me
 on the paper drive), which eq (22) has no term for, so what an estimator can recover is
 the best constant fit over the drive, ``[wheels] S_effective`` (`vehnav.sim.vehicle_sensors
 .effective_scale`): the row ``wss_scale_effective`` compares the same estimate with it.
+That fit holds the b-v heading at its truth; where the case's model estimates the heading
+too (strategies 2 and 3), the two are fitted together and correlate with the slip: the
+rows ``wss_scale_model`` and ``bv_gamma_rad_model`` compare the estimates with that joint
+optimum of the case's own model (`vehnav.eval.model_fit`), when `check_at_end` is given it.
 
 A diagnostic for `vehnav bench` and tests: truth is read here, never inside an estimator.
 """
@@ -34,8 +38,10 @@ CONSTANTS = ("wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "bgy_al
 PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
 NAMES = CONSTANTS + PROCESSES
 # truth rows that compare an estimate with a second truth: row -> the estimate's name
-ALTERNATES = {"wss_scale_effective": "wss_scale"}
-ROWS = ("wss_scale", "wss_scale_effective") + NAMES[1:]
+ALTERNATES = {"wss_scale_effective": "wss_scale", "wss_scale_model": "wss_scale",
+              "bv_gamma_rad_model": "bv_gamma_rad"}
+ROWS = (("wss_scale", "wss_scale_effective", "wss_scale_model") + NAMES[1:4] + ("bv_gamma_rad_model",)
+        + NAMES[4:])
 
 
 @dataclass(frozen=True)
@@ -70,14 +76,16 @@ def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
     return out
 
 
-def check_at_end(sol, truth, truth_toml: Path) -> CalibrationCheck | None:
-    """The solution's last row's calibration vs truth (None: the solution has none)."""
+def check_at_end(sol, truth, truth_toml: Path, model_truth: dict[str, float] | None = None) -> CalibrationCheck | None:
+    """The solution's last row's calibration vs truth (None: the solution has none).
+    ``model_truth``: the rows of `vehnav.eval.model_fit.model_truth` for the strategy."""
     names = [n for n in NAMES if n in sol.calibration and n in sol.calibration_sigma]
     if not names:
         return None
     j = len(sol.t_gps_s) - 1
     i = int(np.argmin(np.abs(truth.t_gps_s - sol.t_gps_s[j])))
     tc = truth_calibration(truth_toml, truth, i)
+    tc.update(model_truth or {})
     err, z = {}, {}
     rows = [r for r in ROWS if ALTERNATES.get(r, r) in names]
     for r in rows:

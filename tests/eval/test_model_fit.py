@@ -1,0 +1,95 @@
+"""The WSS model's optimum on noise-free truth (vehnav.eval.model_fit): exact where the model
+holds, and the heading that a slip correlated with the side slip buys."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from vehnav.eval import model_fit as M
+from vehnav.eval.calibration import check_at_end
+
+E = 0.015
+TRUTH_TOML = f"""
+[wheels]
+S_eq22 = {1.0 / (1.0 + E)!r}
+radius_scale_error = {E!r}
+b_to_v_deg = [0.8, -1.2, 2.5]
+[glyrs]
+b_to_gy_deg = [-1.5, 1.0, -3.0]
+"""
+
+
+def _truth(tmp_path, beta_r, kappa):
+    path = tmp_path / "truth.toml"
+    path.write_text(TRUTH_TOML)
+    t = np.arange(0.0, 600.0, 0.05)
+    v = 10.0 + 4.0 * np.sin(t / 40.0)
+    ex = {"speed_mps": v, "side_slip_cg_rad": np.zeros_like(t), "side_slip_rear_rad": beta_r(t),
+          "kappa_rear": kappa(t)}
+    return path, SimpleNamespace(t_gps_s=1e9 + t, extras=ex)
+
+
+def test_without_drive_slip_case_two_recovers_the_truth(tmp_path):
+    """No drive slip: case II's model holds exactly whatever the side slip, so its optimum
+    is the truth; case I's lateral constraint takes a side slip as heading."""
+    path, tr = _truth(tmp_path, lambda t: 0.02 * np.sin(t / 25.0) + 0.004, lambda t: 0.0 * t)
+    rows = M.truth_rows(tr, path, 0.02)
+    assert rows.v_mps.size == 600                                  # 1 Hz
+    f2 = M.fit_case(rows, 2)
+    assert f2["S"] == pytest.approx(1.0 / (1.0 + E), abs=1e-10)
+    assert abs(f2["heading_minus_truth_rad"]) < 1e-9
+    f1 = M.fit_case(rows, 1)
+    assert abs(f1["heading_minus_truth_rad"]) > 1e-3               # the mean 0.004 rad side slip
+    path0, tr0 = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.0 * t)
+    f1_0 = M.fit_case(M.truth_rows(tr0, path0, 0.02), 1)
+    assert abs(f1_0["heading_minus_truth_rad"]) < 1e-9 and f1_0["S"] == pytest.approx(1.0 / (1.0 + E), abs=1e-10)
+
+
+def test_a_slip_that_follows_the_side_slip_is_fitted_as_heading(tmp_path):
+    """``kappa = c tan(beta_r)``: the wheels read ``(1 + e)(v + c lat)``, which case II's model
+    matches exactly with the heading turned by ``atan c`` and ``S = cos(atan c) / (1 + e)``:
+    ``S (1 + e)(v + c lat) = v cos h + lat sin h``."""
+    c = 0.01
+    beta = lambda t: 0.03 * np.sin(t / 25.0)                       # noqa: E731
+    path, tr = _truth(tmp_path, beta, lambda t: c * np.tan(beta(t)))
+    f2 = M.fit_case(M.truth_rows(tr, path, 0.02), 2)
+    assert f2["S"] == pytest.approx(1.0 / ((1.0 + E) * np.sqrt(1.0 + c * c)), rel=1e-10)
+    assert abs(f2["heading_minus_truth_rad"]) == pytest.approx(np.arctan(c), rel=1e-8)
+
+
+def test_a_slip_term_recovers_its_slope(tmp_path):
+    """``kappa = k g`` with a regressor ``g`` the fit is given: ``k``, the tyre's ``S`` and
+    the true heading come back; without the term the slip lands in ``S`` and in the heading
+    (``g`` and the side slip are not orthogonal over the drive)."""
+    g = lambda t: 0.5 * np.sin(t / 7.0) + 0.3 * np.cos(t / 19.0)  # noqa: E731
+    beta = lambda t: 0.03 * np.sin(t / 25.0)                       # noqa: E731
+    path, tr = _truth(tmp_path, beta, lambda t: 0.004 * g(t))
+    rows = M.truth_rows(tr, path, 0.02)
+    f = M.fit_case(rows, 2, slip=g(rows.t_gps_s - 1e9)[:, None])
+    assert f["slopes"][0] == pytest.approx(0.004, rel=1e-7)
+    assert f["S"] == pytest.approx(1.0 / (1.0 + E), rel=1e-10) and abs(f["heading_minus_truth_rad"]) < 1e-9
+    f0 = M.fit_case(rows, 2)
+    assert abs(f0["S"] - 1.0 / (1.0 + E)) > 1e-5 and abs(f0["heading_minus_truth_rad"]) > 1e-3   # 3.4e-5, 7.2e-3
+
+
+def test_model_rows_per_strategy_and_in_the_check(tmp_path):
+    path, tr = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.002 + 0.0 * t)
+    assert M.model_truth(tr, path, 0.02, 1) == {} and M.model_truth(tr, path, 0.02, 4) == {}
+    rows = M.model_truth(tr, path, 0.02, 3)
+    assert set(rows) == {"wss_scale_model", "bv_gamma_rad_model"}
+    assert rows["wss_scale_model"] == pytest.approx(1.0 / ((1.0 + E) * 1.002), rel=1e-9)   # the mean slip in S
+    n = tr.t_gps_s.size
+    sol = SimpleNamespace(t_gps_s=tr.t_gps_s, calibration={"wss_scale": np.full(n, 0.98), "bv_gamma_rad": np.full(n, 0.05)},
+                          calibration_sigma={"wss_scale": np.full(n, 1e-3), "bv_gamma_rad": np.full(n, 0.01)})
+    chk = check_at_end(sol, tr, path, rows)
+    assert chk.z["wss_scale_model"] == pytest.approx((0.98 - rows["wss_scale_model"]) / 1e-3)
+    assert chk.z["bv_gamma_rad_model"] == pytest.approx((0.05 - rows["bv_gamma_rad_model"]) / 0.01)
+    assert chk.z["bv_gamma_rad"] == pytest.approx((0.05 - np.radians(2.5)) / 0.01)
+
+
+def test_missing_truth_columns_are_named(tmp_path):
+    path, tr = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.0 * t)
+    del tr.extras["kappa_rear"]
+    with pytest.raises(ValueError, match="kappa_rear"):
+        M.truth_rows(tr, path, 0.02)
