@@ -93,3 +93,17 @@ def test_missing_truth_columns_are_named(tmp_path):
     del tr.extras["kappa_rear"]
     with pytest.raises(ValueError, match="kappa_rear"):
         M.truth_rows(tr, path, 0.02)
+
+
+def test_a_held_heading_puts_its_cosine_into_the_scale(tmp_path):
+    """The filter holds the case II heading at its prior: with the truth's rows and no side
+    slip the optimum ``S`` is ``cos(dh) / (1 + e)`` for a prior ``dh`` off, and the rows of
+    `model_truth` then leave the heading out."""
+    path, tr = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.0 * t)
+    rows = M.truth_rows(tr, path, 0.02)
+    dh = np.radians(2.5)
+    f = M.fit_case(rows, 2, held_heading_rad=rows.b_to_v_rad[2] - dh)
+    assert f["S"] == pytest.approx(np.cos(dh) / (1.0 + E), rel=1e-10)
+    assert f["heading_minus_truth_rad"] == pytest.approx(-dh) and f["slopes"] == []
+    mt = M.model_truth(tr, path, 0.02, 3, held_heading_rad=rows.b_to_v_rad[2] - dh)
+    assert set(mt) == {"wss_scale_model"} and mt["wss_scale_model"] == pytest.approx(f["S"])

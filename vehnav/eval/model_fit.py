@@ -22,8 +22,11 @@ each with its sigma:
 the longitudinal speed is the same at every point); ``R`` the b-v heading error as the
 estimators rotate (`vehnav.models.misalignment.dcm` about the truth). The vertical row and
 the b-v roll/pitch are left out (no vertical velocity in v: they fit to the truth).
-Case III (strategy 4) holds the b-v heading at its prior in every mode, so it has no row
-here.
+Where an estimator holds the case II heading at its prior (the filter and the incremental
+solver, ``CASE2_HOLD_BV_HEADING``), its optimum is ``S`` alone with the heading there:
+``held_heading_rad``. Case III (strategy 4) holds the b-v heading in every mode and has a
+longitudinal row ``S v_WSS cos beta_r`` that, from the noise-free truth, fits exactly what
+``S_effective`` fits, so it has no row here.
 
 ``slip`` (optional regressors, `fit_case`): the same fit with a drive-slip term the paper
 does not have, ``S v_WSS / (1 + slip @ k)`` (`benchmarks/calibration_model_fit.py`).
@@ -87,10 +90,12 @@ def truth_rows(truth, truth_toml: Path, sigma_wss_mps: float, step_s: float = 1.
                         float(tt["wheels"]["S_eq22"]), e, float(sigma_wss_mps))
 
 
-def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None) -> dict:
+def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None,
+             held_heading_rad: float | None = None) -> dict:
     """The least-squares ``(S, b-v heading)`` of case 1 or 2 (module docstring); ``slip``
-    (n, p): regressors of a slip term ``kappa = slip @ k``, fitted too. Returns ``S``,
-    ``heading_rad`` (the fitted b-v heading), ``heading_minus_truth_rad`` and ``slopes``."""
+    (n, p): regressors of a slip term ``kappa = slip @ k``, fitted too; ``held_heading_rad``:
+    the heading held there, ``S`` (and ``k``) fitted alone. Returns ``S``, ``heading_rad``
+    (the fitted or held b-v heading), ``heading_minus_truth_rad`` and ``slopes``."""
     from vehnav.ekf.updates import NHC_SIGMA_MPS
 
     if case not in (1, 2):
@@ -101,28 +106,38 @@ def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None) -> d
     R0 = MIS.dcm(ang)
     n_slip = 0 if slip is None else slip.shape[1]
 
+    held = None if held_heading_rad is None else float(held_heading_rad) - float(ang[2])
+
     def res(p):
-        S, dh = p[:2]
+        S, dh = (p[0], held) if held is not None else p[:2]
+        p = p[1:] if held is not None else p[2:]
         R = MIS.dcm(ang + np.array([0.0, 0.0, dh])) @ R0.T           # estimated v <- true v
         P = V @ R.T
-        kappa = 0.0 if slip is None else slip @ p[2:]
+        kappa = 0.0 if slip is None else slip @ p
         r = [(S * rows.w_mps / (1.0 + kappa) - P[:, 1]) / sig]
         if case == 1:
             r.append(-P[:, 0] / NHC_SIGMA_MPS)
         return np.concatenate(r)
 
     S0 = float(rows.v_mps @ rows.w_mps / (rows.w_mps @ rows.w_mps))
-    sol = least_squares(res, x0=[S0, 0.0] + [0.0] * n_slip, xtol=1e-14, ftol=1e-14)
-    return {"S": float(sol.x[0]), "heading_rad": float(ang[2] + sol.x[1]),
-            "heading_minus_truth_rad": float(sol.x[1]), "slopes": sol.x[2:].tolist()}
+    x0 = [S0] + ([] if held is not None else [0.0]) + [0.0] * n_slip
+    sol = least_squares(res, x0=x0, xtol=1e-14, ftol=1e-14)
+    dh = held if held is not None else float(sol.x[1])
+    return {"S": float(sol.x[0]), "heading_rad": float(ang[2] + dh), "heading_minus_truth_rad": dh,
+            "slopes": sol.x[1 if held is not None else 2:].tolist()}
 
 
-def model_truth(truth, truth_toml: Path, sigma_wss_mps: float, strategy: int) -> dict[str, float]:
+def model_truth(truth, truth_toml: Path, sigma_wss_mps: float, strategy: int,
+                held_heading_rad: float | None = None) -> dict[str, float]:
     """The rows `vehnav.eval.calibration.check_at_end` compares with this case's optimum:
-    ``wss_scale_model`` and ``bv_gamma_rad_model`` for strategies 2 and 3, nothing for the
-    others (no WSS, or the heading held)."""
+    ``wss_scale_model`` and, unless the estimator holds the heading at ``held_heading_rad``,
+    ``bv_gamma_rad_model``, for strategies 2 and 3; nothing for the others (module
+    docstring)."""
     case = CASE_OF_STRATEGY.get(int(strategy))
     if case is None:
         return {}
-    f = fit_case(truth_rows(truth, truth_toml, sigma_wss_mps), case)
-    return {"wss_scale_model": f["S"], "bv_gamma_rad_model": f["heading_rad"]}
+    f = fit_case(truth_rows(truth, truth_toml, sigma_wss_mps), case, held_heading_rad=held_heading_rad)
+    out = {"wss_scale_model": f["S"]}
+    if held_heading_rad is None:
+        out["bv_gamma_rad_model"] = f["heading_rad"]
+    return out
