@@ -225,7 +225,7 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
             summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
             cal = None
             if (root / "truth.toml").is_file():
-                held = case2_heading_held(mode) and s == 3
+                held = case2_heading_held(mode) and s == 3      # case III's fit does not depend on it
                 if (s, held) not in model_rows:     # strategies 2, 3 (vehnav.eval.model_fit); {} for the others
                     model_rows[s, held] = (
                         model_truth(truth, root / "truth.toml", drive.config.wheels.sigma_mps, s,

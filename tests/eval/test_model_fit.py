@@ -75,7 +75,7 @@ def test_a_slip_term_recovers_its_slope(tmp_path):
 
 def test_model_rows_per_strategy_and_in_the_check(tmp_path):
     path, tr = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.002 + 0.0 * t)
-    assert M.model_truth(tr, path, 0.02, 1) == {} and M.model_truth(tr, path, 0.02, 4) == {}
+    assert M.model_truth(tr, path, 0.02, 1) == {} and set(M.model_truth(tr, path, 0.02, 4)) == {"wss_scale_model"}
     rows = M.model_truth(tr, path, 0.02, 3)
     assert set(rows) == {"wss_scale_model", "bv_gamma_rad_model"}
     assert rows["wss_scale_model"] == pytest.approx(1.0 / ((1.0 + E) * 1.002), rel=1e-9)   # the mean slip in S
@@ -107,3 +107,18 @@ def test_a_held_heading_puts_its_cosine_into_the_scale(tmp_path):
     assert f["heading_minus_truth_rad"] == pytest.approx(-dh) and f["slopes"] == []
     mt = M.model_truth(tr, path, 0.02, 3, held_heading_rad=rows.b_to_v_rad[2] - dh)
     assert set(mt) == {"wss_scale_model"} and mt["wss_scale_model"] == pytest.approx(f["S"])
+
+
+def test_case_three_fits_the_speed_magnitude(tmp_path):
+    """Eq (14) puts ``S v_WSS`` along the velocity: with wheels that read the longitudinal
+    speed ``v`` the optimum is the least squares of ``S (1 + e) v`` on ``v / cos beta_r``,
+    whatever heading is held."""
+    beta = lambda t: 0.3 * np.sin(t / 25.0) ** 8                   # noqa: E731  (up to 17 deg)
+    path, tr = _truth(tmp_path, beta, lambda t: 0.0 * t)
+    rows = M.truth_rows(tr, path, 0.02)
+    w, speed = rows.w_mps, rows.v_mps / np.cos(np.arctan(rows.lat_mps / rows.v_mps))
+    want = float(w @ speed / (w @ w))
+    assert want > 1.0 / (1.0 + E) + 1e-3                            # the side slip's 1 / cos
+    for held in (None, rows.b_to_v_rad[2] - 0.04):
+        assert M.fit_case(rows, 3, held_heading_rad=held)["S"] == pytest.approx(want, rel=1e-12)
+    assert M.model_truth(tr, path, 0.02, 4) == {"wss_scale_model": pytest.approx(want, rel=1e-12)}

@@ -24,9 +24,14 @@ estimators rotate (`vehnav.models.misalignment.dcm` about the truth). The vertic
 the b-v roll/pitch are left out (no vertical velocity in v: they fit to the truth).
 Where an estimator holds the case II heading at its prior (the filter and the incremental
 solver, ``CASE2_HOLD_BV_HEADING``), its optimum is ``S`` alone with the heading there:
-``held_heading_rad``. Case III (strategy 4) holds the b-v heading in every mode and has a
-longitudinal row ``S v_WSS cos beta_r`` that, from the noise-free truth, fits exactly what
-``S_effective`` fits, so it has no row here.
+``held_heading_rad``.
+
+* case III (strategy 4): eq (14) decomposes ``S v_WSS`` along eq (11)'s ``beta_r``, which from
+  the noise-free GL/YRS is the direction of the rear axle's velocity as the estimated ``R_v_b``
+  sees it, the predicted velocity's direction too: the residual is ``(S v_WSS - |v|)`` along
+  it, whatever the heading. ``S`` alone fits the wheel average to the speed ``|v| = v /
+  cos beta_r`` (the simulated wheels read the longitudinal speed ``v``), and there is no
+  heading row (it is held in every mode).
 
 ``slip`` (optional regressors, `fit_case`): the same fit with a drive-slip term the paper
 does not have, ``S v_WSS / (1 + slip @ k)`` (`benchmarks/calibration_model_fit.py`).
@@ -47,7 +52,7 @@ from scipy.optimize import least_squares
 
 from vehnav.models import misalignment as MIS
 
-CASE_OF_STRATEGY = {2: 1, 3: 2}      # strategies whose WSS case estimates the b-v heading
+CASE_OF_STRATEGY = {2: 1, 3: 2, 4: 3}      # strategy -> WSS case (eqs (12)-(14))
 
 
 @dataclass(frozen=True)
@@ -92,14 +97,15 @@ def truth_rows(truth, truth_toml: Path, sigma_wss_mps: float, step_s: float = 1.
 
 def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None,
              held_heading_rad: float | None = None) -> dict:
-    """The least-squares ``(S, b-v heading)`` of case 1 or 2 (module docstring); ``slip``
+    """The least-squares ``(S, b-v heading)`` of case 1, 2 or 3 (module docstring; case 3:
+    ``S`` alone, the heading the held one or the truth); ``slip``
     (n, p): regressors of a slip term ``kappa = slip @ k``, fitted too; ``held_heading_rad``:
     the heading held there, ``S`` (and ``k``) fitted alone. Returns ``S``, ``heading_rad``
     (the fitted or held b-v heading), ``heading_minus_truth_rad`` and ``slopes``."""
     from vehnav.ekf.updates import NHC_SIGMA_MPS
 
-    if case not in (1, 2):
-        raise ValueError(f"fit_case is for cases 1 and 2, got {case}")
+    if case not in (1, 2, 3):
+        raise ValueError(f"fit_case is for cases 1, 2 and 3, got {case}")
     sig = rows.sigma_wss_mps / np.sqrt(2.0)
     ang = rows.b_to_v_rad
     V = np.stack([rows.lat_mps, rows.v_mps, np.zeros_like(rows.v_mps)], -1)
@@ -107,6 +113,9 @@ def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None,
     n_slip = 0 if slip is None else slip.shape[1]
 
     held = None if held_heading_rad is None else float(held_heading_rad) - float(ang[2])
+    if case == 3 and held is None:
+        held = 0.0                                                    # not seen: the truth
+    speed = np.hypot(rows.lat_mps, rows.v_mps)
 
     def res(p):
         S, dh = (p[0], held) if held is not None else p[:2]
@@ -114,6 +123,8 @@ def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None,
         R = MIS.dcm(ang + np.array([0.0, 0.0, dh])) @ R0.T           # estimated v <- true v
         P = V @ R.T
         kappa = 0.0 if slip is None else slip @ p
+        if case == 3:
+            return (S * rows.w_mps / (1.0 + kappa) - speed) / sig
         r = [(S * rows.w_mps / (1.0 + kappa) - P[:, 1]) / sig]
         if case == 1:
             r.append(-P[:, 0] / NHC_SIGMA_MPS)
@@ -130,14 +141,14 @@ def fit_case(rows: WssTruthRows, case: int, slip: np.ndarray | None = None,
 def model_truth(truth, truth_toml: Path, sigma_wss_mps: float, strategy: int,
                 held_heading_rad: float | None = None) -> dict[str, float]:
     """The rows `vehnav.eval.calibration.check_at_end` compares with this case's optimum:
-    ``wss_scale_model`` and, unless the estimator holds the heading at ``held_heading_rad``,
-    ``bv_gamma_rad_model``, for strategies 2 and 3; nothing for the others (module
-    docstring)."""
+    ``wss_scale_model`` for strategies 2-4 and, unless the estimator holds the heading at
+    ``held_heading_rad`` (always in case III), ``bv_gamma_rad_model``; nothing for strategy 1
+    (module docstring)."""
     case = CASE_OF_STRATEGY.get(int(strategy))
     if case is None:
         return {}
     f = fit_case(truth_rows(truth, truth_toml, sigma_wss_mps), case, held_heading_rad=held_heading_rad)
     out = {"wss_scale_model": f["S"]}
-    if held_heading_rad is None:
+    if held_heading_rad is None and case != 3:
         out["bv_gamma_rad_model"] = f["heading_rad"]
     return out

@@ -1,0 +1,89 @@
+"""Benchmark (issue 6): which of the simulated GNSS error sources take the batch smoother's
+position NEES away from 1.
+
+The simulator's GNSS errors (`vehnav.sim.gnss_obs.GnssErrorModel`): white noise, first-order
+Gauss-Markov multipath (rover 5 s, base 30 s, the same in metres on L1 and L2), residual
+ionosphere (a zenith delay and a gradient over the baseline) and residual troposphere. The
+DD covariance models the first three (`vehnav.gnss.dd`: the multipath by variance inflation
+over an averaging window, the ionosphere as a bias over that window); the simulator writes
+what it used into ``drive.toml``'s ``[gnss]``, so each variant's estimator models exactly the
+errors of its drive (no multipath: no inflation). Variants, each a full paper drive of the
+same seed (the motion and the white noise are the same, the named errors are left out):
+
+    default        everything
+    no_iono        no ionosphere (zenith delay and gradient 0)
+    no_mp          no multipath (all of the sigma^2 budget white)
+    no_tropo       no residual troposphere (not in the DD covariance)
+    no_iono_tropo  neither
+    white_only     white noise only: the estimator's own consistency
+
+Per seed and variant: the NEES per axis (E N U, epochs with GNSS after the first 60 s, the
+bench's `vehnav.eval.metrics.summarize`), the RMS with GNSS and the ambiguities fixed.
+
+    python benchmarks/batch_nees_error_sources.py --seeds 8 9 1 [--variants default no_iono no_mp white_only]
+                                                  [--strategy 1] [--work DIR]
+
+Writes ``benchmarks/results/batch_nees_error_sources.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+VARIANTS = ("default", "no_iono", "no_mp", "no_tropo", "no_iono_tropo", "white_only")
+
+
+def error_model(variant: str):
+    from vehnav.sim.gnss_obs import GnssErrorModel
+
+    base = GnssErrorModel()
+    no_iono = dict(iono_zenith_l1_m=0.0, iono_gradient_per_m=0.0)
+    kw = {"default": {}, "no_iono": no_iono, "no_mp": dict(white_share=1.0),
+          "no_tropo": dict(tropo_zenith_sea_m=0.0), "no_iono_tropo": dict(no_iono, tropo_zenith_sea_m=0.0),
+          "white_only": dict(no_iono, tropo_zenith_sea_m=0.0, white_share=1.0)}[variant]
+    return dataclasses.replace(base, **kw)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[8, 9, 1])
+    ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=["default", "no_iono", "no_mp", "white_only"])
+    ap.add_argument("--strategy", type=int, default=1)
+    ap.add_argument("--work", default="/tmp/vehnav-nees-sources")
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "batch_nees_error_sources.json"))
+    a = ap.parse_args(argv)
+    from vehnav.cli import single_threaded_blas
+
+    single_threaded_blas()
+    from vehnav.eval.metrics import summarize
+    from vehnav.graph import cli as gc
+    from vehnav.io.drive_dir import read_drive, read_truth
+    from vehnav.sim.simulate import simulate
+
+    results = {}
+    for seed in a.seeds:
+        for v in a.variants:
+            root = Path(a.work) / f"seed{seed}-{v}"
+            if not (root / "drive.toml").exists():
+                simulate(root, "paper", seed, gnss_errors=error_model(v))
+            drive = read_drive(root, with_truth=False)
+            truth = read_truth(root / drive.config.files.truth)
+            sol, info = gc.solve_drive(drive, a.strategy)
+            s = summarize(sol, truth, drive.config.outages, skip_start_s=60.0, recovery_s=10.0)
+            r = {"nees_enu": list(s.nees_per_axis), "rms_with_gnss_m": s.rms_horizontal_with_gnss_m,
+                 "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"]}
+            results[f"seed{seed}/{v}"] = r
+            print(f"seed {seed} S{a.strategy} {v:13s}: NEES E N U " + " ".join(f"{x:.2f}" for x in r["nees_enu"])
+                  + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}",
+                  flush=True)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
