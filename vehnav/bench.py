@@ -225,12 +225,14 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
             summ = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
             cal = None
             if (root / "truth.toml").is_file():
-                held = case2_heading_held(mode) and s == 3      # case III's fit does not depend on it
-                if (s, held) not in model_rows:     # strategies 2, 3 (vehnav.eval.model_fit); {} for the others
-                    model_rows[s, held] = (
-                        model_truth(truth, root / "truth.toml", drive.config.wheels.sigma_mps, s,
-                                    held_heading_rad=drive.config.wheels.mount_rad[2] if held else None)
-                        if s in CASE_OF_STRATEGY else {})
+                # the WSS model's optimum (strategies 2-4, vehnav.eval.model_fit), once per
+                # (strategy, case II heading held); case III's does not depend on the heading
+                held = case2_heading_held(mode) and s == 3
+                if (s, held) not in model_rows:
+                    w = drive.config.wheels
+                    model_rows[s, held] = (model_truth(truth, root / "truth.toml", w.sigma_mps, s,
+                                                       held_heading_rad=w.mount_rad[2] if held else None)
+                                           if s in CASE_OF_STRATEGY else {})
                 cal = check_at_end(sol, truth, root / "truth.toml", model_rows[s, held])
             runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
                             [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages],

@@ -17,10 +17,12 @@ radius error. The simulated rear-drive car's wheels also slip (``1 + kappa``, me
 on the paper drive), which eq (22) has no term for, so what an estimator can recover is
 the best constant fit over the drive, ``[wheels] S_effective`` (`vehnav.sim.vehicle_sensors
 .effective_scale`): the row ``wss_scale_effective`` compares the same estimate with it.
-That fit holds the b-v heading at its truth; where the case's model estimates the heading
-too (strategies 2 and 3), the two are fitted together and correlate with the slip: the
-rows ``wss_scale_model`` and ``bv_gamma_rad_model`` compare the estimates with that joint
-optimum of the case's own model (`vehnav.eval.model_fit`), when `check_at_end` is given it.
+That fit holds the b-v heading at its truth and compares the wheel average with the
+longitudinal speed. Each case's own model fits differently: where it estimates the heading
+(strategy 2, and 3 in the batch) the two are fitted together and correlate with the slip,
+and eq (14) (strategy 4) compares with the speed magnitude. The rows ``wss_scale_model``
+and ``bv_gamma_rad_model`` compare the estimates with the case's own optimum
+(`vehnav.eval.model_fit`), when `check_at_end` is given it.
 
 A diagnostic for `vehnav bench` and tests: truth is read here, never inside an estimator.
 """
