@@ -176,29 +176,12 @@ def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_error
                      keep_errors=keep_errors, n_total=n_total, done0=None)
 
 
-def case2_heading_held(mode: str) -> bool:
-    """Whether ``mode`` holds the case II (strategy 3) b-v heading at its prior mean: the
-    filter's ``CASE2_HOLD_BV_HEADING``, the incremental solver's `VehicleOptions` default, the
-    batch's ``BATCH_VEHICLE_OPTIONS`` (`vehnav.eval.model_fit`: which optimum to compare with)."""
-    from vehnav.graph.vehicle import VehicleOptions
-
-    if mode == "ekf":
-        from vehnav.ekf.updates import CASE2_HOLD_BV_HEADING
-
-        return bool(CASE2_HOLD_BV_HEADING)
-    if mode == "batch":
-        from vehnav.graph.cli import BATCH_VEHICLE_OPTIONS
-
-        return bool(BATCH_VEHICLE_OPTIONS.get("case2_hold_bv_heading", VehicleOptions.case2_hold_bv_heading))
-    return bool(VehicleOptions.case2_hold_bv_heading)
-
-
 def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, estimators, progress: Progress, *,
               keep_errors: bool, n_total: int, done0: int | None):
     """Simulate one seed and run every mode and strategy on it: (runs, diffs, first-seed plot data or None)."""
     from vehnav.eval.calibration import check_at_end
     from vehnav.eval.metrics import position_errors, summarize
-    from vehnav.eval.model_fit import CASE_OF_STRATEGY, model_truth
+    from vehnav.eval.model_fit import case2_heading_held, model_truth_for
     from vehnav.io.drive_dir import read_drive, read_truth
 
     runs: list[Run] = []
@@ -213,7 +196,7 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
     outages = drive.config.outages
     t_a, t_b = drive.time_span_gps_s()
     sols = {}
-    model_rows: dict[tuple, dict] = {}       # (strategy, heading held) -> its WSS model's optimum
+    model_rows: dict[tuple, dict] = {}       # (strategy, case II heading held) -> the WSS model's optimum
     done = 0
     for mode in modes:
         for s in strategies:
@@ -227,12 +210,9 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
             if (root / "truth.toml").is_file():
                 # the WSS model's optimum (strategies 2-4, vehnav.eval.model_fit), once per
                 # (strategy, case II heading held); case III's does not depend on the heading
-                held = case2_heading_held(mode) and s == 3
+                held = s == 3 and case2_heading_held(mode)
                 if (s, held) not in model_rows:
-                    w = drive.config.wheels
-                    model_rows[s, held] = (model_truth(truth, root / "truth.toml", w.sigma_mps, s,
-                                                       held_heading_rad=w.mount_rad[2] if held else None)
-                                           if s in CASE_OF_STRATEGY else {})
+                    model_rows[s, held] = model_truth_for(truth, root / "truth.toml", drive.config.wheels, mode, s)
                 cal = check_at_end(sol, truth, root / "truth.toml", model_rows[s, held])
             runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
                             [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages],

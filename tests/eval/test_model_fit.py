@@ -122,3 +122,51 @@ def test_case_three_fits_the_speed_magnitude(tmp_path):
     for held in (None, rows.b_to_v_rad[2] - 0.04):
         assert M.fit_case(rows, 3, held_heading_rad=held)["S"] == pytest.approx(want, rel=1e-12)
     assert M.model_truth(tr, path, 0.02, 4) == {"wss_scale_model": pytest.approx(want, rel=1e-12)}
+
+
+def test_evaluate_prints_the_calibration_against_both_truths(tmp_path, capsys):
+    """``vehnav evaluate --mode batch --strategy 3`` on a simulated drive: a solution whose
+    calibration is the truth plus known offsets gets exactly those z-scores, and the model
+    rows are the fit's."""
+    import json
+
+    from vehnav import cli
+    from vehnav.eval.calibration import truth_calibration
+    from vehnav.io.drive_dir import read_drive
+    from vehnav.io.solution_csv import write_solution_csv
+    from vehnav.sim.simulate import simulate_paper
+    from vehnav.solution import Solution
+
+    root = simulate_paper(tmp_path / "d", seed=3, duration_s=150.0)
+    drive = read_drive(root)
+    tr = drive.truth
+    t = tr.t_gps_s[::20]
+    n = t.size
+    tc = truth_calibration(root / "truth.toml", tr, int(np.argmin(np.abs(tr.t_gps_s - t[-1]))))
+    sig = {"wss_scale": 1e-3, "bv_gamma_rad": 0.01, "yrs_bias_radps": 1e-4}
+    off = {"wss_scale": 2e-3, "bv_gamma_rad": -0.015, "yrs_bias_radps": 5e-5}
+    cal = {k: np.full(n, tc[k] + off[k]) for k in sig}
+    sol = Solution(t, tr.r_e[::20], tr.v_e[::20], tr.q_e_b[::20], sigma_pos_enu_m=np.full((n, 3), 0.01),
+                   calibration=cal, calibration_sigma={k: np.full(n, v) for k, v in sig.items()})
+    write_solution_csv(sol, tmp_path / "batch-s3.csv")
+    assert cli.main(["evaluate", str(root), str(tmp_path / "batch-s3.csv"), "--no-plot",
+                     "--mode", "batch", "--strategy", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "calibration at t =" in out
+    rep = json.loads((tmp_path / "evaluation.json").read_text())["batch-s3"]["calibration"]["z"]
+    for k in sig:
+        assert rep[k] == pytest.approx(off[k] / sig[k], abs=1e-6)   # CSV round trip of the angles in degrees
+    mt = M.model_truth_for(tr, root / "truth.toml", drive.config.wheels, "batch", 3)
+    assert rep["wss_scale_model"] == pytest.approx((tc["wss_scale"] + off["wss_scale"] - mt["wss_scale_model"]) / 1e-3,
+                                                   abs=1e-6)
+    assert "bv_gamma_rad_model" in rep                              # the batch estimates the case II heading
+    for mode in ("ekf", "incremental"):                             # they hold it at the prior
+        mt_h = M.model_truth_for(tr, root / "truth.toml", drive.config.wheels, mode, 3)
+        assert set(mt_h) == {"wss_scale_model"} and mt_h["wss_scale_model"] != mt["wss_scale_model"]
+    with pytest.raises(ValueError, match="unknown mode"):
+        M.model_truth_for(tr, root / "truth.toml", drive.config.wheels, "rtk", 3)
+    assert cli.main(["evaluate", str(root), str(tmp_path / "batch-s3.csv"), "--no-plot"]) == 0
+    rep0 = json.loads((tmp_path / "evaluation.json").read_text())["batch-s3"]["calibration"]["z"]
+    assert "wss_scale_model" not in rep0 and rep0["wss_scale"] == pytest.approx(rep["wss_scale"])
+    with pytest.raises(SystemExit, match="together"):
+        cli.main(["evaluate", str(root), str(tmp_path / "batch-s3.csv"), "--mode", "ekf"])

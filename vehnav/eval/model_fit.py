@@ -152,3 +152,32 @@ def model_truth(truth, truth_toml: Path, sigma_wss_mps: float, strategy: int,
     if held_heading_rad is None and case != 3:
         out["bv_gamma_rad_model"] = f["heading_rad"]
     return out
+
+
+def case2_heading_held(mode: str) -> bool:
+    """Whether ``mode`` holds the case II (strategy 3) b-v heading at its prior mean: the
+    filter's ``CASE2_HOLD_BV_HEADING``, the incremental solver's `VehicleOptions` default, the
+    batch's ``BATCH_VEHICLE_OPTIONS`` (which optimum to compare its estimates with)."""
+    from vehnav.graph.vehicle import VehicleOptions
+
+    if mode == "ekf":
+        from vehnav.ekf.updates import CASE2_HOLD_BV_HEADING
+
+        return bool(CASE2_HOLD_BV_HEADING)
+    if mode == "batch":
+        from vehnav.graph.cli import BATCH_VEHICLE_OPTIONS
+
+        return bool(BATCH_VEHICLE_OPTIONS.get("case2_hold_bv_heading", VehicleOptions.case2_hold_bv_heading))
+    if mode == "incremental":
+        return bool(VehicleOptions.case2_hold_bv_heading)
+    raise ValueError(f"unknown mode {mode!r} (ekf, incremental, batch)")
+
+
+def model_truth_for(truth, truth_toml: Path, wheels, mode: str, strategy: int) -> dict[str, float]:
+    """`model_truth` for ``mode``'s estimates of ``strategy`` on a drive with ``wheels``
+    (`vehnav.config.WheelSpec`: its sigma, and the prior a held heading sits at)."""
+    if int(strategy) not in CASE_OF_STRATEGY or wheels is None:
+        return {}
+    held = int(strategy) == 3 and case2_heading_held(mode)
+    return model_truth(truth, truth_toml, wheels.sigma_mps, strategy,
+                       held_heading_rad=wheels.mount_rad[2] if held else None)
