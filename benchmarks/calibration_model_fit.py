@@ -62,7 +62,8 @@ def fit(root: Path) -> dict:
            "heading_held": {"S": S_fixed}}
     for case in (1, 2):
         f = fit_case(rows, case)
-        out[f"case{case}"] = {"S": f["S"], "heading_minus_truth_deg": float(np.degrees(f["heading_minus_truth_rad"]))}
+        out[f"case{case}"] = {"S": f["S"], "heading_minus_truth_deg": float(np.degrees(f["heading_minus_truth_rad"])),
+                              "angles_minus_truth_deg": np.degrees(f["angles_minus_truth_rad"]).tolist()}
     # what a slip-slope term would buy (module docstring)
     fwd = _forward_specific_force(drive.imu, MIS.dcm(rows.b_to_v_rad), rows.t_gps_s)
     slips = {"k f": fwd[:, None], "k+ f+ + k f": np.stack([np.maximum(fwd, 0.0), fwd], -1)}
@@ -124,8 +125,10 @@ def main(argv=None):
         print(f"{d}: S_eq22 {r['S_eq22']:.6f}; mean rear drive slip {100 * r['mean_kappa_rear']:.3f} %, "
               f"corr(kappa, tan beta_r) {r['corr_kappa_tan_beta_r']:+.2f}\n"
               f"  heading held at the truth: S {r['heading_held']['S']:.6f}\n"
-              f"  case I  (S2): S {r['case1']['S']:.6f}, b-v heading {r['case1']['heading_minus_truth_deg']:+.3f} deg from the truth\n"
-              f"  case II (S3): S {r['case2']['S']:.6f}, b-v heading {r['case2']['heading_minus_truth_deg']:+.3f} deg from the truth",
+              f"  case I  (S2): S {r['case1']['S']:.6f}, b-v alpha beta gamma "
+              + " ".join(f"{x:+.3f}" for x in r['case1']['angles_minus_truth_deg']) + " deg from the truth\n"
+              f"  case II (S3): S {r['case2']['S']:.6f}, b-v alpha beta gamma "
+              + " ".join(f"{x:+.3f}" for x in r['case2']['angles_minus_truth_deg']) + " deg from the truth",
               flush=True)
         for name, row in r["slip_term"].items():
             print(f"  with a slip term kappa = {name} (IMU forward specific force f; R^2 of kappa "

@@ -10,6 +10,7 @@ from vehnav.eval import model_fit as M
 from vehnav.eval.calibration import check_at_end
 
 E = 0.015
+BV_DEG = (0.8, -1.2, 2.5)
 TRUTH_TOML = f"""
 [wheels]
 S_eq22 = {1.0 / (1.0 + E)!r}
@@ -17,17 +18,27 @@ radius_scale_error = {E!r}
 b_to_v_deg = [0.8, -1.2, 2.5]
 [glyrs]
 b_to_gy_deg = [-1.5, 1.0, -3.0]
+[lever_arms_b_m]
+rear_axle = [0.1, -1.6, -0.4]
 """
 
 
-def _truth(tmp_path, beta_r, kappa):
+def _truth(tmp_path, beta_r, kappa, vertical=lambda t, lat: 0.0 * t):
+    """A constant attitude (``R_e_b = I``, so no rotation rate and the lever arm adds nothing)
+    and the rear axle moving at ``(lat, v, vertical)`` in the true v frame, 20 Hz."""
+    from vehnav.models import misalignment as MIS
+
     path = tmp_path / "truth.toml"
     path.write_text(TRUTH_TOML)
     t = np.arange(0.0, 600.0, 0.05)
     v = 10.0 + 4.0 * np.sin(t / 40.0)
+    lat = v * np.tan(beta_r(t))
+    V_v = np.stack([lat, v, vertical(t, lat)], -1)
+    v_e = V_v @ MIS.dcm(np.radians(BV_DEG))                        # R_v_b^T V_v: in b = e
     ex = {"speed_mps": v, "side_slip_cg_rad": np.zeros_like(t), "side_slip_rear_rad": beta_r(t),
           "kappa_rear": kappa(t)}
-    return path, SimpleNamespace(t_gps_s=1e9 + t, extras=ex)
+    return path, SimpleNamespace(t_gps_s=1e9 + t, v_e=v_e, q_e_b=np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1)),
+                                 extras=ex)
 
 
 def test_without_drive_slip_case_two_recovers_the_truth(tmp_path):
@@ -35,7 +46,7 @@ def test_without_drive_slip_case_two_recovers_the_truth(tmp_path):
     is the truth; case I's lateral constraint takes a side slip as heading."""
     path, tr = _truth(tmp_path, lambda t: 0.02 * np.sin(t / 25.0) + 0.004, lambda t: 0.0 * t)
     rows = M.truth_rows(tr, path, 0.02)
-    assert rows.v_mps.size == 600                                  # 1 Hz
+    assert rows.v_mps.size == 599                                  # 1 Hz (the first: no central difference)
     f2 = M.fit_case(rows, 2)
     assert f2["S"] == pytest.approx(1.0 / (1.0 + E), abs=1e-10)
     assert abs(f2["heading_minus_truth_rad"]) < 1e-9
@@ -75,9 +86,10 @@ def test_a_slip_term_recovers_its_slope(tmp_path):
 
 def test_model_rows_per_strategy_and_in_the_check(tmp_path):
     path, tr = _truth(tmp_path, lambda t: 0.0 * t, lambda t: 0.002 + 0.0 * t)
-    assert M.model_truth(tr, path, 0.02, 1) == {} and set(M.model_truth(tr, path, 0.02, 4)) == {"wss_scale_model"}
+    assert M.model_truth(tr, path, 0.02, 1) == {}
+    assert set(M.model_truth(tr, path, 0.02, 4)) == {"wss_scale_model", "bv_alpha_rad_model", "bv_beta_rad_model"}
     rows = M.model_truth(tr, path, 0.02, 3)
-    assert set(rows) == {"wss_scale_model", "bv_gamma_rad_model"}
+    assert set(rows) == {"wss_scale_model", "bv_alpha_rad_model", "bv_beta_rad_model", "bv_gamma_rad_model"}
     assert rows["wss_scale_model"] == pytest.approx(1.0 / ((1.0 + E) * 1.002), rel=1e-9)   # the mean slip in S
     n = tr.t_gps_s.size
     sol = SimpleNamespace(t_gps_s=tr.t_gps_s, calibration={"wss_scale": np.full(n, 0.98), "bv_gamma_rad": np.full(n, 0.05)},
@@ -103,10 +115,12 @@ def test_a_held_heading_puts_its_cosine_into_the_scale(tmp_path):
     rows = M.truth_rows(tr, path, 0.02)
     dh = np.radians(2.5)
     f = M.fit_case(rows, 2, held_heading_rad=rows.b_to_v_rad[2] - dh)
-    assert f["S"] == pytest.approx(np.cos(dh) / (1.0 + E), rel=1e-10)
+    # (alpha and beta are free: to second order they turn the velocity back a little, 2e-8)
+    assert f["S"] == pytest.approx(np.cos(dh) / (1.0 + E), rel=1e-7)
     assert f["heading_minus_truth_rad"] == pytest.approx(-dh) and f["slopes"] == []
     mt = M.model_truth(tr, path, 0.02, 3, held_heading_rad=rows.b_to_v_rad[2] - dh)
-    assert set(mt) == {"wss_scale_model"} and mt["wss_scale_model"] == pytest.approx(f["S"])
+    assert set(mt) == {"wss_scale_model", "bv_alpha_rad_model", "bv_beta_rad_model"}
+    assert mt["wss_scale_model"] == pytest.approx(f["S"])
 
 
 def test_case_three_fits_the_speed_magnitude(tmp_path):
@@ -120,8 +134,11 @@ def test_case_three_fits_the_speed_magnitude(tmp_path):
     want = float(w @ speed / (w @ w))
     assert want > 1.0 / (1.0 + E) + 1e-3                            # the side slip's 1 / cos
     for held in (None, rows.b_to_v_rad[2] - 0.04):
-        assert M.fit_case(rows, 3, held_heading_rad=held)["S"] == pytest.approx(want, rel=1e-12)
-    assert M.model_truth(tr, path, 0.02, 4) == {"wss_scale_model": pytest.approx(want, rel=1e-12)}
+        f = M.fit_case(rows, 3, held_heading_rad=held)
+        assert f["S"] == pytest.approx(want, rel=1e-10)
+        # no vertical velocity: the truth (to second order in the held heading's 0.04 rad: 2e-8)
+        assert np.max(np.abs(f["angles_minus_truth_rad"][:2])) < 1e-6
+    assert M.model_truth(tr, path, 0.02, 4)["wss_scale_model"] == pytest.approx(want, rel=1e-10)
 
 
 def test_evaluate_prints_the_calibration_against_both_truths(tmp_path, capsys):
@@ -162,7 +179,7 @@ def test_evaluate_prints_the_calibration_against_both_truths(tmp_path, capsys):
     assert "bv_gamma_rad_model" in rep                              # the batch estimates the case II heading
     for mode in ("ekf", "incremental"):                             # they hold it at the prior
         mt_h = M.model_truth_for(tr, root / "truth.toml", drive.config.wheels, mode, 3)
-        assert set(mt_h) == {"wss_scale_model"} and mt_h["wss_scale_model"] != mt["wss_scale_model"]
+        assert "bv_gamma_rad_model" not in mt_h and mt_h["wss_scale_model"] != mt["wss_scale_model"]
     with pytest.raises(ValueError, match="unknown mode"):
         M.model_truth_for(tr, root / "truth.toml", drive.config.wheels, "rtk", 3)
     assert cli.main(["evaluate", str(root), str(tmp_path / "batch-s3.csv"), "--no-plot"]) == 0
@@ -170,3 +187,29 @@ def test_evaluate_prints_the_calibration_against_both_truths(tmp_path, capsys):
     assert "wss_scale_model" not in rep0 and rep0["wss_scale"] == pytest.approx(rep["wss_scale"])
     with pytest.raises(SystemExit, match="together"):
         cli.main(["evaluate", str(root), str(tmp_path / "batch-s3.csv"), "--mode", "ekf"])
+
+
+def test_a_body_that_tilts_with_the_motion_is_fitted_as_mounting(tmp_path):
+    """A vertical velocity in the (body-fixed) v frame that follows the lateral one, ``c lat``
+    (a roll on the suspension), is what a b-v rotation about the forward axis by ``atan c``
+    produces: the constant model's optimum is the truth turned exactly so (``R_fit R_true^T``
+    about v's y axis), S unchanged. One that follows the forward speed: about v's x axis (a
+    pitch). The physical truth is no rotation; a wrong axis or angle fails."""
+    from scipy.spatial.transform import Rotation
+
+    from vehnav.models import misalignment as MIS
+
+    def turn(f):
+        return Rotation.from_matrix(MIS.dcm(f["angles_rad"]) @ MIS.dcm(np.radians(BV_DEG)).T).as_rotvec()
+
+    c = 0.05
+    beta = lambda t: 0.05 * np.sin(t / 25.0)                       # noqa: E731
+    path, tr = _truth(tmp_path, beta, lambda t: 0.0 * t, vertical=lambda t, lat: c * lat)
+    f = M.fit_case(M.truth_rows(tr, path, 0.02), 2)
+    rv = turn(f)
+    assert abs(abs(rv[1]) - np.arctan(c)) < 1e-7 and abs(rv[0]) < 1e-7 and abs(rv[2]) < 1e-7
+    assert f["S"] == pytest.approx(1.0 / (1.0 + E), rel=1e-9)
+    speed = lambda t: 10.0 + 4.0 * np.sin(t / 40.0)                # noqa: E731  (the fixture's v)
+    path, tr = _truth(tmp_path, beta, lambda t: 0.0 * t, vertical=lambda t, lat: -0.01 * speed(t))
+    rv = turn(M.fit_case(M.truth_rows(tr, path, 0.02), 2))
+    assert abs(abs(rv[0]) - np.arctan(0.01)) < 1e-7 and abs(rv[1]) < 1e-7 and abs(rv[2]) < 1e-7

@@ -20,8 +20,9 @@ the best constant fit over the drive, ``[wheels] S_effective`` (`vehnav.sim.vehi
 That fit holds the b-v heading at its truth and compares the wheel average with the
 longitudinal speed. Each case's own model fits differently: where it estimates the heading
 (strategy 2, and 3 in the batch) the two are fitted together and correlate with the slip,
-and eq (14) (strategy 4) compares with the speed magnitude. The rows ``wss_scale_model``
-and ``bv_gamma_rad_model`` compare the estimates with the case's own optimum
+and eq (14) (strategy 4) compares with the speed magnitude. The simulated body also pitches and rolls on its suspension,
+which a constant ``M_BV`` cannot follow. The rows ``wss_scale_model`` and
+``bv_{alpha,beta,gamma}_rad_model`` compare the estimates with the case's own optimum
 (`vehnav.eval.model_fit`), when `check_at_end` is given it.
 
 A diagnostic for `vehnav bench` and tests: truth is read here, never inside an estimator.
@@ -41,9 +42,10 @@ PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
 NAMES = CONSTANTS + PROCESSES
 # truth rows that compare an estimate with a second truth: row -> the estimate's name
 ALTERNATES = {"wss_scale_effective": "wss_scale", "wss_scale_model": "wss_scale",
+              "bv_alpha_rad_model": "bv_alpha_rad", "bv_beta_rad_model": "bv_beta_rad",
               "bv_gamma_rad_model": "bv_gamma_rad"}
-ROWS = (("wss_scale", "wss_scale_effective", "wss_scale_model") + NAMES[1:4] + ("bv_gamma_rad_model",)
-        + NAMES[4:])
+ROWS = (("wss_scale", "wss_scale_effective", "wss_scale_model") + NAMES[1:4]
+        + ("bv_alpha_rad_model", "bv_beta_rad_model", "bv_gamma_rad_model") + NAMES[4:])
 
 
 @dataclass(frozen=True)
