@@ -15,12 +15,9 @@ which `vehnav bench` also prints as the ``*_model`` calibration rows. Here, besi
   the wheel speeds and the IMU, only an effective scale.
 
     python benchmarks/calibration_model_fit.py DRIVE_DIR [DRIVE_DIR ...]
-    python benchmarks/calibration_model_fit.py --bench BENCH_DIR     # a `vehnav bench --out` directory
 
-``--bench``: the fit for the bench's first drive (the paper drive's motion is the same for
-every seed; the noise differs) and, per mode and strategy 2 / 3, the end-of-drive estimates
-of its ``results.json`` as ``(estimate - fit) / sigma`` per seed (the sigmas the bench
-reports), next to ``(estimate - truth) / sigma``.
+(The comparison of a bench's estimates with these fits is `vehnav bench`'s own ``*_model``
+rows.)
 
 Prints and writes ``benchmarks/results/calibration_model_fit.json``. Not a test: the
 numbers explain the calibration rows of `vehnav bench` that miss the physical truth.
@@ -82,44 +79,13 @@ def fit(root: Path) -> dict:
     return out
 
 
-def against_bench(bench_dir: Path, r: dict) -> dict:
-    """``(estimate - fit) / sigma`` per seed for strategies 2 (case I) and 3 (case II)."""
-    res = json.loads((bench_dir / "results.json").read_text())
-    out = {}
-    for mode, by_s in res["modes"].items():
-        for s, case in (("2", "case1"), ("3", "case2")):
-            cal = (by_s.get(s) or {}).get("calibration")
-            if not cal or "wss_scale" not in cal:
-                continue
-            row = {}
-            for name, truth, fitted in (("wss_scale", r["S_eq22"], r[case]["S"]),
-                                        ("bv_gamma_rad", np.radians(r["b_to_v_heading_deg"]),
-                                         np.radians(r["b_to_v_heading_deg"] + r[case]["heading_minus_truth_deg"]))):
-                err = np.asarray(cal[name]["error_per_seed"], float)
-                z = np.asarray(cal[name]["z_per_seed"], float)
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    sig = err / z
-                    z_fit = (truth + err - fitted) / sig
-                row[name] = {"z_truth": z.tolist(), "z_fit": z_fit.tolist(),
-                             "within_3_sigma_truth": int(np.sum(np.abs(z) <= 3)),
-                             "within_3_sigma_fit": int(np.sum(np.abs(z_fit) <= 3)), "n": int(z.size)}
-            out[f"{mode} S{s}"] = row
-    return out
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("drives", nargs="*")
-    ap.add_argument("--bench", help="a `vehnav bench --out` directory (drive-seed*/ and results.json)")
+    ap.add_argument("drives", nargs="+", help="simulated drive directories (truth.csv, truth.toml)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "calibration_model_fit.json"))
     a = ap.parse_args(argv)
-    drives = list(a.drives)
-    if a.bench:
-        drives = drives or [str(sorted(Path(a.bench).glob("drive-seed*"))[0])]
-    if not drives:
-        ap.error("give drive directories or --bench")
     results = {}
-    for d in drives:
+    for d in a.drives:
         r = fit(Path(d))
         results[str(d)] = r
         print(f"{d}: S_eq22 {r['S_eq22']:.6f}; mean rear drive slip {100 * r['mean_kappa_rear']:.3f} %, "
@@ -136,13 +102,6 @@ def main(argv=None):
                   + "\n".join(f"    case {c}: S {row[f'case{i}']['S']:.6f} ({1e6 * (row[f'case{i}']['S'] - r['S_eq22']):+.0f} "
                                f"ppm from S_eq22), b-v heading {row[f'case{i}']['heading_minus_truth_deg']:+.3f} deg from the truth"
                                for i, c in ((1, "I "), (2, "II"))), flush=True)
-    if a.bench:
-        cmp = against_bench(Path(a.bench), results[drives[0]])
-        results["bench"] = {"dir": str(a.bench), "z": cmp}
-        for key, row in cmp.items():
-            print(f"{key:15s} " + "; ".join(
-                f"{n}: truth z mean {np.nanmean(v['z_truth']):+.1f} [{v['within_3_sigma_truth']}/{v['n']}], "
-                f"fit z mean {np.nanmean(v['z_fit']):+.1f} [{v['within_3_sigma_fit']}/{v['n']}]" for n, v in row.items()))
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(results, indent=1))
     print(f"wrote {a.out}")
