@@ -21,7 +21,11 @@ Per seed and variant: the NEES per axis (E N U, epochs with GNSS after the first
 bench's `vehnav.eval.metrics.summarize`), the RMS with GNSS and the ambiguities fixed.
 
     python benchmarks/batch_nees_error_sources.py --seeds 8 9 1 [--variants default no_iono no_mp white_only]
-                                                  [--strategy 1] [--work DIR]
+                                                  [--windows 10 15 20] [--strategy 1] [--work DIR]
+
+``--windows``: the smoother's DD averaging windows to try (`vehnav.gnss.dd.SMOOTHER_AVERAGING_WINDOW_S`,
+10 s by default): the multipath's inflation grows with it and saturates, the ionosphere's
+bias terms grow N-fold.
 
 Writes ``benchmarks/results/batch_nees_error_sources.json``.
 """
@@ -52,6 +56,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[8, 9, 1])
     ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=["default", "no_iono", "no_mp", "white_only"])
     ap.add_argument("--strategy", type=int, default=1)
+    ap.add_argument("--windows", type=float, nargs="+", default=None,
+                    help="smoother averaging windows [s] (default: the module's)")
     ap.add_argument("--work", default="/tmp/vehnav-nees-sources")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "batch_nees_error_sources.json"))
     a = ap.parse_args(argv)
@@ -59,11 +65,13 @@ def main(argv=None):
 
     single_threaded_blas()
     from vehnav.eval.metrics import summarize
+    from vehnav.gnss import dd as dd_mod
     from vehnav.graph import cli as gc
     from vehnav.io.drive_dir import read_drive, read_truth
     from vehnav.sim.simulate import simulate
 
     results = {}
+    window0 = dd_mod.SMOOTHER_AVERAGING_WINDOW_S
     for seed in a.seeds:
         for v in a.variants:
             root = Path(a.work) / f"seed{seed}-{v}"
@@ -71,14 +79,20 @@ def main(argv=None):
                 simulate(root, "paper", seed, gnss_errors=error_model(v))
             drive = read_drive(root, with_truth=False)
             truth = read_truth(root / drive.config.files.truth)
-            sol, info = gc.solve_drive(drive, a.strategy)
-            s = summarize(sol, truth, drive.config.outages, skip_start_s=60.0, recovery_s=10.0)
-            r = {"nees_enu": list(s.nees_per_axis), "rms_with_gnss_m": s.rms_horizontal_with_gnss_m,
-                 "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"]}
-            results[f"seed{seed}/{v}"] = r
-            print(f"seed {seed} S{a.strategy} {v:13s}: NEES E N U " + " ".join(f"{x:.2f}" for x in r["nees_enu"])
-                  + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}",
-                  flush=True)
+            for w in a.windows or [window0]:
+                dd_mod.SMOOTHER_AVERAGING_WINDOW_S = w
+                try:
+                    sol, info = gc.solve_drive(drive, a.strategy)
+                finally:
+                    dd_mod.SMOOTHER_AVERAGING_WINDOW_S = window0
+                s = summarize(sol, truth, drive.config.outages, skip_start_s=60.0, recovery_s=10.0)
+                r = {"nees_enu": list(s.nees_per_axis), "rms_with_gnss_m": s.rms_horizontal_with_gnss_m,
+                     "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"], "window_s": w}
+                results[f"seed{seed}/{v}/window{w:g}"] = r
+                print(f"seed {seed} S{a.strategy} {v:13s} window {w:g} s: NEES E N U "
+                      + " ".join(f"{x:.2f}" for x in r["nees_enu"])
+                      + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}",
+                      flush=True)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1))
