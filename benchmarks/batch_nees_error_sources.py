@@ -71,7 +71,6 @@ def main(argv=None):
     from vehnav.sim.simulate import simulate
 
     results = {}
-    window0 = dd_mod.SMOOTHER_AVERAGING_WINDOW_S
     for seed in a.seeds:
         for v in a.variants:
             root = Path(a.work) / f"seed{seed}-{v}"
@@ -79,12 +78,8 @@ def main(argv=None):
                 simulate(root, "paper", seed, gnss_errors=error_model(v))
             drive = read_drive(root, with_truth=False)
             truth = read_truth(root / drive.config.files.truth)
-            for w in a.windows or [window0]:
-                dd_mod.SMOOTHER_AVERAGING_WINDOW_S = w
-                try:
-                    sol, info = gc.solve_drive(drive, a.strategy)
-                finally:
-                    dd_mod.SMOOTHER_AVERAGING_WINDOW_S = window0
+            for w in a.windows or [dd_mod.SMOOTHER_AVERAGING_WINDOW_S]:
+                sol, info = gc.solve_drive(drive, a.strategy, averaging_window_s=w)
                 s = summarize(sol, truth, drive.config.outages, skip_start_s=60.0, recovery_s=10.0)
                 r = {"nees_enu": list(s.nees_per_axis), "rms_with_gnss_m": s.rms_horizontal_with_gnss_m,
                      "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"], "window_s": w}

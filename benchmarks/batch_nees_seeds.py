@@ -33,13 +33,11 @@ def main(argv=None):
 
     single_threaded_blas()
     from vehnav.eval.metrics import in_any_outage, position_errors, summarize
-    from vehnav.gnss import dd as dd_mod
     from vehnav.graph import cli as gc
     from vehnav.io.drive_dir import read_drive, read_truth
     from vehnav.sim.simulate import simulate_paper
 
     results = {}
-    window0 = dd_mod.SMOOTHER_AVERAGING_WINDOW_S
     for seed in a.seeds:
         root = Path(a.work) / f"seed{seed}"
         if not (root / "drive.toml").exists():
@@ -55,11 +53,7 @@ def main(argv=None):
             results[f"seed{seed}/ekf"] = {"nees_enu": list(s.nees_per_axis)}
             print(f"seed {seed} EKF: NEES E N U " + " ".join(f"{x:.2f}" for x in s.nees_per_axis), flush=True)
         for w in a.windows:
-            dd_mod.SMOOTHER_AVERAGING_WINDOW_S = w
-            try:
-                sol, info = gc.solve_drive(drive, a.strategy)
-            finally:
-                dd_mod.SMOOTHER_AVERAGING_WINDOW_S = window0
+            sol, info = gc.solve_drive(drive, a.strategy, averaging_window_s=w)
             s = summarize(sol, truth, outages, skip_start_s=60.0, recovery_s=10.0)
             e = position_errors(sol, truth)
             m = ~in_any_outage(e.t_gps_s, outages) & (e.t_gps_s > e.t_gps_s[0] + 60.0)

@@ -49,8 +49,10 @@ def _in_outage(t, outages) -> bool:
     return any(o.start_gps_s <= t < o.end_gps_s for o in outages)
 
 
-def prepare(drive, quiet: bool = True):
-    """DD epochs (outside outages) and SPP antenna fixes of a drive."""
+def prepare(drive, quiet: bool = True, averaging_window_s: float | None = None):
+    """DD epochs (outside outages) and SPP antenna fixes of a drive. ``averaging_window_s``:
+    the DD covariance's averaging time (`vehnav.gnss.dd`; default the smoother's,
+    ``SMOOTHER_AVERAGING_WINDOW_S``)."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
     from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG, detect_slips
@@ -65,7 +67,8 @@ def prepare(drive, quiet: bool = True):
     from vehnav.gnss import dd as dd_mod
 
     # the [gnss] noise spec, time-correlated part included, with the smoother's averaging time
-    dcfg = DDConfig.from_spec(cfg.gnss, averaging_window_s=dd_mod.SMOOTHER_AVERAGING_WINDOW_S)
+    window_s = dd_mod.SMOOTHER_AVERAGING_WINDOW_S if averaging_window_s is None else float(averaging_window_s)
+    dcfg = DDConfig.from_spec(cfg.gnss, averaging_window_s=window_s)
     # the arcs the EKF and the incremental solver see (`vehnav.gnss.slips.ESTIMATOR_SLIP_CONFIG`)
     slips_r, slips_b = detect_slips(rover, ESTIMATOR_SLIP_CONFIG), detect_slips(base, ESTIMATOR_SLIP_CONFIG)
     if not quiet and (slips_r.events or slips_b.events):
@@ -80,10 +83,12 @@ def cfg_missing(drive) -> bool:
     return drive.config.wheels is None or drive.config.glyrs is None
 
 
-def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, vectorized: bool = True):
+def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, vectorized: bool = True,
+                averaging_window_s: float | None = None):
     """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``.
     ``vectorized``: LM linearizes the vehicle and DD factors in vectorized blocks
-    (`vehnav.graph.batch.factor_blocks`; the same optimum), else as GTSAM CustomFactors."""
+    (`vehnav.graph.batch.factor_blocks`; the same optimum), else as GTSAM CustomFactors.
+    ``averaging_window_s``: `prepare`'s (benchmarks try other values)."""
     import gtsam  # noqa: F401  (import cost only when solving)
 
     from vehnav.factors.imu import ImuData
@@ -101,7 +106,7 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     t_start = time.perf_counter()
     cpu_start = time.process_time()
     cfg = drive.config
-    epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet)
+    epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet, averaging_window_s)
     imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
     step = 1.0 / cfg.estimator.node_rate_hz
     ep_t = np.array([ep.t_gps_s for ep in epochs])
