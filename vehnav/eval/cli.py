@@ -37,7 +37,9 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit("vehnav evaluate: give --mode and --strategy together (the WSS model's optimum depends on both)")
     truth_toml = Path(args.drive) / "truth.toml"
     model_rows = {}
-    if truth_toml.is_file() and args.mode is not None:
+    if not truth_toml.is_file():
+        print(f"{args.drive}: no truth.toml (not a simulated drive): the calibration is not evaluated")
+    elif args.mode is not None:
         from vehnav.eval.model_fit import model_truth_for
 
         model_rows = model_truth_for(drive.truth, truth_toml, drive.config.wheels, args.mode, args.strategy)
@@ -60,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
                          "nees_per_axis_enu": s.nees_per_axis, "n_epochs": s.n_epochs,
                          "outages": [o.__dict__ for o in s.outages]}
         cal = check_at_end(sol, drive.truth, truth_toml, model_rows) if truth_toml.is_file() else None
+        if cal is None and truth_toml.is_file():
+            print("  no calibration columns in this solution (e.g. rtk, or strategy 1 without them)")
         if cal is not None:
             print(f"  calibration at t = {cal.t_gps_s:.1f} s, (estimate - truth) / sigma:")
             for name, z in cal.z.items():

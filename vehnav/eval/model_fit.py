@@ -54,6 +54,7 @@ from scipy.spatial.transform import Rotation
 
 from vehnav import frames
 from vehnav.models import misalignment as MIS
+from vehnav.models import wss as mwss
 
 CASE_OF_STRATEGY = {2: 1, 3: 2, 4: 3}      # strategy -> WSS case (eqs (12)-(14))
 ANGLES = ("bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad")
@@ -101,7 +102,8 @@ def truth_rows(truth, truth_toml: Path, sigma_wss_mps: float, step_s: float = 1.
     R = frames.dcm_from_quat(truth.q_e_b[np.concatenate([k - 1, k, k + 1])]).reshape(3, k.size, 3, 3)
     w_eb_b = Rotation.from_matrix(np.einsum("nji,njk->nik", R[0], R[2])).as_rotvec() / (t[k + 1] - t[k - 1])[:, None]
     lever = np.asarray(tt["lever_arms_b_m"]["rear_axle"], float)
-    v_b = np.einsum("nji,nj->ni", R[1], truth.v_e[k]) + np.cross(w_eb_b, lever)
+    # eq (22)'s rear-axle velocity at the truth, in b (zero b-v angles: R_v_b = I)
+    v_b = mwss.predicted_velocity_v(np.zeros(3), R[1], truth.v_e[k], w_eb_b, lever)
     e = float(tt["wheels"]["radius_scale_error"])
     v = ex["speed_mps"][k] * np.cos(ex["side_slip_cg_rad"][k])       # longitudinal, any point
     lat = v * np.tan(ex["side_slip_rear_rad"][k])                    # at the rear axle
