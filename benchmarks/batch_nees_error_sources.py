@@ -21,7 +21,8 @@ Per seed and variant: the NEES per axis (E N U, epochs with GNSS after the first
 bench's `vehnav.eval.metrics.summarize`), the RMS with GNSS and the ambiguities fixed.
 
     python benchmarks/batch_nees_error_sources.py --seeds 8 9 1 [--variants default no_iono no_mp white_only]
-                                                  [--windows 10 15 20] [--strategy 1] [--work DIR]
+                                                  [--windows 10 15 20] [--iono covariance estimate]
+                                                  [--strategy 1] [--work DIR]
 
 ``--windows``: the smoother's DD averaging windows to try (`vehnav.gnss.dd.SMOOTHER_AVERAGING_WINDOW_S`,
 10 s by default): the multipath's inflation grows with it and saturates, the ionosphere's
@@ -58,6 +59,9 @@ def main(argv=None):
     ap.add_argument("--strategy", type=int, default=1)
     ap.add_argument("--windows", type=float, nargs="+", default=None,
                     help="smoother averaging windows [s] (default: the module's)")
+    ap.add_argument("--iono", nargs="+", choices=("covariance", "estimate"), default=None,
+                    help="the smoother's ionosphere: a bias in the DD covariance, or estimated as three "
+                         "drive-wide parameters (default: `vehnav.graph.cli.BATCH_ESTIMATE_IONO`)")
     ap.add_argument("--work", default="/tmp/vehnav-nees-sources")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "batch_nees_error_sources.json"))
     a = ap.parse_args(argv)
@@ -78,13 +82,16 @@ def main(argv=None):
                 simulate(root, "paper", seed, gnss_errors=error_model(v))
             drive = read_drive(root, with_truth=False)
             truth = read_truth(root / drive.config.files.truth)
-            for w in a.windows or [dd_mod.SMOOTHER_AVERAGING_WINDOW_S]:
-                sol, info = gc.solve_drive(drive, a.strategy, averaging_window_s=w)
+            for w, iono in [(w, i) for w in a.windows or [dd_mod.SMOOTHER_AVERAGING_WINDOW_S]
+                            for i in a.iono or ["estimate" if gc.BATCH_ESTIMATE_IONO else "covariance"]]:
+                sol, info = gc.solve_drive(drive, a.strategy, averaging_window_s=w, estimate_iono=iono == "estimate")
                 s = summarize(sol, truth, drive.config.outages, skip_start_s=60.0, recovery_s=10.0)
                 r = {"nees_enu": list(s.nees_per_axis), "rms_with_gnss_m": s.rms_horizontal_with_gnss_m,
-                     "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"], "window_s": w}
-                results[f"seed{seed}/{v}/window{w:g}"] = r
-                print(f"seed {seed} S{a.strategy} {v:13s} window {w:g} s: NEES E N U "
+                     "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"], "window_s": w, "iono": iono}
+                if info["iono"] is not None:
+                    r["iono_estimate"] = [list(map(float, info["iono"][k])) for k in ("value", "sigma")]
+                results[f"seed{seed}/{v}/window{w:g}/{iono}"] = r
+                print(f"seed {seed} S{a.strategy} {v:13s} window {w:g} s, iono {iono:10s}: NEES E N U "
                       + " ".join(f"{x:.2f}" for x in r["nees_enu"])
                       + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}",
                       flush=True)

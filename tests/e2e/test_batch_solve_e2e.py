@@ -40,3 +40,23 @@ def test_batch_strategy1_fixes_ambiguities_and_reaches_cm(drive_dir, capsys):
     assert "fixed" in printed and np.all(sol.status["fix"] == 2)
     assert rms < 0.02                 # the issue's with-GNSS target
     assert np.all(np.isfinite(sol.sigma_pos_enu_m))
+
+
+def test_batch_estimates_the_simulated_ionosphere(drive_dir):
+    """The drive-wide residual ionosphere (`vehnav.models.ionosphere`, estimated by default:
+    `vehnav.graph.cli.BATCH_ESTIMATE_IONO`) against the simulator's: zenith ``I0`` and the
+    gradient ``I0 g (1, 1/2)`` of `vehnav.sim.gnss_obs.GnssErrorModel` (the estimator reads
+    neither); within 3 sigma, and the zenith delay's sigma below its prior's (2 m)."""
+    from vehnav.graph.cli import solve_drive
+    from vehnav.sim.gnss_obs import GnssErrorModel
+
+    m = GnssErrorModel()
+    truth = np.array([m.iono_zenith_l1_m, 1e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m,
+                      0.5e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m])
+    _, info = solve_drive(read_drive(drive_dir, with_truth=False), 1)
+    est, sig = info["iono"]["value"], info["iono"]["sigma"]
+    z = (est - truth) / sig
+    print(f"\nionosphere on a 120-s drive: estimate {np.round(est, 3)}, sigma {np.round(sig, 3)}, "
+          f"truth {truth}, z {np.round(z, 2)}")
+    assert np.all(np.abs(z) < 3)
+    assert sig[0] < 0.5 * m.iono_zenith_l1_m

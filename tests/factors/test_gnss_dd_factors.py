@@ -9,7 +9,7 @@ from factor_check import worst_relative_difference
 from vehnav import frames
 from vehnav.factors import gnss_dd as fdd
 from vehnav.gnss.ephemeris import geometric_range_m
-from vehnav.graph.keys import N, X
+from vehnav.graph.keys import IONO, N, X
 
 LAM = 0.190293672798365
 LAM2 = 0.244210213424568   # GPS L2 wavelength [m]
@@ -182,3 +182,99 @@ def test_bundled_epoch_factor_carries_the_cross_frequency_covariance():
     full = np.block([[sc["cov"], cross], [cross.T, sc["cov"]]])
     assert 2 * f.error(vals) == pytest.approx(e @ np.linalg.solve(full, e), rel=1e-9)
     assert abs(f.error(vals) - f0.error(vals)) > 0.05 * f0.error(vals)
+
+
+def _elevation(sat_e, rx_e):
+    """Elevation [rad] of satellites seen from ``rx_e`` (ellipsoidal up)."""
+    llh = frames.ecef_to_llh(rx_e)
+    los = (sat_e - rx_e) @ frames.R_e_n(llh[0], llh[1])
+    return np.arcsin(los[:, 2] / np.linalg.norm(los, axis=1))
+
+
+def _iono_scene(seed):
+    """`_scene` with the simulator's single-layer ionosphere (`vehnav.sim.gnss_obs.iono_l1_m`,
+    its own implementation) in two-frequency phases and codes: zenith ``I0`` at the base
+    and a linear gradient ``g`` [ppm] over east and north."""
+    from vehnav.gnss.signals import GAMMA_L1_L2
+    from vehnav.sim.gnss_obs import iono_l1_m
+
+    sc = _scene(seed=seed)
+    p = np.array([2.3, 1.7, -0.9])                      # I0 [m], g_E, g_N [ppm]
+    ant = sc["T"].translation() + sc["T"].rotation().matrix() @ LEVER_B
+    enu = frames.ecef_to_enu(ant, frames.ecef_to_llh(sc["base"]))
+    el_r, el_b = _elevation(sc["sat_r"], ant), _elevation(sc["sat_b"], sc["base"])
+    sd_ion = iono_l1_m(el_r, p[0] + 1e-6 * (p[1] * enu[0] + p[2] * enu[1])) - iono_l1_m(el_b, p[0])
+    assert np.max(np.abs(sc["D"] @ sd_ion)) > 0.003     # mm-level DDs over 3 km: a real test
+    g = {"L1": 1.0, "L2": GAMMA_L1_L2}
+    rho_dd = sc["D"] @ (geometric_range_m(sc["sat_r"], ant) - geometric_range_m(sc["sat_b"], sc["base"]))
+    keys1, keys2 = _two_frequency_keys(sc["N"].size)
+    lam = {"L1": LAM, "L2": LAM2}
+    keys = {"L1": keys1, "L2": keys2}
+    phase = {f: (keys[f], rho_dd + lam[f] * (sc["D"] @ sc["N"]) - g[f] * (sc["D"] @ sd_ion), sc["cov"], lam[f])
+             for f in ("L1", "L2")}
+    code = {f: (rho_dd + g[f] * (sc["D"] @ sd_ion), sc["cov"] * 1e4) for f in ("L1", "L2")}
+    return sc, p, enu, el_r, el_b, phase, code, keys
+
+
+def _iono_values(sc, keys, p, T=None, N_sd=None):
+    v = gtsam.Values()
+    v.insert(X(0), sc["T"] if T is None else T)
+    for f in ("L1", "L2"):
+        for k, n in zip(keys[f], sc["N"] if N_sd is None else N_sd):
+            v.insert(k, float(n))
+    v.insert(IONO, np.asarray(p, float))
+    return v
+
+
+def test_epoch_factor_with_the_ionosphere_is_zero_at_truth_and_sees_it():
+    """`DDEpochModel`'s ``iono`` columns (`vehnav.models.ionosphere.sd_coefficients`) give
+    the simulator's single-layer delays: zero error at the true ``p``; at ``p = 0`` the
+    phase residuals are ``+gamma_f DD I`` and the code residuals ``-gamma_f DD I``."""
+    from vehnav.models.ionosphere import sd_coefficients
+
+    sc, p, enu, el_r, el_b, phase, code, keys = _iono_scene(10)
+    A = sd_coefficients(el_r, el_b, enu)
+    m = fdd.DDEpochModel(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, code,
+                         iono=(IONO, A))
+    f = m.factor()
+    assert list(f.keys())[-1] == IONO and m.amb_keys == keys["L1"] + keys["L2"]
+    e = f.unwhitenedError(_iono_values(sc, keys, p))
+    print(f"\nDD epoch factor with the ionosphere at truth: max |e| {np.max(np.abs(e)):.1e} m")
+    assert np.max(np.abs(e)) < 1e-6
+    e0 = f.unwhitenedError(_iono_values(sc, keys, np.zeros(3)))
+    from vehnav.gnss.signals import GAMMA_L1_L2
+    from vehnav.sim.gnss_obs import iono_l1_m
+
+    nd = sc["D"].shape[0]
+    sd_ion = iono_l1_m(el_r, p[0] + 1e-6 * (p[1] * enu[0] + p[2] * enu[1])) - iono_l1_m(el_b, p[0])
+    dd_ion = sc["D"] @ sd_ion
+    # atol: the round-off of differenced 2e7-m ranges (a few nm)
+    np.testing.assert_allclose(e0[:nd], dd_ion, atol=1e-8)                            # L1 phase
+    np.testing.assert_allclose(e0[nd:2 * nd], GAMMA_L1_L2 * dd_ion, atol=1e-8)        # L2 phase
+    np.testing.assert_allclose(e0[2 * nd:3 * nd], -dd_ion, atol=1e-8)                 # L1 code
+    np.testing.assert_allclose(e0[3 * nd:], -GAMMA_L1_L2 * dd_ion, atol=1e-8)         # L2 code
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_epoch_factor_with_the_ionosphere_jacobians_match_central_differences(seed):
+    from vehnav.models.ionosphere import sd_coefficients
+
+    sc, p, enu, el_r, el_b, phase, code, keys = _iono_scene(seed)
+    rng = np.random.default_rng(seed)
+    f = fdd.DDEpochModel(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, code,
+                         iono=(IONO, sd_coefficients(el_r, el_b, enu))).factor()
+    T = sc["T"].retract(np.r_[rng.normal(0, 0.1, 3), rng.normal(0, 10.0, 3)])
+    vals = _iono_values(sc, keys, p + rng.normal(0, [1.0, 2.0, 2.0]), T, sc["N"] + rng.normal(0, 3, sc["N"].size))
+    d = worst_relative_difference(f, vals, step=1e-3)
+    print(f"\nDD epoch factor with the ionosphere, Jacobians vs central differences (seed {seed}): {d:.1e}")
+    assert d < 1e-5
+
+
+def test_epoch_factor_refuses_bad_ionosphere_coefficients():
+    sc, p, enu, el_r, el_b, phase, code, keys = _iono_scene(10)
+    with pytest.raises(ValueError, match=r"must be \(7, 3\)"):
+        fdd.DDEpochModel(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, code,
+                         iono=(IONO, np.zeros((6, 3))))
+    with pytest.raises(ValueError, match="already one of"):
+        fdd.DDEpochModel(X(0), sc["sat_r"], sc["sat_b"], sc["base"], LEVER_B, sc["D"], phase, code,
+                         iono=(X(0), np.zeros((7, 3))))

@@ -126,18 +126,22 @@ def test_block_linearization_and_error_equal_the_custom_factors(drive_setup, str
         assert abs(e_blk - e_ref) <= 1e-10 * max(1.0, e_ref)
 
 
-@pytest.mark.parametrize("strategy", [1, 4])
-def test_dd_block_linearization_and_error_equal_the_custom_factors(drive_setup, strategy):
+@pytest.mark.parametrize("strategy,iono", [(1, False), (4, False), (1, True)])
+def test_dd_block_linearization_and_error_equal_the_custom_factors(drive_setup, strategy, iono):
     """The DD epoch block: A equal to rounding, b (whitened) to 1e-8: the residuals are
     differences of ~2e7 m ranges, whose last bits (4e-9 m) depend on the order of the
-    sums; the whitened scale is 1 / (3 mm)."""
+    sums; the whitened scale is 1 / (3 mm). ``iono``: with the residual ionosphere's
+    columns (`vehnav.graph.builder.BuildOptions.estimate_iono`), ``IONO`` perturbed too."""
     from vehnav.factors.gnss_dd_block import DDBlock
 
-    b, vf, values = _graph(drive_setup, strategy) if strategy > 1 else _graph_gnss(drive_setup)
+    b, vf, values = _graph(drive_setup, strategy) if strategy > 1 else _graph_gnss(drive_setup, iono)
+    assert values.exists(K.IONO) == iono
     blk = DDBlock([(i, m, f) for i, (m, f) in sorted(b.dd_models.items())])
     assert len(blk.indices) > 30 and blk.indices == sorted(b.dd_models)
     for seed in (None, 1, 2):
         vals = values if seed is None else _perturbed(values, seed)
+        if iono and seed is not None:
+            vals.update(K.IONO, np.random.default_rng(seed).normal(0, [2.0, 1.0, 1.0]))
         dA, db = _linear_differences(b, blk, vals)
         e_ref = sum(b.graph.at(i).error(vals) for i in blk.indices)
         e_blk = blk.error(vals)
@@ -146,11 +150,11 @@ def test_dd_block_linearization_and_error_equal_the_custom_factors(drive_setup, 
         assert abs(e_blk - e_ref) <= 1e-10 * max(1.0, e_ref)
 
 
-def _graph_gnss(drive_setup):
+def _graph_gnss(drive_setup, estimate_iono=False):
     from vehnav.graph.builder import BuildOptions, GraphBuilder
 
     drive, imu, base_e, tn, Ts, vs, eps = drive_setup
-    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=1))
+    b = GraphBuilder(drive.config, imu, base_e, BuildOptions(strategy=1, estimate_iono=estimate_iono))
     b.add_nodes(tn, Ts, vs, eps)
     return b, None, gtsam.Values(b.initial)
 

@@ -171,10 +171,16 @@ class DDEpochModel:
     (dd_code_m, cov_m2). Rows: the phase blocks in the order of ``phase``, then the code
     blocks; the covariance is block diagonal (full within each block). The same residuals
     as `dd_phase_factor` and `dd_code_factor` (tested).
+
+    ``iono``: ``(key, A)`` to estimate the residual ionosphere (`vehnav.models.ionosphere`):
+    ``key`` the drive-wide 3-vector ``p``, ``A`` (n, 3) its SD coefficients for this epoch's
+    satellites; the DDs then carry ``-gamma_f D A p`` (phase) and ``+gamma_f D A p`` (code),
+    linear in ``p`` (``iono_M``: the Jacobian, the last key's block).
     """
 
     def __init__(self, pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D, phase: dict,
-                 code: dict, phase_cross: dict | None = None, code_cross: dict | None = None):
+                 code: dict, phase_cross: dict | None = None, code_cross: dict | None = None,
+                 iono: tuple | None = None):
         geo = _DDGeometry(sat_rover_e_tx, sat_base_e_tx, base_e, lever_b, D)
         m, n = geo.D.shape
         keys = [pose_key]
@@ -228,16 +234,34 @@ class DDEpochModel:
         for ki, col in amb_cols.items():
             self.amb_M[:, ki - 1] = col[:, 0]
         self.amb_H = [amb_cols[ki] for ki in range(1, len(keys))]
+        self.iono_key = self.iono_M = None
+        if iono is not None:
+            from vehnav.models.ionosphere import gamma
+
+            key, A = int(iono[0]), np.asarray(iono[1], float)
+            if A.shape != (n, 3):
+                raise ValueError(f"iono coefficients must be ({n}, 3), got {A.shape}")
+            if key in keys:
+                raise ValueError("the ionosphere key is already one of the factor's keys")
+            DA = geo.D @ A
+            sign = {"phase": -1.0, "code": 1.0}
+            self.iono_M = np.vstack([sign[kind] * gamma(f) * DA for kind, f in names])
+            self.iono_key = key
+            self.keys = keys + [key]
 
     def error(self, this, values, H):
         dd, J = self.geo.dd_range(values.atPose3(self.pose_key), H is not None)
         pred = np.tile(dd, self.n_blocks)
         if self.amb_keys:
             pred += self.amb_M @ np.array([values.atDouble(k) for k in self.amb_keys])
+        if self.iono_key is not None:
+            pred += self.iono_M @ values.atVector(self.iono_key)
         if H is not None:
             H[0] = np.tile(J, (self.n_blocks, 1))
             for ki, col in enumerate(self.amb_H):
                 H[ki + 1] = col
+            if self.iono_key is not None:
+                H[len(self.amb_H) + 1] = self.iono_M
         return pred - self.obs_all
 
     def factor(self) -> gtsam.CustomFactor:
@@ -252,14 +276,14 @@ def dd_epoch_factor(pose_key: int, sat_rover_e_tx, sat_base_e_tx, base_e, lever_
 
 
 def epoch_model_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),
-                           use_code: bool = True) -> DDEpochModel:
+                           use_code: bool = True, iono: tuple | None = None) -> DDEpochModel:
     """`DDEpochModel` of a `vehnav.gnss.dd.DDEpoch`: ``amb_keys_of_freq[freq]`` are the SD
-    ambiguity keys of the epoch's satellites (order of ``ep.arc``)."""
+    ambiguity keys of the epoch's satellites (order of ``ep.arc``); ``iono``: the model's."""
     phase = {f: (amb_keys_of_freq[f], ep.dd_phase_m[f], ep.cov_phase_m2[f], ep.wavelength_m[f])
              for f in freqs if f in ep.dd_phase_m}
     code = {f: (ep.dd_code_m[f], ep.cov_code_m2[f]) for f in freqs if use_code and f in ep.dd_code_m}
     return DDEpochModel(pose_key, ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, base_e, lever_b, ep.D, phase, code,
-                        getattr(ep, "cov_phase_cross_m2", None), getattr(ep, "cov_code_cross_m2", None))
+                        getattr(ep, "cov_phase_cross_m2", None), getattr(ep, "cov_code_cross_m2", None), iono)
 
 
 def epoch_factor_from_epoch(ep, pose_key: int, amb_keys_of_freq: dict, base_e, lever_b, freqs=("L1", "L2"),

@@ -13,7 +13,8 @@ compare A and b with the CustomFactors').
 Why hand-written: as `vehnav.factors.vehicle_block` (GTSAM's Python `JacobianFactor`
 takes at most three keys; the whitening must be GTSAM's): a replay `CustomFactor` per
 epoch, with the model's keys and noise model, copies its rows of the precomputed arrays;
-the ambiguity columns ``lambda D`` are constants of the model.
+the ambiguity columns ``lambda D`` and, where the residual ionosphere is estimated, its
+columns ``iono_M`` are constants of the model.
 """
 
 from __future__ import annotations
@@ -45,8 +46,10 @@ class _Group:
         self.amb_idx = np.array([[amb_row[k] for k in m.amb_keys] for m in models], dtype=int).reshape(len(models), -1)
         self.pose_keys = [m.pose_key for m in models]
         self.W = np.array([m.noise.R() for m in models])               # (E, rows, rows)
+        # the residual ionosphere's columns (`DDEpochModel` ``iono``), constants; None: not estimated
+        self.iono_M = None if models[0].iono_key is None else np.array([m.iono_M for m in models])  # (E, rows, 3)
 
-    def evaluate(self, R, t, N_all, jacobians):
+    def evaluate(self, R, t, N_all, jacobians, p_iono=None):
         """``z`` (E, rows) and the pose Jacobian (E, rows, 6), as `DDEpochModel.error`."""
         r = t + np.einsum("eij,ej->ei", R, self.lever)
         s = self.sat
@@ -57,6 +60,8 @@ class _Group:
         pred = np.tile(dd, (1, self.nb))
         if self.amb_idx.shape[1]:
             pred = pred + np.einsum("erk,ek->er", self.amb_M, N_all[self.amb_idx])
+        if self.iono_M is not None:
+            pred = pred + self.iono_M @ p_iono
         z = pred - self.obs
         if not jacobians:
             return z, None
@@ -81,8 +86,10 @@ class DDBlock(ReplayBlock):
         shapes: dict[tuple, list] = {}
         for e in self.entries:
             m = e[1]
-            shapes.setdefault((m.geo.D.shape, m.n_blocks, len(m.amb_keys)), []).append(e)
+            shapes.setdefault((m.geo.D.shape, m.n_blocks, len(m.amb_keys), m.iono_key), []).append(e)
         self._groups = [(_Group([e[1] for e in es], amb_row), es) for es in shapes.values()]
+        self._group_iono = [shape[3] for shape in shapes]
+        self._iono_keys = sorted({k for k in self._group_iono if k is not None})
         self._pose_keys = sorted({m.pose_key for _, m, _ in self.entries})
         self._prow = {k: i for i, k in enumerate(self._pose_keys)}
         self._z = self._H = None
@@ -93,7 +100,7 @@ class DDBlock(ReplayBlock):
 
     def _replay_factor(self, gi, row, model, factor):
         block = self
-        amb_H = list(model.amb_H)
+        amb_H = list(model.amb_H) + ([] if model.iono_key is None else [model.iono_M])
 
         def rows():
             return None if block._z is None else (block._z[gi][row], [block._H[gi][row]] + amb_H)
@@ -103,10 +110,11 @@ class DDBlock(ReplayBlock):
     def _evaluate(self, values, jacobians):
         R_all, t_all = read_poses(values, self._pose_keys)
         N_all = np.array([values.atDouble(k) for k in self._amb_keys])
+        p_iono = {k: values.atVector(k) for k in self._iono_keys}
         out = []
-        for grp, _ in self._groups:
+        for (grp, _), key in zip(self._groups, self._group_iono):
             i = [self._prow[k] for k in grp.pose_keys]
-            out.append(grp.evaluate(R_all[i], t_all[i], N_all, jacobians))
+            out.append(grp.evaluate(R_all[i], t_all[i], N_all, jacobians, p_iono.get(key)))
         return out
 
     def prepare(self, values) -> None:

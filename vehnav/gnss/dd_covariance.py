@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from vehnav.gnss.signals import GAMMA_L1_L2
+from vehnav.models.ionosphere import thin_shell_obliquity  # noqa: F401  (re-exported)
 
 
 def correlation_inflation(n_epochs: int, rho: float) -> float:
@@ -21,14 +22,6 @@ def correlation_inflation(n_epochs: int, rho: float) -> float:
     n = max(int(n_epochs), 1)
     k = np.arange(1, n)
     return float(1.0 + 2.0 / n * np.sum((n - k) * rho ** k))
-
-
-def thin_shell_obliquity(el_rad, shell_height_m: float = 350e3):
-    """Ionospheric mapping ``1 / sqrt(1 - (R cos el / (R + H))^2)`` (single layer)."""
-    from vehnav import frames
-
-    x = frames.A_M * np.cos(el_rad) / (frames.A_M + shell_height_m)
-    return 1.0 / np.sqrt(1.0 - x * x)
 
 
 def _unit_weights(config: "DDConfig", s2_r, s2_b):

@@ -19,6 +19,9 @@ GNSS epochs):
   kept in ``dd_models`` by graph index (the batch LM's vectorized DD block);
 * the epoch's DD Dopplers of all frequencies in one factor on ``X(k), V(k)``
   (`vehnav.factors.doppler`; ``use_doppler=False``: none), as the filter's update;
+* ``BuildOptions.estimate_iono``: the drive-wide residual ionosphere ``IONO`` (a prior from
+  the [gnss] table) in every DD epoch factor, its coefficients from the node's initial
+  antenna position (`_iono_coefficients`);
 * strategies 2-4: ``G(k)`` with its Gauss-Markov factor, the drive-wide ``S``, ``M_BV``,
   ``M_BGY`` with their TOML priors, and the vehicle factors of
   `vehnav.graph.vehicle.VehicleFactors` (set ``vehicle_factors`` before adding nodes, or
@@ -68,6 +71,11 @@ class BuildOptions:
     first_velocity_sigma_mps: float = 1.0
     ambiguity_pin_sigma_cyc: float = 1e-2
     epoch_match_tol_s: float = 1e-4
+    # estimate the residual ionosphere as the drive-wide ``IONO`` (`vehnav.models.ionosphere`;
+    # bundled DD factors only), with a zero-mean prior whose sigmas are the [gnss] table's
+    # iono_zenith_l1_m and iono_gradient_ppm (the magnitudes the DD covariance otherwise
+    # carries as a bias); a table with both zero has no ionosphere to estimate
+    estimate_iono: bool = False
 
 
 @dataclass
@@ -140,6 +148,18 @@ class GraphBuilder:
         self._pending_intervals: dict[int, fimu.ImuInterval] = {}   # add_nodes' precomputed IMU intervals
         if self.opt.strategy not in (1, 2, 3, 4):
             raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
+        self.iono_sigma = None                # prior sigmas of IONO, when estimated
+        if self.opt.estimate_iono:
+            if not self.opt.bundle_epoch:
+                raise ValueError("estimate_iono needs bundle_epoch=True (the bundled DD epoch factors)")
+            g = cfg.gnss if has_gnss_cfg else None
+            if g is None:
+                raise ValueError("estimate_iono needs the drive's [gnss] table (its iono_* magnitudes)")
+            if g.iono_zenith_l1_m > 0 or g.iono_gradient_ppm > 0:
+                self.iono_sigma = np.array([g.iono_zenith_l1_m, g.iono_gradient_ppm, g.iono_gradient_ppm])
+                from vehnav import frames
+
+                self._base_llh = frames.ecef_to_llh(self.base_e)
 
     @property
     def vehicle(self) -> bool:
@@ -269,7 +289,7 @@ class GraphBuilder:
             return
         if self.opt.bundle_epoch:
             model = fdd.epoch_model_from_epoch(ep, K.X(k), keys_of, self.base_e, self.lever_ant_b, tuple(keys_of),
-                                               self.opt.use_code)
+                                               self.opt.use_code, self._iono_term(k, ep))
             f = model.factor()
             self.dd_models[self._add(f)] = (model, f)
             return
@@ -280,6 +300,24 @@ class GraphBuilder:
             if self.opt.use_code:
                 self._add(fdd.dd_code_factor(K.X(k), ep.r_sat_rover_e_tx, ep.r_sat_base_e_tx, self.base_e,
                                              ep.dd_code_m[freq], ep.cov_code_m2[freq], self.lever_ant_b, ep.D))
+
+    def _iono_term(self, k: int, ep):
+        """``(IONO, A)`` for `fdd.DDEpochModel` (None when not estimated); on first use,
+        ``IONO`` with its prior. ``A`` (`vehnav.models.ionosphere.sd_coefficients`) is taken
+        at the node's initial antenna position and kept: a position error of 10 m changes
+        the gradient columns by 1e-5 of an east-north offset of ~km (a few um)."""
+        if self.iono_sigma is None:
+            return None
+        from vehnav import frames
+        from vehnav.models.ionosphere import sd_coefficients
+
+        if not self.initial.exists(K.IONO):
+            self._insert(K.IONO, np.zeros(3))
+            self._add(gtsam.PriorFactorVector(K.IONO, np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(self.iono_sigma)))
+        T = self.initial.atPose3(K.X(k))
+        r_ant_e = T.translation() + T.rotation().matrix() @ self.lever_ant_b
+        enu = frames.ecef_to_enu(r_ant_e, self._base_llh)
+        return K.IONO, sd_coefficients(ep.elev_rover_rad, ep.elev_base_rad, np.ravel(enu))
 
     def new_factors(self) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values]:
         """Factors and values added since the last call (for incremental solvers)."""

@@ -45,14 +45,22 @@ BATCH_VEHICLE_OPTIONS = dict(case2_hold_bv_heading=False, glyrs_noise="white")
 BATCH_USE_DOPPLER = False
 
 
+# the residual ionosphere estimated as three drive-wide parameters (`vehnav.models.ionosphere`,
+# `vehnav.graph.builder.BuildOptions.estimate_iono`) instead of carried in the DD covariance
+# as a bias over the averaging window: that bias, N-fold over the window, over-weighted the
+# ionosphere against the multipath (`benchmarks/batch_nees_error_sources.py`)
+BATCH_ESTIMATE_IONO = True
+
+
 def _in_outage(t, outages) -> bool:
     return any(o.start_gps_s <= t < o.end_gps_s for o in outages)
 
 
-def prepare(drive, quiet: bool = True, averaging_window_s: float | None = None):
+def prepare(drive, quiet: bool = True, averaging_window_s: float | None = None, estimate_iono: bool = False):
     """DD epochs (outside outages) and SPP antenna fixes of a drive. ``averaging_window_s``:
     the DD covariance's averaging time (`vehnav.gnss.dd`; default the smoother's,
-    ``SMOOTHER_AVERAGING_WINDOW_S``)."""
+    ``SMOOTHER_AVERAGING_WINDOW_S``); ``estimate_iono``: the graph estimates the residual
+    ionosphere, so the DD covariance leaves it out."""
     from vehnav.gnss.dd import DDConfig, form_dd, rover_positions_spp
     from vehnav.gnss.ephemeris import load_nav
     from vehnav.gnss.slips import ESTIMATOR_SLIP_CONFIG, detect_slips
@@ -69,6 +77,10 @@ def prepare(drive, quiet: bool = True, averaging_window_s: float | None = None):
     # the [gnss] noise spec, time-correlated part included, with the smoother's averaging time
     window_s = dd_mod.SMOOTHER_AVERAGING_WINDOW_S if averaging_window_s is None else float(averaging_window_s)
     dcfg = DDConfig.from_spec(cfg.gnss, averaging_window_s=window_s)
+    if estimate_iono:
+        import dataclasses
+
+        dcfg = dataclasses.replace(dcfg, iono_gradient_ppm=0.0, iono_zenith_l1_m=0.0)
     # the arcs the EKF and the incremental solver see (`vehnav.gnss.slips.ESTIMATOR_SLIP_CONFIG`)
     slips_r, slips_b = detect_slips(rover, ESTIMATOR_SLIP_CONFIG), detect_slips(base, ESTIMATOR_SLIP_CONFIG)
     if not quiet and (slips_r.events or slips_b.events):
@@ -84,11 +96,12 @@ def cfg_missing(drive) -> bool:
 
 
 def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, vectorized: bool = True,
-                averaging_window_s: float | None = None):
+                averaging_window_s: float | None = None, estimate_iono: bool | None = None):
     """Batch solution of a `vehnav.drive.Drive`; returns ``(Solution, info)``.
     ``vectorized``: LM linearizes the vehicle and DD factors in vectorized blocks
     (`vehnav.graph.batch.factor_blocks`; the same optimum), else as GTSAM CustomFactors.
-    ``averaging_window_s``: `prepare`'s (benchmarks try other values)."""
+    ``averaging_window_s``, ``estimate_iono`` (default ``BATCH_ESTIMATE_IONO``): `prepare`'s
+    and the builder's (benchmarks try other values)."""
     import gtsam  # noqa: F401  (import cost only when solving)
 
     from vehnav.factors.imu import ImuData
@@ -96,7 +109,9 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     from vehnav.graph.ambiguity import fix_and_resolve
     from vehnav.graph.builder import BuildOptions, GraphBuilder
     from vehnav.graph.initial import initial_states
+    from vehnav.graph import keys as K
     from vehnav.graph.output import solution_from_values
+    from vehnav.models.ionosphere import PARAMS as IONO_PARAMS
 
     if strategy not in (1, 2, 3, 4):
         raise ValueError(f"strategy must be 1..4, got {strategy}")
@@ -106,7 +121,8 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     t_start = time.perf_counter()
     cpu_start = time.process_time()
     cfg = drive.config
-    epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet, averaging_window_s)
+    estimate_iono = BATCH_ESTIMATE_IONO if estimate_iono is None else bool(estimate_iono)
+    epochs, fix_t, fix_r, base_e, report = prepare(drive, quiet, averaging_window_s, estimate_iono)
     imu = ImuData(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
     step = 1.0 / cfg.estimator.node_rate_hz
     ep_t = np.array([ep.t_gps_s for ep in epochs])
@@ -122,7 +138,8 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
     lever = np.asarray(cfg.gnss.antenna_lever_b_m, float)
     Ts, vs = initial_states(t_nodes, fix_t, fix_r, imu, lever)
-    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy, use_doppler=BATCH_USE_DOPPLER))
+    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy, use_doppler=BATCH_USE_DOPPLER,
+                                                    estimate_iono=estimate_iono))
     eps = [by_t.get(round(float(t), 3)) for t in t_nodes]
     n_gnss = sum(ep is not None for ep in eps)
     b.add_nodes(t_nodes, Ts, vs, eps)
@@ -173,7 +190,13 @@ def solve_drive(drive, strategy: int = 1, quiet: bool = True, lm_params=None, ve
     gnss_flag = np.array([(2.0 if fixed else 1.0) if round(float(t), 3) in by_t else 0.0 for t in t_nodes])
     sol = solution_from_values(t_nodes, res.values, m, label=f"batch-s{strategy}", status={"fix": gnss_flag})
     t_marg = time.perf_counter() - t_marg
-    info = dict(nodes=len(t_nodes), gnss_nodes=n_gnss, n_fixed=0 if fix is None else fix.result.n_fixed,
+    iono = None
+    if res.values.exists(K.IONO):
+        iono = dict(value=res.values.atVector(K.IONO), sigma=m.sigma(K.IONO))
+        if not quiet:
+            print("batch: residual ionosphere " + ", ".join(
+                f"{nm} {v:.4g} +- {s:.2g}" for nm, v, s in zip(IONO_PARAMS, iono["value"], iono["sigma"])), flush=True)
+    info = dict(iono=iono, nodes=len(t_nodes), gnss_nodes=n_gnss, n_fixed=0 if fix is None else fix.result.n_fixed,
                 n_ambiguities=0 if fix is None else len(fix.keys), factors=b.graph.size(), build_s=t_build, solve_s=res.time_s,
                 marginals_s=t_marg, iterations=res.iterations, final_error=res.error, reason=res.reason,
                 dd_report=report, total_s=time.perf_counter() - t_start,

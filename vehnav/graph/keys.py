@@ -15,6 +15,8 @@ Drive-wide random constants (the paper's):
 ``S``      1-vector                   WSS scale factor (dimensionless)
 ``M_BV``   3-vector [rad]             b -> v misalignment (alpha, beta, gamma), eq (1)
 ``M_BGY``  3-vector [rad]             b -> GY misalignment (alpha, beta, gamma), eq (2)
+``IONO``   3-vector [m, ppm, ppm]     residual ionosphere (not the paper's; batch
+                                      smoother only), `vehnav.models.ionosphere`
 =========  =========================  ==========================================
 
 Ambiguities: one single-difference (rover - base) carrier-phase ambiguity in cycles per
@@ -57,6 +59,7 @@ def G(k: int) -> int:
 S = gtsam.symbol(_CONST_CHAR, 0)       # WSS scale
 M_BV = gtsam.symbol(_CONST_CHAR, 1)    # b -> v misalignment, eq (1)
 M_BGY = gtsam.symbol(_CONST_CHAR, 2)   # b -> GY misalignment, eq (2)
+IONO = gtsam.symbol(_CONST_CHAR, 3)    # zenith L1 delay [m], east/north gradient [ppm]
 
 
 def N(arc: int, freq: str = "L1") -> int:
@@ -72,7 +75,7 @@ def describe(key: int) -> str:
         if c == ch:
             return f"{name}({i})"
     if c == _CONST_CHAR:
-        return {0: "S", 1: "M_BV", 2: "M_BGY"}.get(i, f"C({i})")
+        return {0: "S", 1: "M_BV", 2: "M_BGY", 3: "IONO"}.get(i, f"C({i})")
     for freq, ch in _AMB_CHARS.items():
         if c == ch:
             return f"N({i}, {freq})"

@@ -1,0 +1,53 @@
+"""Residual ionosphere of a short baseline as three drive-wide parameters.
+
+Not in the paper (its DDs neglect the ionosphere over the baseline); added so the batch
+smoother can estimate it instead of inflating the DD covariance by a bias
+(`vehnav.gnss.dd_covariance`), which over-weighted the ionosphere and under-weighted the
+multipath (`benchmarks/batch_nees_error_sources.py`).
+
+Single-layer model (shell at 350 km): the L1 delay of satellite ``s`` at a receiver is
+``F(el_s) I_z``, with the obliquity ``F`` of `thin_shell_obliquity` and the zenith delay
+varying linearly over the area of the drive,
+
+    I_z(E, N) = I_0 + 1e-6 (g_E E + g_N N)        [m; E, N in m from the base, g in ppm]
+
+``p = (I_0 [m], g_E [ppm = mm/km], g_N [ppm])``. The single difference (rover - base) is
+linear in ``p``: ``SD_s = A_s p`` with ``A_s = (F_r,s - F_b,s, 1e-6 E F_r,s, 1e-6 N F_r,s)``
+(`sd_coefficients`); it enters phase with ``-gamma_f`` and code with ``+gamma_f``
+(``gamma_f = (f_L1 / f)^2``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav import frames
+
+SHELL_HEIGHT_M = 350e3
+PARAMS = ("zenith_l1_m", "gradient_east_ppm", "gradient_north_ppm")
+
+
+def thin_shell_obliquity(el_rad, shell_height_m: float = SHELL_HEIGHT_M):
+    """Ionospheric mapping ``1 / sqrt(1 - (R cos el / (R + H))^2)`` (single layer)."""
+    x = frames.A_M * np.cos(el_rad) / (frames.A_M + shell_height_m)
+    return 1.0 / np.sqrt(1.0 - x * x)
+
+
+def sd_coefficients(el_rover_rad, el_base_rad, enu_rover_m) -> np.ndarray:
+    """``A`` (n, 3): the single-differenced L1 ionospheric delay [m] of each satellite is
+    ``A @ p`` (module docstring). ``enu_rover_m``: the rover antenna's east/north/up from
+    the base [m] (only east and north are used)."""
+    F_r = thin_shell_obliquity(np.asarray(el_rover_rad, float))
+    F_b = thin_shell_obliquity(np.asarray(el_base_rad, float))
+    e_m, n_m = float(enu_rover_m[0]), float(enu_rover_m[1])
+    return np.column_stack([F_r - F_b, 1e-6 * e_m * F_r, 1e-6 * n_m * F_r])
+
+
+def gamma(freq: str) -> float:
+    """``(f_L1 / f)^2``: the ionospheric delay on ``freq`` per metre on L1."""
+    from vehnav.gnss.signals import F_L1_HZ, F_L2_HZ
+
+    f = {"L1": F_L1_HZ, "L2": F_L2_HZ}.get(freq)
+    if f is None:
+        raise ValueError(f"no carrier frequency for {freq!r} (known: L1, L2)")
+    return (F_L1_HZ / f) ** 2
