@@ -60,7 +60,10 @@ for m in ("ekf", "incremental", "batch"):
             for ax, v in zip("ENU", ne):
                 if not (0.5 <= v <= 2.0):
                     bad.append(f"S{s} {ax} seed {seed}: {v:.2f}")
-    print(m, "NEES outside [0.5,2]:", len(bad), bad)
+    vals = [(v, f"S{s} {ax} seed {seed}") for s in "1234"
+            for seed, ne in zip(M[m][s]['seeds'], M[m][s]['nees_enu_per_seed']) for ax, v in zip("ENU", ne)]
+    lo, hi = min(vals), max(vals)
+    print(m, "NEES outside [0.5,2]:", len(bad), bad, f"; range {lo[0]:.2f} ({lo[1]}) to {hi[0]:.2f} ({hi[1]})")
 for m in ("ekf", "incremental", "batch"):
     print(m, "RMS with GNSS max over seeds (cm):", max(100*max(M[m][s]['rms_horizontal_with_gnss_m_per_seed']) for s in "1234"),
           "run time s per strategy:", [round(M[m][s]['seconds_mean'], 1) for s in "1234"])
