@@ -537,3 +537,29 @@ def test_merged_node_replays_give_the_same_linear_system(drive_setup, strategy):
     zero = vals.zeroVectors()
     assert la.error(zero) == pytest.approx(lb.error(zero), rel=1e-12)
     assert lb.error(zero) == pytest.approx(blk.error(vals), rel=1e-10)
+
+
+def test_builder_estimate_iono_adds_one_prior_and_the_key_to_every_dd_factor(drive_setup):
+    """`BuildOptions.estimate_iono`: ``IONO`` with one zero-mean prior whose sigmas are the
+    [gnss] table's magnitudes, on every DD epoch factor; none when the table has no
+    ionosphere; refused with unbundled DD factors (they have no ionosphere columns)."""
+    import dataclasses
+
+    from vehnav.graph.builder import BuildOptions, GraphBuilder
+
+    drive, imu, base_e, tn, Ts, vs, eps = drive_setup
+    g = drive.config.gnss
+    assert g.iono_zenith_l1_m > 0 and g.iono_gradient_ppm > 0
+    b, _, values = _graph_gnss(drive_setup, estimate_iono=True)
+    priors = [b.graph.at(i) for i in range(b.graph.size()) if list(b.graph.at(i).keys()) == [K.IONO]]
+    assert len(priors) == 1
+    np.testing.assert_allclose(priors[0].noiseModel().sigmas(), [g.iono_zenith_l1_m, g.iono_gradient_ppm,
+                                                                  g.iono_gradient_ppm])
+    np.testing.assert_array_equal(values.atVector(K.IONO), np.zeros(3))
+    assert b.dd_models and all(list(f.keys())[-1] == K.IONO for m, f in b.dd_models.values())
+    cfg0 = dataclasses.replace(drive.config, gnss=dataclasses.replace(g, iono_zenith_l1_m=0.0, iono_gradient_ppm=0.0))
+    b0 = GraphBuilder(cfg0, imu, base_e, BuildOptions(strategy=1, estimate_iono=True))
+    b0.add_nodes(tn, Ts, vs, eps)
+    assert not b0.initial.exists(K.IONO) and all(m.iono_key is None for m, _ in b0.dd_models.values())
+    with pytest.raises(ValueError, match="bundle_epoch"):
+        GraphBuilder(drive.config, imu, base_e, BuildOptions(estimate_iono=True, bundle_epoch=False))

@@ -62,4 +62,8 @@ Functions (all vectorized over leading sample axes where natural)
     ``gy_velocity_cov_in_v`` eq (27); ``side_slip_variance`` eq (28),
     ``side_slip_variance_full``; ``decomposed_wss_variances`` eq (29);
     ``wss_measurement_cov(case, ...)``.
+`vehnav.models.ionosphere` — not the paper's: the residual ionosphere of a short baseline
+    (single layer, zenith delay and a linear horizontal gradient) as three drive-wide
+    parameters, for the batch smoother's DD factors: ``thin_shell_obliquity``,
+    ``sd_coefficients(el_rover, el_base, enu_rover_m)`` (SD L1 delay ``A @ p``), ``gamma(freq)``.
 """
