@@ -21,7 +21,7 @@ GNSS epochs):
   (`vehnav.factors.doppler`; ``use_doppler=False``: none), as the filter's update;
 * ``BuildOptions.estimate_iono``: the drive-wide residual ionosphere ``IONO`` (a prior from
   the [gnss] table) in every DD epoch factor, its coefficients from the node's initial
-  antenna position (`_iono_coefficients`);
+  antenna position (`GraphBuilder._iono_term`);
 * strategies 2-4: ``G(k)`` with its Gauss-Markov factor, the drive-wide ``S``, ``M_BV``,
   ``M_BGY`` with their TOML priors, and the vehicle factors of
   `vehnav.graph.vehicle.VehicleFactors` (set ``vehicle_factors`` before adding nodes, or
@@ -156,7 +156,9 @@ class GraphBuilder:
             if g is None:
                 raise ValueError("estimate_iono needs the drive's [gnss] table (its iono_* magnitudes)")
             if g.iono_zenith_l1_m > 0 or g.iono_gradient_ppm > 0:
-                self.iono_sigma = np.array([g.iono_zenith_l1_m, g.iono_gradient_ppm, g.iono_gradient_ppm])
+                # a zero magnitude holds its parameter at zero (1e-4 m / ppm: no zero sigma in GTSAM's
+                # Diagonal noise model)
+                self.iono_sigma = np.maximum([g.iono_zenith_l1_m, g.iono_gradient_ppm, g.iono_gradient_ppm], 1e-4)
                 from vehnav import frames
 
                 self._base_llh = frames.ecef_to_llh(self.base_e)
@@ -304,8 +306,8 @@ class GraphBuilder:
     def _iono_term(self, k: int, ep):
         """``(IONO, A)`` for `fdd.DDEpochModel` (None when not estimated); on first use,
         ``IONO`` with its prior. ``A`` (`vehnav.models.ionosphere.sd_coefficients`) is taken
-        at the node's initial antenna position and kept: a position error of 10 m changes
-        the gradient columns by 1e-5 of an east-north offset of ~km (a few um)."""
+        at the node's initial antenna position and the epoch's elevations, and kept: a 10-m
+        error in that position changes the gradient term by 1e-6 x 10 m x g (10 um at 1 ppm)."""
         if self.iono_sigma is None:
             return None
         from vehnav import frames
