@@ -11,6 +11,10 @@ and DD epochs (`vehnav.gnss.dd.form_dd`; epochs inside the drive's
 Ambiguities: float solve, then LAMBDA with the ratio test and partial fixing on the
 joint marginal covariance, and a re-solve with the fixed integers
 (`vehnav.graph.ambiguity`). Status column ``fix``: 0 no GNSS, 1 float, 2 fixed.
+
+Residual ionosphere: estimated as three drive-wide parameters (``BATCH_ESTIMATE_IONO``,
+`vehnav.models.ionosphere`; not the paper's), printed with their sigmas and returned in
+``info["iono"]``; the DD covariance then leaves the ionosphere out.
 """
 
 from __future__ import annotations
