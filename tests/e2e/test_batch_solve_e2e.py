@@ -45,17 +45,29 @@ def test_batch_strategy1_fixes_ambiguities_and_reaches_cm(drive_dir, capsys):
 def test_batch_estimates_the_simulated_ionosphere(drive_dir):
     """The drive-wide residual ionosphere (`vehnav.models.ionosphere`, estimated by default:
     `vehnav.graph.cli.BATCH_ESTIMATE_IONO`) against the simulator's: zenith ``I0`` and the
-    gradient ``I0 g (1, 1/2)`` of `vehnav.sim.gnss_obs.GnssErrorModel` (the estimator reads
-    neither); within 3 sigma, and the zenith delay's sigma below its prior's (2 m)."""
+    gradient ``I0 g (1, 1/2)`` of `vehnav.sim.gnss_obs.GnssErrorModel`, which the simulator
+    writes to ``truth.toml [gnss.iono]`` (the estimator reads neither). The solution carries
+    it as calibration columns with sigma; within 3 sigma (`vehnav.eval.calibration`), and the
+    zenith delay's sigma below half its prior's (2 m)."""
+    import tomllib
+
+    from vehnav.eval.calibration import IONO, check_at_end
     from vehnav.graph.cli import solve_drive
     from vehnav.sim.gnss_obs import GnssErrorModel
 
     m = GnssErrorModel()
     truth = np.array([m.iono_zenith_l1_m, 1e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m,
                       0.5e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m])
-    _, info = solve_drive(read_drive(drive_dir, with_truth=False), 1)
+    tt = tomllib.loads((drive_dir / "truth.toml").read_text())["gnss"]["iono"]
+    np.testing.assert_allclose([tt["zenith_l1_m"], tt["gradient_east_ppm"], tt["gradient_north_ppm"]], truth)
+    drive = read_drive(drive_dir, with_truth=True)
+    sol, info = solve_drive(drive, 1)
     est, sig = info["iono"]["value"], info["iono"]["sigma"]
-    z = (est - truth) / sig
+    np.testing.assert_allclose([sol.calibration[n][-1] for n in IONO], est)
+    np.testing.assert_allclose([sol.calibration_sigma[n][-1] for n in IONO], sig)
+    chk = check_at_end(sol, drive.truth, drive_dir / "truth.toml")
+    z = np.array([chk.z[n] for n in IONO])
+    np.testing.assert_allclose(z, (est - truth) / sig)
     print(f"\nionosphere on a 120-s drive: estimate {np.round(est, 3)}, sigma {np.round(sig, 3)}, "
           f"truth {truth}, z {np.round(z, 2)}")
     assert np.all(np.abs(z) < 3)

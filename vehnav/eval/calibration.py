@@ -1,7 +1,7 @@
 """Calibration estimates vs the simulator's truth: error and error/sigma at the end of a drive.
 
 The truth of the drive-wide constants is in the drive's ``truth.toml`` (``[wheels] S_eq22``,
-``b_to_v_deg``; ``[glyrs] b_to_gy_deg``), that of the GL/YRS biases (Gauss-Markov processes)
+``b_to_v_deg``; ``[glyrs] b_to_gy_deg``; the residual ionosphere ``[gnss.iono]``), that of the GL/YRS biases (Gauss-Markov processes)
 in ``truth.csv``'s extras. The estimators' names and conventions (`vehnav.io.solution_csv`):
 
 * ``wss_scale`` is eq (22)'s S; ``bv_*_rad`` / ``bgy_*_rad`` the eq (1)(2) angles of the b-v
@@ -39,7 +39,9 @@ import numpy as np
 CONSTANTS = ("wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "bgy_alpha_rad", "bgy_beta_rad",
              "bgy_gamma_rad")
 PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
-NAMES = CONSTANTS + PROCESSES
+# the batch smoother's residual ionosphere (`vehnav.models.ionosphere`; truth.toml [gnss.iono])
+IONO = ("iono_zenith_l1_m", "iono_gradient_east_ppm", "iono_gradient_north_ppm")
+NAMES = CONSTANTS + PROCESSES + IONO
 # truth rows that compare an estimate with a second truth: row -> the estimate's name
 ALTERNATES = {"wss_scale_effective": "wss_scale", "wss_scale_model": "wss_scale",
               "bv_alpha_rad_model": "bv_alpha_rad", "bv_beta_rad_model": "bv_beta_rad",
@@ -73,6 +75,8 @@ def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
         out["wss_scale_effective"] = float(tt["wheels"]["S_effective"])
     out.update({f"bv_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bv)})
     out.update({f"bgy_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bgy)})
+    out.update({f"iono_{k}": float(v) for k, v in tt.get("gnss", {}).get("iono", {}).items()
+                if f"iono_{k}" in IONO})
     if "gl1_bias_mps2" in ex and "yrs_bias_radps" in ex:
         b1, b2 = float(ex["gl1_bias_mps2"][i]), float(ex["gl2_bias_mps2"][i])
         out.update(yrs_bias_radps=float(ex["yrs_bias_radps"][i]), gl1_bias_mps2=(b1 + b2) * c,

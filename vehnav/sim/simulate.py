@@ -231,7 +231,11 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
         rover, base, fix = _gnss(b, cfg, (rng_rover, rng_base, rng_fix), out, T, gnss_errors)
         drive_kw = dict(gnss_fix=fix, rover_obs=out / cfg.files.rover_obs, base_obs=out / cfg.files.base_obs,
                         nav=out / cfg.files.nav)
-        cal_gnss = {"rover_cycle_slips": rover.slips,
+        m = gnss_errors
+        cal_gnss = {"iono": {"zenith_l1_m": m.iono_zenith_l1_m,       # `vehnav.models.ionosphere`'s p
+                             "gradient_east_ppm": 1e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m,
+                             "gradient_north_ppm": 0.5e6 * m.iono_zenith_l1_m * m.iono_gradient_per_m},
+                    "rover_cycle_slips": rover.slips,
                     "rover_clock_bias_first_last_s": [float(rover.clock_s[0]), float(rover.clock_s[-1])],
                     "base_clock_bias_first_last_s": [float(base.clock_s[0]), float(base.clock_s[-1])]}
     drive = Drive(config=cfg,
