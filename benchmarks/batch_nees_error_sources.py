@@ -22,11 +22,14 @@ bench's `vehnav.eval.metrics.summarize`), the RMS with GNSS and the ambiguities 
 
     python benchmarks/batch_nees_error_sources.py --seeds 8 9 1 [--variants default no_iono no_mp white_only]
                                                   [--windows 10 15 20] [--iono covariance estimate]
+                                                  [--iono-spec-scale 0.25]
                                                   [--strategy 1] [--work DIR]
 
 ``--windows``: the smoother's DD averaging windows to try (`vehnav.gnss.dd.SMOOTHER_AVERAGING_WINDOW_S`,
 10 s by default): the multipath's inflation grows with it and saturates, the ionosphere's
-bias terms grow N-fold.
+bias terms grow N-fold. ``--iono covariance|estimate``: the ionosphere as that bias, or
+estimated (`vehnav.graph.cli.BATCH_ESTIMATE_IONO`). ``--iono-spec-scale F``: the estimator reads
+the drive's [gnss] ionosphere magnitudes times F (a wrong data sheet; both treatments use them).
 
 Writes ``benchmarks/results/batch_nees_error_sources.json``.
 """
@@ -62,6 +65,9 @@ def main(argv=None):
     ap.add_argument("--iono", nargs="+", choices=("covariance", "estimate"), default=None,
                     help="the smoother's ionosphere: a bias in the DD covariance, or estimated as three "
                          "drive-wide parameters (default: `vehnav.graph.cli.BATCH_ESTIMATE_IONO`)")
+    ap.add_argument("--iono-spec-scale", type=float, default=1.0,
+                    help="scale the [gnss] iono_* magnitudes the estimator reads (a data sheet that is "
+                         "wrong by this factor; the simulated ionosphere is unchanged)")
     ap.add_argument("--work", default="/tmp/vehnav-nees-sources")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "batch_nees_error_sources.json"))
     a = ap.parse_args(argv)
@@ -81,6 +87,11 @@ def main(argv=None):
             if not (root / "drive.toml").exists():
                 simulate(root, "paper", seed, gnss_errors=error_model(v))
             drive = read_drive(root, with_truth=False)
+            if a.iono_spec_scale != 1.0:
+                g = drive.config.gnss
+                g = dataclasses.replace(g, iono_zenith_l1_m=a.iono_spec_scale * g.iono_zenith_l1_m,
+                                        iono_gradient_ppm=a.iono_spec_scale * g.iono_gradient_ppm)
+                drive = dataclasses.replace(drive, config=dataclasses.replace(drive.config, gnss=g))
             truth = read_truth(root / drive.config.files.truth)
             for w, iono in [(w, i) for w in a.windows or [dd_mod.SMOOTHER_AVERAGING_WINDOW_S]
                             for i in a.iono or ["estimate" if gc.BATCH_ESTIMATE_IONO else "covariance"]]:
@@ -90,10 +101,13 @@ def main(argv=None):
                      "n_fixed": info["n_fixed"], "n_ambiguities": info["n_ambiguities"], "window_s": w, "iono": iono}
                 if info["iono"] is not None:
                     r["iono_estimate"] = [list(map(float, info["iono"][k])) for k in ("value", "sigma")]
-                results[f"seed{seed}/{v}/window{w:g}/{iono}"] = r
+                r["iono_spec_scale"] = a.iono_spec_scale
+                results[f"seed{seed}/{v}/window{w:g}/{iono}/spec{a.iono_spec_scale:g}"] = r
                 print(f"seed {seed} S{a.strategy} {v:13s} window {w:g} s, iono {iono:10s}: NEES E N U "
                       + " ".join(f"{x:.2f}" for x in r["nees_enu"])
-                      + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}",
+                      + f"; RMS with GNSS {100 * r['rms_with_gnss_m']:.2f} cm; fixed {r['n_fixed']}/{r['n_ambiguities']}"
+                      + ("" if info["iono"] is None else "; ionosphere " + " ".join(
+                          f"{x:.3f}+-{y:.3f}" for x, y in zip(*r["iono_estimate"]))),
                       flush=True)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
