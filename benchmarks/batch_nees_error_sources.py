@@ -71,6 +71,8 @@ def main(argv=None):
     ap.add_argument("--work", default="/tmp/vehnav-nees-sources")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "batch_nees_error_sources.json"))
     a = ap.parse_args(argv)
+    if not a.iono_spec_scale > 0:
+        ap.error(f"--iono-spec-scale must be > 0, got {a.iono_spec_scale}")
     from vehnav.cli import single_threaded_blas
 
     single_threaded_blas()

@@ -9,6 +9,7 @@ from factor_check import worst_relative_difference
 from vehnav import frames
 from vehnav.factors import gnss_dd as fdd
 from vehnav.gnss.ephemeris import geometric_range_m
+from vehnav.gnss.spp import elevation_rad
 from vehnav.graph.keys import IONO, N, X
 
 LAM = 0.190293672798365
@@ -184,13 +185,6 @@ def test_bundled_epoch_factor_carries_the_cross_frequency_covariance():
     assert abs(f.error(vals) - f0.error(vals)) > 0.05 * f0.error(vals)
 
 
-def _elevation(sat_e, rx_e):
-    """Elevation [rad] of satellites seen from ``rx_e`` (ellipsoidal up)."""
-    llh = frames.ecef_to_llh(rx_e)
-    los = (sat_e - rx_e) @ frames.R_e_n(llh[0], llh[1])
-    return np.arcsin(los[:, 2] / np.linalg.norm(los, axis=1))
-
-
 def _iono_scene(seed):
     """`_scene` with the simulator's single-layer ionosphere (`vehnav.sim.gnss_obs.iono_l1_m`,
     its own implementation) in two-frequency phases and codes: zenith ``I0`` at the base
@@ -202,7 +196,7 @@ def _iono_scene(seed):
     p = np.array([2.3, 1.7, -0.9])                      # I0 [m], g_E, g_N [ppm]
     ant = sc["T"].translation() + sc["T"].rotation().matrix() @ LEVER_B
     enu = frames.ecef_to_enu(ant, frames.ecef_to_llh(sc["base"]))
-    el_r, el_b = _elevation(sc["sat_r"], ant), _elevation(sc["sat_b"], sc["base"])
+    el_r, el_b = elevation_rad(sc["sat_r"], ant), elevation_rad(sc["sat_b"], sc["base"])
     sd_ion = iono_l1_m(el_r, p[0] + 1e-6 * (p[1] * enu[0] + p[2] * enu[1])) - iono_l1_m(el_b, p[0])
     assert np.max(np.abs(sc["D"] @ sd_ion)) > 0.003     # mm-level DDs over 3 km: a real test
     g = {"L1": 1.0, "L2": GAMMA_L1_L2}

@@ -561,5 +561,9 @@ def test_builder_estimate_iono_adds_one_prior_and_the_key_to_every_dd_factor(dri
     b0 = GraphBuilder(cfg0, imu, base_e, BuildOptions(strategy=1, estimate_iono=True))
     b0.add_nodes(tn, Ts, vs, eps)
     assert not b0.initial.exists(K.IONO) and all(m.iono_key is None for m, _ in b0.dd_models.values())
+    # a zero magnitude holds its parameter at zero (sigma 1e-4), the other stays the table's
+    cfg1 = dataclasses.replace(drive.config, gnss=dataclasses.replace(g, iono_zenith_l1_m=0.0))
+    b1 = GraphBuilder(cfg1, imu, base_e, BuildOptions(strategy=1, estimate_iono=True))
+    np.testing.assert_allclose(b1.iono_sigma, [1e-4, g.iono_gradient_ppm, g.iono_gradient_ppm])
     with pytest.raises(ValueError, match="bundle_epoch"):
         GraphBuilder(drive.config, imu, base_e, BuildOptions(estimate_iono=True, bundle_epoch=False))

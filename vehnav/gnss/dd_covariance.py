@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vehnav.gnss.signals import GAMMA_L1_L2
-from vehnav.models.ionosphere import thin_shell_obliquity  # noqa: F401  (re-exported)
+from vehnav.models.ionosphere import gamma, thin_shell_obliquity  # noqa: F401  (thin_shell_obliquity re-exported)
 
 
 def correlation_inflation(n_epochs: int, rho: float) -> float:
@@ -53,13 +52,12 @@ def dd_covariances(config: "DDConfig", D, el_rover_rad, el_base_rad, baseline_m:
     if config.iono_zenith_l1_m > 0:
         dF = thin_shell_obliquity(el_rover_rad) - thin_shell_obliquity(el_base_rad)
         ion += n_avg * (D * (config.iono_zenith_l1_m * dF) ** 2) @ D.T
-    g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
 
     def cov(sigma, w):
         return (D * (sigma**2 * w)) @ D.T
 
-    phase = {f: cov(config.sigma_phase_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
-    code = {f: cov(config.sigma_code_zenith_m, w2) + g_ion[f] ** 2 * ion for f in config.freqs}
+    phase = {f: cov(config.sigma_phase_zenith_m, w2) + gamma(f) ** 2 * ion for f in config.freqs}
+    code = {f: cov(config.sigma_code_zenith_m, w2) + gamma(f) ** 2 * ion for f in config.freqs}
     doppler = {f: cov(config.sigma_doppler_zenith_hz, s2_r + s2_b) for f in config.freqs}
     # code: no cross-frequency block. With it (L1/L2 code multipath correlation 1, inflated)
     # the float graph of a 120-s simulated drive became numerically indeterminate in GTSAM's
@@ -68,7 +66,7 @@ def dd_covariances(config: "DDConfig", D, el_rover_rad, el_base_rad, baseline_m:
     phase_x, code_x = {}, {}
     for i, fa in enumerate(config.freqs):
         for fb in config.freqs[i + 1:]:
-            phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + g_ion[fa] * g_ion[fb] * ion
+            phase_x[(fa, fb)] = cov(config.sigma_phase_zenith_m, w2_common) + gamma(fa) * gamma(fb) * ion
     return phase, code, phase_x, code_x, doppler
 
 
@@ -128,11 +126,10 @@ class RefFormCovariance:
             ion += (self.n_avg * s_ion**2)[:, None, None] * (DF[:, :, None] * DF[:, None, :])
         if c.iono_zenith_l1_m > 0:
             ion += self._ddt(self.x_iono[kk, sats])
-        g_ion = {"L1": 1.0, "L2": GAMMA_L1_L2}
         cp = self._ddt(self.x_phase[kk, sats])
         cc = self._ddt(self.x_code[kk, sats])
-        phase = {f: cp + g_ion[f] ** 2 * ion for f in c.freqs}
-        code = {f: cc + g_ion[f] ** 2 * ion for f in c.freqs}
+        phase = {f: cp + gamma(f) ** 2 * ion for f in c.freqs}
+        code = {f: cc + gamma(f) ** 2 * ion for f in c.freqs}
         cd = self._ddt(self.x_doppler[kk, sats])
         doppler = {f: cd.copy() for f in c.freqs}
         phase_x = {}
@@ -140,7 +137,7 @@ class RefFormCovariance:
             cx = self._ddt(self.x_cross[kk, sats])
             for i, fa in enumerate(c.freqs):
                 for fb in c.freqs[i + 1:]:
-                    phase_x[(fa, fb)] = cx + g_ion[fa] * g_ion[fb] * ion
+                    phase_x[(fa, fb)] = cx + gamma(fa) * gamma(fb) * ion
         return phase, code, phase_x, {}, doppler
 
 

@@ -85,16 +85,16 @@ def solution_from_values(t_nodes, values: gtsam.Values, marginals=None, label: s
     if values.exists(K.S):
         consts.append(("wss_scale", K.S, [None]))
     if values.exists(K.M_BV):
-        consts.append(("bv", K.M_BV, ["alpha", "beta", "gamma"]))
+        consts.append(("bv", K.M_BV, ["alpha_rad", "beta_rad", "gamma_rad"]))
     if values.exists(K.M_BGY):
-        consts.append(("bgy", K.M_BGY, ["alpha", "beta", "gamma"]))
+        consts.append(("bgy", K.M_BGY, ["alpha_rad", "beta_rad", "gamma_rad"]))
     if values.exists(K.IONO):                  # the batch smoother's residual ionosphere
         consts.append(("iono", K.IONO, ["zenith_l1_m", "gradient_east_ppm", "gradient_north_ppm"]))
     for base, key, comps in consts:
         val = np.atleast_1d(values.atDouble(key) if key == K.S else values.atVector(key))
         sig = marginals.sigma(key) if marginals is not None else np.full(val.size, np.nan)
         for i, c in enumerate(comps):
-            nm = base if c is None else f"{base}_{c}" if key == K.IONO else f"{base}_{c}_rad"
+            nm = base if c is None else f"{base}_{c}"
             cal[nm] = np.full(n, val[i])
             cal_s[nm] = np.full(n, sig[i])
     return Solution(t_gps_s=np.asarray(t_nodes, float), r_e=r, v_e=v, q_e_b=q,

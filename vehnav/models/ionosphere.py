@@ -44,10 +44,11 @@ def sd_coefficients(el_rover_rad, el_base_rad, enu_rover_m) -> np.ndarray:
 
 
 def gamma(freq: str) -> float:
-    """``(f_L1 / f)^2``: the ionospheric delay on ``freq`` per metre on L1."""
-    from vehnav.gnss.signals import F_L1_HZ, F_L2_HZ
+    """``(f_L1 / f)^2``: the ionospheric delay on ``freq`` per metre on L1
+    (`vehnav.gnss.signals.GAMMA_L1_L2` for L2)."""
+    from vehnav.gnss.signals import GAMMA_L1_L2
 
-    f = {"L1": F_L1_HZ, "L2": F_L2_HZ}.get(freq)
-    if f is None:
-        raise ValueError(f"no carrier frequency for {freq!r} (known: L1, L2)")
-    return (F_L1_HZ / f) ** 2
+    g = {"L1": 1.0, "L2": GAMMA_L1_L2}.get(freq)
+    if g is None:
+        raise ValueError(f"no ionospheric factor for {freq!r} (known: L1, L2)")
+    return g
