@@ -1,8 +1,8 @@
-"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench``.
+"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench | import``.
 
 Each subcommand is a module of this package with ``add_arguments(parser)`` and
 ``run(args) -> int``: `vehnav.cli.demo`, `vehnav.cli.simulate`, `vehnav.cli.solve`,
-`vehnav.cli.evaluate`, `vehnav.cli.bench`. A subcommand's module is imported only when it
+`vehnav.cli.evaluate`, `vehnav.cli.bench`, `vehnav.cli.importer` (``import``). A subcommand's module is imported only when it
 runs, so ``vehnav --help`` imports nothing heavy. argparse lives only in this package.
 """
 
@@ -19,7 +19,10 @@ COMMANDS: dict[str, str] = {
     "solve": "estimate a drive's trajectory: --mode rtk | ekf | incremental | batch",
     "evaluate": "compare a solution with a drive's truth: errors, outage table, NEES, plots",
     "bench": "simulate seeds, run the modes and strategies, print and save the Table 2 comparison",
+    "import": "write a drive directory from another format: rtklib-pos | imu-csv | comma2k19 | gnss-imu",
 }
+# a command whose module is not vehnav.cli.<name> ("import" is a Python keyword)
+MODULES: dict[str, str] = {"import": "importer"}
 
 
 def _top_parser() -> argparse.ArgumentParser:
@@ -64,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     name, rest = argv[0], argv[1:]
     parser = argparse.ArgumentParser(prog=f"vehnav {name}", description=COMMANDS[name])
-    module = importlib.import_module(f"vehnav.cli.{name}")
+    module = importlib.import_module(f"vehnav.cli.{MODULES.get(name, name)}")
     module.add_arguments(parser)
     args = parser.parse_args(rest)
     try:
@@ -92,12 +95,13 @@ def input_errors() -> tuple[type, ...]:
     from vehnav.eval.evaluate import EvaluationError
     from vehnav.gnss.ephemeris import EphemerisError
     from vehnav.io.csvtable import DriveFormatError
+    from vehnav.io.importers.errors import ImportInputError
     from vehnav.io.output_dir import OutputError
     from vehnav.io.rinex import RinexError
     from vehnav.sim.scenario import ScenarioError
 
     return (UsageError, ConfigError, DriveFormatError, RinexError, EphemerisError, ScenarioError, OutputError,
-            EvaluationError, SolveInputError)
+            EvaluationError, SolveInputError, ImportInputError)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -100,15 +100,18 @@ def write_text(path: str | Path, text: str) -> Path:
     return replace_file(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 
-def replace_dir(target: str | Path, write: Callable[[Path], object]) -> Path:
+def replace_dir(target: str | Path, write: Callable[[Path], object], marker: str = "info.json",
+                what: str = "a vehnav solution") -> Path:
     """Call ``write(tmp_dir)`` to write every file, then put ``tmp_dir`` in place of
     ``target`` (module docstring). On an exception the target is untouched and the
     temporary directory removed. The caller holds `locked` (stale leftovers of killed
-    runs are removed here)."""
+    runs are removed here). A non-empty ``target`` is replaced only when it holds
+    ``marker`` (a solution's ``info.json``; an imported drive's ``import.toml``), the file
+    that shows it is ``what`` vehnav wrote."""
     target = Path(target)
-    if target.is_dir() and any(target.iterdir()) and not (target / "info.json").is_file():
-        raise OutputError(f"{target}: not empty and not a vehnav solution (no info.json): it is not replaced; "
-                          "give a new or a solution directory")
+    if target.is_dir() and any(target.iterdir()) and not (target / marker).is_file():
+        raise OutputError(f"{target}: not empty and not {what} (no {marker}): it is not replaced; "
+                          f"give a new directory or {what}")
     target.parent.mkdir(parents=True, exist_ok=True)
     for p in _leftovers(target):
         shutil.rmtree(p, ignore_errors=True)

@@ -1,0 +1,70 @@
+"""The agreed ``gnss_fix.csv`` columns and the fixes container the importers fill.
+
+Required (every file): ``t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, sigma_u_m``
+(the antenna's position, WGS84 ellipsoidal height, 1-sigma per ENU axis). Optional:
+``quality`` (RTKLIB Q: 1 fixed, 2 float, 3 sbas, 4 dgps, 5 single, 6 ppp), ``n_sat``, and
+the velocity block ``vel_e_mps, vel_n_mps, vel_u_mps, sigma_vel_e_mps, sigma_vel_n_mps,
+sigma_vel_u_mps`` (all six or none). The reader is `vehnav.io.drive_dir.read_gnss_fix`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vehnav.io.csvtable import write_table
+
+REQUIRED = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
+QUALITY = ("quality",)
+N_SAT = ("n_sat",)
+VELOCITY = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
+QUALITY_NAMES = {1: "fixed", 2: "float", 3: "sbas", 4: "dgps", 5: "single", 6: "ppp"}
+
+
+@dataclass(frozen=True, eq=False)
+class Fixes:
+    """GNSS fixes of the antenna: times [GPS s], geodetic position, ENU sigmas (n, 3) [m],
+    optional quality (int), satellite count, ENU velocity and its sigmas (n, 3) [m/s]."""
+
+    t_gps_s: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    h_m: np.ndarray
+    sigma_enu_m: np.ndarray
+    quality: np.ndarray | None = None
+    n_sat: np.ndarray | None = None
+    vel_enu_mps: np.ndarray | None = None
+    sigma_vel_enu_mps: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(self.t_gps_s.size)
+
+    def quality_counts(self) -> dict[str, int]:
+        """Number of fixes per quality name (empty without a quality column)."""
+        if self.quality is None:
+            return {}
+        return {QUALITY_NAMES.get(int(q), f"Q{int(q)}"): int(np.count_nonzero(self.quality == q))
+                for q in sorted(set(self.quality.tolist()))}
+
+    def columns(self) -> tuple[tuple[str, ...], list[np.ndarray]]:
+        """The gnss_fix.csv header and column arrays of these fixes."""
+        names = list(REQUIRED)
+        cols = [self.t_gps_s, self.lat_deg, self.lon_deg, self.h_m, *self.sigma_enu_m.T]
+        if self.quality is not None:
+            names += QUALITY
+            cols.append(np.asarray(self.quality, dtype=float))
+        if self.n_sat is not None:
+            names += N_SAT
+            cols.append(np.asarray(self.n_sat, dtype=float))
+        if self.vel_enu_mps is not None:
+            names += VELOCITY
+            cols += [*self.vel_enu_mps.T, *self.sigma_vel_enu_mps.T]
+        return tuple(names), cols
+
+
+def write_fixes(path: str | Path, fixes: Fixes) -> None:
+    """Write ``gnss_fix.csv`` (exact floats; `vehnav.io.csvtable.write_table`)."""
+    names, cols = fixes.columns()
+    write_table(path, names, cols)
