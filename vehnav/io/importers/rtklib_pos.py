@@ -131,7 +131,7 @@ def read_pos(path: str | Path, settings: dict | None = None) -> PosFile:
         raise ImportInputError(path, None, "file not found") from None
     first, head = _find_header(path, lines)
     system, form = head[0], _form(path, head, first)
-    pos_n = 6 if form == "llh-dms" else 3
+    pos_n = 7 if form == "llh-dms" else 3
     names = head[1:]
     rows, t_list, nan_lines = [], [], []
     n_min = pos_n + 10
@@ -178,7 +178,7 @@ def _check_sigmas(path: Path, lns: np.ndarray, sig: np.ndarray, names, floor: fl
         return np.maximum(sig, floor)
     if bad.any():
         k, j = np.argwhere(bad)[0]
-        raise ImportInputError(path, int(lns[k]), f"{names[j]} = {sig[k, j]!r}: a sigma must be > 0 "
+        raise ImportInputError(path, int(lns[k]), f"{names[j]} = {float(sig[k, j])!r}: a sigma must be > 0 "
                                f"({int(bad.any(axis=1).sum())} line(s) in all; set [rtklib_pos] {key} to floor them)")
     return sig
 
