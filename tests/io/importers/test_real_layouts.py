@@ -1,0 +1,120 @@
+"""comma2k19 and GNSS_IMU layouts on the cuts in tests/io/importers/data (their licences
+beside them): times, axes, truth frame, the named errors of a wrong setting or time system."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from tests.io.importers.conftest import DATA
+from vehnav import frames
+from vehnav.io.drive_dir import read_imu, read_truth, read_wheels
+from vehnav.io.importers import comma2k19, gnss_imu, timebase
+from vehnav.io.importers.errors import ImportInputError
+from vehnav.io.importers.write import write_imported
+from vehnav.io.output_dir import OutputError
+
+COMMA = DATA / "comma2k19-cut"
+GNSS_IMU = DATA / "gnss-imu-cut"
+
+
+def test_comma2k19_cut(tmp_path):
+    imp = comma2k19.run(COMMA)
+    src_t = np.load(COMMA / "processed_log/IMU/accelerometer/t")
+    acc_dev = np.load(COMMA / "processed_log/IMU/accelerometer/value")
+    gt, ft = np.load(COMMA / "global_pose/frame_gps_times"), np.load(COMMA / "global_pose/frame_times")
+    offset = float(np.median(gt[:, 0] * 604800 + gt[:, 1] - ft))
+    t, gyro_b, acc_b = imp.imu
+    np.testing.assert_allclose(t, src_t + offset, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(acc_b, np.column_stack([acc_dev[:, 1], acc_dev[:, 0], -acc_dev[:, 2]]))  # FRD -> RFU
+    # fixes: UTC + 18 s, single, the assumed sigmas
+    ub = np.load(COMMA / "processed_log/GNSS/live_gnss_ublox/value")
+    np.testing.assert_allclose(imp.fixes.t_gps_s, ub[:, 3] / 1000 - timebase.UNIX_TO_GPS_S + 18.0, atol=1e-6)
+    assert imp.fixes.quality_counts() == {"single": ub.shape[0]}
+    # truth: the forward axis of R_e_b along the reference velocity, the fixes within metres of it
+    tt, r, v, q = imp.truth
+    fwd = np.einsum("kij,j->ki", frames.dcm_from_quat(q), np.array([0.0, 1.0, 0.0]))
+    cos = np.sum(fwd * v, axis=1) / np.linalg.norm(v, axis=1)
+    assert np.all(cos > np.cos(np.radians(10)))
+    r_fix = np.column_stack([np.interp(imp.fixes.t_gps_s, tt, r[:, j]) for j in range(3)])
+    llh = np.column_stack([np.radians(imp.fixes.lat_deg), np.radians(imp.fixes.lon_deg), imp.fixes.h_m])
+    assert np.median(np.linalg.norm(frames.llh_to_ecef(llh) - r_fix, axis=1)) < 5.0
+    out = write_imported(imp, tmp_path / "rav4")
+    tr = read_truth(out / "truth.csv")
+    np.testing.assert_allclose(tr.q_e_b, q, atol=1e-15)
+    assert read_wheels(out / "wheels.csv").speed_mps.shape[1] == 4
+    text = (out / "drive.toml").read_text()
+    assert "rear_axle_lever_b_m = [0.0, 0.0, 0.0]        # unknown: 0 assumed" in text
+    assert "antenna_lever_b_m = [0.0, 0.0, 0.0]          # unknown: 0 assumed" in text
+
+
+def test_comma2k19_wrong_axes_setting_is_the_gravity_error(tmp_path):
+    (tmp_path / "s.toml").write_text('[axes]\nconvention = "FLU"\n')
+    with pytest.raises(ImportInputError, match=r"accelerometer/value: gravity check: with axes = \"FLU\" the specific "
+                       r"force .* along b's -Z: the up axis is wrong"):
+        comma2k19.run(COMMA, tmp_path / "s.toml")
+
+
+def test_comma2k19_utc_off_by_a_second_is_the_time_error(tmp_path):
+    seg = tmp_path / "seg"
+    shutil.copytree(COMMA, seg)
+    p = seg / "processed_log/GNSS/live_gnss_ublox/value"
+    v = np.load(p)
+    v[:, 3] += 1000.0                                     # a wrong leap-second count
+    with open(p, "wb") as fh:
+        np.save(fh, v)
+    with pytest.raises(ImportInputError, match=r"live_gnss_ublox/value, line \d+: time check: fix epoch \(UTC \+ 18 leap "
+                       r"s\) minus its log time \(boot \+ offset\) is \+0\.\d+ s, expected -1\.\.0 s: the UTC -> GPST "
+                       r"leap seconds or the boot offset is wrong"):
+        comma2k19.run(seg)
+
+
+def test_comma2k19_km_per_h_wheels_is_the_wheel_error(tmp_path):
+    (tmp_path / "s.toml").write_text('[wheels]\nunit = "km/h"\n')
+    with pytest.raises(ImportInputError, match=r"wheel_speed/value: wheel-speed check: the median wheel speed is "
+                       r"0\.27\d* x the GNSS speed while moving, expected 0\.8-1\.25: not m/s\?"):
+        comma2k19.run(COMMA, tmp_path / "s.toml")
+
+
+def test_gnss_imu_cut(tmp_path):
+    imp = gnss_imu.run(GNSS_IMU)
+    raw = np.loadtxt(GNSS_IMU / "imu_0001.csv", delimiter=",")
+    tag = timebase.read_timetag(GNSS_IMU / "imu_0001.csv.tag")
+    t, gyro_b, acc_b = imp.imu
+    assert t[0] == pytest.approx(tag.start_gpst_s - 0.125, abs=1e-9)
+    assert t[-1] == pytest.approx(tag.end_gpst_s - 0.125, abs=1e-9)
+    g = frames.G0_MPS2
+    np.testing.assert_allclose(acc_b, np.column_stack([raw[:, 1], -raw[:, 0], raw[:, 2]]) * g, rtol=1e-15)  # BRU
+    np.testing.assert_allclose(gyro_b, np.radians(np.column_stack([raw[:, 4], -raw[:, 3], raw[:, 5]])), rtol=1e-15)
+    assert len(imp.fixes) == 40 and imp.fixes.vel_enu_mps is not None
+    out = write_imported(imp, tmp_path / "d")
+    np.testing.assert_array_equal(read_imu(out / "imu.csv").acc_mps2, acc_b)
+    text = (out / "drive.toml").read_text()
+    assert "antenna_lever_b_m = [-0.05, 0.0, 0.0]" in text and "gyro_arw_deg_per_sqrt_h = 0.228" in text
+    # re-import with the written settings gives the same drive
+    again = gnss_imu.run(GNSS_IMU, out / "import.toml")
+    np.testing.assert_array_equal(again.imu[2], acc_b)
+    with pytest.raises(OutputError, match=r"holds an imported drive already; --force replaces it"):
+        write_imported(again, out)
+    write_imported(again, out, force=True)
+
+
+def test_output_is_refused_over_other_data_and_the_input(tmp_path):
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("mine")
+    imp = gnss_imu.run(GNSS_IMU)
+    with pytest.raises(OutputError, match=r"busy: not empty and not an imported drive directory \(no import.toml\)"):
+        write_imported(imp, tmp_path / "busy")
+    assert (tmp_path / "busy" / "notes.txt").read_text() == "mine"
+    with pytest.raises(OutputError, match=r"would overlap the input"):
+        write_imported(imp, GNSS_IMU / "out")
+
+
+def test_gnss_imu_wrong_tag_file(tmp_path):
+    d = tmp_path / "g"
+    shutil.copytree(GNSS_IMU, d)
+    (d / "imu_0001.csv.tag").write_bytes(b"NOT A TAG" + bytes(80))
+    with pytest.raises(ImportInputError, match=r"imu_0001.csv.tag: not an RTKLIB TIMETAG file"):
+        gnss_imu.run(d)
