@@ -86,8 +86,7 @@ def test_z_down_declared_up_is_the_gravity_error_naming_the_axes(workdir, sim_dr
     sensor_csv(workdir / "imu_in.csv", sim_drive, axes.R_b_s_from_axes("FRD"), G, DEG)
     (workdir / "s.toml").write_text(settings_text("FLU", "g", "deg/s"))
     with pytest.raises(ImportInputError, match=r"gravity check: with axes = \"FLU\" the specific force .* points 1\d\d deg "
-                       r"away from b's \+Z \(up\), along b's -Z: the up axis is wrong, the data fit axes = one with "
-                       r"sensor -z up"):
+                       r"away from b's \+Z \(up\), along b's -Z: the up axis is wrong, the data fit axes = \"FRD\""):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
 
 
@@ -97,8 +96,12 @@ def test_clockwise_gyro_is_the_yaw_sign_error(workdir, sim_drive):
     sensor_csv(workdir / "imu_in.csv", sim_drive, axes.R_b_s_from_axes("FRD"), G, DEG, gyro_sign=-1.0)
     (workdir / "s.toml").write_text(settings_text("FRD", "g", "deg/s"))
     with pytest.raises(ImportInputError, match=r"yaw-rate check: with axes = \"FRD\" the gyro Z correlates -1\.00 with the "
-                       r"GNSS heading rate .*: the z axis points down"):
+                       r"GNSS heading rate .*: the gyro's z axis points down while gravity puts the accelerometer's \+Z "
+                       r"up: the gyro turns the other way \(clockwise positive\?\); set \[units\] gyro_sign = -1"):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
+    (workdir / "s.toml").write_text(settings_text("FRD", "g", "deg/s").replace("[units]", "[units]\ngyro_sign = -1"))
+    imp = imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
+    np.testing.assert_allclose(imp.imu[1], sim_drive.imu.gyro_radps, atol=1e-15)
 
 
 def test_backward_y_is_the_forward_axis_error(workdir, sim_drive):
@@ -197,6 +200,6 @@ def test_settings_errors_name_file_line_and_key(workdir, sim_drive):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
     assert str(e.value) == (f"{workdir / 's.toml'}, line 13: [units] key 'acc': must be one of 'm/s^2', 'g', 'mg', "
                             "got 'G'")
-    (workdir / "s.toml").write_text(settings_text().replace("[units]", "[units]\ngyro_unit = 1"))
-    with pytest.raises(ConfigError, match=r"line 13: \[units\] unknown key 'gyro_unit' \(did you mean 'gyro'\?\)"):
+    (workdir / "s.toml").write_text(settings_text().replace("[units]", "[units]\ngyr = 1"))
+    with pytest.raises(ConfigError, match=r"line 13: \[units\] unknown key 'gyr' \(did you mean 'gyro'\?\)"):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")

@@ -119,7 +119,7 @@ _CANONICAL_GYRO = ("rad/s", "deg/s")
 
 
 def check_gravity(path, t, acc_b, gyro_b, acc_factor: float, axes_text: str, unit_key: str,
-                  R_b_s: np.ndarray) -> tuple[str, np.ndarray]:
+                  R_b_s: np.ndarray, track: "Track | None" = None) -> tuple[str, np.ndarray]:
     """Check 1: magnitude (unit) and direction (up axis) of the specific force at rest, or
     of the drive's mean without a rest. ``acc_factor`` is the SI factor applied (file unit
     -> m/s^2); ``unit_key`` / ``axes_text`` name the settings for the messages. Returns
@@ -144,7 +144,7 @@ def check_gravity(path, t, acc_b, gyro_b, acc_factor: float, axes_text: str, uni
         raise ImportInputError(path, None, f"gravity check: with axes = {axes_text} the specific force over {where} "
                                f"points {angle:.0f} deg away from b's +Z (up), along b's {'-' if up[k] < 0 else '+'}"
                                f"{'XYZ'[k]}: the up axis is wrong, the data fit axes = "
-                               f"{suggest_axes(R_b_s, up, None)}")
+                               f"{_quoted(suggest_axes(R_b_s, up, forward_axis_b(t, acc_b, track, up)))}")
     return f"gravity: {g:.4f} m/s^2 over {where}, {angle:.1f} deg from +Z", up
 
 
@@ -165,7 +165,7 @@ def _usable(edges, mask, t_imu):
 
 
 def check_yaw_rate(path, t, gyro_b, track: Track, gyro_factor: float, axes_text: str, unit_key: str,
-                   R_b_s: np.ndarray) -> str:
+                   R_b_s: np.ndarray, acc_b: np.ndarray | None = None, sign_key: str = "[units] gyro_sign") -> str:
     """Check 2: gyro Z of b against the GNSS heading rate (sign of the up axis, gyro unit,
     lag). Skipped (a result line saying so) when the track hardly turns."""
     edges, rate, moving = _track_yaw_rate(track)
@@ -178,13 +178,16 @@ def check_yaw_rate(path, t, gyro_b, track: Track, gyro_factor: float, axes_text:
     corr = np.array([np.corrcoef(means[:, j], r)[0, 1] for j in range(3)])
     k = int(np.argmax(np.abs(corr)))
     if k != 2 or corr[2] < MIN_CORRELATION:
-        sign = "-" if corr[k] < 0 else "+"
+        head = (f"yaw-rate check: with axes = {axes_text} the gyro Z correlates {corr[2]:+.2f} with the GNSS heading "
+                f"rate (counter-clockwise; {corr[k]:+.2f} on b's {'XYZ'[k]}) over {use.sum()} intervals: ")
+        if k == 2:
+            raise ImportInputError(path, None, head + "the gyro's z axis points down while gravity puts the "
+                                   "accelerometer's +Z up: the gyro turns the other way (clockwise positive?); set "
+                                   f"{sign_key} = -1")
         up_b = np.eye(3)[k] * np.sign(corr[k])
-        what = ("the z axis points down" if k == 2 else f"the yaw rate is on b's {sign}{'XYZ'[k]}, not +Z")
-        raise ImportInputError(path, None, f"yaw-rate check: with axes = {axes_text} the gyro Z correlates "
-                               f"{corr[2]:+.2f} with the GNSS heading rate (counter-clockwise; {corr[k]:+.2f} on b's "
-                               f"{'XYZ'[k]}) over {use.sum()} intervals: {what}, the data fit axes = "
-                               f"{suggest_axes(R_b_s, up_b, None)}")
+        raise ImportInputError(path, None, head + f"the yaw rate is on b's {'-' if corr[k] < 0 else '+'}{'XYZ'[k]}, "
+                               f"not +Z: the data fit axes = "
+                               f"{_quoted(suggest_axes(R_b_s, up_b, forward_axis_b(t, acc_b, track, up_b)))}")
     slope = float(np.dot(means[:, 2], r) / np.dot(r, r))
     if corr[2] >= SLOPE_MIN_CORRELATION and not YAW_SLOPE_BAND[0] <= slope <= YAW_SLOPE_BAND[1]:
         raw = slope / gyro_factor
@@ -234,8 +237,30 @@ def check_forward(path, t, acc_b, track: Track, axes_text: str, R_b_s: np.ndarra
         raise ImportInputError(path, None, f"forward-axis check: with axes = {axes_text} the accelerometer Y "
                                f"correlates {corr[1]:+.2f} with the GNSS speed change ({corr[k]:+.2f} on b's "
                                f"{'XY'[k]}) over {use.sum()} intervals: {what}, the data fit axes = "
-                               f"\"{suggest_axes(R_b_s, up_b, fw_b)}\"")
+                               f"{_quoted(suggest_axes(R_b_s, up_b, fw_b))}")
     return f"forward axis: accelerometer Y vs GNSS speed change correlation {corr[1]:+.3f} over {use.sum()} intervals"
+
+
+def _quoted(code: str) -> str:
+    return f"\"{code}\"" if len(code) == 3 else code
+
+
+def forward_axis_b(t, acc_b, track: "Track | None", up_b: np.ndarray) -> np.ndarray | None:
+    """The b direction (a signed axis, not the one nearest ``up_b``) whose accelerometer
+    correlates best with the GNSS speed change, or None without a usable track."""
+    if track is None or acc_b is None:
+        return None
+    tv, v = track.velocity(BASELINE_S)
+    speed = np.linalg.norm(v[:, :2], axis=1)
+    dvdt = np.diff(speed) / np.diff(tv)
+    use = _usable(tv, (speed[1:] > MOVING_MPS) & (speed[:-1] > MOVING_MPS), t)
+    if use.sum() < MIN_INTERVALS or np.std(dvdt[use]) < MIN_ALONG_ACC_STD_MPS2:
+        return None
+    means = np.column_stack([interval_means(t, acc_b[:, j], tv) for j in range(3)])[use]
+    corr = np.array([np.corrcoef(means[:, j], dvdt[use])[0, 1] for j in range(3)])
+    corr[int(np.argmax(np.abs(up_b)))] = 0.0
+    k = int(np.argmax(np.abs(corr)))
+    return np.eye(3)[k] * np.sign(corr[k]) if abs(corr[k]) >= MIN_CORRELATION else None
 
 
 def check_wheel_speed(path, t_w, speed_mps: np.ndarray, track: Track) -> str:

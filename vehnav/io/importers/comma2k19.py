@@ -161,8 +161,9 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
     fixes = _fixes(src, s, offset, (t_p, r_p), report)
     track = checks.Track.from_llh_deg(fixes.t_gps_s, fixes.lat_deg, fixes.lon_deg, fixes.h_m)
     axes_text = f"\"{s['axes']['convention'].upper()}\""
-    line, up = checks.check_gravity(imu_path, t_imu, acc_b, gyro_b, 1.0, axes_text, "[units] acc", R_b_s)
-    report += [line, checks.check_yaw_rate(imu_path, t_imu, gyro_b, track, 1.0, axes_text, "[units] gyro", R_b_s),
+    line, up = checks.check_gravity(imu_path, t_imu, acc_b, gyro_b, 1.0, axes_text, "[units] acc", R_b_s, track)
+    report += [line, checks.check_yaw_rate(imu_path, t_imu, gyro_b, track, 1.0, axes_text, "[units] gyro", R_b_s,
+                                           acc_b, "(the gyro's sign: not a setting of comma2k19)"),
                checks.check_forward(imu_path, t_imu, acc_b, track, axes_text, R_b_s, up)]
     # wheels
     wpath = src / "processed_log/CAN/wheel_speed/value"

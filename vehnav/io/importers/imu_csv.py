@@ -66,6 +66,8 @@ SCHEMA = {
     "columns": {c: Setting("str|int", None, f"column of {c}: 1-based number or header name", _col, True) for c in _COLS},
     "units": {"acc": Setting("str", "m/s^2", "accelerometer unit: m/s^2, g or mg", _one_of(("m/s^2", "g", "mg"))),
               "gyro": Setting("str", "rad/s", "gyro unit: rad/s, deg/s or mdeg/s", _one_of(("rad/s", "deg/s", "mdeg/s"))),
+              "gyro_sign": Setting("int", 1, "1, or -1 for a gyro whose rates turn the other way (clockwise positive)",
+                                   lambda v: None if v in (1, -1) else "must be 1 or -1"),
               "time": Setting("str", "s", "unit of the time column for gpst/gps_tow/utc/boot: s, ms, us, ns",
                               _one_of(tuple(_TIME_UNITS)))},
     "axes": {"convention": Setting("str", None, "sensor x, y, z as vehicle directions (FRD, FLU, RFU, BRU, ...)",
@@ -216,7 +218,7 @@ def read_imu_csv(path: str | Path, s: dict) -> ImuData:
     check_increasing(path, vals[:, 0], lns, "time")
     t = to_gpst(path, vals[:, 0], s)
     acc = vals[:, 1:4] * axes_mod.ACC_UNITS[s["units"]["acc"]] @ R_b_s.T
-    gyro = vals[:, 4:7] * axes_mod.GYRO_UNITS[s["units"]["gyro"]] @ R_b_s.T
+    gyro = vals[:, 4:7] * (axes_mod.GYRO_UNITS[s["units"]["gyro"]] * s["units"]["gyro_sign"]) @ R_b_s.T
     return ImuData(t, gyro, acc, R_b_s, lns, nan_lines, axes_text)
 
 
@@ -224,11 +226,11 @@ def imu_checks(path: Path, imu: ImuData, s: dict, track: checks.Track | None) ->
     """The axis and unit checks of an imported IMU (gravity; with a track yaw rate and forward axis)."""
     acc_f, gyro_f = axes_mod.ACC_UNITS[s["units"]["acc"]], axes_mod.GYRO_UNITS[s["units"]["gyro"]]
     line, up = checks.check_gravity(path, imu.t_gps_s, imu.acc_b, imu.gyro_b, acc_f, imu.axes_text,
-                                    "[units] acc", imu.R_b_s)
+                                    "[units] acc", imu.R_b_s, track)
     out = [line]
     if track is not None:
         out.append(checks.check_yaw_rate(path, imu.t_gps_s, imu.gyro_b, track, gyro_f, imu.axes_text,
-                                         "[units] gyro", imu.R_b_s))
+                                         "[units] gyro", imu.R_b_s, imu.acc_b))
         out.append(checks.check_forward(path, imu.t_gps_s, imu.acc_b, track, imu.axes_text, imu.R_b_s, up))
     return out
 
