@@ -156,8 +156,7 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
     t_imu = t_boot + offset
     acc_b, gyro_b = fg[:, :3] @ R_b_s.T, fg[:, 3:] @ R_b_s.T
     report.insert(0, f"{imu_path}: {t_imu.size} IMU samples; boot time + {offset:.6f} s = GPST (from global_pose)")
-    report.append(_pose_frame_check(src, t_p, q_dev, t_imu, fg[:, 3:] @ axes_mod.R_b_s_from_axes("FRD").T
-                                    @ axes_mod.R_b_s_from_axes("FRD")))
+    report.append(_pose_frame_check(src, t_p, q_dev, t_imu, fg[:, 3:]))     # both in the device frame
     fixes = _fixes(src, s, offset, (t_p, r_p), report)
     track = checks.Track.from_llh_deg(fixes.t_gps_s, fixes.lat_deg, fixes.lon_deg, fixes.h_m)
     axes_text = f"\"{s['axes']['convention'].upper()}\""

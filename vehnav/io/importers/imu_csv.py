@@ -169,12 +169,12 @@ def parse_rows(path: Path, s: dict) -> tuple[np.ndarray, np.ndarray, list[int]]:
     return np.array(vals), np.array(lns), nan_lines
 
 
-def rotation(s: dict) -> tuple[np.ndarray, str]:
+def rotation(s: dict, where: str | Path = "settings") -> tuple[np.ndarray, str]:
     """``R_b_s`` and its text from ``[axes]`` (exactly one of convention / rpy_deg / matrix)."""
     a = s["axes"]
     given = [k for k in ("convention", "rpy_deg", "matrix") if a[k] is not None]
     if len(given) != 1:
-        raise ImportInputError("[axes]", None, f"give exactly one of convention, rpy_deg, matrix (got "
+        raise ImportInputError(where, None, f"[axes] give exactly one of convention, rpy_deg, matrix (got "
                                f"{', '.join(given) or 'none'})")
     if a["convention"] is not None:
         return axes_mod.R_b_s_from_axes(a["convention"]), f"\"{a['convention'].upper()}\""
@@ -210,10 +210,10 @@ def to_gpst(path: Path, t_raw: np.ndarray, s: dict) -> np.ndarray:
     return t + tm["delay_s"]
 
 
-def read_imu_csv(path: str | Path, s: dict) -> ImuData:
+def read_imu_csv(path: str | Path, s: dict, settings_path: str | Path | None = None) -> ImuData:
     """Parse and convert an IMU CSV by settings ``s`` (module docstring)."""
     path = Path(path)
-    R_b_s, axes_text = rotation(s)
+    R_b_s, axes_text = rotation(s, settings_path or "settings")
     vals, lns, nan_lines = parse_rows(path, s)
     check_increasing(path, vals[:, 0], lns, "time")
     t = to_gpst(path, vals[:, 0], s)
@@ -252,7 +252,11 @@ def run(src: str | Path, settings_path: str | Path | None = None, base: dict | N
         raise ImportInputError(src, None, "imu-csv needs --settings FILE.toml (column map, units, axes, time base; "
                                "'vehnav import imu-csv --print-settings' prints a template)")
     s = load_settings(SCHEMA, settings_path, base=base)
-    imu = read_imu_csv(src, s)
+    ax = s["axes"]
+    if base and (ax["rpy_deg"] is not None or ax["matrix"] is not None) \
+            and ax["convention"] == base.get("axes", {}).get("convention"):
+        ax["convention"] = None          # the settings file's rotation replaces the layout's axis code
+    imu = read_imu_csv(src, s, settings_path)
     fixes = pos = track = None
     report = [f"{src}: {imu.t_gps_s.size} IMU rows, {imu.t_gps_s[0]:.3f} .. {imu.t_gps_s[-1]:.3f} GPS s"]
     if imu.nan_lines:
