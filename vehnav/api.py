@@ -133,7 +133,7 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
 
 
 def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Options | str | Path | None = None,
-          progress: Progress | None = None) -> Result:
+          progress: Progress | None = None, checks: bool = True) -> Result:
     """Estimate a drive's trajectory.
 
     Parameters
@@ -149,6 +149,11 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         drive's; None: the drive's ``[estimator]`` table (defaults where it has none).
     progress : callable or None
         ``progress(fraction, message)`` during the run.
+    checks : bool
+        Check the drive against its own GNSS observations first
+        (`vehnav.io.gnss_plausibility.check_gnss`: the base position, swapped files, time
+        offsets, gyro, accelerometer and wheel speeds against the Doppler motion); a problem
+        raises `vehnav.io.csvtable.DriveFormatError` or `vehnav.config.ConfigError`.
 
     Returns
     -------
@@ -160,6 +165,14 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
     drive, opts = _drive_and_options(drive, options)
     strategy = int(strategy)
     _check_drive(drive, mode, strategy)
+    if checks:
+        from vehnav.io.gnss_plausibility import check_gnss
+
+        check_gnss(drive)
+    if strategy > 1:
+        from vehnav.io.wheel_screen import screen_wheels
+
+        drive = screen_wheels(drive)        # spikes and a disagreeing rear wheel out of the WSS update (logged)
     t0 = time.perf_counter()
     smoothed = None
     if mode == "ekf":

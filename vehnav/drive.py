@@ -38,7 +38,7 @@ def _check_time(name: str, t) -> np.ndarray:
     bad = np.nonzero(~(np.diff(t) > 0))[0]
     if bad.size:
         raise ValueError(f"{name}.t_gps_s: not strictly increasing at row {int(bad[0]) + 1} "
-                         f"({t[bad[0] + 1]!r} after {t[bad[0]]!r})")
+                         f"({float(t[bad[0] + 1])!r} after {float(t[bad[0]])!r})")
     return t
 
 

@@ -34,6 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true",
                    help="replace a --out directory that holds another estimator's or strategy's solution")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+    p.add_argument("--no-checks", action="store_true",
+                   help="skip the checks against the drive's own GNSS (base position, time offsets, sensor units "
+                        "and wheel speeds against the Doppler motion; vehnav.io.gnss_plausibility)")
     from vehnav.cli.gnss_only import add_rtk_arguments
 
     add_rtk_arguments(p)  # --rover --base --nav (default: the drive's RINEX files), --rtk-mode, ...
@@ -74,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(args.drive) / f"solution-{args.mode}-s{args.strategy}"
     check_target(out, args.mode, args.strategy, force=getattr(args, "force", False))   # before the work
     with locked(out):                              # one run per output directory
-        res = solve(drive, args.mode, args.strategy, opts, progress=None if args.quiet else progress_bar())
+        res = solve(drive, args.mode, args.strategy, opts, progress=None if args.quiet else progress_bar(),
+                    checks=not args.no_checks)
         csv_path = res.write(out, lock=False)
     print(f"{res.summary()} -> {csv_path}")
     return 0

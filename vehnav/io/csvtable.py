@@ -116,7 +116,7 @@ def check_strictly_increasing(path: str | Path, t: np.ndarray, column: str = "t_
     parts = []
     for k in bad[:10]:
         kind = "duplicate of" if t[k] == t[k - 1] else "earlier than"
-        parts.append(f"line {first_line + k}: {column} {t[k]!r} {kind} line {first_line + k - 1} ({t[k - 1]!r})")
+        parts.append(f"line {first_line + k}: {column} {float(t[k])!r} {kind} line {first_line + k - 1} ({float(t[k - 1])!r})")
     more = f"; and {bad.size - 10} more" if bad.size > 10 else ""
     raise DriveFormatError(path, int(first_line + bad[0]),
                            f"{column} must be strictly increasing; {bad.size} row(s) are not: " + "; ".join(parts) + more)
