@@ -73,8 +73,11 @@ def survived(max_rms_extra_m: float = 0.02, max_outage_extra_m: float = 0.15, wa
     return expect
 
 
-def parked(max_rms_m: float = 0.05):
-    """A drive that never moves: exit 0, the horizontal RMS with GNSS below ``max_rms_m``."""
+def parked(max_rms_m: float = 0.10):
+    """A drive that never moves: exit 0, the horizontal RMS with GNSS below ``max_rms_m``. At
+    rest the heading comes from gyrocompassing alone (the batch smoother's sigma: ~18 deg on
+    the parked drive), and the IMU point is placed from the antenna through the 0.2-m lever
+    arm: a few centimetres of horizontal error are the physics, not a fault."""
     def expect(o: Outcome, clean: Outcome):
         assert o.exit == 0, o.said
         assert o.h_rms_m <= max_rms_m, o.h_rms_m
@@ -99,10 +102,11 @@ ROWS = [
         refused(r"1[78]\.\d\d s", r"UTC")),
     Row("imu_offset_2s", "CSV streams 2 s late against the RINEX", "batch", 2, refused(r"[12]\.\d\d s late", r"add -")),
     Row("stuck_rear_wheel", "rear-left wheel reads 0 (dead sensor)", "ekf", 2,
-        survived(max_outage_extra_m=0.15, warn=r"rl_mps")),
+        survived(max_outage_extra_m=0.15, warn=r"rl_mps left out of the WSS update in \d+ of")),
     Row("wheels_all_zero", "all wheels 0 while moving", "incremental", 2, refused(r"every wheel", r"12\.0 m/s")),
     Row("wheels_kmh", "wheel speeds in km/h", "incremental", 2, refused(r"3\.6\d* times", r"km/h")),
-    Row("wheel_spike", "one wheel-speed sample 40 m/s at 12 m/s", "ekf", 2, survived(max_outage_extra_m=0.15)),
+    Row("wheel_spike", "one wheel-speed sample 40 m/s at 12 m/s", "ekf", 2,
+        survived(max_outage_extra_m=0.15, warn=r"1 rl_mps sample\(s\) more than 3 m/s .* 40\.000 m/s")),
     Row("lever_100m", "antenna lever arm 100 m", "ekf", 1, refused(r"100 m long")),
     Row("lever_2m", "antenna lever arm 2 m off (plausible length)", "batch", 1, survived(),
         xfail="a plausible but wrong lever arm is not detected: the solution is off by the error"),
@@ -117,9 +121,7 @@ ROWS = [
     Row("gnss_gap_2s", "2-s gap in rover.obs while driving", "incremental", 1, survived()),
     Row("parked_ekf", "a drive that never moves (120 s parked)", "ekf", 1, parked(), drive="parked"),
     Row("parked_incremental", "a drive that never moves (120 s parked)", "incremental", 1, parked(), drive="parked"),
-    Row("parked_batch", "a drive that never moves (120 s parked)", "batch", 1, parked(), drive="parked",
-        xfail="the batch smoother's marginals (gtsam.Marginals for LAMBDA) find the parked drive's "
-              "linear system indeterminate: exit 1 with GTSAM's message"),
+    Row("parked_batch", "a drive that never moves (120 s parked)", "batch", 1, parked(), drive="parked"),
 ]
 
 
@@ -131,6 +133,12 @@ def parked_scenario():
 
 def run_row(row: Row, drives: dict, tmp: Path, clean_cache: dict):
     """Corrupt a copy, run vehnav, return ``row.expect``'s cells (asserting on the way)."""
+    o, clean = measure_row(row, drives, tmp, clean_cache)
+    return row.expect(o, clean)
+
+
+def measure_row(row: Row, drives: dict, tmp: Path, clean_cache: dict) -> tuple[Outcome, Outcome]:
+    """(the corrupted drive's outcome, the clean drive's in the same mode and strategy)."""
     clean = drives[row.drive]
     key = (row.drive, row.mode, row.strategy)
     if key not in clean_cache:
@@ -139,8 +147,7 @@ def run_row(row: Row, drives: dict, tmp: Path, clean_cache: dict):
     root = corrupt(clean, tmp, row.fault)
     if row.fault in C.FAULTS:
         C.FAULTS[row.fault](root)
-    o = run_solve(root, row.mode, row.strategy, truth_root=clean)
-    return row.expect(o, clean_cache[key])
+    return run_solve(root, row.mode, row.strategy, truth_root=clean), clean_cache[key]
 
 
 def markdown(rows=ROWS) -> str:
@@ -151,14 +158,17 @@ def markdown(rows=ROWS) -> str:
         drives = {"faults": clean_drive(tmp / "_faults"), "parked": clean_drive(tmp / "_parked", scenario=parked_scenario())}
         cache: dict = {}
         for row in rows:
+            o, clean = measure_row(row, drives, tmp, cache)
             try:
-                does, effect = run_row(row, drives, tmp, cache)
+                does, effect = row.expect(o, clean)
                 if row.xfail:
                     does = f"**not handled** (test xfail): {does}"
-            except AssertionError as exc:
+            except AssertionError:
                 if not row.xfail:
                     raise
-                does, effect = f"**not handled yet**: {row.xfail}", _short(str(exc), 120)
+                does = f"**not handled yet** (exit {o.exit}, {'nothing said' if not o.said else _short(o.said)}): {row.xfail}"
+                effect = (f"horizontal RMS {o.h_rms_m:.2f} m (clean {clean.h_rms_m:.2f})" if o.exit == 0
+                          else _short(o.said, 120))
             lines.append(f"| {row.text} | {row.mode} S{row.strategy} | {does} | {effect} |")
     return "\n".join(lines)
 

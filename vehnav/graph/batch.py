@@ -497,9 +497,19 @@ class MarginalCovariances:
         return np.sqrt(np.diag(self.cov(key)))
 
     def joint(self, keys: list[int]) -> np.ndarray:
-        """Joint marginal covariance of several keys, blocks in the order given."""
+        """Joint marginal covariance of several keys, blocks in the order given: GTSAM's
+        `gtsam.Marginals` (Cholesky); where that finds the system indeterminate, the same
+        marginal by QR elimination (`vehnav.graph.bayes_tree_marginals.qr_joint_covariance`;
+        a drive that never moves: docs/design.md, "A drive that never moves")."""
+        from vehnav.graph.bayes_tree_marginals import is_indeterminant, qr_joint_covariance
+
         kv = gtsam.KeyVector(keys)
-        return self._marginals().jointMarginalCovariance(kv).fullMatrix()
+        try:
+            return self._marginals().jointMarginalCovariance(kv).fullMatrix()
+        except RuntimeError as exc:
+            if not is_indeterminant(exc):
+                raise
+            return qr_joint_covariance(self._linear, keys)
 
 
 def marginals(result: LMResult, per_key: bool = False) -> MarginalCovariances:

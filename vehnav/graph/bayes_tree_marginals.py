@@ -27,11 +27,37 @@ import numpy as np
 from scipy.linalg import lapack
 
 
+def is_indeterminant(exc: BaseException) -> bool:
+    """True for GTSAM's IndeterminantLinearSystemException (a RuntimeError in Python)."""
+    return "ndetermin" in str(exc)
+
+
+def qr_joint_covariance(linear: gtsam.GaussianFactorGraph, keys) -> np.ndarray:
+    """Joint marginal covariance of ``keys`` (in that order) by QR elimination of every
+    other variable: ``R`` of the marginal Bayes net, covariance ``R^-1 R^-T``. For systems
+    whose Cholesky pivots fail (condition ~1e15) but whose marginal is well defined."""
+    from scipy.linalg import solve_triangular
+
+    ordering = gtsam.Ordering()
+    for k in keys:
+        ordering.push_back(int(k))
+    R, _ = linear.marginalMultifrontalBayesNet(ordering, gtsam.EliminateQR).matrix()
+    Rinv = solve_triangular(R, np.eye(R.shape[0]))
+    return Rinv @ Rinv.T
+
+
 def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
                     ordering: gtsam.Ordering | None = None) -> dict[int, np.ndarray]:
     """Marginal covariance (dim x dim, tangent space) of every key of ``linear``;
     ``dims``: key -> dimension; ``ordering``: the elimination order (COLAMD if None)."""
-    bt = linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
+    try:
+        bt = linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
+    except RuntimeError as exc:             # Cholesky's pivots too small: the same tree by QR
+        if not is_indeterminant(exc):
+            raise
+        if ordering is None:
+            ordering = gtsam.Ordering.ColamdGaussianFactorGraph(linear)
+        bt = linear.eliminateMultifrontal(ordering, gtsam.EliminateQR)
     cliques: dict[int, object] = {}
     for key in dims:
         c = bt[key]
