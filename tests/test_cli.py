@@ -83,13 +83,14 @@ def test_an_estimation_failure_is_exit_1_with_a_short_message(tmp_path, capsys, 
     def failing(*a, **k):
         raise RuntimeError("Indeterminant linear system detected while working near variable 7")
     monkeypatch.setattr(ekf_run, "run_ekf", failing)
-    assert cli.main(["solve", str(root), "--mode", "ekf", "-q"]) == 1
+    # the RINEX files are empty placeholders: the GNSS checks (which read them) are not this test's subject
+    assert cli.main(["solve", str(root), "--mode", "ekf", "-q", "--no-checks"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vehnav solve: failed: RuntimeError: Indeterminant linear system")
     assert "--debug" in err[0]
     assert not (root / "solution-ekf-s1").exists()                  # nothing written
     with pytest.raises(RuntimeError):
-        cli.main(["--debug", "solve", str(root), "--mode", "ekf", "-q"])
+        cli.main(["--debug", "solve", str(root), "--mode", "ekf", "-q", "--no-checks"])
 
 
 def test_evaluate_a_solution_of_another_drive_is_a_clear_error(tmp_path, capsys):

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     check_target(out, args.mode, args.strategy, force=getattr(args, "force", False))   # before the work
     with locked(out):                              # one run per output directory
         res = solve(drive, args.mode, args.strategy, opts, progress=None if args.quiet else progress_bar(),
-                    checks=not args.no_checks)
+                    checks=not getattr(args, "no_checks", False))
         csv_path = res.write(out, lock=False)
     print(f"{res.summary()} -> {csv_path}")
     return 0

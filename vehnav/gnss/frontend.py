@@ -100,7 +100,9 @@ def load_gnss(drive, options=None, smoother: bool = False, estimate_iono: bool =
     ``options``: `vehnav.options.Options` (default: the drive's ``[estimator]``);
     ``smoother``: the batch smoother's averaging window, else the filter's;
     ``estimate_iono``: the estimator estimates the residual ionosphere, so the DD
-    covariance leaves it out. All epochs are returned, outages included (`without_outages`).
+    covariance leaves it out. All epochs are returned, outages included (`without_outages`),
+    after the code FDE (`vehnav.gnss.fde.screen_code`: DD code blunders excluded, counted in
+    ``report``).
     """
     from vehnav.gnss.dd import DDConfig
 
@@ -112,4 +114,9 @@ def load_gnss(drive, options=None, smoother: bool = False, estimate_iono: bool =
     dcfg = DDConfig.from_spec(g, averaging_window_s=window_s)
     if estimate_iono:
         dcfg = dataclasses.replace(dcfg, iono_gradient_ppm=0.0, iono_zenith_l1_m=0.0)
-    return read_gnss(drive.rover_obs, drive.base_obs, drive.nav, g.base_ecef_m, dcfg, estimator_slip_config(opts))
+    gnss = read_gnss(drive.rover_obs, drive.base_obs, drive.nav, g.base_ecef_m, dcfg, estimator_slip_config(opts))
+    from vehnav.gnss.fde import screen_code
+
+    report = dict(gnss.report)
+    epochs = screen_code(gnss.epochs, gnss.spp_t_s, gnss.spp_r_e, gnss.base_r_e, report)
+    return dataclasses.replace(gnss, epochs=epochs, report=report)

@@ -13,6 +13,7 @@ and LM re-solves from the float solution.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import gtsam
 import numpy as np
@@ -28,6 +29,39 @@ class AmbiguityFix:
     a_hat: np.ndarray
     result: FixResult
     factor_index: int | None   # index of the integer constraint in the graph, or None
+    Q: np.ndarray | None = None    # the float joint covariance of ``keys`` given to LAMBDA
+
+    @cached_property
+    def _conditional(self) -> tuple[np.ndarray, dict]:
+        """(covariance of ``keys`` given the fixed combinations, key -> index)."""
+        Zp = np.asarray(self.result.Zp, float)
+        QZ = self.Q @ Zp
+        return self.Q - QZ @ np.linalg.solve(Zp.T @ QZ, QZ.T), {k: i for i, k in enumerate(self.keys)}
+
+    def epoch_fixed(self, ep, freqs, fixed_sigma_cyc: float) -> bool:
+        """Whether every DD ambiguity of epoch ``ep`` is fixed: its sigma, conditioned on the
+        fixed combinations ``Zp^T a = zp`` (``Q - Q Zp (Zp^T Q Zp)^-1 Zp^T Q``), below
+        ``fixed_sigma_cyc`` for each frequency in ``freqs`` (the filter's rule,
+        `vehnav.ekf.dd_updates.DDProcessor.fix`). Pinned keys are constants here."""
+        from vehnav.factors import keys as K
+
+        if not self.result.fixed:
+            return False
+        if not self.result.partial or self.Q is None:
+            return True
+        Qc, index = self._conditional
+        for f in freqs:
+            if f not in ep.dd_phase_m:
+                continue
+            cols = [index.get(K.N(int(a), f)) for a in ep.arc]
+            A = np.zeros((ep.D.shape[0], len(self.keys)))
+            for j, c in enumerate(cols):
+                if c is not None:
+                    A[:, c] += ep.D[:, j]
+            sig = np.sqrt(np.clip(np.diag(A @ Qc @ A.T), 0.0, None))
+            if np.any(sig >= fixed_sigma_cyc):
+                return False
+        return True
 
 
 def integer_constraint_factor(keys, Zp, zp_plus_offset, sigma_cyc: float = 1e-3) -> gtsam.CustomFactor:
@@ -65,7 +99,7 @@ def fix_and_resolve(builder, float_result: batch.LMResult, ratio_threshold: floa
     Q = m.joint(keys)
     fr = resolve(a_hat, Q, ratio_threshold=ratio_threshold, min_fixed=min_fixed)
     if not fr.fixed:
-        return float_result, AmbiguityFix(keys, offset, a_hat, fr, None)
+        return float_result, AmbiguityFix(keys, offset, a_hat, fr, None, Q)
     Zp = np.asarray(fr.Zp, dtype=float)
     target = np.asarray(fr.zp, dtype=float) + Zp.T @ offset
     builder.graph.add(integer_constraint_factor(keys, Zp, target, sigma_cyc))
@@ -75,4 +109,4 @@ def fix_and_resolve(builder, float_result: batch.LMResult, ratio_threshold: floa
         for k, a, off in zip(keys, fr.a_fixed, offset):
             start.update(k, float(a + off))
     res = batch.optimize(builder.graph, start, params, blocks=blocks)
-    return res, AmbiguityFix(keys, offset, a_hat, fr, idx)
+    return res, AmbiguityFix(keys, offset, a_hat, fr, idx, Q)

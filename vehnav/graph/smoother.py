@@ -100,6 +100,18 @@ def _fix_ambiguities(b, res, opts: Options, params, vectorized: bool, say):
     return res, fix
 
 
+def _fix_flags(t_nodes, by_t: dict, fix, fixed_sigma_cyc: float) -> np.ndarray:
+    """The solution's ``fix`` column: 0 without GNSS, 2 where every DD ambiguity of the
+    node's epoch is fixed (all of them after a full fix; after a partial fix, per epoch by
+    `vehnav.graph.ambiguity.AmbiguityFix.epoch_fixed`), else 1 (float)."""
+    flags = np.zeros(len(t_nodes))
+    for i, t in enumerate(t_nodes):
+        ep = by_t.get(round(float(t), 3))
+        if ep is not None:
+            flags[i] = 2.0 if fix is not None and fix.epoch_fixed(ep, tuple(ep.dd_phase_m), fixed_sigma_cyc) else 1.0
+    return flags
+
+
 def solve_batch(drive, strategy: int = 1, options: Options | None = None, progress=None, lm_params=None):
     """Batch solution of a `vehnav.drive.Drive` read without truth; returns ``(Solution, info)``.
 
@@ -146,8 +158,7 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     res, fix = _fix_ambiguities(b, res, opts, params, bo.vectorized, say)
     t_marg = time.perf_counter()
     m = batch.marginals(res)
-    fixed = fix is not None and fix.result.fixed
-    gnss_flag = np.array([(2.0 if fixed else 1.0) if round(float(t), 3) in by_t else 0.0 for t in t_nodes])
+    gnss_flag = _fix_flags(t_nodes, by_t, fix, opts.ambiguity.fixed_sigma_cyc)
     sol = solution_from_values(t_nodes, res.values, m, label=f"batch-s{strategy}", status={"fix": gnss_flag})
     t_marg = time.perf_counter() - t_marg
     iono = None
