@@ -202,6 +202,20 @@ def code_blunder_100m(root: Path) -> None:
     _edit_obs(root / "rover.obs", f)
 
 
+def code_blunders_launch(root: Path) -> None:
+    """100-m pseudorange blunders (C1, P1, P2) on three satellites in turn, 5 epochs each, while
+    the car launches (24, 30 and 36 s into the drive)."""
+    t0 = t0_of(root)
+
+    def f(t, sats, g, l1, l2):
+        for t_rel, which in ((24.0, 1), (30.0, 3), (36.0, 2)):
+            k = int(np.searchsorted(t, t0 + t_rel))
+            j = _visible(g, k)[which]
+            for q in ("c1_m", "p1_m", "p2_m"):
+                g[q][k:k + 5, j] += 100.0
+    _edit_obs(root / "rover.obs", f)
+
+
 def rover_clock_jump(root: Path) -> None:
     """The rover receiver's clock jumps by +1 ms, 55 s into the drive, its epochs still stamped on
     whole seconds of that clock (a clock-steering receiver's reset): from then on every
@@ -233,5 +247,5 @@ def gnss_gap_2s(root: Path) -> None:
 FAULTS = {f.__name__: f for f in (
     base_km, swap_rinex, imu_gap_2s, gyro_degps, acc_in_g, csv_in_utc, imu_offset_2s, stuck_rear_wheel,
     wheels_all_zero, wheels_kmh, lever_100m, lever_2m, negative_sigma, imu_rate_wrong, cycle_slips,
-    code_blunder_100m, rover_clock_jump, gnss_gap_2s, wheel_spike, imu_duplicated_rows, zero_gyro_arw,
+    code_blunder_100m, code_blunders_launch, rover_clock_jump, gnss_gap_2s, wheel_spike, imu_duplicated_rows, zero_gyro_arw,
     zero_phase_sigma, gyro_x_sign)}

@@ -117,6 +117,8 @@ ROWS = [
     Row("imu_duplicated_rows", "every 50th imu.csv row twice", "ekf", 1, refused(r"strictly increasing", r"line 3")),
     Row("cycle_slips", "unflagged cycle slips on 4 satellites at once", "ekf", 1, survived()),
     Row("code_blunder_100m", "100-m pseudorange blunder, 1 satellite, 3 epochs", "batch", 1, survived()),
+    Row("code_blunders_launch", "100-m pseudorange blunders on 3 satellites in turn during the launch", "ekf", 1,
+        survived(warn=r"GNSS FDE: \d+ satellite-epoch\(s\) excluded")),
     Row("rover_clock_jump", "rover receiver clock jump of 1 ms", "batch", 1, survived()),
     Row("gnss_gap_2s", "2-s gap in rover.obs while driving", "incremental", 1, survived()),
     Row("parked_ekf", "a drive that never moves (120 s parked)", "ekf", 1, parked(), drive="parked"),

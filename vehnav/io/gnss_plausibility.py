@@ -203,7 +203,7 @@ class LagFit:
 
 def fit_lag(t_s, x, t_g, y_g, half_s: float, max_lag_s: float = MAX_LAG_S) -> LagFit | None:
     """The lag in +-``max_lag_s`` that best matches the sensor's window means with ``y_g``
-    (NaN: unused) after a fitted scale; None with fewer than 10 epochs to compare."""
+    (NaN: unused) after a fitted positive scale; None with fewer than 10 epochs to compare."""
     span = float(t_s[-1] - t_s[0])
     max_lag_s = min(max_lag_s, span / 4.0)
     lags = np.arange(-max_lag_s, max_lag_s + 1e-9, LAG_STEP_S)
@@ -223,7 +223,11 @@ def fit_lag(t_s, x, t_g, y_g, half_s: float, max_lag_s: float = MAX_LAG_S) -> La
     misfit = np.where((n >= need) & np.isfinite(misfit), misfit, np.inf)
     if n[-1] < 10 or not np.isfinite(misfit[-1]):
         return None
-    i = int(np.argmin(misfit))
+    # the lag is the best match with a positive scale: a sign error is the scale check's, and
+    # a left turn must not match a right turn elsewhere in the drive
+    i = int(np.argmin(np.where(scale > 0, misfit, np.inf)))
+    if not np.isfinite(misfit[i]) or scale[i] <= 0:
+        i = lags.size - 1
     lag = float(lags[i])
     grid = lags[:-1]                                  # ascending, without the appended 0
     j = int(np.searchsorted(grid, lag)) if lag != 0.0 else None
@@ -236,7 +240,10 @@ def fit_lag(t_s, x, t_g, y_g, half_s: float, max_lag_s: float = MAX_LAG_S) -> La
 
 
 def _lag_problem(path: Path, what: str, fit: LagFit) -> DriveFormatError | None:
-    """The error for a lag from `LAG_ERROR_S`; a lag from `LAG_WARN_S` is logged as a warning."""
+    """The error for a lag from `LAG_ERROR_S`; a lag from `LAG_WARN_S` is logged as a warning.
+    A stream that matches as stamped with a negative scale is left to the scale check."""
+    if fit.scale_at_0 < 0 and fit.misfit_at_0 < 0.5:
+        return None
     if abs(fit.lag_s) < LAG_WARN_S or not (fit.misfit < 0.5 * fit.misfit_at_0 and fit.misfit < 0.5):
         return None
     shift = -fit.lag_s
