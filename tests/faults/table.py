@@ -116,7 +116,8 @@ ROWS = [
     Row("imu_rate_wrong", "`[imu] rate_hz` 200 for 100-Hz data", "ekf", 1, refused(r"rate_hz = 200")),
     Row("imu_duplicated_rows", "every 50th imu.csv row twice", "ekf", 1, refused(r"strictly increasing", r"line 3")),
     Row("cycle_slips", "unflagged cycle slips on 4 satellites at once", "ekf", 1, survived()),
-    Row("code_blunder_100m", "100-m pseudorange blunder, 1 satellite, 3 epochs", "batch", 1, survived()),
+    Row("code_blunder_100m", "100-m pseudorange blunder, 1 satellite, 3 epochs", "batch", 1,
+        survived(warn=r"GNSS FDE: 3 satellite-epoch\(s\) excluded")),
     Row("code_blunders_launch", "100-m pseudorange blunders on 3 satellites in turn during the launch", "ekf", 1,
         survived(warn=r"GNSS FDE: \d+ satellite-epoch\(s\) excluded")),
     Row("rover_clock_jump", "rover receiver clock jump of 1 ms", "batch", 1, survived()),
@@ -172,7 +173,20 @@ def markdown(rows=ROWS) -> str:
                 effect = (f"horizontal RMS {o.h_rms_m:.2f} m (clean {clean.h_rms_m:.2f})" if o.exit == 0
                           else _short(o.said, 120))
             lines.append(f"| {row.text} | {row.mode} S{row.strategy} | {does} | {effect} |")
+        lines.append(kill_row(tmp / "kill"))
     return "\n".join(lines)
+
+
+def kill_row(tmp: Path) -> str:
+    """The table's row for a run killed while writing: the output directory's own test
+    (`tests/io/test_output_dir.py`), run here (it asserts)."""
+    from tests.io.test_output_dir import test_a_killed_write_leaves_the_previous_solution_and_the_next_run_cleans_up as t
+
+    tmp.mkdir(parents=True, exist_ok=True)
+    t(tmp)
+    return ("| killed (SIGKILL) while writing the solution | any | the solution directory is replaced as a whole: "
+            "the previous `solution.csv` and `info.json` stay intact, the next run removes the dead run's "
+            "leftovers (`tests/io/test_output_dir.py`) | no partial file |")
 
 
 if __name__ == "__main__":
