@@ -26,7 +26,9 @@ def test_run_solve_writes_solution_and_track(tmp_path, monkeypatch, capsys):
         return gnss
 
     monkeypatch.setattr(ekf_run, "load_gnss", fake_load_gnss)
-    args = argparse.Namespace(drive=str(root), mode="ekf", strategy=3, out=None, quiet=True, options=None)
+    # no_checks: the GNSS checks read the RINEX files, stand-ins here
+    args = argparse.Namespace(drive=str(root), mode="ekf", strategy=3, out=None, quiet=True, options=None,
+                              no_checks=True)
     assert solve_cli.run(args) == 0
     assert seen["truth"] is None                      # the estimator never sees truth
     assert seen["options"] == Options()               # the drive has no [estimator] tables: the defaults
@@ -58,11 +60,11 @@ def test_solve_with_options_from_toml_writes_them_beside_the_solution(tmp_path, 
     monkeypatch.setattr(ekf_run, "load_gnss", lambda d, options=None: seen.append(d.truth) or gnss)
     f = tmp_path / "my-options.toml"
     f.write_text("[estimator.vehicle]\nnhc_sigma_mps = 0.5\n[estimator.filter]\ncov_steps = 2\n")
-    res = vehnav.solve(str(root), "ekf", 2, options=f)
+    res = vehnav.solve(str(root), "ekf", 2, options=f, checks=False)       # RINEX stand-ins: no GNSS checks
     import dataclasses
 
     with_truth = dataclasses.replace(vehnav.read_drive(root), truth=object())   # a drive carrying a truth
-    ref = vehnav.solve(with_truth, "ekf", 2)
+    ref = vehnav.solve(with_truth, "ekf", 2, checks=False)
     assert seen == [None, None]                                   # never passed to the estimator
     assert res.options.vehicle.nhc_sigma_mps == 0.5 and res.options.filter.cov_steps == 2
     assert ref.options == Options()
