@@ -160,7 +160,9 @@ def gnss_motion(rover, eph) -> GnssMotion:
 
     r = rover_positions_spp(rover, eph)
     v_e = rover_velocity(rover, eph, r)
-    llh = frames.ecef_to_llh(np.where(np.isfinite(r), r, np.nanmedian(r, axis=0)))
+    ok = np.all(np.isfinite(r), axis=1)
+    r_ref = np.median(r[ok], axis=0) if ok.any() else np.asarray(frames.llh_to_ecef(np.zeros(3)), float)
+    llh = frames.ecef_to_llh(np.where(ok[:, None], r, r_ref))
     R_e_n = frames.R_e_n(llh[:, 0], llh[:, 1])
     v_n = np.einsum("nji,nj->ni", R_e_n, v_e)
     t = np.asarray(rover.t_gps_s, float)
@@ -403,6 +405,9 @@ def check_gnss(drive) -> None:
 
     rover, base, eph = read_obs(drive.rover_obs), read_obs(drive.base_obs), load_nav(drive.nav)
     motion = gnss_motion(rover, eph)
+    if not np.isfinite(motion.speed_mps).any():
+        log.info("%s: no epoch with an SPP position and a Doppler velocity: GNSS checks skipped", drive.rover_obs)
+        return
     check_base(drive, base, motion.r_e, eph)
     files = drive.config.files
     root = Path(drive.root) if drive.root is not None else Path(".")
