@@ -100,6 +100,23 @@ def _json_default(x):
     return str(x)
 
 
+def input_errors() -> tuple[type, ...]:
+    """The exceptions by which vehnav reports a problem with the user's input (a file, a
+    line, a key, an option; the message says what was expected), as opposed to a failure
+    while estimating: the command line prints them as one line with exit status 2, the
+    fleet records their message as it is."""
+    from vehnav.config import ConfigError
+    from vehnav.eval.evaluate import EvaluationError
+    from vehnav.gnss.ephemeris import EphemerisError
+    from vehnav.io.csvtable import DriveFormatError
+    from vehnav.io.output_dir import OutputError
+    from vehnav.io.rinex import RinexError
+    from vehnav.sim.scenario import ScenarioError
+
+    return (ConfigError, DriveFormatError, RinexError, EphemerisError, ScenarioError, OutputError,
+            EvaluationError, SolveInputError)
+
+
 def _drive_and_options(drive, options) -> tuple[Drive, Options]:
     if not isinstance(drive, Drive):
         from vehnav.io.drive_dir import read_drive

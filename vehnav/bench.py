@@ -22,7 +22,6 @@ separately, only for evaluation. The command line is `vehnav.cli.bench`.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -116,40 +115,49 @@ class Progress:
 
 def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simulate=None, estimators=None,
               progress: Progress | None = None, jobs: int = 1, simulator_name: str = "paper",
-              options=None) -> dict:
+              options=None, scheduler: str | None = None) -> dict:
     """Run the benchmark; returns the JSON-able results and writes report.md, results.json, PNGs.
 
-    ``jobs > 1`` runs the seeds in that many worker processes (each seed's simulation and
-    its modes in one process, single-threaded BLAS); the results are the same as with one
-    job, only the run times see the other workers' load. ``simulator_name``: one of
-    `SIMULATORS`; ``options``: `vehnav.options.Options` for every run (None: each drive's).
+    ``jobs > 1`` runs the seeds on a local Dask cluster of that many single-threaded worker
+    processes, ``scheduler`` (``tcp://HOST:PORT``) on an existing one: the engine of ``vehnav
+    fleet`` (`vehnav.fleet.engine.DaskEngine`; each seed's simulation and its modes are one
+    task, its progress lines relayed here). Otherwise the seeds run one after the other in
+    this process (`vehnav.fleet.engine.SerialEngine`). The results are the same either way,
+    only the run times see the other workers' load. ``simulator_name``: one of `SIMULATORS`;
+    ``options``: `vehnav.options.Options` for every run (None: each drive's).
     ``simulate`` / ``estimators`` (tests): callables replacing the simulator and the
-    estimators by mode (one process only).
+    estimators by mode (in this process only).
     """
+    from vehnav.fleet.engine import ClusterSpec, DaskEngine, SerialEngine
     from vehnav.io.output_dir import write_text
 
     progress = progress or Progress()
     out_dir.mkdir(parents=True, exist_ok=True)
     n_total = len(seeds) * len(modes) * len(strategies)
-    if jobs > 1 and len(seeds) > 1:
+    per_run = len(modes) * len(strategies)
+    if scheduler is not None or (jobs > 1 and len(seeds) > 1):
         if simulate is not None or estimators is not None:
-            raise ValueError("run_bench: jobs > 1 runs the registered simulator and estimators only")
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(_seed_worker, seed, modes, strategies, str(out_dir), duration_s,
-                                   progress.quiet, seed == seeds[0], n_total, simulator_name, options)
-                       for seed in seeds]
-            per_seed = [f.result() for f in futures]
+            raise ValueError("run_bench: a Dask cluster runs the registered simulator and estimators only")
+        engine = DaskEngine(ClusterSpec(scheduler=scheduler, n_workers=None if scheduler else jobs))
+        fn = _seed_worker
+        tasks = [SeedTask(seed, tuple(modes), tuple(strategies), str(out_dir.absolute()), duration_s,
+                          progress.quiet, seed == seeds[0], n_total, simulator_name, options) for seed in seeds]
     else:
+        engine = SerialEngine()
         simulate = simulate or simulator(simulator_name)
         estimators = estimators or {m: ApiEstimator(m, options) for m in modes}
-        per_seed = [_run_seed(seed, modes, strategies, out_dir, duration_s, simulate, estimators, progress,
-                              keep_errors=seed == seeds[0], n_total=n_total, done0=i * len(modes) * len(strategies))
-                    for i, seed in enumerate(seeds)]
+
+        def fn(task, emit):
+            i, seed = task
+            return _run_seed(seed, modes, strategies, out_dir, duration_s, simulate, estimators, progress,
+                             keep_errors=seed == seeds[0], n_total=n_total, done0=i * per_run)
+        tasks = list(enumerate(seeds))
+    per_seed = [None] * len(seeds)
+    with engine:
+        for i, res, exc in engine.run(fn, tasks, [f"seed{s}" for s in seeds], lambda i, line: progress(line)):
+            if exc is not None:
+                raise exc
+            per_seed[i] = res
     runs = [r for rs, _, _ in per_seed for r in rs]
     diffs = [d for _, ds, _ in per_seed for d in ds]
     first = per_seed[0][2]
@@ -171,13 +179,41 @@ def run_bench(seeds, modes, strategies, out_dir: Path, *, duration_s=None, simul
     return results
 
 
-def _seed_worker(seed, modes, strategies, out_dir, duration_s, quiet, keep_errors, n_total, simulator_name="paper",
-                 options=None):
-    """One seed in a worker process (`run_bench` with ``jobs > 1``); progress lines carry the seed."""
-    simulate = simulator(simulator_name)
-    estimators = {m: ApiEstimator(m, options) for m in modes}
-    return _run_seed(seed, modes, strategies, Path(out_dir), duration_s, simulate, estimators, Progress(quiet),
-                     keep_errors=keep_errors, n_total=n_total, done0=None)
+@dataclass(frozen=True)
+class SeedTask:
+    """One seed of `run_bench` on an engine's worker (plain data: it is pickled)."""
+
+    seed: int
+    modes: tuple
+    strategies: tuple
+    out_dir: str
+    duration_s: float | None
+    quiet: bool
+    keep_errors: bool
+    n_total: int
+    simulator_name: str = "paper"
+    options: object = None
+
+
+@dataclass(frozen=True)
+class _Relay:
+    """`Progress` on a worker: each line goes to ``emit`` (printed by `run_bench`'s process)."""
+
+    quiet: bool
+    emit: Callable
+
+    def __call__(self, msg: str) -> None:
+        if not self.quiet:
+            self.emit(msg)
+
+
+def _seed_worker(task: SeedTask, emit: Callable):
+    """One seed on a worker (`run_bench` on a Dask cluster); progress lines carry the seed."""
+    simulate = simulator(task.simulator_name)
+    estimators = {m: ApiEstimator(m, task.options) for m in task.modes}
+    return _run_seed(task.seed, task.modes, task.strategies, Path(task.out_dir), task.duration_s, simulate,
+                     estimators, _Relay(task.quiet, emit), keep_errors=task.keep_errors, n_total=task.n_total,
+                     done0=None)
 
 
 def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, estimators, progress: Progress, *,

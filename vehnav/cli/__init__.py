@@ -1,8 +1,8 @@
-"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench``.
+"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench | fleet``.
 
 Each subcommand is a module of this package with ``add_arguments(parser)`` and
 ``run(args) -> int``: `vehnav.cli.demo`, `vehnav.cli.simulate`, `vehnav.cli.solve`,
-`vehnav.cli.evaluate`, `vehnav.cli.bench`. A subcommand's module is imported only when it
+`vehnav.cli.evaluate`, `vehnav.cli.bench`, `vehnav.cli.fleet`. A subcommand's module is imported only when it
 runs, so ``vehnav --help`` imports nothing heavy. argparse lives only in this package.
 """
 
@@ -19,6 +19,7 @@ COMMANDS: dict[str, str] = {
     "solve": "estimate a drive's trajectory: --mode rtk | ekf | incremental | batch",
     "evaluate": "compare a solution with a drive's truth: errors, outage table, NEES, plots",
     "bench": "simulate seeds, run the modes and strategies, print and save the Table 2 comparison",
+    "fleet": "solve many drives (directories, globs, list files) on a Dask cluster, resumable, with fleet.csv",
 }
 
 
@@ -86,18 +87,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def input_errors() -> tuple[type, ...]:
     """The exceptions that report a problem with the user's input (file, line, what was
-    expected): printed as one line, exit status 2 (``vehnav --debug ...`` shows the traceback)."""
-    from vehnav.api import SolveInputError
-    from vehnav.config import ConfigError
-    from vehnav.eval.evaluate import EvaluationError
-    from vehnav.gnss.ephemeris import EphemerisError
-    from vehnav.io.csvtable import DriveFormatError
-    from vehnav.io.output_dir import OutputError
-    from vehnav.io.rinex import RinexError
-    from vehnav.sim.scenario import ScenarioError
+    expected): printed as one line, exit status 2 (``vehnav --debug ...`` shows the traceback).
+    `vehnav.api.input_errors` plus the command line's and the fleet's own."""
+    from vehnav.api import input_errors as library_input_errors
+    from vehnav.fleet.drives import FleetInputError
+    from vehnav.fleet.engine import EngineError
 
-    return (UsageError, ConfigError, DriveFormatError, RinexError, EphemerisError, ScenarioError, OutputError,
-            EvaluationError, SolveInputError)
+    return (UsageError, *library_input_errors(), FleetInputError, EngineError)
 
 
 if __name__ == "__main__":  # pragma: no cover

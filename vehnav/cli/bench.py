@@ -37,7 +37,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", "-o", default="bench-out", help="output directory (default ./bench-out)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
     p.add_argument("--jobs", "-j", type=int, default=1,
-                   help="seeds run in this many worker processes (default 1; this machine has 2 cores)")
+                   help="seeds run on a local Dask cluster of this many worker processes, the engine of "
+                        "'vehnav fleet' (default 1: one after the other, no Dask)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
+                   help="run the seeds on an existing Dask cluster (its workers must reach --out)")
     p.add_argument("--no-wheel-slip", action="store_true",
                    help="simulate wheel speeds without tyre longitudinal slip (the paper's WSS model): a "
                         "diagnostic that separates the estimators from the slip the paper does not model")
@@ -66,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     results = run_bench(args.seeds, modes, strategies, out, duration_s=args.duration_s, progress=Progress(args.quiet),
                         jobs=args.jobs, simulator_name="paper-no-wheel-slip" if args.no_wheel_slip else "paper",
-                        options=options)
+                        options=options, scheduler=args.scheduler)
     print((out / "report.md").read_text())
     print(f"report: {results['report']}")
     return 0
