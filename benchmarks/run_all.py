@@ -63,6 +63,8 @@ BENCHMARKS = (
     Bench("batch_drive_time", ("--quick",), (),
           "batch time per strategy, 10-min S1 S4 (quick) / 30-min S1-S4 racetrack (target < 30 s)"),
     Bench("batch_nees_seeds", None, (), "batch position NEES on the held-out seeds 11-16 (six paper drives)"),
+    Bench("fleet_speedup", None, (),
+          "10 paper drives, batch S1: serial vs a 2-worker Dask LocalCluster, vehnav fleet (target >= 1.7x)"),
     Bench("vehnav_bench", None, ("--seeds", "1-10", "--out", "results/vehnav_bench", "--quiet"),
           "Table 2 accuracy, 10 seeds x 3 modes x 4 strategies (the paper drive)",
           command=(sys.executable, "-m", "vehnav.cli", "bench"), results="results/vehnav_bench/results.json"),

@@ -29,10 +29,10 @@ def read_rows(path):
 def serial_solve(roots, out):
     """``vehnav solve DRIVE --mode batch --out OUT/<name>`` one drive after the other, in one
     fresh process: the command's single-threaded BLAS, as on the workers (in a process with
-    threaded OpenBLAS, the last digits of the batch solution differ)."""
-    code = ("import sys; from vehnav.cli import main\n"
+    threaded OpenBLAS, the last digits of the batch solution's sigmas differ)."""
+    code = ("import sys; from pathlib import Path; from vehnav.cli import main\n"
             "for d in sys.argv[2:]:\n"
-            "    assert main(['solve', d, '--mode', 'batch', '--out', sys.argv[1] + '/' + d.split('/')[-1], '-q']) == 0")
+            "    assert main(['solve', d, '--mode', 'batch', '--out', str(Path(sys.argv[1], Path(d).name)), '-q']) == 0")
     subprocess.run([sys.executable, "-c", code, str(out), *map(str, roots)], check=True, capture_output=True)
 
 
