@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     drives = find_drives(args.drives)
     progress = FleetProgress(len(drives), quiet=args.quiet)
     with DaskEngine(ClusterSpec(scheduler=args.scheduler, n_workers=args.workers)) as engine:
-        progress.say(f"fleet: {len(drives)} drives, {args.mode} strategy {args.strategy}, on {engine.description}"
+        progress.say(f"fleet: {len(drives)} drive{'s' if len(drives) != 1 else ''}, {args.mode} strategy {args.strategy}, on {engine.description}"
                      + (f"; dashboard {engine.dashboard_link}" if engine.dashboard_link else ""))
         rows = run_fleet(drives, args.mode, args.strategy, args.out, engine, options_file=args.options,
                          force=args.force, progress=progress)

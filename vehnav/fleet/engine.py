@@ -113,6 +113,8 @@ class DaskEngine:
                                             or importlib.util.find_spec("bokeh") is None):
             return None
         try:
+            if "dashboard" not in self.client.scheduler_info().get("services", {}):
+                return None                  # e.g. `dask scheduler --no-dashboard`
             return self.client.dashboard_link
         except Exception:                    # noqa: BLE001 -- no dashboard service
             return None

@@ -176,4 +176,4 @@ def run_fleet(drives: Sequence[DriveRef], mode: str, strategy: int, out_dir: str
 def summary(rows: Sequence[dict]) -> str:
     """One line: how many drives ok, skipped, failed."""
     n = {s: sum(r["status"] == s for r in rows) for s in (OK, SKIPPED, FAILED)}
-    return f"{len(rows)} drives: {n[OK]} solved, {n[SKIPPED]} skipped (already done), {n[FAILED]} failed"
+    return f"{len(rows)} drive{'s' if len(rows) != 1 else ''}: {n[OK]} solved, {n[SKIPPED]} skipped (already done), {n[FAILED]} failed"
