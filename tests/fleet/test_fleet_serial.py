@@ -168,3 +168,18 @@ def test_the_live_progress_line_shows_the_counts_and_the_running_drives():
     p.drive_done({"drive": "car2", "status": "skipped"})
     p.drive_done({"drive": "car3", "status": "ok"})
     assert s.getvalue().endswith("\n") and "3/3 drives done, 1 failed, 1 skipped (" in s.getvalue()
+
+
+def test_a_bad_options_file_or_worker_count_is_refused_before_any_work(tmp_path, capsys):
+    d = fake_drive(tmp_path / "a")
+    opts = tmp_path / "opts.toml"
+    opts.write_text("[estimator.batch]\nmax_iteration = 40\n")
+    out = tmp_path / "o"
+    assert cli.main(["fleet", str(d), "--mode", "batch", "--out", str(out), "--options", str(opts)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"vehnav: {opts}, line 2: ") and "max_iteration" in err[0]
+    assert not out.exists()
+    assert cli.main(["fleet", str(d), "--mode", "batch", "--out", str(out), "--workers", "0"]) == 2
+    assert "--workers 0: expected a whole number of worker processes >= 1" in capsys.readouterr().err
+    assert cli.main(["fleet", str(d), "--mode", "batch", "--out", str(d)]) == 2
+    assert "is a drive directory" in capsys.readouterr().err

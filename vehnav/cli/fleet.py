@@ -33,12 +33,14 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from vehnav.fleet import ClusterSpec, DaskEngine, FleetProgress, find_drives, run_fleet, summary
+    from vehnav.fleet.run import check_fleet
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: expected a whole number of worker processes >= 1")
     if args.workers is not None and args.scheduler:
         raise UsageError("--workers is the local cluster's; an existing cluster (--scheduler) has its own workers")
     drives = find_drives(args.drives)
+    check_fleet(args.mode, args.strategy, Path(args.out), args.options)     # before the cluster starts
     progress = FleetProgress(len(drives), quiet=args.quiet)
     with DaskEngine(ClusterSpec(scheduler=args.scheduler, n_workers=args.workers)) as engine:
         progress.say(f"fleet: {len(drives)} drive{'s' if len(drives) != 1 else ''}, {args.mode} strategy {args.strategy}, on {engine.description}"

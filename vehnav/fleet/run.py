@@ -122,6 +122,30 @@ class FleetProgress:
         self.stream.flush()
 
 
+def check_fleet(mode: str, strategy: int, out_dir: Path, options_file: str | Path | None = None) -> str | None:
+    """The fleet-wide input errors, before any work: the mode, the strategy, an ``out_dir``
+    that is a file or a drive directory, an options file that does not read (file, line,
+    key). Returns the options file's text (None without one)."""
+    from vehnav.api import MODES, STRATEGIES, SolveInputError
+    from vehnav.io.output_dir import OutputError
+
+    if mode not in MODES:
+        raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if int(strategy) not in STRATEGIES:
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: --out is an existing file; give a directory for the fleet's outputs")
+    if (out / "drive.toml").exists():
+        raise OutputError(f"{out}: --out is a drive directory (it has a drive.toml); give a directory of its own")
+    if options_file is None:
+        return None
+    from vehnav.options import Options
+
+    Options.from_toml(options_file)                   # its errors now, with file and line, not per drive
+    return Path(options_file).read_text(encoding="utf-8")
+
+
 def run_fleet(drives: Sequence[DriveRef], mode: str, strategy: int, out_dir: str | Path, engine, *,
               options_file: str | Path | None = None, force: bool = False,
               progress: FleetProgress | None = None) -> list[dict]:
@@ -134,24 +158,11 @@ def run_fleet(drives: Sequence[DriveRef], mode: str, strategy: int, out_dir: str
     drives' order. A failing drive is a row with status ``failed``; input errors that concern
     the whole fleet (mode, strategy, options file, ``out_dir``) raise before any work.
     """
-    from vehnav.api import MODES, STRATEGIES, SolveInputError
-    from vehnav.io.output_dir import OutputError, locked, write_text
+    from vehnav.io.output_dir import locked, write_text
 
-    if mode not in MODES:
-        raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if int(strategy) not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"{out}: --out is an existing file; give a directory for the fleet's outputs")
-    if (out / "drive.toml").exists():
-        raise OutputError(f"{out}: --out is a drive directory (it has a drive.toml); give a directory of its own")
-    text = name = None
-    if options_file is not None:
-        from vehnav.options import Options
-
-        Options.from_toml(options_file)               # its errors now, with file and line, not per drive
-        text, name = Path(options_file).read_text(encoding="utf-8"), str(options_file)
+    text = check_fleet(mode, strategy, out, options_file)
+    name = None if options_file is None else str(options_file)
     # absolute paths: a worker's working directory is not the caller's
     jobs = [DriveJob(d.name, str(d.path.absolute()), str(out.absolute() / d.name), mode, int(strategy), text, name,
                      force) for d in drives]
