@@ -75,6 +75,14 @@ class ClusterSpec:
     connect_timeout_s: float = 10.0
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:                   # not on Linux
+        return os.cpu_count() or 1
+
+
 def _on_worker(fn: TaskFn, task, topic: str, index: int):
     """Runs on a Dask worker: ``fn(task, emit)`` with ``emit`` posting to the event ``topic``."""
     from distributed import get_worker
@@ -131,7 +139,7 @@ class DaskEngine:
                 raise EngineError(f"--scheduler {self.spec.scheduler}: no Dask scheduler answered within "
                                   f"{self.spec.connect_timeout_s:g} s ({type(exc).__name__}: {exc})") from None
             return self
-        n = self.spec.n_workers or os.cpu_count() or 1
+        n = self.spec.n_workers or usable_cores()
         dash = self.spec.dashboard_address if importlib.util.find_spec("bokeh") else None
         self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                  dashboard_address=dash)
