@@ -84,9 +84,14 @@ def main(argv=None) -> int:
     same = [(a.work / "out-serial" / d.name / "solution.csv").read_bytes()
             == (a.work / "out-dask" / d.name / "solution.csv").read_bytes() for d in drives]
     failed = [r["drive"] for r in serial_rows + dask_rows if r["status"] != "ok"]
+    cpu_serial = sum(r.get("cpu_time_s") or 0.0 for r in serial_rows)
+    cpu_dask = sum(r.get("cpu_time_s") or 0.0 for r in dask_rows)
     print(f"{a.workers}-worker LocalCluster: {len(drives)} drives in {dask_s:.1f} s (start-up included): "
           f"speed-up {speedup:.2f}x (target >= {TARGET}); solutions identical: {sum(same)}/{len(same)}; "
           f"load average after: {load2[0]:.2f} {load2[1]:.2f} {load2[2]:.2f}")
+    print(f"solve CPU time summed over the drives: serial {cpu_serial:.1f} s ({cpu_serial / serial_s:.2f} cores "
+          f"of its wall time), cluster {cpu_dask:.1f} s ({cpu_dask / dask_s:.2f} cores); the cluster's CPU per drive "
+          f"is {cpu_dask / cpu_serial:.2f}x the serial's")
     _results.write("fleet_speedup", {
         "drives": len(drives), "scenario": "paper", "seeds": list(range(1, a.drives + 1)), "mode": a.mode,
         "strategy": a.strategy, "workers": a.workers, "cpus": os.cpu_count(),
@@ -94,6 +99,9 @@ def main(argv=None) -> int:
         "solutions_identical": sum(same), "failed": failed,
         "run_time_s_per_drive_serial": [r.get("run_time_s") for r in serial_rows],
         "run_time_s_per_drive_dask": [r.get("run_time_s") for r in dask_rows],
+        "cpu_time_s_per_drive_serial": [r.get("cpu_time_s") for r in serial_rows],
+        "cpu_time_s_per_drive_dask": [r.get("cpu_time_s") for r in dask_rows],
+        "cpu_time_s_serial": cpu_serial, "cpu_time_s_dask": cpu_dask,
         "load_avg_before": load0, "load_avg_after_serial": load1, "load_avg_after": load2,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
     return 0 if speedup >= TARGET and all(same) and not failed else 1

@@ -65,7 +65,7 @@ def test_local_cluster_equals_serial_solve_and_reports_the_broken_drive(fleet_dr
         assert 0.0 < float(r["rms_h_with_gnss_m"]) < 0.02                 # cm-level with GNSS
         assert len(r["outage_end_errors_m"].split(";")) == 1              # the one 20-s outage
         assert float(r["outage_max_errors_m"]) >= float(r["outage_end_errors_m"]) > 0.0
-        assert float(r["run_time_s"]) > 0 and float(r["realtime_factor"]) > 0
+        assert float(r["run_time_s"]) > 0 and float(r["realtime_factor"]) > 0 and float(r["cpu_time_s"]) > 0
     bad = table["car14"]
     assert bad["status"] == "failed" and bad["rms_h_with_gnss_m"] == ""
     assert bad["message"] == f"{roots[3] / 'imu.csv'}, line {BROKEN_LINE}: field 2 ('abc') is not a number"
@@ -121,4 +121,5 @@ def test_a_rerun_after_a_kill_skips_the_finished_drives(fleet_drives, tmp_path):
         assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns)
         assert table[name]["rms_h_with_gnss_m"] == finished[name]["rms_h_with_gnss_m"]
         assert table[name]["run_time_s"] == finished[name]["run_time_s"]
+        assert table[name]["cpu_time_s"] == finished[name]["cpu_time_s"] != ""
     assert not list(out.glob(".car*.tmp-*")) and not list(out.glob(".car*.old-*"))

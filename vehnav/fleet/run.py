@@ -40,7 +40,7 @@ def _cell(column: str, v) -> str:
     if isinstance(v, (list, tuple)):
         return ";".join(f"{x:.4f}" for x in v)
     if isinstance(v, float):
-        fmt = {"run_time_s": ".2f", "realtime_factor": ".1f", "span_s": ".1f", "fix_rate": ".4f",
+        fmt = {"run_time_s": ".2f", "cpu_time_s": ".2f", "realtime_factor": ".1f", "span_s": ".1f", "fix_rate": ".4f",
                "rms_h_with_gnss_m": ".5f"}.get(column, ".6g")
         return format(v, fmt)
     return str(v)
@@ -187,4 +187,5 @@ def run_fleet(drives: Sequence[DriveRef], mode: str, strategy: int, out_dir: str
 def summary(rows: Sequence[dict]) -> str:
     """One line: how many drives ok, skipped, failed."""
     n = {s: sum(r["status"] == s for r in rows) for s in (OK, SKIPPED, FAILED)}
-    return f"{len(rows)} drive{'s' if len(rows) != 1 else ''}: {n[OK]} solved, {n[SKIPPED]} skipped (already done), {n[FAILED]} failed"
+    return (f"{len(rows)} drive{'s' if len(rows) != 1 else ''}: {n[OK]} solved, {n[SKIPPED]} skipped (already "
+            f"done), {n[FAILED]} failed")

@@ -19,10 +19,13 @@ from pathlib import Path
 from typing import Callable
 
 OK, FAILED, SKIPPED = "ok", "failed", "skipped"
-COLUMNS = ("drive", "status", "mode", "strategy", "run_time_s", "realtime_factor", "n_epochs", "span_s",
-           "fix_rate", "rms_h_with_gnss_m", "outage_end_errors_m", "outage_max_errors_m", "drive_dir", "message")
+CPU_KEY = "solve_cpu_s"         # info.json: the solve's process CPU time (written by the fleet)
+COLUMNS = ("drive", "status", "mode", "strategy", "run_time_s", "cpu_time_s", "realtime_factor", "n_epochs",
+           "span_s", "fix_rate", "rms_h_with_gnss_m", "outage_end_errors_m", "outage_max_errors_m", "drive_dir",
+           "message")
 """fleet.csv: ``run_time_s`` the solve's wall time (the earlier run's for a skipped drive),
-``realtime_factor`` drive span / run time, ``fix_rate`` share of GNSS epochs with fixed
+``cpu_time_s`` its worker process's CPU time (below ``run_time_s``: the worker waited for a
+core), ``realtime_factor`` drive span / run time, ``fix_rate`` share of GNSS epochs with fixed
 ambiguities, ``rms_h_with_gnss_m`` horizontal RMS with GNSS and ``outage_*_errors_m``
 (``;``-separated, one per ``[[outage]]``) against the truth when the drive has one."""
 
@@ -107,15 +110,18 @@ def _solve(job: DriveJob, emit: Callable) -> dict:
     check_target(out, job.mode, job.strategy, force=job.force)
     with locked(out):                        # one writer per drive output, as `vehnav solve`
         drive = read_drive(root, with_truth=False)
+        cpu0 = time.process_time()
         res = solve(drive, job.mode, job.strategy, opts, progress=_throttled(emit, job.name))
+        res.info[CPU_KEY] = time.process_time() - cpu0
         res.info[STAMP_KEY] = expected
         res.write(out, lock=False)
     return {"status": OK, **_info_columns(res.info), **_metrics(root, config, out, reuse=False)}
 
 
 def _info_columns(info: dict) -> dict:
-    return {"run_time_s": info.get("solve_wall_s"), "realtime_factor": info.get("x_realtime"),
-            "n_epochs": info.get("n_rows"), "span_s": info.get("span_s"), "fix_rate": info.get("fixed_fraction")}
+    return {"run_time_s": info.get("solve_wall_s"), "cpu_time_s": info.get(CPU_KEY),
+            "realtime_factor": info.get("x_realtime"), "n_epochs": info.get("n_rows"), "span_s": info.get("span_s"),
+            "fix_rate": info.get("fixed_fraction")}
 
 
 def _metrics(root: Path, config, out: Path, reuse: bool) -> dict:
