@@ -45,6 +45,10 @@ def test_local_cluster_equals_serial_solve_and_reports_the_broken_drive(fleet_dr
     progress = FleetProgress(len(drives), stream=shown, live=False)
     with DaskEngine(LOCAL2) as engine:
         assert len(engine.client.scheduler_info()["workers"]) == 2
+        import dask
+
+        got = engine.client.run(lambda: dask.config.get("distributed.worker.profile.enabled"))
+        assert list(got.values()) == [False, False]          # QUIET_WORKER_CONFIG reached the workers
         rows = run_fleet(drives, "batch", 1, out, engine, progress=progress)
     assert [r["status"] for r in rows] == ["ok", "ok", "ok", "failed"]
     assert progress.events > 0                               # the solves' progress reached this process

@@ -62,17 +62,31 @@ class SerialEngine:
             yield i, result, None
 
 
+QUIET_WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,         # the statistical profiler: a stack sample every 10 ms
+    "distributed.admin.tick.interval": "1s",             # the event loop's liveness tick (default 20 ms)
+    "distributed.admin.system-monitor.interval": "5s",   # CPU / memory sampling (default 500 ms)
+}
+"""Dask settings of the local cluster's workers when `ClusterSpec.quiet_workers`: each of
+these wakes the worker's event loop, which must take the GIL from the estimator's thread.
+Measured on this 2-core machine (1 worker, the paper drive's batch S1 twice, load ~6-7,
+two runs each): 15.1 / 15.3 s process CPU with Dask's defaults, 11.9 / 12.6 s with these
+(one solve in a plain process: 5.7-6.3 s)."""
+
+
 @dataclass(frozen=True)
 class ClusterSpec:
     """Where `DaskEngine` runs: ``scheduler`` an address (``tcp://HOST:PORT``) of a running
     cluster, or None for a `distributed.LocalCluster` of ``n_workers`` processes (None: one
     per core) with one thread each. ``dashboard_address``: the local cluster's dashboard
-    (``":8787"``; None: no dashboard)."""
+    (``":8787"``; None: no dashboard). ``quiet_workers``: the local workers run with
+    `QUIET_WORKER_CONFIG` (an existing cluster's workers keep their own settings)."""
 
     scheduler: str | None = None
     n_workers: int | None = None
     dashboard_address: str | None = ":8787"
     connect_timeout_s: float = 10.0
+    quiet_workers: bool = True
 
 
 def usable_cores() -> int:
@@ -139,10 +153,13 @@ class DaskEngine:
                 raise EngineError(f"--scheduler {self.spec.scheduler}: no Dask scheduler answered within "
                                   f"{self.spec.connect_timeout_s:g} s ({type(exc).__name__}: {exc})") from None
             return self
+        import dask
+
         n = self.spec.n_workers or usable_cores()
         dash = self.spec.dashboard_address if importlib.util.find_spec("bokeh") else None
-        self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                 dashboard_address=dash)
+        with dask.config.set(QUIET_WORKER_CONFIG if self.spec.quiet_workers else {}):   # the nannies copy it
+            self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                     dashboard_address=dash)
         self.client = distributed.Client(self._cluster)
         return self
 
