@@ -1,8 +1,8 @@
-"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench | import``.
+"""The ``vehnav`` command: ``demo | simulate | solve | evaluate | bench | import | fleet``.
 
 Each subcommand is a module of this package with ``add_arguments(parser)`` and
 ``run(args) -> int``: `vehnav.cli.demo`, `vehnav.cli.simulate`, `vehnav.cli.solve`,
-`vehnav.cli.evaluate`, `vehnav.cli.bench`, `vehnav.cli.importer` (``import``). A subcommand's module is imported only when it
+`vehnav.cli.evaluate`, `vehnav.cli.bench`, `vehnav.cli.importer` (``import``), `vehnav.cli.fleet`. A subcommand's module is imported only when it
 runs, so ``vehnav --help`` imports nothing heavy. argparse lives only in this package.
 """
 
@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "evaluate": "compare a solution with a drive's truth: errors, outage table, NEES, plots",
     "bench": "simulate seeds, run the modes and strategies, print and save the Table 2 comparison",
     "import": "write a drive directory from another format: rtklib-pos | imu-csv | comma2k19 | gnss-imu",
+    "fleet": "solve many drives (directories, globs, list files) on a Dask cluster, resumable, with fleet.csv",
 }
 # a command whose module is not vehnav.cli.<name> ("import" is a Python keyword)
 MODULES: dict[str, str] = {"import": "importer"}
@@ -89,19 +90,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def input_errors() -> tuple[type, ...]:
     """The exceptions that report a problem with the user's input (file, line, what was
-    expected): printed as one line, exit status 2 (``vehnav --debug ...`` shows the traceback)."""
-    from vehnav.api import SolveInputError
-    from vehnav.config import ConfigError
-    from vehnav.eval.evaluate import EvaluationError
-    from vehnav.gnss.ephemeris import EphemerisError
-    from vehnav.io.csvtable import DriveFormatError
+    expected): printed as one line, exit status 2 (``vehnav --debug ...`` shows the traceback).
+    `vehnav.api.input_errors` plus the command line's, the importers' and the fleet's own."""
+    from vehnav.api import input_errors as library_input_errors
+    from vehnav.fleet.drives import FleetInputError
+    from vehnav.fleet.engine import EngineError
     from vehnav.io.importers.errors import ImportInputError
-    from vehnav.io.output_dir import OutputError
-    from vehnav.io.rinex import RinexError
-    from vehnav.sim.scenario import ScenarioError
 
-    return (UsageError, ConfigError, DriveFormatError, RinexError, EphemerisError, ScenarioError, OutputError,
-            EvaluationError, SolveInputError, ImportInputError)
+    return (UsageError, *library_input_errors(), ImportInputError, FleetInputError, EngineError)
 
 
 if __name__ == "__main__":  # pragma: no cover
