@@ -125,6 +125,12 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
         raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
+    from vehnav.gnss.loose import coupling
+
+    try:
+        coupling(drive)                      # tight needs the RINEX files, loose gnss_fix.csv
+    except ValueError as exc:
+        raise SolveInputError(str(exc)) from None
     if strategy > 1:
         missing = [n for n in ("wheels", "glyrs") if getattr(drive, n) is None or getattr(drive.config, n) is None]
         if missing:

@@ -141,6 +141,11 @@ class GnssSpec:
     # zenith L1 ionospheric delay (not modelled by the estimators): over a baseline the two
     # receivers see a satellite at slightly different elevations, hence obliquities
     iono_zenith_l1_m: float = 0.0
+    # loose fixes (gnss_fix.csv): the share of each fix's variance that is first-order
+    # Gauss-Markov with time constant fix_tau_s (the rest white); `vehnav.gnss.loose`
+    # inflates it over the estimator's averaging window as the DD path does
+    fix_correlated_share: float = 0.0       # dimensionless, 0..1
+    fix_tau_s: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -308,6 +313,9 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         # 0: no residual ionosphere (the DD covariance and the estimators then leave it out)
         Key("iono_gradient_ppm", "iono_gradient_ppm", "float", "ppm (mm of zenith L1 delay per km)", False, lo=0.0),
         Key("iono_zenith_l1_m", "iono_zenith_l1_m", "float", "m (zenith L1 delay)", False, lo=0.0),
+        Key("fix_correlated_share", "fix_correlated_share", "float", "dimensionless, 0..1", False, lo=0.0, hi=1.0,
+            help="share of a loose fix's variance that is first-order Gauss-Markov (gnss_fix.csv)"),
+        Key("fix_tau_s", "fix_tau_s", "float", "s", False, positive=True),
     ]),
     ("outage", Outage, [
         Key("start_gps_s", "start_gps_s", "float", "s of GPS time"),

@@ -92,22 +92,51 @@ class GlyrsStream:
             object.__setattr__(self, name, _as_rows(f"glyrs.{name}", getattr(self, name), t.size, None))
 
 
+FIX_QUALITY = {1: "fixed", 2: "float", 3: "sbas", 4: "dgps", 5: "single", 6: "ppp"}
+"""RTKLIB's solution quality flag ``Q`` (the optional ``quality`` column of gnss_fix.csv)."""
+
+
 @dataclass(frozen=True, eq=False)
 class GnssFixStream:
-    """Loose GNSS positions (antenna) as written in the file: degrees and metres."""
+    """Loose GNSS solutions of the antenna, as written in the file: WGS84 latitude and
+    longitude [deg], ellipsoidal height [m] and their 1-sigma in east, north, up [m].
+
+    Optional (None when the file has no such column): ``quality`` (int, RTKLIB's Q,
+    `FIX_QUALITY`), ``n_sat`` (satellites used), and the antenna velocity in east, north,
+    up [m/s] with its 1-sigma (``vel_enu_mps`` and ``sigma_vel_enu_mps`` both or neither).
+    """
 
     t_gps_s: np.ndarray
     lat_deg: np.ndarray
     lon_deg: np.ndarray
     h_m: np.ndarray
     sigma_enu_m: np.ndarray  # (n, 3)
+    quality: np.ndarray | None = None            # (n,) int, RTKLIB Q
+    n_sat: np.ndarray | None = None              # (n,) int
+    vel_enu_mps: np.ndarray | None = None        # (n, 3)
+    sigma_vel_enu_mps: np.ndarray | None = None  # (n, 3)
 
     def __post_init__(self):
         t = _check_time("gnss_fix", self.t_gps_s)
+        n = t.size
         object.__setattr__(self, "t_gps_s", t)
         for name in ("lat_deg", "lon_deg", "h_m"):
-            object.__setattr__(self, name, _as_rows(f"gnss_fix.{name}", getattr(self, name), t.size, None))
-        object.__setattr__(self, "sigma_enu_m", _as_rows("gnss_fix.sigma_enu_m", self.sigma_enu_m, t.size, 3))
+            object.__setattr__(self, name, _as_rows(f"gnss_fix.{name}", getattr(self, name), n, None))
+        object.__setattr__(self, "sigma_enu_m", _as_rows("gnss_fix.sigma_enu_m", self.sigma_enu_m, n, 3))
+        for name in ("quality", "n_sat"):
+            a = getattr(self, name)
+            if a is not None:
+                a = _as_rows(f"gnss_fix.{name}", a, n, None)
+                bad = np.nonzero(a != np.round(a))[0]
+                if bad.size:
+                    raise ValueError(f"gnss_fix.{name}: not an integer in row {int(bad[0])} ({a[bad[0]]!r})")
+                object.__setattr__(self, name, a.astype(np.int64))
+        if (self.vel_enu_mps is None) != (self.sigma_vel_enu_mps is None):
+            raise ValueError("gnss_fix: velocity and its sigma come together (vel_enu_mps and sigma_vel_enu_mps)")
+        if self.vel_enu_mps is not None:
+            object.__setattr__(self, "vel_enu_mps", _as_rows("gnss_fix.vel_enu_mps", self.vel_enu_mps, n, 3))
+            object.__setattr__(self, "sigma_vel_enu_mps",
+                               _as_rows("gnss_fix.sigma_vel_enu_mps", self.sigma_vel_enu_mps, n, 3))
 
     @property
     def llh(self) -> np.ndarray:
@@ -117,6 +146,14 @@ class GnssFixStream:
     @property
     def r_e(self) -> np.ndarray:
         return frames.llh_to_ecef(self.llh)
+
+    def select(self, keep) -> "GnssFixStream":
+        """The rows where the boolean mask (or index array) ``keep`` selects."""
+        def sub(a):
+            return None if a is None else a[keep]
+        return GnssFixStream(self.t_gps_s[keep], self.lat_deg[keep], self.lon_deg[keep], self.h_m[keep],
+                             self.sigma_enu_m[keep], sub(self.quality), sub(self.n_sat), sub(self.vel_enu_mps),
+                             sub(self.sigma_vel_enu_mps))
 
 
 @dataclass(frozen=True, eq=False)

@@ -53,6 +53,32 @@ class GnssOptions(_Checked):
     slip_doppler_threshold_cyc: float = _opt(
         math.inf, "Doppler-predicted phase slip test; off (inf): at 1 Hz it raises ~200 false arcs per true slip",
         positive=True)
+    # --- loose coupling: gnss_fix.csv (`vehnav.gnss.loose`) ---------------------------------
+    coupling: str = _opt("auto", "tight: DD from RINEX; loose: gnss_fix.csv; auto: loose when the drive has "
+                         "gnss_fix.csv and no RINEX", choices=("auto", "tight", "loose"))
+    loose_sigma_floor_m: float = _opt(
+        0.01, "least position sigma per axis: RTK-fixed formal sigmas (mm) leave out multipath", positive=True)
+    loose_vel_sigma_floor_mps: float = _opt(0.01, "least velocity sigma per axis (receiver Doppler velocity)",
+                                            positive=True)
+    loose_use_velocity: bool = _opt(True, "use the fixes' velocity columns when the file has them")
+    loose_scale_fixed: float = _opt(1.0, "sigma scale of Q=1 (RTK fixed): the receiver's sigma, floored",
+                                    positive=True)
+    loose_scale_float: float = _opt(
+        3.0, "sigma scale of Q=2 (RTK float): formal sigmas ignore the float ambiguities' slow bias", positive=True)
+    loose_scale_sbas: float = _opt(2.0, "sigma scale of Q=3 (SBAS): formal sigmas ignore multipath and residual "
+                                   "atmosphere", positive=True)
+    loose_scale_dgps: float = _opt(2.0, "sigma scale of Q=4 (DGPS): as SBAS", positive=True)
+    loose_scale_single: float = _opt(2.0, "sigma scale of Q=5 (single point): as SBAS, errors correlated over "
+                                     "minutes", positive=True)
+    loose_scale_ppp: float = _opt(1.0, "sigma scale of Q=6 (PPP): converged PPP sigmas are realistic", positive=True)
+    loose_smoother_window_s: float = _opt(
+        20.0, "batch smoother: averaging time of the fixes' correlated error (10 s left NEES ~2.4 up, seeds 11-13)",
+        positive=True)
+    loose_gate_prob: float = _opt(
+        0.9999, "chi-square probability of the fix innovation gate (filter: reject; graph: Huber beyond it)",
+        positive=True)
+    loose_gate_reset: int = _opt(5, "filter: after this many fixes rejected in a row the next is accepted (the "
+                                 "prediction, not the fixes, has gone wrong)", positive=True)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip (default 1)")
     p.add_argument("--options", metavar="FILE.toml", default=None,
                    help="estimator options: [estimator] tables over the drive's (see docs/options.md)")
+    p.add_argument("--gnss", choices=("auto", "tight", "loose"), default=None,
+                   help="GNSS coupling: tight (DD from the RINEX files), loose (gnss_fix.csv), auto (loose when "
+                        "the drive has gnss_fix.csv and no RINEX); default: [estimator.gnss] coupling")
     p.add_argument("--out", "-o", default=None, help="output directory (default: DRIVE/solution-MODE-sN)")
     p.add_argument("--force", action="store_true",
                    help="replace a --out directory that holds another estimator's or strategy's solution")
@@ -69,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
 
     drive = read_drive(args.drive, with_truth=False)
     opts = Options.from_toml(args.options, base=drive.config.estimator) if args.options else drive.config.estimator
+    if getattr(args, "gnss", None) is not None:
+        import dataclasses
+
+        opts = dataclasses.replace(opts, gnss=dataclasses.replace(opts.gnss, coupling=args.gnss))
     from vehnav.io.output_dir import check_target, locked
 
     out = Path(args.out) if args.out else Path(args.drive) / f"solution-{args.mode}-s{args.strategy}"

@@ -19,8 +19,10 @@ from vehnav.ekf import state as S
 from vehnav.ekf.dd_updates import DDProcessor
 from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.ekf.init import initialize
+from vehnav.ekf.loose_updates import LooseProcessor
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (GnssData: callers' type)
+from vehnav.gnss.loose import coupling, load_loose
 from vehnav.options import Options
 from vehnav.solution import Solution
 
@@ -114,13 +116,18 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
         raise ValueError("the EKF needs an IMU stream")
     if strategy != 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
+    loose = coupling(drive, opts) == "loose"
     if gnss is None:
-        gnss = load_gnss(drive, opts)
+        gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
     imu = drive.imu
     i0, est, P0, info = initialize(cfg, strategy, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment)
     kf = ErrorStateEKF(cfg, strategy, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
-    ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
-                      gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
+    if loose:
+        ddp = LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset)
+        info["loose_report"] = gnss.report
+    else:
+        ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
+                          gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
     veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 else None
     t = imu.t_gps_s
     h_all = np.empty_like(t)
@@ -172,6 +179,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
             next_prog += 1200
     wall = time.perf_counter() - wall0
     span = float(rec.t[rec.k - 1] - rec.t[0])
+    if loose:
+        info.update(gnss_coupling="loose", rejected_velocity=ddp.rejected_velocity, forced_fixes=ddp.forced)
     info.update({"strategy": strategy, "wall_s": wall, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,

@@ -76,6 +76,8 @@ class BuildOptions:
     # iono_zenith_l1_m and iono_gradient_ppm (the magnitudes the DD covariance otherwise
     # carries as a bias); a table with both zero has no ionosphere to estimate
     estimate_iono: bool = False
+    # loose GNSS fixes (`add_loose_fix`): Huber threshold on the whitened error norm (None: Gaussian)
+    loose_huber_k: float | None = None
 
 
 @dataclass
@@ -204,7 +206,9 @@ class GraphBuilder:
             self._add(fbias.imu_bias_factor(K.B(k - 1), K.B(k), self.cfg.imu, dt))
             if self.vehicle and self.cfg.glyrs is not None:
                 self._add(fbias.glyrs_bias_factor(K.G(k - 1), K.G(k), self.cfg.glyrs, dt))
-        if dd_epoch is not None:
+        if dd_epoch is not None and getattr(dd_epoch, "loose", False):
+            self.add_loose_fix(k, dd_epoch, bias)         # a `vehnav.gnss.loose.LooseFix`
+        elif dd_epoch is not None:
             if abs(dd_epoch.t_gps_s - t_gps_s) > self.opt.epoch_match_tol_s:
                 raise ValueError(f"DD epoch at {dd_epoch.t_gps_s} given for node at {t_gps_s}")
             self.add_gnss(k, dd_epoch)
@@ -223,6 +227,23 @@ class GraphBuilder:
         f = fdop.doppler_factor_from_epoch(ep, self.opt.freqs, K.X(k), K.V(k), self.base_e, self.lever_ant_b, w_ib_b)
         if f is not None:
             self.doppler_index[k] = self._add(f)
+
+    def add_loose_fix(self, k: int, fix, bias) -> None:
+        """A loose GNSS fix (`vehnav.gnss.loose.LooseFix`) at node ``k``: GTSAM's
+        ``GPSFactorArm`` and, when the fix has a velocity, the lever-arm velocity factor
+        (`vehnav.factors.gnss_fix`), both with the Huber kernel ``BuildOptions.loose_huber_k``."""
+        from vehnav.factors import gnss_fix as fgf
+
+        if abs(fix.t_gps_s - self.t_nodes[k]) > self.opt.epoch_match_tol_s:
+            raise ValueError(f"loose fix at {fix.t_gps_s} given for node at {self.t_nodes[k]}")
+        self.epoch_of_node[k] = fix
+        hk = self.opt.loose_huber_k
+        self._add(fgf.position_fix_factor(K.X(k), fix.r_ant_e, fix.cov_e_m2, self.lever_ant_b, hk))
+        if fix.v_ant_e is not None:
+            i = int(np.clip(np.searchsorted(self.imu.t, self.t_nodes[k] - 1e-7), 0, self.imu.t.size - 1))
+            w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray((bias or gtsam.imuBias.ConstantBias()).gyroscope())
+            self._add(fgf.velocity_fix_factor(K.X(k), K.V(k), fix.v_ant_e, fix.cov_v_e_m2, self.lever_ant_b,
+                                              w_ib_b, hk))
 
     def add_nodes(self, t_gps_s, T_e_b, v_e, dd_epochs) -> None:
         """`add_node` for a whole sequence (batch): the same graph, with the IMU

@@ -313,8 +313,12 @@ class _Feeder:
 
         self.strategy, self.opt, self.amb = strategy, opts.incremental, opts.ambiguity
         opt, cfg = self.opt, drive.config
+        from vehnav.gnss.loose import coupling, load_loose
+
+        self.loose = coupling(drive, opts) == "loose"
         if gnss is None:
-            gnss = load_gnss(drive, opts)
+            gnss = load_loose(drive, opts) if self.loose else load_gnss(drive, opts)
+        self.loose_report = gnss.report if self.loose else None
         epochs = [ep for ep in gnss.epochs if not in_outage(ep.t_gps_s, cfg.outages)]
         imu_cls = fimu.ImuData if opt.compensate_imu else _ImuDataGtsamOnly
         imu = imu_cls(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
@@ -322,12 +326,18 @@ class _Feeder:
         nav = est.nav
         self.step_s = 1.0 / opts.node_rate_hz
         t_end = min(imu.t[-1], max(ep.t_gps_s for ep in gnss.epochs))
-        self.t_nodes = _node_times(imu.t, float(imu.t[i0]), epochs, t_end, self.step_s)
+        if self.loose:
+            from vehnav.graph.loose import loose_node_times
+
+            self.t_nodes = loose_node_times(imu.t, [ep.t_gps_s for ep in epochs], self.step_s, float(imu.t[i0]), t_end)
+        else:
+            self.t_nodes = _node_times(imu.t, float(imu.t[i0]), epochs, t_end, self.step_s)
         self.by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
         R0 = nav.R_e_b
         sig_pose, sig_v, self.pose_cov0 = _first_node_prior(R0, P0)
         bopt = BuildOptions(strategy=strategy, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v,
-                            ambiguity_pin_sigma_cyc=self.amb.pin_sigma_cyc, use_doppler=opt.use_doppler)
+                            ambiguity_pin_sigma_cyc=self.amb.pin_sigma_cyc, use_doppler=opt.use_doppler,
+                            loose_huber_k=_loose_huber_k(opts) if self.loose else None)
         self.builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
         self.vehicle = None
         if strategy > 1:
@@ -359,12 +369,13 @@ class _Feeder:
         """Node ``k`` at ``t``: predict, add its factors, fix, iterate, record its row."""
         n_steps_before = len(self.solver.timing.seconds)
         ep = self.by_t.get(round(t, 3)) if k else None
-        if ep is not None:
+        dd = ep is not None and not self.loose
+        if dd:
             ep = self.life.map_epoch(ep)
         T_k, v_k = self._predict(k, t, ep)
         factors, values = self._new_factors(k, T_k, v_k)
         keep, release = [], set()
-        if ep is not None:
+        if dd:
             keep, release = self.life.observe(ep, t, self.freqs)
         self.solver.step(t, factors, values, persistent_keys=keep + self.wide_keys)
         if release:
@@ -427,8 +438,8 @@ class _Feeder:
 
     def _fix(self, t: float, ep) -> None:
         """Ambiguity fixing at a GNSS epoch (the filter's), the accepted combinations held."""
-        if ep is None:
-            self.fix_status = 0
+        if ep is None or self.loose:
+            self.fix_status = 0 if ep is None else _loose_fix_status(ep)
             return
         self.n_fix_attempts += 1
         hold, st = _fix_epoch(self.solver, ep, self.freqs, self.life, self.amb)
@@ -475,7 +486,7 @@ class _Feeder:
         _append_cov(rows, solver, k)
         rows.fix.append(self.fix_status)
         rows.gnss.append(1.0 if ep is not None else 0.0)
-        rows.n_sat.append(0 if ep is None else len(ep.all_sats))
+        rows.n_sat.append(0 if ep is None else ep.n_sat if self.loose else len(ep.all_sats))
         rows.ratio.append(self.ratio)
         if self.smooth_rows is not None and k - self.lag_nodes + 1 >= 0:
             j = k - self.lag_nodes + 1            # the oldest node still in the window
@@ -503,7 +514,21 @@ class _Feeder:
                      "step_s": list(solver.timing.seconds), "step_cpu_s": list(solver.timing.cpu_seconds),
                      "update_s": self.update_s, "update_cpu_s": self.update_cpu_s})
         info.update(solver.timing.percentiles_ms())
+        if self.loose:
+            info.update(gnss_coupling="loose", loose_report=self.loose_report)
         return info
+
+
+def _loose_huber_k(opts: Options) -> float:
+    from vehnav.factors.gnss_fix import huber_k
+
+    return huber_k(opts.gnss.loose_gate_prob)
+
+
+def _loose_fix_status(ep) -> int:
+    from vehnav.gnss.loose import fix_status
+
+    return fix_status(ep)
 
 
 def _with_full_first_pose_prior(factors, T0, cov):

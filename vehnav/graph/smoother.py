@@ -120,6 +120,12 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     _check(drive, strategy)
     say = progress if progress is not None else (lambda msg: None)
     opts = options or drive.config.estimator
+    from vehnav.gnss.loose import coupling
+
+    if coupling(drive, opts) == "loose":
+        from vehnav.graph.loose import solve_batch_loose
+
+        return solve_batch_loose(drive, strategy, opts, say, lm_params)
     bo = opts.batch
     t_start, cpu_start = time.perf_counter(), time.process_time()
     cfg = drive.config

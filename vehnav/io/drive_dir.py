@@ -5,7 +5,8 @@
     wheels.csv        t_gps_s, fl_mps, fr_mps, rl_mps, rr_mps
     glyrs.csv         t_gps_s, gl1_mps2, gl2_mps2, yaw_rate_radps
     rover.obs base.obs nav.nav   RINEX (paths only; `vehnav.gnss` reads them)
-    gnss_fix.csv      t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, sigma_u_m
+    gnss_fix.csv      t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, sigma_u_m,
+                      optional: quality (RTKLIB Q), n_sat, vel_{e,n,u}_mps with sigma_vel_{e,n,u}_mps
     truth.csv         t_gps_s, x_m, y_m, z_m, vx_mps, vy_mps, vz_mps, qw, qx, qy, qz, [extras]
 
 File names can be changed in ``[files]``; which streams exist is ``[sensors]``. Every
@@ -30,6 +31,8 @@ IMU_COLUMNS = ("t_gps_s", "gyro_x_radps", "gyro_y_radps", "gyro_z_radps", "acc_x
 WHEEL_COLUMNS = ("t_gps_s", "fl_mps", "fr_mps", "rl_mps", "rr_mps")
 GLYRS_COLUMNS = ("t_gps_s", "gl1_mps2", "gl2_mps2", "yaw_rate_radps")
 GNSS_FIX_COLUMNS = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
+GNSS_FIX_VEL_COLUMNS = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
+GNSS_FIX_OPTIONAL = ("quality", "n_sat", *GNSS_FIX_VEL_COLUMNS)
 TRUTH_COLUMNS = ("t_gps_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "qw", "qx", "qy", "qz")
 CONFIG_NAME = "drive.toml"
 
@@ -57,17 +60,53 @@ def read_glyrs(path) -> GlyrsStream:
 
 
 def read_gnss_fix(path) -> GnssFixStream:
+    """gnss_fix.csv: the required columns in order, then any of `GNSS_FIX_OPTIONAL` (the
+    velocity columns all or none); an old file with the required columns only is read as before."""
     path = Path(path)
-    t = _read(path, GNSS_FIX_COLUMNS)
-    for c in ("sigma_e_m", "sigma_n_m", "sigma_u_m"):
+    t = _read(path, GNSS_FIX_COLUMNS, allow_extra=True)
+    cols = list(t)
+    if cols[:len(GNSS_FIX_COLUMNS)] != list(GNSS_FIX_COLUMNS):
+        raise DriveFormatError(path, 1, f"columns out of order: expected '{','.join(GNSS_FIX_COLUMNS)}' first")
+    extra = [c for c in cols if c not in GNSS_FIX_COLUMNS and c not in GNSS_FIX_OPTIONAL]
+    if extra:
+        raise DriveFormatError(path, 1, f"unexpected column(s) {', '.join(extra)}; optional columns are "
+                               f"{', '.join(GNSS_FIX_OPTIONAL)}")
+    vel = [c for c in GNSS_FIX_VEL_COLUMNS if c in t]
+    if vel and len(vel) != len(GNSS_FIX_VEL_COLUMNS):
+        missing = [c for c in GNSS_FIX_VEL_COLUMNS if c not in t]
+        raise DriveFormatError(path, 1, f"velocity columns come all or none: missing {', '.join(missing)}")
+    sigmas = ["sigma_e_m", "sigma_n_m", "sigma_u_m"] + (list(GNSS_FIX_VEL_COLUMNS[3:]) if vel else [])
+    for c in sigmas:
         bad = np.nonzero(~(t[c] > 0))[0]
         if bad.size:
             raise DriveFormatError(path, int(bad[0]) + 2, f"{c} must be > 0, got {t[c][bad[0]]!r}")
     bad = np.nonzero(np.abs(t["lat_deg"]) > 90)[0]
     if bad.size:
         raise DriveFormatError(path, int(bad[0]) + 2, f"lat_deg must be within [-90, 90], got {t['lat_deg'][bad[0]]!r}")
+    for c, lo, hi in (("quality", 1, 6), ("n_sat", 0, 200)):
+        if c in t:
+            bad = np.nonzero((t[c] != np.round(t[c])) | (t[c] < lo) | (t[c] > hi))[0]
+            if bad.size:
+                raise DriveFormatError(path, int(bad[0]) + 2,
+                                       f"{c} must be an integer within [{lo}, {hi}], got {float(t[c][bad[0]])!r}")
     return GnssFixStream(t["t_gps_s"], t["lat_deg"], t["lon_deg"], t["h_m"],
-                         np.column_stack([t["sigma_e_m"], t["sigma_n_m"], t["sigma_u_m"]]))
+                         np.column_stack([t["sigma_e_m"], t["sigma_n_m"], t["sigma_u_m"]]),
+                         t.get("quality"), t.get("n_sat"),
+                         np.column_stack([t[c] for c in GNSS_FIX_VEL_COLUMNS[:3]]) if vel else None,
+                         np.column_stack([t[c] for c in GNSS_FIX_VEL_COLUMNS[3:]]) if vel else None)
+
+
+def write_gnss_fix(fix: GnssFixStream, path) -> None:
+    """gnss_fix.csv with the required columns and whichever optional ones ``fix`` holds."""
+    cols, arrs = list(GNSS_FIX_COLUMNS), [fix.t_gps_s, fix.lat_deg, fix.lon_deg, fix.h_m, *fix.sigma_enu_m.T]
+    for name in ("quality", "n_sat"):
+        if getattr(fix, name) is not None:
+            cols.append(name)
+            arrs.append(getattr(fix, name))
+    if fix.vel_enu_mps is not None:
+        cols += GNSS_FIX_VEL_COLUMNS
+        arrs += [*fix.vel_enu_mps.T, *fix.sigma_vel_enu_mps.T]
+    write_table(path, cols, arrs)
 
 
 def read_truth(path) -> Truth:
@@ -138,8 +177,7 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
         g = drive.glyrs
         write_table(root / f.glyrs, GLYRS_COLUMNS, [g.t_gps_s, g.gl1_mps2, g.gl2_mps2, g.yaw_rate_radps])
     if drive.gnss_fix is not None:
-        x = drive.gnss_fix
-        write_table(root / f.gnss_fix, GNSS_FIX_COLUMNS, [x.t_gps_s, x.lat_deg, x.lon_deg, x.h_m, *x.sigma_enu_m.T])
+        write_gnss_fix(drive.gnss_fix, root / f.gnss_fix)
     if drive.truth is not None:
         t = drive.truth
         extra = sorted(t.extras)

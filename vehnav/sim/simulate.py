@@ -63,6 +63,12 @@ def resolve_scenario(scenario: str | Path | Scenario) -> Scenario:
     raise ScenarioError(f"unknown scenario {scenario!r}: expected one of {sorted(SCENARIOS)} or a TOML file")
 
 
+# the loose fixes' error model (gnss_fix.csv): 64 % of each variance first-order Gauss-Markov
+# with this time constant, the rest white; drive.toml's [gnss] declares it (fix_correlated_share, fix_tau_s)
+FIX_CORRELATED_SHARE = 0.64
+FIX_TAU_S = 10.0
+
+
 def drive_config(b: BuiltScenario, base_r_e: np.ndarray, gnss: bool) -> DriveConfig:
     """The drive.toml: the paper's sensor set with this vehicle's surveyed lever arms.
 
@@ -81,7 +87,8 @@ def drive_config(b: BuiltScenario, base_r_e: np.ndarray, gnss: bool) -> DriveCon
         glyrs=dataclasses.replace(cfg.glyrs, lever_b_m=tuple(float(x) for x in g.lever_b(g.glyrs_v_m))),
         wheels=dataclasses.replace(cfg.wheels, rear_axle_lever_b_m=tuple(float(x) for x in g.lever_b(g.rear_axle_v(p)))),
         gnss=dataclasses.replace(cfg.gnss, antenna_lever_b_m=tuple(float(x) for x in g.lever_b(g.antenna_v_m)),
-                                 base_ecef_m=tuple(float(x) for x in base_r_e)),
+                                 base_ecef_m=tuple(float(x) for x in base_r_e),
+                                 fix_correlated_share=FIX_CORRELATED_SHARE, fix_tau_s=FIX_TAU_S),
         outages=outs,
     )
 
@@ -138,8 +145,8 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float,
     llh = frames.ecef_to_llh(r_ant)
     sig = np.array([0.02, 0.02, 0.04])
     rng = rngs[2]
-    err_enu = sig * (0.6 * rng.standard_normal((t_ep.size, 3))
-                     + 0.8 * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, 10.0))
+    err_enu = sig * (np.sqrt(1.0 - FIX_CORRELATED_SHARE) * rng.standard_normal((t_ep.size, 3))
+                     + np.sqrt(FIX_CORRELATED_SHARE) * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, FIX_TAU_S))
     r_fix = r_ant + np.einsum("nij,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), err_enu)
     llh_fix = frames.ecef_to_llh(r_fix)
     fix = GnssFixStream(t_ep, np.degrees(llh_fix[:, 0]), np.degrees(llh_fix[:, 1]), llh_fix[:, 2],

@@ -1,0 +1,88 @@
+"""Loose GNSS end to end: a simulated drive with its RINEX files removed (gnss_fix.csv
+only) solved by all three estimators with ``coupling = "auto"`` (hence loose): the
+position errors are consistent with the printed sigmas (NEES about 1: the fixes carry
+64 % Gauss-Markov error, declared in drive.toml and inflated over the averaging windows),
+the solution is at the fixes' centimetre level, and asking for tight coupling names the
+missing files."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import vehnav
+from vehnav.config import load_config, save_config
+from vehnav.eval.metrics import in_any_outage, position_errors
+from vehnav.io.drive_dir import read_drive, read_truth
+
+
+@pytest.fixture(scope="module")
+def loose_drive(tmp_path_factory):
+    from vehnav.sim.simulate import simulate_paper
+
+    root = tmp_path_factory.mktemp("sim") / "loose200"
+    simulate_paper(root, seed=4, duration_s=200.0)
+    cfg = load_config(root / "drive.toml")
+    save_config(dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gnss=False)), root / "drive.toml")
+    for name in (cfg.files.rover_obs, cfg.files.base_obs, cfg.files.nav):
+        (root / name).unlink()
+    return read_drive(root, with_truth=False), read_truth(root / "truth.csv")
+
+
+@pytest.mark.parametrize("mode", ["ekf", "incremental", "batch"])
+def test_loose_solution_consistent_with_its_sigma(loose_drive, mode):
+    drive, truth = loose_drive
+    assert drive.rover_obs is None and drive.gnss_fix is not None
+    res = vehnav.solve(drive, mode, 1)
+    assert res.info["gnss_coupling"] == "loose"
+    err = position_errors(res.solution, truth)
+    keep = (err.t_gps_s > err.t_gps_s[0] + 60.0) & ~in_any_outage(err.t_gps_s, drive.config.outages)
+    nees = np.mean((err.enu_m[keep] / err.sigma_enu_m[keep]) ** 2, axis=0)
+    rms_h = float(np.sqrt(np.mean(err.horizontal_m[keep] ** 2)))
+    print(f"{mode}: horizontal RMS {100 * rms_h:.2f} cm, NEES E N U {np.round(nees, 2)}")
+    assert rms_h < 0.04                                   # fixes: 2 cm per horizontal axis
+    assert 0.5 < float(np.mean(nees[:2])) < 2.0 and 0.5 < float(np.mean(nees)) < 2.0, nees
+    assert np.all(res.solution.status["fix"][keep[:res.solution.t_gps_s.size]] == 2)
+
+
+def test_tight_coupling_without_rinex_names_the_files(loose_drive):
+    drive, _ = loose_drive
+    opts = drive.config.estimator
+    opts = dataclasses.replace(opts, gnss=dataclasses.replace(opts.gnss, coupling="tight"))
+    with pytest.raises(ValueError, match=r"coupling 'tight' needs rover.obs, base.obs and nav.nav.*--gnss loose"):
+        vehnav.solve(drive, "ekf", 1, options=opts)
+
+
+def test_a_blunder_is_rejected_by_the_filter_and_down_weighted_by_the_smoother(loose_drive):
+    """One fix 5 m off (250 sigma): the filter's gate rejects it (counted); the batch
+    smoother's Huber kernel keeps the node within centimetres of the truth."""
+    drive, truth = loose_drive
+    fx = drive.gnss_fix
+    k = fx.t_gps_s.size // 2
+    lat = fx.lat_deg.copy()
+    lat[k] += 5.0 / 6.37e6 * 180 / np.pi
+    bad = dataclasses.replace(drive, gnss_fix=dataclasses.replace(fx, lat_deg=lat))
+    ekf = vehnav.solve(bad, "ekf", 1)
+    assert ekf.info["rejected"] == 1
+    batch = vehnav.solve(bad, "batch", 1)
+    err = position_errors(batch.solution, truth)
+    j = int(np.argmin(np.abs(err.t_gps_s - fx.t_gps_s[k])))
+    assert err.horizontal_m[j] < 0.10, err.horizontal_m[j]
+
+
+def test_cli_gnss_flag(loose_drive, tmp_path, capsys):
+    """``vehnav solve --gnss loose`` runs; ``--gnss tight`` on a drive without RINEX is one
+    line naming the files, exit 2."""
+    from vehnav import cli
+
+    drive, _ = loose_drive
+    out = tmp_path / "sol"
+    assert cli.main(["solve", str(drive.root), "--mode", "ekf", "--gnss", "loose", "-q", "--out", str(out)]) == 0
+    assert "coupling = \"loose\"" in (out / "options.toml").read_text()
+    capsys.readouterr()
+    assert cli.main(["solve", str(drive.root), "--mode", "ekf", "--gnss", "tight", "-q",
+                     "--out", str(tmp_path / "sol2")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "coupling 'tight' needs rover.obs, base.obs and nav.nav" in err[0]

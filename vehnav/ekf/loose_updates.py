@@ -1,0 +1,109 @@
+"""Loosely coupled GNSS updates of the filter: a receiver's position (and velocity) fix.
+
+Observation model (`vehnav.gnss.loose.LooseFix`: antenna position and velocity in e, with
+covariances; the lever arm ``l`` = IMU -> antenna in b)::
+
+    r_ant = r_e + R_e_b l + v_e dt                  (dt: fix time - filter time)
+    v_ant = v_e + R_e_b (w_ib_b x l) - w_ie x (R_e_b l)
+
+With the filter's computed-minus-true error state (`vehnav.ekf.state`), ``h(retract(x,
+dx)) = h(x) + H dx``::
+
+    H_pos = [-I, -I dt, [(R l) x], 0, 0]
+    H_vel = [0, -I, [R (w x l) x] - [w_ie x][(R l) x], 0, R [l x]]    (r, v, eps, b_a, b_g)
+
+Gate: the normalized innovation squared against ``chi2(loose_gate_prob, 3)``; a fix
+beyond it is rejected and counted, and after ``loose_gate_reset`` rejections in a row the
+next one is accepted (a long outage or a bad alignment has made the prediction, not the
+fixes, wrong). Position and velocity are two updates, each gated.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from scipy.stats import chi2
+
+from vehnav import frames
+from vehnav.ekf import state as S
+from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.gnss.loose import LooseFix, fix_status
+
+log = logging.getLogger(__name__)
+_W_IE = frames.earth_rate_e()
+_OMEGA_SKEW = frames.skew(_W_IE)
+
+
+def position_model(est: S.Estimate, lever_b, n_state: int, dt_s: float = 0.0):
+    """Predicted antenna position in e [m] and its design ``H`` (3, n_state) (module docstring)."""
+    nav = est.nav
+    Rl = nav.R_e_b @ np.asarray(lever_b, float)
+    H = np.zeros((3, n_state))
+    H[:, S.R_] = -np.eye(3)
+    H[:, S.V_] = -np.eye(3) * dt_s
+    H[:, S.EPS] = frames.skew(Rl)
+    return nav.r_e + Rl + nav.v_e * dt_s, H
+
+
+def velocity_model(est: S.Estimate, lever_b, gyro_raw_radps, n_state: int, dt_s: float = 0.0, f_b_mps2=None):
+    """Predicted antenna velocity in e [m/s] (the body rate: the raw gyro corrected by the
+    estimated bias) and its design ``H`` (3, n_state) (module docstring); with ``f_b_mps2``
+    (bias-corrected specific force) extrapolated by ``dt_s`` with ``R_e_b f_b + g`` (the
+    design leaves this term out: second order)."""
+    nav = est.nav
+    l = np.asarray(lever_b, float)
+    w_ib_b = np.asarray(gyro_raw_radps, float) - est.gyro_bias_radps
+    Rl = nav.R_e_b @ l
+    vl_i = nav.R_e_b @ np.cross(w_ib_b, l)
+    H = np.zeros((3, n_state))
+    H[:, S.V_] = -np.eye(3)
+    H[:, S.EPS] = frames.skew(vl_i) - _OMEGA_SKEW @ frames.skew(Rl)
+    H[:, S.BG] = nav.R_e_b @ frames.skew(l)
+    v = nav.v_e + vl_i - np.cross(_W_IE, Rl)
+    if f_b_mps2 is not None and dt_s:
+        v = v + (nav.R_e_b @ np.asarray(f_b_mps2, float) + frames.normal_gravity_e(nav.r_e)) * dt_s
+    return v, H
+
+
+class LooseProcessor:
+    """The filter's loose GNSS update, with `vehnav.ekf.dd_updates.DDProcessor`'s
+    ``process(ep, dt_s)`` interface (status dict) and counters."""
+
+    def __init__(self, kf: ErrorStateEKF, lever_b, gate_prob: float, gate_reset: int):
+        self.kf = kf
+        self.lever_b = np.asarray(lever_b, float)
+        self.gate = float(chi2.ppf(gate_prob, 3))
+        self.gate_reset = int(gate_reset)
+        self.rejected = 0            # position fixes rejected by the gate
+        self.rejected_velocity = 0
+        self.forced = 0              # accepted after gate_reset rejections in a row
+        self.inflations = 0          # (DDProcessor's counter; none here)
+        self._in_row = 0
+        self._in_row_v = 0
+
+    def _update(self, z, H, R, in_row: int):
+        """One gated update; returns (accepted, new rejections-in-a-row count)."""
+        force = in_row >= self.gate_reset
+        nis = self.kf.update(z, H, R, gate_chi2=None if force else self.gate)
+        if nis is None:
+            return False, in_row + 1
+        if force:
+            self.forced += 1
+            log.info("loose GNSS: fix accepted after %d rejected in a row (NIS %.1f)", in_row, nis)
+        return True, 0
+
+    def process(self, ep: LooseFix, dt_s: float = 0.0) -> dict:
+        """The epoch's position (then velocity) update ``dt_s`` after the filter's time."""
+        kf = self.kf
+        kf.propagate_covariance()
+        pred, H = position_model(kf.est, self.lever_b, kf.n, dt_s)
+        ok, self._in_row = self._update(ep.r_ant_e - pred, H, ep.cov_e_m2, self._in_row)
+        if not ok:
+            self.rejected += 1
+        if ep.v_ant_e is not None:
+            pred_v, Hv = velocity_model(kf.est, self.lever_b, kf.last_gyro_raw_radps, kf.n, dt_s, kf.last_f_b_mps2)
+            ok_v, self._in_row_v = self._update(ep.v_ant_e - pred_v, Hv, ep.cov_v_e_m2, self._in_row_v)
+            if not ok_v:
+                self.rejected_velocity += 1
+        return {"n_dd": max(ep.n_sat - 1, 0), "fixed": fix_status(ep) == 2 and ok, "ratio": 0.0, "used": ok}
