@@ -107,6 +107,12 @@ class AlignmentOptions(_Checked):
     min_speed_mps: float = _opt(3.0, "in-motion alignment: heading from the course over ground above this speed",
                                 positive=True)
     pos_sigma_m: float = _opt(10.0, "initial position sigma (code positioning)", positive=True)
+    heading: str = _opt("auto", "static start: heading by gyrocompassing, from the GNSS velocity once moving, or "
+                        "auto (gyrocompass when its predicted sigma is below max_gyrocompass_sigma_deg)",
+                        choices=("auto", "gyrocompass", "gnss"))
+    max_gyrocompass_sigma_deg: float = _opt(
+        30.0, "auto: a gyrocompass heading sigma above this (a MEMS gyro's bias >> Earth rate) -> GNSS heading "
+        "(30: the clip the static alignment always had)", positive=True)
 
 
 @dataclass(frozen=True)

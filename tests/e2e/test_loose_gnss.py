@@ -86,3 +86,36 @@ def test_cli_gnss_flag(loose_drive, tmp_path, capsys):
                      "--out", str(tmp_path / "sol2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "coupling 'tight' needs rover.obs, base.obs and nav.nav" in err[0]
+
+
+def _mems(drive, bias_degps):
+    """The drive with a MEMS gyro: a constant bias added and a MEMS-grade [imu] spec."""
+    from vehnav.drive import ImuStream
+
+    imu = drive.imu
+    bias = np.radians(np.asarray(bias_degps, float))
+    spec = dataclasses.replace(drive.config.imu, gyro_bias_sigma_radps=np.radians(0.1), gyro_bias_tau_s=300.0)
+    return dataclasses.replace(drive, imu=ImuStream(imu.t_gps_s, imu.gyro_radps + bias, imu.acc_mps2),
+                               config=dataclasses.replace(drive.config, imu=spec))
+
+
+def test_mems_alignment_levels_at_rest_and_takes_the_heading_from_gnss(loose_drive):
+    """A gyro bias of 0.05 deg/s (180 deg/h, 12x the Earth rate) makes gyrocompassing wrong
+    by tens of degrees; ``heading = "auto"`` sees its predicted sigma and waits for the GNSS
+    velocity: heading error 30 s later below 1 deg, roll/pitch from the levelling."""
+    from vehnav import frames
+
+    drive, truth = loose_drive
+    bad = _mems(drive, [0.03, -0.02, 0.05])
+    res = vehnav.solve(bad, "ekf", 1)
+    assert res.info["mode"] == "levelled, heading from the GNSS velocity"
+    sol = res.solution
+    k = int(np.searchsorted(sol.t_gps_s, sol.t_gps_s[0] + 30.0))
+    j = int(np.argmin(np.abs(truth.t_gps_s - sol.t_gps_s[k])))
+    az_true = frames.rpa_from_R_e_b(truth.R_e_b[j], truth.r_e[j])[2]
+    d_az = np.degrees(np.angle(np.exp(1j * (sol.rpa()[k, 2] - az_true))))
+    assert abs(d_az) < 1.0, d_az
+    opts = bad.config.estimator
+    gyro = vehnav.solve(bad, "ekf", 1, options=dataclasses.replace(
+        opts, alignment=dataclasses.replace(opts.alignment, heading="gyrocompass")))
+    assert gyro.info["mode"] == "static" and gyro.info["sigma_heading_deg"] == pytest.approx(30.0)   # clipped: a lie

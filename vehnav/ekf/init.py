@@ -17,6 +17,15 @@ pitch = 0 with a 2 deg sigma, velocity from the position difference.
 
 Position: the GNSS code position (SPP) of the rover antenna nearest the start, minus the
 lever arm, sigma 10 m (the first DD code update brings it to decimetres).
+
+MEMS IMUs (``AlignmentOptions.heading``): a consumer gyro's bias (degrees per second
+against the Earth's 15 deg/h) makes gyrocompassing meaningless. With ``heading = "gnss"``,
+or ``"auto"`` when the gyrocompass sigma above would exceed ``max_gyrocompass_sigma_deg``,
+a static start gives roll and pitch from gravity (levelling over the static span) and the
+heading waits for the in-motion alignment: the GNSS velocity (the fixes' own velocity where
+the file has one, else position differences) once faster than ``min_speed_mps``, roll and
+pitch kept from the levelling (sigma: accelerometer bias / g, at least 0.5 deg for the
+vehicle's change of attitude since).
 """
 
 from __future__ import annotations
@@ -50,13 +59,41 @@ def initial_covariance(config: DriveConfig, strategy: int, sig_pos_m, sig_vel_mp
     return P
 
 
+def coarse_level(acc_mean_b, llh) -> np.ndarray:
+    """``R_e_b`` with roll and pitch from the mean specific force at rest (``f_b = R_b_n
+    [0, 0, g]``: ``f_y = g sin(pitch)``, ``f_x = -g cos(pitch) sin(roll)``) and azimuth 0."""
+    f = np.asarray(acc_mean_b, float)
+    g = np.linalg.norm(f)
+    pitch = np.arcsin(np.clip(f[1] / g, -1.0, 1.0))
+    roll = np.arctan2(-f[0], f[2])
+    return frames.R_e_b_from_rpa(llh[0], llh[1], roll, pitch, 0.0)
+
+
 def _att_cov_e(R_e_n, sig_level_rad, sig_heading_rad):
     """Attitude-error covariance in e from level (E, N axes) and heading (U axis) sigmas."""
     C_n = np.diag([sig_level_rad ** 2, sig_level_rad ** 2, sig_heading_rad ** 2])
     return R_e_n @ C_n @ R_e_n.T
 
 
-def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, options=None):
+def _gyrocompass_sigma(imu_spec, T_static: float, lat_rad: float) -> float:
+    """Predicted heading sigma [rad] of gyrocompassing over ``T_static`` (module docstring)."""
+    return (imu_spec.gyro_bias_sigma_radps + imu_spec.gyro_arw_rad_per_sqrt_s / np.sqrt(T_static)) / (
+        frames.OMEGA_IE_RADPS * np.cos(lat_rad))
+
+
+def _gnss_velocity_n(gt, gr, gv):
+    """Horizontal-capable antenna velocities in ENU at the fixes ``k >= 1``: the fixes' own
+    (``gv``) or the difference to the previous fix; and the index offset of row 0."""
+    llh_all = frames.ecef_to_llh(gr)
+    Ren = frames.R_e_n(llh_all[:, 0], llh_all[:, 1])
+    if gv is not None:
+        vel = gv[1:]
+    else:
+        vel = np.diff(gr, axis=0) / np.diff(gt)[:, None]
+    return vel, np.einsum("nji,nj->ni", Ren[1:], vel)
+
+
+def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, options=None, gnss_v_ant_e=None):
     """Alignment from the data. ``gnss_t_s`` / ``gnss_r_ant_e``: GNSS code (SPP) antenna
     positions (NaN rows allowed; those inside the drive's outage windows are not used).
     Returns ``(i0, Estimate, P0 (nb, nb), info)``: the filter starts at IMU sample ``i0``.
@@ -64,7 +101,8 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
     Causal: the static alignment averages the first ``min(static span, max_align_s)``
     seconds, ending at least ``outage_margin_s`` before the first outage, so that the
     filter has GNSS between alignment and outage. ``options``:
-    `vehnav.options.AlignmentOptions` (default: its defaults)."""
+    `vehnav.options.AlignmentOptions` (default: its defaults); ``gnss_v_ant_e``: the fixes'
+    antenna velocities in e (rows of ``gnss_r_ant_e``) when the GNSS solutions have them."""
     from vehnav.options import AlignmentOptions
 
     opt = options or AlignmentOptions()
@@ -75,6 +113,7 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
     for o in config.outages:
         ok &= ~((gt >= o.start_gps_s) & (gt < o.end_gps_s))
     gt, gr = gt[ok], np.asarray(gnss_r_ant_e)[ok]
+    gv = None if gnss_v_ant_e is None else np.asarray(gnss_v_ant_e, float)[ok]
     if gt.size < 2:
         raise ValueError("initialization needs at least two GNSS code positions outside the outages")
     T_static = static_span(t, w, f)
@@ -82,6 +121,14 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
     if config.outages:
         T_align = min(T_align, min(o.start_gps_s for o in config.outages) - t[0] - opt.outage_margin_s)
     imu_spec = config.imu
+    level = None                            # roll, pitch [rad] from a static span, for a GNSS heading
+    if T_align >= opt.min_static_s and opt.heading != "gyrocompass":
+        lat0 = frames.ecef_to_llh(gr[0])[0]
+        if opt.heading == "gnss" or _gyrocompass_sigma(imu_spec, T_align, lat0) > np.radians(opt.max_gyrocompass_sigma_deg):
+            sel = t <= t[0] + T_align
+            R_lev = coarse_level(f[sel].mean(0), frames.ecef_to_llh(gr[0]))
+            level = frames.rpa_from_R_e_b(R_lev, gr[0])[:2]
+            T_align = 0.0                    # heading from the GNSS velocity: in-motion below
     if T_align >= opt.min_static_s:
         T_static = T_align
         sel = t <= t[0] + T_static
@@ -101,10 +148,7 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
         sig_vel = 0.05
         mode = "static"
     else:
-        vel = np.diff(gr, axis=0) / np.diff(gt)[:, None]
-        llh_all = frames.ecef_to_llh(gr[:-1])
-        Ren = frames.R_e_n(llh_all[:, 0], llh_all[:, 1])
-        v_n = np.einsum("nji,nj->ni", Ren, vel)
+        vel, v_n = _gnss_velocity_n(gt, gr, gv)
         fast = np.nonzero((np.hypot(v_n[:, 0], v_n[:, 1]) > opt.min_speed_mps) & (np.diff(gt) < 1.5))[0]
         if fast.size == 0:
             raise ValueError("in-motion alignment: the GNSS positions never show motion")
@@ -114,10 +158,15 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
         llh = frames.ecef_to_llh(r_ant)
         az = np.arctan2(v_n[k - 1, 0], v_n[k - 1, 1])
         R_e_n = frames.R_e_n(llh[0], llh[1])
-        R_e_b = frames.R_e_b_from_rpa(llh[0], llh[1], 0.0, 0.0, az)
+        roll, pitch = (0.0, 0.0) if level is None else level
+        R_e_b = frames.R_e_b_from_rpa(llh[0], llh[1], roll, pitch, az)
         v_e = vel[k - 1]
         sig_level, sig_head, sig_vel = np.radians(2.0), np.radians(5.0), 1.0
         mode = "in-motion"
+        if level is not None:
+            g = frames.normal_gravity_magnitude(llh[0], llh[2])
+            sig_level = max(imu_spec.acc_bias_sigma_mps2 / g, np.radians(0.5))
+            mode = "levelled, heading from the GNSS velocity"
     r_e = r_ant - R_e_b @ lever
     nav = NavState(float(t[i0]), R_e_b, v_e, r_e)
     h0 = t[i0] - t[i0 - 1] if i0 > 0 else t[1] - t[0]

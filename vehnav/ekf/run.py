@@ -120,7 +120,7 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     if gnss is None:
         gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
     imu = drive.imu
-    i0, est, P0, info = initialize(cfg, strategy, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment)
+    i0, est, P0, info = initialize(cfg, strategy, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
     kf = ErrorStateEKF(cfg, strategy, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
     if loose:
         ddp = LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset)

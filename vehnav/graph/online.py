@@ -322,7 +322,7 @@ class _Feeder:
         epochs = [ep for ep in gnss.epochs if not in_outage(ep.t_gps_s, cfg.outages)]
         imu_cls = fimu.ImuData if opt.compensate_imu else _ImuDataGtsamOnly
         imu = imu_cls(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
-        i0, est, P0, self.init_info = initialize(cfg, strategy, drive.imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment)
+        i0, est, P0, self.init_info = initialize(cfg, strategy, drive.imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
         nav = est.nav
         self.step_s = 1.0 / opts.node_rate_hz
         t_end = min(imu.t[-1], max(ep.t_gps_s for ep in gnss.epochs))
