@@ -31,7 +31,7 @@ from vehnav.options import Options
 from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
-STRATEGIES = (1, 2, 3, 4)
+STRATEGIES = (1, 2, 3, 4, "nhc", "nhc+wheels")   # `vehnav.strategies`
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
 
@@ -48,7 +48,7 @@ class Result:
     info: dict
     options: Options
     mode: str
-    strategy: int
+    strategy: int | str
     smoothed: Solution | None = None     # incremental with ``options.incremental.smoothed``
     outages: tuple = field(default=(), repr=False)   # the drive's [[outage]] windows (for the track)
 
@@ -77,7 +77,7 @@ class Result:
             m = (sol.t_gps_s >= o.start_gps_s) & (sol.t_gps_s <= o.end_gps_s)
             if m.sum() >= 2:
                 tracks[f"outage {o.label or ''}".strip()] = sol.r_e[m]
-        write_geojson_track(d / "track.geojson", tracks, {"mode": self.mode, "strategy": int(self.strategy)})
+        write_geojson_track(d / "track.geojson", tracks, {"mode": self.mode, "strategy": self.strategy})
         info = {k: v for k, v in self.info.items() if not isinstance(v, (list, np.ndarray)) or len(v) <= 16}
         (d / "info.json").write_text(json.dumps(info, indent=2, default=_json_default))
         self.options.write(d / "options.toml")
@@ -121,8 +121,10 @@ def _drive_and_options(drive, options) -> tuple[Drive, Options]:
 def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
     if mode not in MODES:
         raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    from vehnav import strategies as ST
+
     if strategy not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 'nhc', 'nhc+wheels', got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
     from vehnav.gnss.loose import coupling
@@ -131,11 +133,9 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
         coupling(drive)                      # tight needs the RINEX files, loose gnss_fix.csv
     except ValueError as exc:
         raise SolveInputError(str(exc)) from None
-    if strategy > 1:
-        missing = [n for n in ("wheels", "glyrs") if getattr(drive, n) is None or getattr(drive.config, n) is None]
-        if missing:
-            raise SolveInputError(f"{drive.root}: strategy {strategy} needs " + " and ".join(
-                f"{n}.csv with its [{n}] table" for n in missing))
+    missing = ST.missing_streams(drive, strategy)
+    if missing:
+        raise SolveInputError(f"{drive.root}: strategy {strategy} needs " + " and ".join(missing))
 
 
 def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Options | str | Path | None = None,
@@ -148,8 +148,8 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         A `Drive`, or its directory (read here); its truth, if any, is never passed on.
     mode : {"ekf", "incremental", "batch"}
         The estimator (module docstring).
-    strategy : {1, 2, 3, 4}
-        The paper's integration strategy.
+    strategy : {1, 2, 3, 4, "nhc", "nhc+wheels"}
+        The paper's integration strategy, or a constraint strategy (`vehnav.strategies`).
     options : Options, path or None
         Estimator options; a path is a TOML file of ``[estimator]`` tables applied over the
         drive's; None: the drive's ``[estimator]`` table (defaults where it has none).
@@ -164,7 +164,12 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         exact ``options`` used.
     """
     drive, opts = _drive_and_options(drive, options)
-    strategy = int(strategy)
+    from vehnav import strategies as ST
+
+    try:
+        strategy = ST.parse(strategy)
+    except ValueError as exc:
+        raise SolveInputError(str(exc)) from None
     _check_drive(drive, mode, strategy)
     t0 = time.perf_counter()
     smoothed = None

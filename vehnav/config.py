@@ -116,6 +116,16 @@ class WheelSpec:
 
 
 @dataclass(frozen=True)
+class VehicleSpec:
+    """The vehicle body for the constraint strategies on a drive without wheels
+    (`vehnav.strategies`); with [wheels] its mounting and rear-axle lever arm are these."""
+
+    mount_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)   # a-priori b->v misalignment, eq (1)
+    mount_sigma_rad: tuple[float, float, float] = (3 * _DEG, 3 * _DEG, 3 * _DEG)
+    nhc_lever_b_m: tuple[float, float, float] = (0.0, 0.0, 0.0)   # IMU -> rear-axle centre, in b
+
+
+@dataclass(frozen=True)
 class GnssSpec:
     antenna_lever_b_m: tuple[float, float, float]    # IMU -> antenna phase centre, in b
     base_ecef_m: tuple[float, float, float] | None = None  # None: from the base RINEX header
@@ -164,6 +174,7 @@ class DriveConfig:
     glyrs: GlyrsSpec | None = None
     wheels: WheelSpec | None = None
     gnss: GnssSpec | None = None
+    vehicle: VehicleSpec | None = None
     outages: tuple[Outage, ...] = ()
     estimator: Options = Options()
     source: str = field(default="", compare=False)  # the file it was read from, for messages
@@ -317,6 +328,14 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
             help="share of a loose fix's variance that is first-order Gauss-Markov (gnss_fix.csv)"),
         Key("fix_tau_s", "fix_tau_s", "float", "s", False, positive=True),
     ]),
+    ("vehicle", VehicleSpec, [
+        Key("mount_deg", "mount_rad", "vec3", "deg, [alpha, beta, gamma]", False, _DEG,
+            lo=-MAX_MOUNT_DEG, hi=MAX_MOUNT_DEG, why="a mounting that far off is a sign or unit slip (rad?)"),
+        Key("mount_sigma_deg", "mount_sigma_rad", "vec3", "deg", False, _DEG, positive=True,
+            hi=MAX_MOUNT_SIGMA_DEG, why="the mounting model is linearized about small angles"),
+        Key("nhc_lever_b_m", "nhc_lever_b_m", "vec3", "m, [x, y, z] in b", False, max_norm=MAX_LEVER_M,
+            why="a lever arm on a road vehicle is shorter (mm or cm instead of m?)"),
+    ]),
     ("outage", Outage, [
         Key("start_gps_s", "start_gps_s", "float", "s of GPS time"),
         Key("end_gps_s", "end_gps_s", "float", "s of GPS time"),
@@ -437,6 +456,11 @@ def parse_config(text: str, path: str = "<drive.toml>") -> DriveConfig:
             parts[name] = _build(ctx, name, raw[name])
         elif present:
             raise ConfigError(f"{path}: [sensors] {name} = true but the table [{name}] is missing")
+    if "vehicle" in raw:
+        if "wheels" in raw:
+            raise ctx.fail("vehicle", None, "[vehicle] is for drives without wheels: with [wheels] the b-v mounting "
+                           "and the rear-axle lever arm are [wheels] mount_deg and rear_axle_lever_b_m")
+        parts["vehicle"] = _build(ctx, "vehicle", raw["vehicle"])
     if "outage" in raw:
         if not isinstance(raw["outage"], list):
             raise ctx.fail("outage", None, "must be an array of tables, written [[outage]]")
@@ -476,7 +500,7 @@ def config_to_dict(cfg: DriveConfig) -> dict[str, Any]:
             d[k.toml] = v
         return d
 
-    for name in ("drive", "files", "sensors", "imu", "glyrs", "wheels", "gnss"):
+    for name in ("drive", "files", "sensors", "imu", "glyrs", "wheels", "gnss", "vehicle"):
         obj = getattr(cfg, name)
         if obj is not None:
             out[name] = table(name, obj)
@@ -496,6 +520,15 @@ def dump_config(cfg: DriveConfig) -> str:
 
 def save_config(cfg: DriveConfig, path: str | Path) -> None:
     Path(path).write_text(dump_config(cfg), encoding="utf-8")
+
+
+def vehicle_body(cfg: DriveConfig) -> tuple[tuple, tuple, tuple]:
+    """``(mount_rad, mount_sigma_rad, lever_b_m)`` of the vehicle body the constraint
+    strategies use: [wheels] (mounting, rear axle) when present, else [vehicle], else its defaults."""
+    if cfg.wheels is not None:
+        return cfg.wheels.mount_rad, cfg.wheels.mount_sigma_rad, cfg.wheels.rear_axle_lever_b_m
+    v = cfg.vehicle or VehicleSpec()
+    return v.mount_rad, v.mount_sigma_rad, v.nhc_lever_b_m
 
 
 def replace(obj, **changes):

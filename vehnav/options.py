@@ -77,8 +77,9 @@ class GnssOptions(_Checked):
     loose_gate_prob: float = _opt(
         0.9999, "chi-square probability of the fix innovation gate (filter: reject; graph: Huber beyond it)",
         positive=True)
-    loose_gate_reset: int = _opt(5, "filter: after this many fixes rejected in a row the next is accepted (the "
-                                 "prediction, not the fixes, has gone wrong)", positive=True)
+    loose_gate_reset: int = _opt(1, "filter: after this many fixes rejected in a row a failing one inflates the "
+                                 "covariance and is used (the prediction, not the fixes, has gone wrong)",
+                                 positive=True)
 
 
 @dataclass(frozen=True)
@@ -160,6 +161,27 @@ class VehicleOptions(_Checked):
 
 
 @dataclass(frozen=True)
+class ConstraintOptions(_Checked):
+    """The constraint strategies ``"nhc"``, ``"nhc+wheels"`` (`vehnav.strategies`): all three
+    estimators, once per ``[estimator] glyrs_interval_s`` (filter) or node (graph)."""
+
+    nhc_sigma_mps: float = _opt(0.1, "lateral and vertical velocity sigma at the constraint point (the paper's "
+                                "NHC value)", positive=True)
+    wheels: str = _opt("rear", "nhc+wheels: the vehicle speed from the rear wheels (exact at the rear axle), the "
+                       "front or all (read high in turns)", choices=("rear", "front", "all"))
+    zupt_window_s: float = _opt(1.0, "standstill test window (IMU scatter, wheels) ending at the update", positive=True)
+    zupt_gyro_std_radps: float = _opt(0.003, "standstill: every gyro axis scatters less (MEMS noise ~7e-4 per "
+                                      "100-Hz sample; turning or vibrating is more)", positive=True)
+    zupt_acc_std_mps2: float = _opt(0.05, "standstill: every accelerometer axis scatters less (road vibration "
+                                    "is 0.1-0.5)", positive=True)
+    zupt_sigma_mps: float = _opt(0.01, "zero-velocity update sigma per axis", positive=True)
+    zaru_sigma_floor_radps: float = _opt(1e-4, "zero-angular-rate update sigma: at least this (engine vibration), "
+                                         "else ARW / sqrt(window)", positive=True)
+    gate_prob: float = _opt(0.9999, "chi-square gate of each constraint update (filter; graph: Huber beyond it)",
+                            positive=True)
+
+
+@dataclass(frozen=True)
 class IncrementalOptions(_Checked):
     """The fixed-lag iSAM2 solver (`vehnav.graph.online`)."""
 
@@ -207,6 +229,7 @@ class Options(_Checked):
     alignment: AlignmentOptions = field(default_factory=AlignmentOptions)
     filter: FilterOptions = field(default_factory=FilterOptions)
     vehicle: VehicleOptions = field(default_factory=VehicleOptions)
+    constraints: ConstraintOptions = field(default_factory=ConstraintOptions)
     incremental: IncrementalOptions = field(default_factory=IncrementalOptions)
     batch: BatchOptions = field(default_factory=BatchOptions)
 

@@ -22,12 +22,24 @@ from vehnav.cli import UsageError
 MODES = ("rtk", "ekf", "incremental", "batch")
 
 
+def _strategy(text: str):
+    """argparse type of ``--strategy`` (`vehnav.strategies.parse`)."""
+    from vehnav.strategies import parse
+
+    try:
+        return parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("drive", nargs="?", help="drive directory (drive.toml, CSV streams, RINEX)")
     p.add_argument("--mode", required=True, choices=MODES, help="estimator")
-    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4], default=1,
+    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,nhc,nhc+wheels}",
                    help="the paper's integration strategy: 1 GPS/INS, 2 +GL/YRS/WSS with two non-holonomic "
-                        "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip (default 1)")
+                        "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip; or the "
+                        "constraints from the sensors present: nhc (IMU alone: NHC, ZUPT/ZARU), nhc+wheels "
+                        "(+ the wheel speeds, no GL/YRS) (default 1)")
     p.add_argument("--options", metavar="FILE.toml", default=None,
                    help="estimator options: [estimator] tables over the drive's (see docs/options.md)")
     p.add_argument("--gnss", choices=("auto", "tight", "loose"), default=None,
@@ -78,7 +90,9 @@ def run(args: argparse.Namespace) -> int:
         opts = dataclasses.replace(opts, gnss=dataclasses.replace(opts.gnss, coupling=args.gnss))
     from vehnav.io.output_dir import check_target, locked
 
-    out = Path(args.out) if args.out else Path(args.drive) / f"solution-{args.mode}-s{args.strategy}"
+    from vehnav.strategies import label
+
+    out = Path(args.out) if args.out else Path(args.drive) / f"solution-{args.mode}-{label(args.strategy)}"
     check_target(out, args.mode, args.strategy, force=getattr(args, "force", False))   # before the work
     with locked(out):                              # one run per output directory
         res = solve(drive, args.mode, args.strategy, opts, progress=None if args.quiet else progress_bar())

@@ -12,10 +12,13 @@ dx)) = h(x) + H dx``::
     H_pos = [-I, -I dt, [(R l) x], 0, 0]
     H_vel = [0, -I, [R (w x l) x] - [w_ie x][(R l) x], 0, R [l x]]    (r, v, eps, b_a, b_g)
 
-Gate: the normalized innovation squared against ``chi2(loose_gate_prob, 3)``; a fix
-beyond it is rejected and counted, and after ``loose_gate_reset`` rejections in a row the
-next one is accepted (a long outage or a bad alignment has made the prediction, not the
-fixes, wrong). Position and velocity are two updates, each gated.
+Gate: the normalized innovation squared against ``chi2(loose_gate_prob, 3)``. A fix beyond
+it while the filter is tracking (the previous fix accepted, at most ``2.5 / node_rate_hz``
+ago) is a blunder: rejected and counted. Beyond it after a gap (an outage, a rejected fix
+or ``loose_gate_reset`` in a row) the *filter* is taken to be inconsistent (constraints
+violated in an outage leave its covariance too small), as the DD path does
+(`vehnav.ekf.dd_updates.DDProcessor`): the base states' covariance is scaled by ``NIS / 3``
+and the update made (counted as an inflation). Position and velocity are two updates.
 """
 
 from __future__ import annotations
@@ -70,40 +73,49 @@ class LooseProcessor:
     """The filter's loose GNSS update, with `vehnav.ekf.dd_updates.DDProcessor`'s
     ``process(ep, dt_s)`` interface (status dict) and counters."""
 
-    def __init__(self, kf: ErrorStateEKF, lever_b, gate_prob: float, gate_reset: int):
+    def __init__(self, kf: ErrorStateEKF, lever_b, gate_prob: float, gate_reset: int, tracking_gap_s: float = 2.5):
         self.kf = kf
         self.lever_b = np.asarray(lever_b, float)
         self.gate = float(chi2.ppf(gate_prob, 3))
         self.gate_reset = int(gate_reset)
-        self.rejected = 0            # position fixes rejected by the gate
+        self.tracking_gap_s = float(tracking_gap_s)
+        self.rejected = 0            # position fixes rejected by the gate (blunders)
         self.rejected_velocity = 0
-        self.forced = 0              # accepted after gate_reset rejections in a row
-        self.inflations = 0          # (DDProcessor's counter; none here)
-        self._in_row = 0
-        self._in_row_v = 0
+        self.inflations = 0          # gate failures taken as the filter's (covariance inflated)
+        self._in_row = {"pos": 0, "vel": 0}
+        self._last_ok = {"pos": -np.inf, "vel": -np.inf}
 
-    def _update(self, z, H, R, in_row: int):
-        """One gated update; returns (accepted, new rejections-in-a-row count)."""
-        force = in_row >= self.gate_reset
-        nis = self.kf.update(z, H, R, gate_chi2=None if force else self.gate)
-        if nis is None:
-            return False, in_row + 1
-        if force:
-            self.forced += 1
-            log.info("loose GNSS: fix accepted after %d rejected in a row (NIS %.1f)", in_row, nis)
-        return True, 0
+    def _update(self, z, H, R, kind: str, t_s: float) -> bool:
+        """One gated update (module docstring); returns whether the measurement was used."""
+        kf = self.kf
+        PHt = kf.P @ H.T
+        nis = float(z @ np.linalg.solve(H @ PHt + R, z))
+        if nis > self.gate:
+            tracking = self._in_row[kind] < self.gate_reset and t_s - self._last_ok[kind] <= self.tracking_gap_s
+            if tracking:
+                self._in_row[kind] += 1
+                return False
+            self.inflations += 1
+            log.info("loose GNSS at %.1f: NIS %.1f after a gap: filter covariance inflated", t_s, nis)
+            a = np.sqrt(nis / z.size)
+            nb = kf.nb
+            kf.P[:nb, :] *= a
+            kf.P[:, :nb] *= a
+        kf.update(z, H, R)
+        self._in_row[kind] = 0
+        self._last_ok[kind] = t_s
+        return True
 
     def process(self, ep: LooseFix, dt_s: float = 0.0) -> dict:
         """The epoch's position (then velocity) update ``dt_s`` after the filter's time."""
         kf = self.kf
         kf.propagate_covariance()
         pred, H = position_model(kf.est, self.lever_b, kf.n, dt_s)
-        ok, self._in_row = self._update(ep.r_ant_e - pred, H, ep.cov_e_m2, self._in_row)
+        ok = self._update(ep.r_ant_e - pred, H, ep.cov_e_m2, "pos", ep.t_gps_s)
         if not ok:
             self.rejected += 1
         if ep.v_ant_e is not None:
             pred_v, Hv = velocity_model(kf.est, self.lever_b, kf.last_gyro_raw_radps, kf.n, dt_s, kf.last_f_b_mps2)
-            ok_v, self._in_row_v = self._update(ep.v_ant_e - pred_v, Hv, ep.cov_v_e_m2, self._in_row_v)
-            if not ok_v:
+            if not self._update(ep.v_ant_e - pred_v, Hv, ep.cov_v_e_m2, "vel", ep.t_gps_s):
                 self.rejected_velocity += 1
         return {"n_dd": max(ep.n_sat - 1, 0), "fixed": fix_status(ep) == 2 and ok, "ratio": 0.0, "used": ok}

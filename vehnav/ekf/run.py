@@ -18,6 +18,7 @@ from vehnav.drive import Drive
 from vehnav.ekf import state as S
 from vehnav.ekf.dd_updates import DDProcessor
 from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.ekf.constraint_updates import ConstraintUpdater, drop_unobserved, filled_config
 from vehnav.ekf.init import initialize
 from vehnav.ekf.loose_updates import LooseProcessor
 from vehnav.ekf.updates import VehicleUpdater
@@ -25,6 +26,7 @@ from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (
 from vehnav.gnss.loose import coupling, load_loose
 from vehnav.options import Options
 from vehnav.solution import Solution
+from vehnav.strategies import is_constraint, label, uses_wheels
 
 log = logging.getLogger(__name__)
 
@@ -114,22 +116,29 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     spp_n, cov_steps = opts.filter.samples_per_step, opts.filter.cov_steps
     if drive.imu is None:
         raise ValueError("the EKF needs an IMU stream")
-    if strategy != 1 and (drive.wheels is None or drive.glyrs is None):
+    constraint = is_constraint(strategy)
+    if not constraint and strategy != 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
+    internal = 2 if constraint else strategy       # constraint strategies: the 25-state layout
+    cfg_run = filled_config(cfg) if constraint else cfg
     loose = coupling(drive, opts) == "loose"
     if gnss is None:
         gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
     imu = drive.imu
-    i0, est, P0, info = initialize(cfg, strategy, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
-    kf = ErrorStateEKF(cfg, strategy, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
+    i0, est, P0, info = initialize(cfg_run, internal, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
+    kf = ErrorStateEKF(cfg_run, internal, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
     if loose:
-        ddp = LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset)
+        ddp = LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset,
+                             tracking_gap_s=2.5 / opts.node_rate_hz)
         info["loose_report"] = gnss.report
     else:
         ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
                           gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
-    veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 else None
+    veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 and not constraint else None
+    con = ConstraintUpdater(kf, cfg_run, imu, drive.wheels if uses_wheels(strategy) else None,
+                            opts.constraints) if constraint else None
     t = imu.t_gps_s
+    t_c0 = t[i0]
     h_all = np.empty_like(t)
     h_all[1:] = np.diff(t)
     h_all[0] = h_all[1]
@@ -170,6 +179,9 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
             n_sat = st.get("n_dd", 0) + 1
             fix = 2 if st.get("fixed") else 1
             ratio = st.get("ratio", 0.0)
+        if con is not None and t_now >= t_c0 + dT_v - 1e-6:
+            con.update(t_now)
+            t_c0 = t_now
         if veh is not None and t_now >= t_v0 + dT_v - 1e-6:
             beta = _vehicle_update(veh, drive, t_v0, t_now, t_wheel_mid, beta)
             t_v0 = t_now
@@ -179,15 +191,18 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
             next_prog += 1200
     wall = time.perf_counter() - wall0
     span = float(rec.t[rec.k - 1] - rec.t[0])
+    if con is not None:
+        info["constraint_updates"] = dict(con.counts)
     if loose:
-        info.update(gnss_coupling="loose", rejected_velocity=ddp.rejected_velocity, forced_fixes=ddp.forced)
+        info.update(gnss_coupling="loose", rejected_velocity=ddp.rejected_velocity)
     info.update({"strategy": strategy, "wall_s": wall, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,
                  "covariance_inflations": ddp.inflations})
     if progress is not None:
         progress(1.0)
-    return rec.solution(kf.nb, f"ekf-s{strategy}"), info
+    sol = rec.solution(kf.nb, f"ekf-{label(strategy)}")
+    return (drop_unobserved(sol, uses_wheels(strategy)) if constraint else sol), info
 
 
 def _vehicle_update(veh: VehicleUpdater, drive: Drive, t_v0: float, t_now: float, t_wheel_mid, beta):

@@ -35,7 +35,9 @@ def sidecar(solution_csv: str | Path) -> tuple[str | None, int | None, Options |
         mode, strategy = data.get("estimator"), data.get("strategy")
     if (d / "options.toml").is_file():
         opts = Options.from_toml(d / "options.toml")
-    return mode, (int(strategy) if strategy is not None else None), opts
+    from vehnav.strategies import parse
+
+    return mode, (parse(strategy) if strategy is not None else None), opts
 
 
 def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_s: float = 60.0,

@@ -161,7 +161,7 @@ def model_truth(truth, truth_toml: Path, sigma_wss_mps: float, strategy: int,
     for strategies 2-4 (nothing for strategy 1): ``wss_scale_model``, ``bv_alpha_rad_model``,
     ``bv_beta_rad_model`` and, unless the heading is held (``held_heading_rad``; always in
     case III), ``bv_gamma_rad_model``."""
-    case = CASE_OF_STRATEGY.get(int(strategy))
+    case = CASE_OF_STRATEGY.get(strategy) if isinstance(strategy, int) else None
     if case is None:
         return {}
     f = fit_case(truth_rows(truth, truth_toml, sigma_wss_mps), case, held_heading_rad=held_heading_rad,
@@ -185,9 +185,9 @@ def model_truth_for(truth, truth_toml: Path, wheels, mode: str, strategy: int,
     """`model_truth` for ``mode``'s estimates of ``strategy`` on a drive with ``wheels``
     (`vehnav.config.WheelSpec`: its sigma, and the prior a held heading sits at), under the
     estimator ``options`` that made them (default: the defaults)."""
-    if int(strategy) not in CASE_OF_STRATEGY or wheels is None:
-        return {}
+    if not isinstance(strategy, int) or strategy not in CASE_OF_STRATEGY or wheels is None:
+        return {}                                 # constraint strategies: no model optimum here
     vo = (options or Options()).vehicle_for(mode)
-    held = int(strategy) == 3 and vo.case2_hold_bv_heading
+    held = strategy == 3 and vo.case2_hold_bv_heading
     return model_truth(truth, truth_toml, wheels.sigma_mps, strategy,
                        held_heading_rad=wheels.mount_rad[2] if held else None, nhc_sigma_mps=vo.nhc_sigma_mps)

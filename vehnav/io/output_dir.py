@@ -55,7 +55,9 @@ def check_target(target: str | Path, estimator: str, strategy: int, force: bool 
             old = json.loads(info.read_text())
         except (OSError, ValueError):
             old = {}
-        if (old.get("estimator"), old.get("strategy")) != (estimator, int(strategy)):
+        from vehnav.strategies import parse
+
+        if (old.get("estimator"), old.get("strategy")) != (estimator, parse(strategy)):
             raise OutputError(f"{target}: holds the solution of estimator {old.get('estimator')!r} strategy "
                               f"{old.get('strategy')!r}, not {estimator} {strategy}; use another --out, or --force "
                               "to replace it")
