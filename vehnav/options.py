@@ -175,6 +175,9 @@ class ConstraintOptions(_Checked):
     zupt_acc_std_mps2: float = _opt(0.05, "standstill: every accelerometer axis scatters less (road vibration "
                                     "is 0.1-0.5)", positive=True)
     zupt_sigma_mps: float = _opt(0.01, "zero-velocity update sigma per axis", positive=True)
+    zupt_confirm_mps: float = _opt(0.2, "graph: a standstill needs the node's predicted (initial) speed below this "
+                                   "(a smooth launch looks still to the IMU; the filter gates against its prediction)",
+                                   positive=True)
     zaru_sigma_floor_radps: float = _opt(1e-4, "zero-angular-rate update sigma: at least this (engine vibration), "
                                          "else ARW / sqrt(window)", positive=True)
     gate_prob: float = _opt(0.9999, "chi-square gate of each constraint update (filter; graph: Huber beyond it)",

@@ -110,13 +110,16 @@ class ConstraintUpdater:
             self.counts["zupt"] += 1
         return nis is not None
 
-    def _zaru(self, gyro_mean, T_s: float) -> None:
-        kf = self.kf
-        e = kf.est
-        z, _ = C.zaru_residual(gyro_mean, e.gyro_bias_radps, e.nav.R_e_b)
-        H = np.zeros((3, kf.n))
+    def zaru_design(self, est: S.Estimate, gyro_mean):
+        """ZARU residual ``w_mean - b_g - R_b_e w_ie`` and its design at ``est``."""
+        z, _ = C.zaru_residual(gyro_mean, est.gyro_bias_radps, est.nav.R_e_b)
+        H = np.zeros((3, self.kf.n))
         H[:, S.BG] = np.eye(3)
-        H[:, S.EPS] = -e.nav.R_e_b.T @ frames.skew(_W_IE)
+        H[:, S.EPS] = -est.nav.R_e_b.T @ frames.skew(_W_IE)
+        return z, H
+
+    def _zaru(self, gyro_mean, T_s: float) -> None:
+        z, H = self.zaru_design(self.kf.est, gyro_mean)
         sig = max(self.opt.zaru_sigma_floor_radps, self.arw / math.sqrt(max(T_s, 1e-3)))
         self._apply(z, H, np.eye(3) * sig ** 2, "zaru")
 

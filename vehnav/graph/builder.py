@@ -147,6 +147,7 @@ class GraphBuilder:
         self._n_taken = 0
         self._new_values = gtsam.Values()
         self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
+        self.constraint_factors = None       # a vehnav.graph.constraints.ConstraintFactors ("nhc", ...)
         self._pending_intervals: dict[int, fimu.ImuInterval] = {}   # add_nodes' precomputed IMU intervals
         if self.opt.strategy not in (1, 2, 3, 4):
             raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
@@ -216,6 +217,8 @@ class GraphBuilder:
                 self._add_doppler(k, dd_epoch, bias)
         if self.vehicle_factors is not None:
             self.vehicle_factors.add(k, self.initial)
+        if self.constraint_factors is not None and self.constraint_factors.auto:
+            self.constraint_factors.add(k, self.initial)
         return k
 
     def _add_doppler(self, k: int, ep, bias) -> None:

@@ -77,6 +77,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     from vehnav.graph.builder import BuildOptions, GraphBuilder
     from vehnav.graph.output import solution_from_values
     from vehnav.graph.smoother import _add_vehicle_and_resolve
+    from vehnav.strategies import is_constraint, label
 
     bo = opts.batch
     t_start, cpu_start = time.perf_counter(), time.process_time()
@@ -91,8 +92,14 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     by_t = {float(ep.t_gps_s): ep for ep in data.epochs}
     eps = [by_t.get(float(t)) for t in t_nodes]
     Ts, vs = _initial_from_filter(ekf_sol, t_nodes)
-    b = GraphBuilder(cfg, imu, data.base_r_e, BuildOptions(strategy=strategy, use_doppler=False,
+    constraint = is_constraint(strategy)
+    b = GraphBuilder(cfg, imu, data.base_r_e, BuildOptions(strategy=1 if constraint else strategy, use_doppler=False,
                                                            loose_huber_k=huber_k(opts.gnss.loose_gate_prob)))
+    if constraint:
+        from vehnav.graph.constraints import ConstraintFactors
+
+        b.constraint_factors = ConstraintFactors(b, drive, strategy, opts.constraints)
+        b.constraint_factors.set_initial(ekf_sol)         # the filter's mounting: the gate's reference
     b.add_nodes(t_nodes, Ts, vs, eps)
     n_gnss = sum(ep is not None for ep in eps)
     t_build = time.perf_counter() - t_start
@@ -100,7 +107,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
         f"initial values from the filter; built in {t_build:.1f} s")
     params = lm_params or batch.LMParams(max_iterations=bo.max_iterations, relative_error_tol=bo.relative_error_tol)
     res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, bo.vectorized))
-    if strategy > 1:
+    if not constraint and strategy > 1:
         res = _add_vehicle_and_resolve(b, drive, res, opts, params, bo.vectorized, say)
     t_s1 = res.time_s
     b.recompensate_imu(res.values)
@@ -109,11 +116,12 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     t_marg = time.perf_counter()
     m = batch.marginals(res)
     flag = np.array([0.0 if ep is None else float(fix_status(ep)) for ep in eps])
-    sol = solution_from_values(t_nodes, res.values, m, label=f"batch-s{strategy}", status={"fix": flag})
+    sol = solution_from_values(t_nodes, res.values, m, label=f"batch-{label(strategy)}", status={"fix": flag})
     t_marg = time.perf_counter() - t_marg
     span = float(t_nodes[-1] - t_nodes[0])
     total = time.perf_counter() - t_start
-    info = dict(strategy=strategy, gnss_coupling="loose", loose_report=data.report, nodes=len(t_nodes),
+    info = dict(strategy=strategy, gnss_coupling="loose",
+                constraint_factors=None if b.constraint_factors is None else dict(b.constraint_factors.counts), loose_report=data.report, nodes=len(t_nodes),
                 gnss_nodes=n_gnss, factors=b.graph.size(), build_s=t_build, solve_s=res.time_s,
                 marginals_s=t_marg, iterations=res.iterations, final_error=res.error, reason=res.reason,
                 initial_filter_s=ekf_info.get("wall_s"), total_s=total, cpu_s=time.process_time() - cpu_start,

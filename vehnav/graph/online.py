@@ -90,8 +90,10 @@ def _ImuDataGtsamOnly(*args, **kwargs):
 class _Rows:
     """Filtered rows: per node the estimate and marginal covariances after its step."""
 
-    def __init__(self, vehicle: bool = False):
+    def __init__(self, vehicle: bool = False, wide_cols=None):
         self.vehicle = vehicle               # strategies 2-4: G(k) and the drive-wide S, M_bv, M_bGY
+        # the drive-wide keys and their columns ((key, names) pairs; constraint strategies: M_bv [, S])
+        self.wide_cols = tuple(_WIDE_COLUMNS if vehicle else ()) if wide_cols is None else tuple(wide_cols)
         self.t, self.T, self.v, self.b = [], [], [], []
         self.P_pose, self.P_v, self.P_b = [], [], []
         self.g, self.P_g = [], []
@@ -114,7 +116,7 @@ class _Rows:
         status = {"fix": np.asarray(self.fix, float), "gnss_used": np.asarray(self.gnss, float),
                   "n_sat": np.asarray(self.n_sat, float), "ratio": np.asarray(self.ratio, float)}
         sol = solution_from_values(self.t, vals, _StoredMarginals(cov), label=label, status=status)
-        if not self.vehicle:
+        if not self.wide_cols:
             return sol
         # the drive-wide calibration as estimated at each row (batch: one value for the drive)
         cal, cal_s = dict(sol.calibration), dict(sol.calibration_sigma)
@@ -250,9 +252,11 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: Options | 
     process CPU seconds)."""
     opts = options if isinstance(options, Options) else dataclasses.replace(
         drive.config.estimator, incremental=options or drive.config.estimator.incremental)
-    if strategy not in (1, 2, 3, 4):
-        raise ValueError(f"strategy must be 1..4, got {strategy}")
-    if strategy > 1 and (drive.wheels is None or drive.glyrs is None):
+    from vehnav.strategies import NAMES, is_constraint, label
+
+    if strategy not in NAMES:
+        raise ValueError(f"strategy must be 1..4, 'nhc' or 'nhc+wheels', got {strategy!r}")
+    if not is_constraint(strategy) and strategy > 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     wall0 = time.perf_counter()
     run = _Feeder(drive, strategy, opts, gnss)
@@ -274,8 +278,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: Options | 
         progress(1.0)
     wall = time.perf_counter() - wall0
     info = run.info(wall, time.perf_counter() - t_loop, time.process_time() - cpu_loop)
-    filt = run.rows.solution(f"incremental-s{strategy}")
-    sm = None if run.smooth_rows is None else run.smooth_rows.solution(f"incremental-smoothed-s{strategy}")
+    filt = run.rows.solution(f"incremental-{label(strategy)}")
+    sm = None if run.smooth_rows is None else run.smooth_rows.solution(f"incremental-smoothed-{label(strategy)}")
     return OnlineResult(filt, sm, info)
 
 
@@ -322,7 +326,11 @@ class _Feeder:
         epochs = [ep for ep in gnss.epochs if not in_outage(ep.t_gps_s, cfg.outages)]
         imu_cls = fimu.ImuData if opt.compensate_imu else _ImuDataGtsamOnly
         imu = imu_cls(drive.imu.t_gps_s, drive.imu.gyro_radps, drive.imu.acc_mps2, cfg.imu)
-        i0, est, P0, self.init_info = initialize(cfg, strategy, drive.imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
+        from vehnav.strategies import is_constraint
+
+        constraint = is_constraint(strategy)
+        paper = 1 if constraint else strategy         # the builder's and the alignment's strategy
+        i0, est, P0, self.init_info = initialize(cfg, paper, drive.imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
         nav = est.nav
         self.step_s = 1.0 / opts.node_rate_hz
         t_end = min(imu.t[-1], max(ep.t_gps_s for ep in gnss.epochs))
@@ -335,25 +343,35 @@ class _Feeder:
         self.by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
         R0 = nav.R_e_b
         sig_pose, sig_v, self.pose_cov0 = _first_node_prior(R0, P0)
-        bopt = BuildOptions(strategy=strategy, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v,
+        bopt = BuildOptions(strategy=paper, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v,
                             ambiguity_pin_sigma_cyc=self.amb.pin_sigma_cyc, use_doppler=opt.use_doppler,
                             loose_huber_k=_loose_huber_k(opts) if self.loose else None)
         self.builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
         self.vehicle = None
-        if strategy > 1:
+        if constraint:
+            from vehnav.graph.constraints import ConstraintFactors
+
+            # added after the node's IMU prediction (its standstill test needs the predicted speed)
+            self.builder.constraint_factors = ConstraintFactors(self.builder, drive, strategy, opts.constraints,
+                                                                auto=False)
+        if paper > 1:
             from vehnav.graph.vehicle import VehicleFactors
 
             # added after the node's IMU prediction (not by add_node, which would expand
             # them about the unpredicted initial value)
             self.vehicle = VehicleFactors(self.builder, drive, opts.vehicle)
-        self.wide_keys = [K.S, K.M_BV, K.M_BGY] if strategy > 1 else []
+        self.wide_keys = [K.S, K.M_BV, K.M_BGY] if paper > 1 else []
+        wide_cols = _WIDE_COLUMNS if paper > 1 else ()
+        if constraint:
+            self.wide_keys = self.builder.constraint_factors.wide_keys()
+            wide_cols = tuple(c for c in _WIDE_COLUMNS if c[0] in self.wide_keys)
         self.solver = IncrementalSolver(IncrementalParams(lag_s=opt.lag_s,
                                                           relinearize_threshold=opt.relinearize_threshold,
                                                           relinearize_skip=opt.relinearize_skip))
         self.life = _AmbiguityLife(self.amb.stale_s)
         self.freqs = bopt.freqs
-        self.rows = _Rows(self.vehicle is not None)
-        self.smooth_rows = _Rows(self.vehicle is not None) if opt.smoothed else None
+        self.rows = _Rows(self.vehicle is not None, wide_cols)
+        self.smooth_rows = _Rows(self.vehicle is not None, wide_cols) if opt.smoothed else None
         self.n_smoothed = 0
         self.n_fix_attempts = self.n_holds = self.n_extra = 0
         self.T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
@@ -398,6 +416,14 @@ class _Feeder:
             b.initial.update(K.X(k - 1), self.T_prev)
             b.initial.update(K.V(k - 1), self.v_prev)
             b.initial.update(K.B(k - 1), self.b_prev)
+            cf = b.constraint_factors
+            if cf is not None:
+                # the current drive-wide estimates and the mounting's sigma (the NHC gate's reference)
+                for key in self.wide_keys:
+                    b.initial.update(key, solver.estimate_double(key) if key == K.S else solver.estimate_vector(key))
+                if self.rows.wide_sigma:
+                    cf.gate_mount_sigma = np.array([self.rows.wide_sigma[-1][f"bv_{c}_rad"]
+                                                    for c in ("alpha", "beta", "gamma")])
             if veh is not None:
                 b.initial.update(K.G(k - 1), self.g_prev)
                 for key in self.wide_keys:
@@ -415,6 +441,8 @@ class _Feeder:
                 b.initial.update(K.G(k), self.g_prev)
         if veh is not None:
             veh.add(k, b.initial)
+        if b.constraint_factors is not None:
+            b.constraint_factors.add(k, b.initial)
         return T_k, v_k
 
     def _new_factors(self, k: int, T_k, v_k):
@@ -553,16 +581,18 @@ def _append_cov(rows: _Rows, solver, k):
     with vehicle sensors G(k) and the drive-wide S, M_bv, M_bGY (values and sigmas)."""
     keys = [K.X(k), K.V(k), K.B(k)]
     if rows.vehicle:
-        keys += [K.G(k)] + [key for key, _ in _WIDE_COLUMNS]
+        keys += [K.G(k)]
+    keys += [key for key, _ in rows.wide_cols]
     P = solver.joint_marginal_covariance(keys)
     rows.P_pose.append(P[:6, :6])
     rows.P_v.append(P[6:9, 6:9])
     rows.P_b.append(P[9:15, 9:15])
     if rows.vehicle:
         rows.P_g.append(P[15:18, 15:18])
-        sig = np.sqrt(np.clip(np.diag(P)[18:], 0.0, None))
+    if rows.wide_cols:
+        sig = np.sqrt(np.clip(np.diag(P)[18 if rows.vehicle else 15:], 0.0, None))
         val, sg, i = {}, {}, 0
-        for key, names in _WIDE_COLUMNS:
+        for key, names in rows.wide_cols:
             x = np.atleast_1d(solver.estimate_double(key) if key == K.S else solver.estimate_vector(key))
             for j, name in enumerate(names):
                 val[name], sg[name] = float(x[j]), float(sig[i])

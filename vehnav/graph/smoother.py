@@ -40,9 +40,13 @@ def prepare(drive, options: Options | None = None, estimate_iono: bool | None = 
     return g.epochs, g.spp_t_s, g.spp_r_e, g.base_r_e, g.report, g.slips
 
 
-def _check(drive, strategy: int) -> None:
-    if strategy not in (1, 2, 3, 4):
-        raise ValueError(f"strategy must be 1..4, got {strategy}")
+def _check(drive, strategy) -> None:
+    from vehnav.strategies import NAMES, is_constraint
+
+    if strategy not in NAMES:
+        raise ValueError(f"strategy must be 1..4, 'nhc' or 'nhc+wheels', got {strategy!r}")
+    if is_constraint(strategy):
+        return
     cfg = drive.config
     if strategy > 1 and (drive.wheels is None or drive.glyrs is None or cfg.wheels is None or cfg.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels.csv, glyrs.csv and their [wheels]/[glyrs] tables")
@@ -116,6 +120,7 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     from vehnav.graph.initial import initial_states
     from vehnav.graph.output import solution_from_values
     from vehnav.models.ionosphere import PARAMS as IONO_PARAMS
+    from vehnav.strategies import is_constraint, label
 
     _check(drive, strategy)
     say = progress if progress is not None else (lambda msg: None)
@@ -136,25 +141,30 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     t_nodes = node_times(imu.t, np.array([ep.t_gps_s for ep in epochs]), 1.0 / opts.node_rate_hz)
     by_t = {round(ep.t_gps_s, 3): ep for ep in epochs}
     Ts, vs = initial_states(t_nodes, fix_t, fix_r, imu, np.asarray(cfg.gnss.antenna_lever_b_m, float))
-    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=strategy, use_doppler=bo.use_doppler,
+    constraint = is_constraint(strategy)
+    b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=1 if constraint else strategy, use_doppler=bo.use_doppler,
                                                     estimate_iono=bo.estimate_iono,
                                                     ambiguity_pin_sigma_cyc=opts.ambiguity.pin_sigma_cyc))
     eps = [by_t.get(round(float(t), 3)) for t in t_nodes]
     n_gnss = sum(ep is not None for ep in eps)
+    if constraint:
+        from vehnav.graph.constraints import ConstraintFactors
+
+        b.constraint_factors = ConstraintFactors(b, drive, strategy, opts.constraints)
     b.add_nodes(t_nodes, Ts, vs, eps)
     t_build = time.perf_counter() - t_start
     say(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
         f"{b.initial.size()} variables; built in {t_build:.1f} s")
     params = lm_params or batch.LMParams(max_iterations=bo.max_iterations, relative_error_tol=bo.relative_error_tol)
     res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, bo.vectorized))
-    if strategy > 1:
+    if not constraint and strategy > 1:
         res = _add_vehicle_and_resolve(b, drive, res, opts, params, bo.vectorized, say)
     res, fix = _fix_ambiguities(b, res, opts, params, bo.vectorized, say)
     t_marg = time.perf_counter()
     m = batch.marginals(res)
     fixed = fix is not None and fix.result.fixed
     gnss_flag = np.array([(2.0 if fixed else 1.0) if round(float(t), 3) in by_t else 0.0 for t in t_nodes])
-    sol = solution_from_values(t_nodes, res.values, m, label=f"batch-s{strategy}", status={"fix": gnss_flag})
+    sol = solution_from_values(t_nodes, res.values, m, label=f"batch-{label(strategy)}", status={"fix": gnss_flag})
     t_marg = time.perf_counter() - t_marg
     iono = None
     if res.values.exists(K.IONO):
@@ -163,6 +173,8 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
             f"{nm} {v:.4g} +- {s:.2g}" for nm, v, s in zip(IONO_PARAMS, iono["value"], iono["sigma"])))
     span = float(t_nodes[-1] - t_nodes[0])
     total = time.perf_counter() - t_start
+    if constraint:
+        say(f"batch: constraint factors {b.constraint_factors.counts}")
     info = dict(strategy=strategy, iono=iono, nodes=len(t_nodes), gnss_nodes=n_gnss,
                 n_fixed=0 if fix is None else fix.result.n_fixed,
                 n_ambiguities=0 if fix is None else len(fix.keys), factors=b.graph.size(), build_s=t_build,
