@@ -63,9 +63,11 @@ def resolve_scenario(scenario: str | Path | Scenario) -> Scenario:
     raise ScenarioError(f"unknown scenario {scenario!r}: expected one of {sorted(SCENARIOS)} or a TOML file")
 
 
-# the loose fixes' error model (gnss_fix.csv): 64 % of each variance first-order Gauss-Markov
-# with this time constant, the rest white; drive.toml's [gnss] declares it (fix_correlated_share, fix_tau_s)
-FIX_CORRELATED_SHARE = 0.64
+# the loose fixes' error model (gnss_fix.csv): sigma x (0.6 white + 0.8 first-order Gauss-Markov
+# with this time constant), i.e. 64 % of each variance correlated; drive.toml's [gnss] declares
+# it (fix_correlated_share, fix_tau_s)
+FIX_WHITE_AMPLITUDE, FIX_GM_AMPLITUDE = 0.6, 0.8
+FIX_CORRELATED_SHARE = round(FIX_GM_AMPLITUDE ** 2, 12)
 FIX_TAU_S = 10.0
 
 
@@ -145,8 +147,8 @@ def _gnss(b: BuiltScenario, cfg: DriveConfig, rngs, out: Path, t_end_rel: float,
     llh = frames.ecef_to_llh(r_ant)
     sig = np.array([0.02, 0.02, 0.04])
     rng = rngs[2]
-    err_enu = sig * (np.sqrt(1.0 - FIX_CORRELATED_SHARE) * rng.standard_normal((t_ep.size, 3))
-                     + np.sqrt(FIX_CORRELATED_SHARE) * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, FIX_TAU_S))
+    err_enu = sig * (FIX_WHITE_AMPLITUDE * rng.standard_normal((t_ep.size, 3))
+                     + FIX_GM_AMPLITUDE * imu_mod.gauss_markov(rng, t_ep.size, 3, 1.0, 1.0, FIX_TAU_S))
     r_fix = r_ant + np.einsum("nij,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), err_enu)
     llh_fix = frames.ecef_to_llh(r_fix)
     fix = GnssFixStream(t_ep, np.degrees(llh_fix[:, 0]), np.degrees(llh_fix[:, 1]), llh_fix[:, 2],
