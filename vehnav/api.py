@@ -85,9 +85,11 @@ class Result:
     def summary(self) -> str:
         """One line: epochs, span, real-time factor, share of GNSS epochs with fixed ambiguities."""
         i = self.info
+        gnss = (f"RTK-fixed fixes used at {100 * i['fixed_fraction']:.0f} % of the GNSS epochs (loose GNSS)"
+                if i.get("gnss_coupling") == "loose" else
+                f"ambiguities fixed at {100 * i['fixed_fraction']:.0f} % of the GNSS epochs")
         return (f"{self.mode} strategy {self.strategy}: {i['n_rows']} epochs over {i['span_s']:.0f} s, "
-                f"{i['x_realtime']:.1f}x real time, ambiguities fixed at {100 * i['fixed_fraction']:.0f} % "
-                "of the GNSS epochs")
+                f"{i['x_realtime']:.1f}x real time, " + gnss)
 
 
 def _json_default(x):
@@ -171,6 +173,10 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
     except ValueError as exc:
         raise SolveInputError(str(exc)) from None
     _check_drive(drive, mode, strategy)
+    from vehnav.ins.rest_noise import with_rest_noise
+
+    declared_imu = drive.config.imu
+    drive = with_rest_noise(drive, opts)        # [imu] noise as the standstills show it, if larger
     t0 = time.perf_counter()
     smoothed = None
     if mode == "ekf":
@@ -188,6 +194,9 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         sol, info = solve_batch(drive, strategy, opts, progress=_message_cb(progress))
     wall = time.perf_counter() - t0
     info = dict(info)
+    if drive.config.imu is not declared_imu:
+        info["imu_noise_from_rest"] = {k: getattr(drive.config.imu, k) for k in (
+            "gyro_arw_rad_per_sqrt_s", "acc_vrw_mps_per_sqrt_s")}
     gnss_rows = _gnss_rows(sol)
     span = float(sol.t_gps_s[-1] - sol.t_gps_s[0]) if sol.t_gps_s.size else 0.0
     info.update(estimator=mode, strategy=strategy, n_rows=int(sol.t_gps_s.size), span_s=span,

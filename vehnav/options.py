@@ -61,6 +61,10 @@ class GnssOptions(_Checked):
     loose_vel_sigma_floor_mps: float = _opt(0.01, "least velocity sigma per axis (receiver Doppler velocity)",
                                             positive=True)
     loose_use_velocity: bool = _opt(True, "use the fixes' velocity columns when the file has them")
+    loose_velocity_time: str = _opt(
+        "interval", "the fixes' velocity is the mean over the interval ending at the stamp (vehnav's sample "
+        "convention; RTKLIB's: drive 0708's lags its positions by half an epoch) or at the stamp",
+        choices=("interval", "stamp"))
     loose_scale_fixed: float = _opt(1.0, "sigma scale of Q=1 (RTK fixed): the receiver's sigma, floored",
                                     positive=True)
     loose_scale_float: float = _opt(
@@ -111,6 +115,11 @@ class AlignmentOptions(_Checked):
     heading: str = _opt("auto", "static start: heading by gyrocompassing, from the GNSS velocity once moving, or "
                         "auto (gyrocompass when its predicted sigma is below max_gyrocompass_sigma_deg)",
                         choices=("auto", "gyrocompass", "gnss"))
+    imu_noise_from_rest: bool = _opt(
+        True, "raise [imu] ARW/VRW to the noise measured at standstills when larger (engine vibration: drive 0708's "
+        "is 10x its data sheet); `vehnav.ins.rest_noise`")
+    rest_noise_factor: float = _opt(2.0, "imu_noise_from_rest: only when the measured noise exceeds the declared "
+                                    "this many times", positive=True)
     max_gyrocompass_sigma_deg: float = _opt(
         30.0, "auto: a gyrocompass heading sigma above this (a MEMS gyro's bias >> Earth rate) -> GNSS heading "
         "(30: the clip the static alignment always had)", positive=True)
@@ -170,10 +179,12 @@ class ConstraintOptions(_Checked):
     wheels: str = _opt("rear", "nhc+wheels: the vehicle speed from the rear wheels (exact at the rear axle), the "
                        "front or all (read high in turns)", choices=("rear", "front", "all"))
     zupt_window_s: float = _opt(1.0, "standstill test window (IMU scatter, wheels) ending at the update", positive=True)
-    zupt_gyro_std_radps: float = _opt(0.003, "standstill: every gyro axis scatters less (MEMS noise ~7e-4 per "
-                                      "100-Hz sample; turning or vibrating is more)", positive=True)
-    zupt_acc_std_mps2: float = _opt(0.05, "standstill: every accelerometer axis scatters less (road vibration "
-                                    "is 0.1-0.5)", positive=True)
+    zupt_gyro_std_radps: float = _opt(
+        0.003, "standstill: scatter of the window's quarter means per gyro axis below this (real drives: at rest "
+        "median 0.0014, moving at least 0.0024)", positive=True)
+    zupt_acc_std_mps2: float = _opt(
+        0.03, "standstill: the same per accelerometer axis (at rest median 0.01, moving at least 0.041)",
+        positive=True)
     zupt_sigma_mps: float = _opt(0.01, "zero-velocity update sigma per axis", positive=True)
     zupt_confirm_mps: float = _opt(0.2, "graph: a standstill needs the node's predicted (initial) speed below this "
                                    "(a smooth launch looks still to the IMU; the filter gates against its prediction)",

@@ -35,7 +35,7 @@ import numpy as np
 from vehnav import frames
 from vehnav.config import DriveConfig
 from vehnav.ekf import state as S
-from vehnav.ins.alignment import level_and_gyrocompass, static_span
+from vehnav.ins.alignment import level_and_gyrocompass, static_span, static_span_means
 from vehnav.ins.strapdown import NavState
 
 
@@ -117,6 +117,14 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
     if gt.size < 2:
         raise ValueError("initialization needs at least two GNSS code positions outside the outages")
     T_static = static_span(t, w, f)
+    if T_static < opt.min_static_s:
+        # a vibrating (engine-running) IMU at rest; a smooth drive at constant velocity looks
+        # as still to it, so the GNSS must agree: under 0.5 m/s over the span
+        T_means = static_span_means(t, w, f)
+        span = (gt >= t[0]) & (gt <= t[0] + T_means)
+        if T_means >= opt.min_static_s and span.sum() >= 2:
+            moved = np.linalg.norm(gr[span][-1] - gr[span][0]) / max(gt[span][-1] - gt[span][0], 1e-3)
+            T_static = T_means if moved < 0.5 else T_static
     T_align = min(T_static, opt.max_align_s)
     if config.outages:
         T_align = min(T_align, min(o.start_gps_s for o in config.outages) - t[0] - opt.outage_margin_s)

@@ -11,6 +11,8 @@ solutions (RTKLIB ``.pos``, u-blox fixes, ...). `load_loose` turns the drive's
   _ppp``; a file without a ``quality`` column counts as fixed), then floored at
   ``loose_sigma_floor_m`` (velocity: ``loose_vel_sigma_floor_mps``); the covariance is
   rotated from ENU into e;
+* **velocity**: the file's, taken as the mean over the interval ending at the stamp
+  (``loose_velocity_time``), interpolated to the stamps; the last stamp's from the last mean;
 * **time**: every fix is moved to the nearest IMU stamp (the graph's nodes and the
   filter's steps are on IMU stamps), its position by ``v * dt`` with the fix velocity, or
   the central difference of the fixes where the file has none (``|dt|`` <= half an IMU
@@ -101,10 +103,17 @@ def enu_cov_to_e(R_e_n: np.ndarray, sigma_enu: np.ndarray) -> np.ndarray:
     return np.einsum("nij,nj,nkj->nik", R_e_n, sigma_enu ** 2, R_e_n)
 
 
-def _fix_velocity_e(fix, r_e: np.ndarray, R_e_n: np.ndarray) -> np.ndarray:
-    """Antenna velocity in e per fix: the file's, else central differences of the positions."""
+def _fix_velocity_e(fix, r_e: np.ndarray, R_e_n: np.ndarray, interval: bool = True) -> np.ndarray:
+    """Antenna velocity in e at each fix's stamp: the file's (with ``interval``, each the mean
+    over the interval ending at its stamp, i.e. at mid-interval, interpolated back to the
+    stamps), else central differences of the positions."""
     if fix.vel_enu_mps is not None:
-        return np.einsum("nij,nj->ni", R_e_n, fix.vel_enu_mps)
+        v_e = np.einsum("nij,nj->ni", R_e_n, fix.vel_enu_mps)
+        if interval and fix.t_gps_s.size > 1:
+            t = fix.t_gps_s
+            t_mid = t - 0.5 * np.r_[np.median(np.diff(t)), np.diff(t)]
+            v_e = np.column_stack([np.interp(t, t_mid, v_e[:, j]) for j in range(3)])
+        return v_e
     if r_e.shape[0] < 2:
         return np.zeros_like(r_e)
     return np.gradient(r_e, fix.t_gps_s, axis=0)
@@ -153,7 +162,7 @@ def load_loose(drive, options=None, smoother: bool = False) -> LooseData:
     llh = fix.llh
     r_e = frames.llh_to_ecef(llh)
     R_e_n = frames.R_e_n(llh[:, 0], llh[:, 1])
-    v_e = _fix_velocity_e(fix, r_e, R_e_n)
+    v_e = _fix_velocity_e(fix, r_e, R_e_n, g.loose_velocity_time == "interval")
     # to the nearest IMU stamp
     i = np.clip(np.searchsorted(imu_t, fix.t_gps_s), 1, imu_t.size - 1)
     i = np.where(np.abs(imu_t[i - 1] - fix.t_gps_s) <= np.abs(imu_t[i] - fix.t_gps_s), i - 1, i)

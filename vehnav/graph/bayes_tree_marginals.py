@@ -31,7 +31,13 @@ def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
                     ordering: gtsam.Ordering | None = None) -> dict[int, np.ndarray]:
     """Marginal covariance (dim x dim, tangent space) of every key of ``linear``;
     ``dims``: key -> dimension; ``ordering``: the elimination order (COLAMD if None)."""
-    bt = linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
+    try:
+        bt = linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
+    except RuntimeError:
+        # Cholesky refused a poorly conditioned system (metre-level loose fixes, MEMS bias
+        # processes): QR, slower but stable (the same marginals where both work)
+        ordering = ordering if ordering is not None else gtsam.Ordering.ColamdGaussianFactorGraph(linear)
+        bt = linear.eliminateMultifrontal(ordering, gtsam.EliminateQR)
     cliques: dict[int, object] = {}
     for key in dims:
         c = bt[key]

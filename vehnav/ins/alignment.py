@@ -31,6 +31,23 @@ def static_span(t_s, gyro_radps, acc_mps2, max_s: float = 300.0, window_s: float
     return float(end - t0)
 
 
+def static_span_means(t_s, gyro_radps, acc_mps2, max_s: float = 300.0, window_s: float = 1.0,
+                      gyro_std_radps: float = 3e-3, acc_std_mps2: float = 0.03) -> float:
+    """`static_span` for a vibrating IMU (a car with its engine running: per-sample scatter
+    0.05 rad/s at rest): the scatter of each window's quarter means
+    (`vehnav.models.constraints.is_static`) instead of the samples'."""
+    from vehnav.models.constraints import is_static
+
+    t = np.asarray(t_s)
+    t0 = end = t[0]
+    while end - t0 < max_s:
+        sel = (t > end) & (t <= end + window_s)
+        if sel.sum() < 8 or not is_static(gyro_radps[sel], acc_mps2[sel], gyro_std_radps, acc_std_mps2):
+            break
+        end += window_s
+    return float(end - t0)
+
+
 def level_and_gyrocompass(gyro_mean_b, acc_mean_b, lat_rad) -> np.ndarray:
     """``R_n_b`` from mean static gyro and accelerometer outputs (leveling + gyrocompassing)."""
     u_b = acc_mean_b / np.linalg.norm(acc_mean_b)

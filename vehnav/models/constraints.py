@@ -13,8 +13,9 @@ Pure numpy, shared by the filter (`vehnav.ekf.constraint_updates`) and the graph
 * **Speed**: with a vehicle speed ``v_fwd`` (wheel speeds: the mean of the wheels used,
   `wheel_speed`), the forward row ``v_fwd - V^v_y / S`` with the WSS scale ``S``
   (eq (24) divided form, `vehnav.models.wss.wss_residual`; the filter uses the paper form).
-* **ZUPT / ZARU**: at a standstill detected from the IMU (`is_static`: gyro and
-  accelerometer scatter over a window; with wheels also every wheel below a threshold) the
+* **ZUPT / ZARU**: at a standstill detected from the IMU (`is_static`: the scatter of the
+  gyro and accelerometer means of a window's quarters; with wheels also every wheel below a
+  threshold) the
   IMU velocity is zero and the gyro reads the Earth rate plus its bias:
   ``z = w_mean - b_g - R_b_e w_ie`` (`zaru_residual`).
 """
@@ -51,14 +52,19 @@ def wheel_speed(speeds_mps, use: str) -> float:
 
 
 def is_static(gyro_radps, acc_mps2, gyro_std_radps: float, acc_std_mps2: float, wheels_mps=None,
-              wheel_rest_mps: float = 0.05) -> bool:
-    """Standstill over a window of IMU samples: every axis' scatter below the thresholds
-    (a bias does not matter, vibration and turning do), and, with wheel speeds, every
-    wheel below ``wheel_rest_mps``."""
+              wheel_rest_mps: float = 0.05, parts: int = 4) -> bool:
+    """Standstill over a window of IMU samples: the window cut into ``parts`` and the scatter
+    of the parts' means below the thresholds on every axis (a bias does not matter, engine
+    vibration averages out -- per-sample scatter at rest on a real car is 0.05 rad/s --,
+    turning and accelerating change the means), and, with wheel speeds, every wheel below
+    ``wheel_rest_mps``."""
     g, a = np.asarray(gyro_radps, float), np.asarray(acc_mps2, float)
-    if g.shape[0] < 3:
+    n = g.shape[0] // parts
+    if n < 2:
         return False
-    still = bool(np.all(g.std(axis=0) < gyro_std_radps) and np.all(a.std(axis=0) < acc_std_mps2))
+    gm = g[:n * parts].reshape(parts, n, 3).mean(axis=1)
+    am = a[:n * parts].reshape(parts, n, 3).mean(axis=1)
+    still = bool(np.all(gm.std(axis=0) < gyro_std_radps) and np.all(am.std(axis=0) < acc_std_mps2))
     if wheels_mps is not None and np.size(wheels_mps):
         still &= bool(np.all(np.abs(np.asarray(wheels_mps, float)) < wheel_rest_mps))
     return still

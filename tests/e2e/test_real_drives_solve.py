@@ -1,0 +1,95 @@
+"""Both real drives through ``vehnav import`` -> `vehnav.solve` (ekf, incremental, batch; loose
+GNSS, the default for a drive with gnss_fix.csv and no RINEX) -> the errors: drive 0708
+cut to its first 150 s (a standstill, then residential streets) against its own RTK fixes,
+the RAV4 segment (60 s) against comma.ai's reference pose.
+
+Measured (2026-12-21, this branch): 0708 cut, horizontal RMS of the antenna against the
+fixes: batch 3.1 cm, ekf 5.3, incremental 5.6 (S1; nhc the same within 0.3 cm); the MEMS IMU model, not the fixes, limits it:
+the IMU noise measured at rest is 3-4x the data sheet's and raised to it, and the IMU stamps
+fit the GNSS best moved by -0.07..-0.10 s); RAV4: about 2 m against the reference (u-blox
+single-point fixes, sigma 2.1 m): S1 2.5 / 2.5 / 2.1 m, nhc+wheels 1.9 / 1.8 / 2.1 m (ekf / incremental / batch)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import vehnav
+from vehnav import frames
+from vehnav.cli import main
+from vehnav.drive import ImuStream, WheelStream
+from vehnav.eval.metrics import position_errors
+from vehnav.io.drive_dir import read_drive
+
+REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
+pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason=f"the real drives are not at {REAL}")
+
+
+def _cut(drive, t0, t1):
+    imu, fx = drive.imu, drive.gnss_fix
+    m = (imu.t_gps_s >= t0) & (imu.t_gps_s <= t1)
+    kw = dict(imu=ImuStream(imu.t_gps_s[m], imu.gyro_radps[m], imu.acc_mps2[m]),
+              gnss_fix=fx.select((fx.t_gps_s >= t0) & (fx.t_gps_s <= t1)))
+    if drive.wheels is not None:
+        w = drive.wheels
+        mw = (w.t_gps_s >= t0) & (w.t_gps_s <= t1)
+        kw["wheels"] = WheelStream(w.t_gps_s[mw], w.speed_mps[mw])
+    return dataclasses.replace(drive, **kw)
+
+
+def _vs_fixes(sol, drive):
+    """Horizontal errors of the solution's antenna against the fixes at its rows (within 6 ms)."""
+    fx = drive.gnss_fix
+    lever = np.asarray(drive.config.gnss.antenna_lever_b_m)
+    ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, lever)
+    i = np.clip(np.searchsorted(fx.t_gps_s, sol.t_gps_s), 1, fx.t_gps_s.size - 1)
+    i = np.where(np.abs(fx.t_gps_s[i - 1] - sol.t_gps_s) < np.abs(fx.t_gps_s[i] - sol.t_gps_s), i - 1, i)
+    dt = fx.t_gps_s[i] - sol.t_gps_s
+    ok = np.abs(dt) < 0.006
+    r_fix = fx.r_e[i[ok]]
+    llh = frames.ecef_to_llh(r_fix)
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), r_fix - ant[ok] - sol.v_e[ok] * dt[ok, None])
+    return np.hypot(enu[:, 0], enu[:, 1])
+
+
+@pytest.fixture(scope="module")
+def d0708(tmp_path_factory):
+    out = tmp_path_factory.mktemp("real") / "d0708"
+    assert main(["import", "gnss-imu", str(REAL / "gnss-imu-drive-0708"), str(out)]) == 0
+    d = read_drive(out, with_truth=False)
+    return _cut(d, d.imu.t_gps_s[0], d.imu.t_gps_s[0] + 150.0)
+
+
+@pytest.mark.parametrize("mode", ["ekf", "incremental", "batch"])
+@pytest.mark.parametrize("strategy", [1, "nhc"])
+def test_drive_0708_cut(d0708, mode, strategy):
+    res = vehnav.solve(d0708, mode, strategy)
+    assert res.info["gnss_coupling"] == "loose" and "imu_noise_from_rest" in res.info
+    h = _vs_fixes(res.solution, d0708)
+    rms = float(np.sqrt(np.mean(h ** 2)))
+    print(f"0708 cut {mode} {strategy}: {h.size} rows at fixes, horizontal RMS {100 * rms:.1f} cm, "
+          f"{res.info['x_realtime']:.0f}x real time")
+    assert h.size > 80
+    assert rms < (0.08 if mode == "batch" else 0.15)
+
+
+@pytest.fixture(scope="module")
+def rav4(tmp_path_factory):
+    out = tmp_path_factory.mktemp("real") / "rav4"
+    assert main(["import", "comma2k19", str(REAL / "comma2k19-rav4-seg40"), str(out)]) == 0
+    return read_drive(out, with_truth=True)
+
+
+@pytest.mark.parametrize("mode", ["ekf", "incremental", "batch"])
+@pytest.mark.parametrize("strategy", [1, "nhc+wheels"])
+def test_rav4_segment(rav4, mode, strategy):
+    res = vehnav.solve(rav4, mode, strategy)          # solve strips the truth
+    err = position_errors(res.solution, rav4.truth)
+    rms = float(np.sqrt(np.mean(err.horizontal_m[5:] ** 2)))
+    print(f"rav4 {mode} {strategy}: horizontal RMS against the reference {rms:.2f} m")
+    assert rms < 4.0
+    if strategy != 1:
+        assert "wss_scale" in res.solution.calibration
