@@ -23,7 +23,7 @@ from vehnav.ekf.init import initialize
 from vehnav.ekf.loose_updates import LooseProcessor
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (GnssData: callers' type)
-from vehnav.gnss.loose import coupling, load_loose
+from vehnav.gnss.loose import LooseData, coupling, load_loose
 from vehnav.options import Options
 from vehnav.solution import Solution
 from vehnav.strategies import is_constraint, label, uses_wheels
@@ -121,7 +121,9 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     internal = 2 if constraint else strategy       # constraint strategies: the 25-state layout
     cfg_run = filled_config(cfg) if constraint else cfg
-    loose = coupling(drive, opts) == "loose"
+    # GNSS data given by the caller: its kind decides (a caller may hold DD epochs of a drive
+    # object without RINEX paths); else the drive's [estimator.gnss] coupling
+    loose = isinstance(gnss, LooseData) if gnss is not None else coupling(drive, opts) == "loose"
     if gnss is None:
         gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
     imu = drive.imu

@@ -317,9 +317,9 @@ class _Feeder:
 
         self.strategy, self.opt, self.amb = strategy, opts.incremental, opts.ambiguity
         opt, cfg = self.opt, drive.config
-        from vehnav.gnss.loose import coupling, load_loose
+        from vehnav.gnss.loose import LooseData, coupling, load_loose
 
-        self.loose = coupling(drive, opts) == "loose"
+        self.loose = isinstance(gnss, LooseData) if gnss is not None else coupling(drive, opts) == "loose"
         if gnss is None:
             gnss = load_loose(drive, opts) if self.loose else load_gnss(drive, opts)
         self.loose_report = gnss.report if self.loose else None

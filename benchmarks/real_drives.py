@@ -1,0 +1,124 @@
+"""Real-drive benchmark (issue 19, item 5): GNSS outages simulated on imported real drives.
+
+    python benchmarks/real_drives.py --d0708 DIR --rav4 DIR [--modes ekf,incremental,batch]
+                                     [--out benchmarks/results/real_drives.json]
+
+``DIR``: drive directories written by ``vehnav import gnss-imu`` / ``vehnav import
+comma2k19``. Outages are ``[[outage]]`` windows given to the estimators (the fixes inside
+are dropped by `vehnav.gnss.loose`): on drive 0708 four of 40 s and four of 15 s, each
+followed by at least 30 s of GNSS; on the RAV4 segment one of 20 s. The reference is the
+dropped RTK fixes (drive 0708: the solution's antenna against the fixes at its rows, within
+6 ms) or comma.ai's reference pose (the RAV4's truth.csv, the IMU point). Per mode and
+strategy (GPS/INS and every constraint strategy the drive supports): horizontal RMS with
+GNSS, each outage's end and maximum error, and how honest sigma is: the share of reference
+points inside the solution's 1/2/3-sigma horizontal ellipses (axis-aligned E/N; 39 / 86 /
+99 % if honest). Nothing is tuned here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import vehnav
+from vehnav import frames
+from vehnav.config import Outage
+from vehnav.eval.metrics import position_errors
+from vehnav.io.drive_dir import read_drive
+
+PLAN_0708 = ((60, 40), (130, 15), (175, 40), (245, 15), (290, 40), (360, 15), (405, 40), (475, 15))
+PLAN_RAV4 = ((25, 20),)
+ELLIPSE_P = (0.393, 0.865, 0.989)        # chi-square 2 dof at 1, 2, 3 sigma
+
+
+def _with_outages(drive, plan):
+    t0 = float(drive.imu.t_gps_s[0])
+    outs = tuple(Outage(t0 + a, t0 + a + n, f"{n} s at +{a} s") for a, n in plan)
+    return dataclasses.replace(drive, config=dataclasses.replace(drive.config, outages=outs))
+
+
+def _errors_vs_fixes(sol, fixes, lever_b):
+    """(t, ENU error of the antenna, ENU sigma) at the solution rows within 6 ms of a fix."""
+    ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, np.asarray(lever_b, float))
+    ft = fixes.t_gps_s
+    i = np.clip(np.searchsorted(ft, sol.t_gps_s), 1, ft.size - 1)
+    i = np.where(np.abs(ft[i - 1] - sol.t_gps_s) < np.abs(ft[i] - sol.t_gps_s), i - 1, i)
+    dt = ft[i] - sol.t_gps_s
+    ok = np.abs(dt) < 0.006
+    r_fix = fixes.r_e[i[ok]]
+    llh = frames.ecef_to_llh(r_fix)
+    Ren = frames.R_e_n(llh[:, 0], llh[:, 1])
+    enu = np.einsum("nji,nj->ni", Ren, ant[ok] + sol.v_e[ok] * dt[ok, None] - r_fix)
+    return sol.t_gps_s[ok], enu, sol.sigma_pos_enu_m[ok]
+
+
+def _metrics(t, enu, sig, outages):
+    h = np.hypot(enu[:, 0], enu[:, 1])
+    inside = np.zeros(t.size, bool)
+    rows = []
+    for o in outages:
+        m = (t >= o.start_gps_s) & (t < o.end_gps_s)
+        inside |= m
+        rows.append({"outage": o.label, "end_m": float(h[m][-1]) if m.any() else float("nan"),
+                     "max_m": float(h[m].max()) if m.any() else float("nan")})
+    with_gnss = ~inside
+    q = (enu[:, 0] / sig[:, 0]) ** 2 + (enu[:, 1] / sig[:, 1]) ** 2
+    shares = [float(np.mean(q[with_gnss] <= k * k)) for k in (1, 2, 3)]
+    return {"rms_h_with_gnss_m": float(np.sqrt(np.mean(h[with_gnss] ** 2))), "outages": rows,
+            "sigma_shares": shares, "sigma_shares_in_outages": [float(np.mean(q[inside] <= k * k)) for k in (1, 2, 3)]}
+
+
+def run_drive(name, root, plan, modes, strategies, reference):
+    full = read_drive(root, with_truth=True)
+    truth = full.truth
+    drive = _with_outages(dataclasses.replace(full, truth=None), plan)
+    out = []
+    for mode in modes:
+        for st in strategies:
+            t_w = time.perf_counter()
+            res = vehnav.solve(drive, mode, st)
+            wall = time.perf_counter() - t_w
+            sol = res.solution
+            if reference == "fixes":
+                t, enu, sig = _errors_vs_fixes(sol, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
+            else:
+                e = position_errors(sol, truth)
+                t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
+            m = _metrics(t, enu, sig, drive.config.outages)
+            m.update(drive=name, mode=mode, strategy=st, x_realtime=res.info["x_realtime"], wall_s=wall)
+            out.append(m)
+            ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
+            print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
+                  f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])}  "
+                  f"{m['x_realtime']:5.0f}x  outages end/max [m]: {ends}", flush=True)
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--d0708", help="drive directory of `vehnav import gnss-imu` of gnss-imu-drive-0708")
+    p.add_argument("--rav4", help="drive directory of `vehnav import comma2k19` of comma2k19-rav4-seg40")
+    p.add_argument("--modes", default="ekf,incremental,batch")
+    p.add_argument("--out", default="benchmarks/results/real_drives.json")
+    a = p.parse_args(argv)
+    modes = a.modes.split(",")
+    rows = []
+    if a.d0708:
+        rows += run_drive("0708", a.d0708, PLAN_0708, modes, [1, "nhc"], "fixes")
+    if a.rav4:
+        rows += run_drive("rav4", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth")
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
