@@ -10,7 +10,7 @@ followed by at least 30 s of GNSS; on the RAV4 segment one of 20 s. The referenc
 dropped RTK fixes (drive 0708: the solution's antenna against the fixes at its rows, within
 6 ms) or comma.ai's reference pose (the RAV4's truth.csv, the IMU point). Per mode and
 strategy (GPS/INS and every constraint strategy the drive supports): horizontal RMS with
-GNSS, each outage's end and maximum error, and how honest sigma is: the share of reference
+GNSS (outside the outages and 10 s after each), each outage's end and maximum error, and how honest sigma is: the share of reference
 points inside the solution's 1/2/3-sigma horizontal ellipses (axis-aligned E/N; 39 / 86 /
 99 % if honest). Nothing is tuned here.
 """
@@ -44,30 +44,44 @@ def _with_outages(drive, plan):
 
 
 def _errors_vs_fixes(sol, fixes, lever_b):
-    """(t, ENU error of the antenna, ENU sigma) at the solution rows within 6 ms of a fix."""
+    """(t, ENU error of the antenna, ENU sigma) at the fixes: a 20-Hz filter solution
+    interpolated linearly to each fix (1 mm at 3 m/s^2); a graph's 1-Hz nodes only where a
+    fix is within 6 ms (moved by the node's velocity)."""
     ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, np.asarray(lever_b, float))
-    ft = fixes.t_gps_s
-    i = np.clip(np.searchsorted(ft, sol.t_gps_s), 1, ft.size - 1)
-    i = np.where(np.abs(ft[i - 1] - sol.t_gps_s) < np.abs(ft[i] - sol.t_gps_s), i - 1, i)
-    dt = ft[i] - sol.t_gps_s
-    ok = np.abs(dt) < 0.006
-    r_fix = fixes.r_e[i[ok]]
+    ft, st = fixes.t_gps_s, sol.t_gps_s
+    if np.median(np.diff(st)) < 0.1:
+        ok = (ft >= st[0]) & (ft <= st[-1])
+        t = ft[ok]
+        pos = np.column_stack([np.interp(t, st, ant[:, j]) for j in range(3)])
+        sig = np.column_stack([np.interp(t, st, sol.sigma_pos_enu_m[:, j]) for j in range(3)])
+        r_fix = fixes.r_e[ok]
+    else:
+        i = np.clip(np.searchsorted(ft, st), 1, ft.size - 1)
+        i = np.where(np.abs(ft[i - 1] - st) < np.abs(ft[i] - st), i - 1, i)
+        dt = ft[i] - st
+        ok = np.abs(dt) < 0.006
+        t, r_fix, sig = st[ok], fixes.r_e[i[ok]], sol.sigma_pos_enu_m[ok]
+        pos = ant[ok] + sol.v_e[ok] * dt[ok, None]
     llh = frames.ecef_to_llh(r_fix)
     Ren = frames.R_e_n(llh[:, 0], llh[:, 1])
-    enu = np.einsum("nji,nj->ni", Ren, ant[ok] + sol.v_e[ok] * dt[ok, None] - r_fix)
-    return sol.t_gps_s[ok], enu, sol.sigma_pos_enu_m[ok]
+    return t, np.einsum("nji,nj->ni", Ren, pos - r_fix), sig
+
+
+RECOVERY_S = 10.0     # "with GNSS" leaves out this long after each outage (as `vehnav evaluate`)
 
 
 def _metrics(t, enu, sig, outages):
     h = np.hypot(enu[:, 0], enu[:, 1])
     inside = np.zeros(t.size, bool)
+    recovering = np.zeros(t.size, bool)
     rows = []
     for o in outages:
         m = (t >= o.start_gps_s) & (t < o.end_gps_s)
         inside |= m
+        recovering |= (t >= o.end_gps_s) & (t < o.end_gps_s + RECOVERY_S)
         rows.append({"outage": o.label, "end_m": float(h[m][-1]) if m.any() else float("nan"),
                      "max_m": float(h[m].max()) if m.any() else float("nan")})
-    with_gnss = ~inside
+    with_gnss = ~inside & ~recovering
     q = (enu[:, 0] / sig[:, 0]) ** 2 + (enu[:, 1] / sig[:, 1]) ** 2
     shares = [float(np.mean(q[with_gnss] <= k * k)) for k in (1, 2, 3)]
     return {"rms_h_with_gnss_m": float(np.sqrt(np.mean(h[with_gnss] ** 2))), "outages": rows,
