@@ -114,13 +114,46 @@ def run_drive(name, root, plan, modes, strategies, reference):
     return out
 
 
+def plot_tracks(drives, path):
+    """Each drive's GNSS track (east/north of its first fix) with the outage windows in red."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(drives), figsize=(6 * len(drives), 5.5), squeeze=False)
+    for ax, (name, root, plan) in zip(axes[0], drives):
+        d = _with_outages(read_drive(root, with_truth=False), plan)
+        fx = d.gnss_fix
+        llh0 = fx.llh[0]
+        enu = frames.ecef_to_enu(fx.r_e, llh0)
+        ax.plot(enu[:, 0], enu[:, 1], "-", color="0.6", lw=1, label="GNSS fixes")
+        for o in d.config.outages:
+            m = (fx.t_gps_s >= o.start_gps_s) & (fx.t_gps_s < o.end_gps_s)
+            ax.plot(enu[m, 0], enu[m, 1], "-", lw=2.5, label=f"outage {o.label}")
+        ax.set_aspect("equal")
+        ax.set_xlabel("east [m]")
+        ax.set_ylabel("north [m]")
+        ax.set_title(name)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--d0708", help="drive directory of `vehnav import gnss-imu` of gnss-imu-drive-0708")
     p.add_argument("--rav4", help="drive directory of `vehnav import comma2k19` of comma2k19-rav4-seg40")
     p.add_argument("--modes", default="ekf,incremental,batch")
     p.add_argument("--out", default="benchmarks/results/real_drives.json")
+    p.add_argument("--plot", default=None, help="also write each drive's track with its outages (PNG)")
     a = p.parse_args(argv)
+    if a.plot:
+        drives = [(n, r, pl) for n, r, pl in (("drive 0708", a.d0708, PLAN_0708), ("RAV4 segment", a.rav4, PLAN_RAV4))
+                  if r]
+        plot_tracks(drives, a.plot)
+        print(f"wrote {a.plot}")
     modes = a.modes.split(",")
     rows = []
     if a.d0708:
