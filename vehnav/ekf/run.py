@@ -103,6 +103,24 @@ class _Recorder:
                         sig_pos, sig_vel, sig_rpa, cal, cal_sig, status, label=label)
 
 
+def _gnss_data(drive: Drive, opts: Options, gnss):
+    """``(gnss data, loose)``: data given by the caller decide by their kind (a caller may hold
+    DD epochs of a drive object without RINEX paths); else the drive's [estimator.gnss] coupling."""
+    loose = isinstance(gnss, LooseData) if gnss is not None else coupling(drive, opts) == "loose"
+    if gnss is None:
+        gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
+    return gnss, loose
+
+
+def _gnss_processor(kf: ErrorStateEKF, cfg, gnss, opts: Options, loose: bool):
+    """The loose fixes' or the DD epochs' update (`process(ep, dt_s)`, counters)."""
+    if loose:
+        return LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset,
+                              tracking_gap_s=2.5 / opts.node_rate_hz)
+    return DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
+                       gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
+
+
 def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=None, t_end_s=None,
             options: Options | None = None):
     """Run the paper's filter over a drive; returns ``(Solution, info)``.
@@ -121,21 +139,14 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     internal = 2 if constraint else strategy       # constraint strategies: the 25-state layout
     cfg_run = filled_config(cfg) if constraint else cfg
-    # GNSS data given by the caller: its kind decides (a caller may hold DD epochs of a drive
-    # object without RINEX paths); else the drive's [estimator.gnss] coupling
-    loose = isinstance(gnss, LooseData) if gnss is not None else coupling(drive, opts) == "loose"
-    if gnss is None:
-        gnss = load_loose(drive, opts) if loose else load_gnss(drive, opts)
+    gnss, loose = _gnss_data(drive, opts, gnss)
     imu = drive.imu
-    i0, est, P0, info = initialize(cfg_run, internal, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment, getattr(gnss, "spp_v_e", None))
+    i0, est, P0, info = initialize(cfg_run, internal, imu, gnss.spp_t_s, gnss.spp_r_e, opts.alignment,
+                                   getattr(gnss, "spp_v_e", None))
     kf = ErrorStateEKF(cfg_run, internal, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
+    ddp = _gnss_processor(kf, cfg, gnss, opts, loose)
     if loose:
-        ddp = LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset,
-                             tracking_gap_s=2.5 / opts.node_rate_hz)
         info["loose_report"] = gnss.report
-    else:
-        ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
-                          gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
     veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 and not constraint else None
     con = ConstraintUpdater(kf, cfg_run, imu, drive.wheels if uses_wheels(strategy) else None,
                             opts.constraints) if constraint else None

@@ -54,6 +54,8 @@ import gtsam
 import numpy as np
 
 from vehnav.factors import keys as K
+from vehnav.factors.gnss_fix import huber_k
+from vehnav.gnss.loose import fix_status
 from vehnav.graph.linearization_cache import SELF_CACHING, cache_python_factors
 from vehnav.options import AmbiguityOptions, IncrementalOptions, Options
 
@@ -345,7 +347,7 @@ class _Feeder:
         sig_pose, sig_v, self.pose_cov0 = _first_node_prior(R0, P0)
         bopt = BuildOptions(strategy=paper, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v,
                             ambiguity_pin_sigma_cyc=self.amb.pin_sigma_cyc, use_doppler=opt.use_doppler,
-                            loose_huber_k=_loose_huber_k(opts) if self.loose else None)
+                            loose_huber_k=huber_k(opts.gnss.loose_gate_prob) if self.loose else None)
         self.builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
         self.vehicle = None
         if constraint:
@@ -467,7 +469,7 @@ class _Feeder:
     def _fix(self, t: float, ep) -> None:
         """Ambiguity fixing at a GNSS epoch (the filter's), the accepted combinations held."""
         if ep is None or self.loose:
-            self.fix_status = 0 if ep is None else _loose_fix_status(ep)
+            self.fix_status = 0 if ep is None else fix_status(ep)
             return
         self.n_fix_attempts += 1
         hold, st = _fix_epoch(self.solver, ep, self.freqs, self.life, self.amb)
@@ -545,18 +547,6 @@ class _Feeder:
         if self.loose:
             info.update(gnss_coupling="loose", loose_report=self.loose_report)
         return info
-
-
-def _loose_huber_k(opts: Options) -> float:
-    from vehnav.factors.gnss_fix import huber_k
-
-    return huber_k(opts.gnss.loose_gate_prob)
-
-
-def _loose_fix_status(ep) -> int:
-    from vehnav.gnss.loose import fix_status
-
-    return fix_status(ep)
 
 
 def _with_full_first_pose_prior(factors, T0, cov):
