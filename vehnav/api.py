@@ -31,7 +31,7 @@ from vehnav.options import Options
 from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
-STRATEGIES = (1, 2, 3, 4)
+STRATEGIES = (1, 2, 3, 4, "nhc", "nhc+wheels")   # `vehnav.strategies`
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
 
@@ -48,7 +48,7 @@ class Result:
     info: dict
     options: Options
     mode: str
-    strategy: int
+    strategy: int | str
     smoothed: Solution | None = None     # incremental with ``options.incremental.smoothed``
     outages: tuple = field(default=(), repr=False)   # the drive's [[outage]] windows (for the track)
 
@@ -77,7 +77,7 @@ class Result:
             m = (sol.t_gps_s >= o.start_gps_s) & (sol.t_gps_s <= o.end_gps_s)
             if m.sum() >= 2:
                 tracks[f"outage {o.label or ''}".strip()] = sol.r_e[m]
-        write_geojson_track(d / "track.geojson", tracks, {"mode": self.mode, "strategy": int(self.strategy)})
+        write_geojson_track(d / "track.geojson", tracks, {"mode": self.mode, "strategy": self.strategy})
         info = {k: v for k, v in self.info.items() if not isinstance(v, (list, np.ndarray)) or len(v) <= 16}
         (d / "info.json").write_text(json.dumps(info, indent=2, default=_json_default))
         self.options.write(d / "options.toml")
@@ -85,9 +85,11 @@ class Result:
     def summary(self) -> str:
         """One line: epochs, span, real-time factor, share of GNSS epochs with fixed ambiguities."""
         i = self.info
+        gnss = (f"RTK-fixed fixes used at {100 * i['fixed_fraction']:.0f} % of the GNSS epochs (loose GNSS)"
+                if i.get("gnss_coupling") == "loose" else
+                f"ambiguities fixed at {100 * i['fixed_fraction']:.0f} % of the GNSS epochs")
         return (f"{self.mode} strategy {self.strategy}: {i['n_rows']} epochs over {i['span_s']:.0f} s, "
-                f"{i['x_realtime']:.1f}x real time, ambiguities fixed at {100 * i['fixed_fraction']:.0f} % "
-                "of the GNSS epochs")
+                f"{i['x_realtime']:.1f}x real time, " + gnss)
 
 
 def _json_default(x):
@@ -138,15 +140,21 @@ def _drive_and_options(drive, options) -> tuple[Drive, Options]:
 def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
     if mode not in MODES:
         raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    from vehnav import strategies as ST
+
     if strategy not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 'nhc', 'nhc+wheels', got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
-    if strategy > 1:
-        missing = [n for n in ("wheels", "glyrs") if getattr(drive, n) is None or getattr(drive.config, n) is None]
-        if missing:
-            raise SolveInputError(f"{drive.root}: strategy {strategy} needs " + " and ".join(
-                f"{n}.csv with its [{n}] table" for n in missing))
+    from vehnav.gnss.loose import coupling
+
+    try:
+        coupling(drive)                      # tight needs the RINEX files, loose gnss_fix.csv
+    except ValueError as exc:
+        raise SolveInputError(str(exc)) from None
+    missing = ST.missing_streams(drive, strategy)
+    if missing:
+        raise SolveInputError(f"{drive.root}: strategy {strategy} needs " + " and ".join(missing))
 
 
 def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Options | str | Path | None = None,
@@ -159,8 +167,8 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         A `Drive`, or its directory (read here); its truth, if any, is never passed on.
     mode : {"ekf", "incremental", "batch"}
         The estimator (module docstring).
-    strategy : {1, 2, 3, 4}
-        The paper's integration strategy.
+    strategy : {1, 2, 3, 4, "nhc", "nhc+wheels"}
+        The paper's integration strategy, or a constraint strategy (`vehnav.strategies`).
     options : Options, path or None
         Estimator options; a path is a TOML file of ``[estimator]`` tables applied over the
         drive's; None: the drive's ``[estimator]`` table (defaults where it has none).
@@ -180,16 +188,25 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         exact ``options`` used.
     """
     drive, opts = _drive_and_options(drive, options)
-    strategy = int(strategy)
+    from vehnav import strategies as ST
+
+    try:
+        strategy = ST.parse(strategy)
+    except ValueError as exc:
+        raise SolveInputError(str(exc)) from None
     _check_drive(drive, mode, strategy)
     if checks:
         from vehnav.io.gnss_plausibility import check_gnss
 
         check_gnss(drive)
-    if strategy > 1:
+    if ST.uses_wheels(strategy) or (not ST.is_constraint(strategy) and strategy > 1):
         from vehnav.io.wheel_screen import screen_wheels
 
         drive = screen_wheels(drive)        # spikes and a disagreeing rear wheel out of the WSS update (logged)
+    from vehnav.ins.rest_noise import with_rest_noise
+
+    declared_imu = drive.config.imu
+    drive = with_rest_noise(drive, opts)        # [imu] noise as the standstills show it, if larger
     t0 = time.perf_counter()
     smoothed = None
     if mode == "ekf":
@@ -207,6 +224,9 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         sol, info = solve_batch(drive, strategy, opts, progress=_message_cb(progress))
     wall = time.perf_counter() - t0
     info = dict(info)
+    if drive.config.imu is not declared_imu:
+        info["imu_noise_from_rest"] = {k: getattr(drive.config.imu, k) for k in (
+            "gyro_arw_rad_per_sqrt_s", "acc_vrw_mps_per_sqrt_s")}
     gnss_rows = _gnss_rows(sol)
     span = float(sol.t_gps_s[-1] - sol.t_gps_s[0]) if sol.t_gps_s.size else 0.0
     info.update(estimator=mode, strategy=strategy, n_rows=int(sol.t_gps_s.size), span_s=span,

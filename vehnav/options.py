@@ -53,6 +53,37 @@ class GnssOptions(_Checked):
     slip_doppler_threshold_cyc: float = _opt(
         math.inf, "Doppler-predicted phase slip test; off (inf): at 1 Hz it raises ~200 false arcs per true slip",
         positive=True)
+    # --- loose coupling: gnss_fix.csv (`vehnav.gnss.loose`) ---------------------------------
+    coupling: str = _opt("auto", "tight: DD from RINEX; loose: gnss_fix.csv; auto: loose when the drive has "
+                         "gnss_fix.csv and no RINEX", choices=("auto", "tight", "loose"))
+    loose_sigma_floor_m: float = _opt(
+        0.01, "least position sigma per axis: RTK-fixed formal sigmas (mm) leave out multipath", positive=True)
+    loose_vel_sigma_floor_mps: float = _opt(0.01, "least velocity sigma per axis (receiver Doppler velocity)",
+                                            positive=True)
+    loose_use_velocity: bool = _opt(True, "use the fixes' velocity columns when the file has them")
+    loose_velocity_time: str = _opt(
+        "interval", "the fixes' velocity is the mean over the interval ending at the stamp (vehnav's sample "
+        "convention; RTKLIB's: drive 0708's lags its positions by half an epoch) or at the stamp",
+        choices=("interval", "stamp"))
+    loose_scale_fixed: float = _opt(1.0, "sigma scale of Q=1 (RTK fixed): the receiver's sigma, floored",
+                                    positive=True)
+    loose_scale_float: float = _opt(
+        3.0, "sigma scale of Q=2 (RTK float): formal sigmas ignore the float ambiguities' slow bias", positive=True)
+    loose_scale_sbas: float = _opt(2.0, "sigma scale of Q=3 (SBAS): formal sigmas ignore multipath and residual "
+                                   "atmosphere", positive=True)
+    loose_scale_dgps: float = _opt(2.0, "sigma scale of Q=4 (DGPS): as SBAS", positive=True)
+    loose_scale_single: float = _opt(2.0, "sigma scale of Q=5 (single point): as SBAS, errors correlated over "
+                                     "minutes", positive=True)
+    loose_scale_ppp: float = _opt(1.0, "sigma scale of Q=6 (PPP): converged PPP sigmas are realistic", positive=True)
+    loose_smoother_window_s: float = _opt(
+        20.0, "batch smoother: averaging time of the fixes' correlated error (10 s left NEES ~2.4 up, seeds 11-13)",
+        positive=True)
+    loose_gate_prob: float = _opt(
+        0.9999, "chi-square probability of the fix innovation gate (filter: reject; graph: Huber beyond it)",
+        positive=True)
+    loose_gate_reset: int = _opt(1, "filter: after this many fixes rejected in a row a failing one inflates the "
+                                 "covariance and is used (the prediction, not the fixes, has gone wrong)",
+                                 positive=True)
 
 
 @dataclass(frozen=True)
@@ -81,6 +112,17 @@ class AlignmentOptions(_Checked):
     min_speed_mps: float = _opt(3.0, "in-motion alignment: heading from the course over ground above this speed",
                                 positive=True)
     pos_sigma_m: float = _opt(10.0, "initial position sigma (code positioning)", positive=True)
+    heading: str = _opt("auto", "static start: heading by gyrocompassing, from the GNSS velocity once moving, or "
+                        "auto (gyrocompass when its predicted sigma is below max_gyrocompass_sigma_deg)",
+                        choices=("auto", "gyrocompass", "gnss"))
+    imu_noise_from_rest: bool = _opt(
+        True, "raise [imu] ARW/VRW to the noise measured at standstills when larger (engine vibration: drive 0708's "
+        "is 10x its data sheet); `vehnav.ins.rest_noise`")
+    rest_noise_factor: float = _opt(2.0, "imu_noise_from_rest: only when the measured noise exceeds the declared "
+                                    "this many times", positive=True)
+    max_gyrocompass_sigma_deg: float = _opt(
+        30.0, "auto: a gyrocompass heading sigma above this (a MEMS gyro's bias >> Earth rate) -> GNSS heading "
+        "(30: the clip the static alignment always had)", positive=True)
 
 
 @dataclass(frozen=True)
@@ -125,6 +167,32 @@ class VehicleOptions(_Checked):
                         choices=("tied", "paper"))
     wss_glyrs_bias_columns: bool = _opt(True, "filter: GL/YRS bias columns in eq (24) (cases II/III)")
     zupt_at_standstill: bool = _opt(True, "filter: both rear wheels at 0 -> zero-velocity update")
+
+
+@dataclass(frozen=True)
+class ConstraintOptions(_Checked):
+    """The constraint strategies ``"nhc"``, ``"nhc+wheels"`` (`vehnav.strategies`): all three
+    estimators, once per ``[estimator] glyrs_interval_s`` (filter) or node (graph)."""
+
+    nhc_sigma_mps: float = _opt(0.1, "lateral and vertical velocity sigma at the constraint point (the paper's "
+                                "NHC value)", positive=True)
+    wheels: str = _opt("rear", "nhc+wheels: the vehicle speed from the rear wheels (exact at the rear axle), the "
+                       "front or all (read high in turns)", choices=("rear", "front", "all"))
+    zupt_window_s: float = _opt(1.0, "standstill test window (IMU scatter, wheels) ending at the update", positive=True)
+    zupt_gyro_std_radps: float = _opt(
+        0.003, "standstill: scatter of the window's quarter means per gyro axis below this (real drives: at rest "
+        "median 0.0014, moving at least 0.0024)", positive=True)
+    zupt_acc_std_mps2: float = _opt(
+        0.03, "standstill: the same per accelerometer axis (at rest median 0.01, moving at least 0.041)",
+        positive=True)
+    zupt_sigma_mps: float = _opt(0.01, "zero-velocity update sigma per axis", positive=True)
+    zupt_confirm_mps: float = _opt(0.2, "graph: a standstill needs the node's predicted (initial) speed below this "
+                                   "(a smooth launch looks still to the IMU; the filter gates against its prediction)",
+                                   positive=True)
+    zaru_sigma_floor_radps: float = _opt(1e-4, "zero-angular-rate update sigma: at least this (engine vibration), "
+                                         "else ARW / sqrt(window)", positive=True)
+    gate_prob: float = _opt(0.9999, "chi-square gate of each constraint update (filter; graph: Huber beyond it)",
+                            positive=True)
 
 
 @dataclass(frozen=True)
@@ -175,6 +243,7 @@ class Options(_Checked):
     alignment: AlignmentOptions = field(default_factory=AlignmentOptions)
     filter: FilterOptions = field(default_factory=FilterOptions)
     vehicle: VehicleOptions = field(default_factory=VehicleOptions)
+    constraints: ConstraintOptions = field(default_factory=ConstraintOptions)
     incremental: IncrementalOptions = field(default_factory=IncrementalOptions)
     batch: BatchOptions = field(default_factory=BatchOptions)
 
