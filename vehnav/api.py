@@ -31,7 +31,7 @@ from vehnav.options import Options
 from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
-STRATEGIES = (1, 2, 3, 4)
+STRATEGIES = (1, 2, 3, 4, 5)
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
 
@@ -122,7 +122,7 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
     if mode not in MODES:
         raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     if strategy not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 5, got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
     if strategy > 1:

@@ -74,7 +74,9 @@ class ApiEstimator:
                 if tenth != last[0]:
                     last[0] = tenth
                     progress(f"  {self.mode} S{strategy}: {10 * tenth} %")
-        return solve(drive, self.mode, strategy, self.options, progress=cb).solution
+        res = solve(drive, self.mode, strategy, self.options, progress=cb)
+        self.last_info = res.info       # the run's info (strategy 5: its constraint rejections)
+        return res.solution
 
 
 @dataclass
@@ -90,6 +92,8 @@ class Run:
     max_m: list[float]
     calib_z: dict | None = None     # (estimate - truth) / sigma of the calibration at the drive's end
     calib_error: dict | None = None
+    end_norm_sq: list | None = None  # per outage: mean (e / sigma)^2 east and north at its end
+    rejections: dict | None = None   # strategy 5: rejected constraint rows (`vehnav.models.violation`)
 
 
 @dataclass
@@ -220,9 +224,11 @@ def _run_seed(seed, modes, strategies, out_dir: Path, duration_s, simulate, esti
                     model_rows[s, held] = model_truth_for(truth, root / "truth.toml", drive.config.wheels, mode, s,
                                                           opts)
                 cal = check_at_end(sol, truth, root / "truth.toml", model_rows[s, held])
+            info = getattr(estimators[mode], "last_info", None) or {}
             runs.append(Run(seed, mode, s, dt, t_b - t_a, summ.rms_horizontal_with_gnss_m, summ.nees_per_axis,
                             [o.end_error_m for o in summ.outages], [o.max_error_m for o in summ.outages],
-                            cal.z if cal else None, cal.error if cal else None))
+                            cal.z if cal else None, cal.error if cal else None,
+                            [o.end_norm_sq for o in summ.outages], info.get("vehicle_rejections")))
             done += 1
             count = f"{done0 + done}/{n_total}" if done0 is not None else f"{done}/{len(modes) * len(strategies)} of seed {seed}"
             progress(f"[{count}] seed {seed} {mode:11s} S{s}: {dt:6.1f} s ({(t_b - t_a) / dt:6.1f}x real time), "
@@ -265,9 +271,50 @@ def aggregate(runs: list[Run], modes, strategies) -> dict:
                 "seconds_per_seed": [r.seconds for r in rr],
                 "realtime_factor_per_seed": [r.drive_seconds / r.seconds for r in rr],
                 "calibration": _calibration_summary(rr),
+                "end_norm_sq_per_seed": [r.end_norm_sq for r in rr],
+                "end_norm_sq_mean": _mean_norm_sq(rr),
+                "rejections_per_seed": [r.rejections for r in rr],
             }
         res["modes"][m] = per_s
     return res
+
+
+def _mean_norm_sq(rr: list[Run]) -> float | None:
+    """Mean over seeds and outages of the end-of-outage (e / sigma)^2 (1 if sigma is honest)."""
+    v = [x for r in rr if r.end_norm_sq for x in r.end_norm_sq if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def render_sigma_and_rejections(results: dict, modes) -> list[str]:
+    """Per mode: how honest sigma is at the end of the outages (mean square of error / sigma,
+    east and north, over seeds and outages: 1 if honest), and strategy 5's rejected
+    constraint rows per outage (mean over seeds)."""
+    lines: list[str] = []
+    for m in modes:
+        per_s = results["modes"].get(m, {})
+        rows = [(s, v) for s, v in per_s.items() if v.get("end_norm_sq_mean") is not None]
+        if not rows:
+            continue
+        lines += [f"## {m}: (error / sigma)^2 at the end of the outages, east and north, mean over seeds and "
+                  "outages (honest: 1; target for S5 [0.5, 2])", "",
+                  "| strategy | " + " | ".join(f"S{s}" for s, _ in rows) + " |", "|---" * (1 + len(rows)) + "|",
+                  "| mean square | " + " | ".join(f"{v['end_norm_sq_mean']:.2f}" for _, v in rows) + " |", ""]
+        for s, v in per_s.items():
+            rej = [r for r in v.get("rejections_per_seed") or [] if r]
+            if not rej:
+                continue
+            n_out = len(rej[0]["outages"])
+            lines += [f"## {m}: S{s} constraint rows rejected per outage (lateral / forward / vertical, of the "
+                      "epochs), mean over seeds", "",
+                      "| outage | lateral | forward | vertical | epochs |", "|---|---|---|---|---|"]
+            for i in range(n_out):
+                mean = {k: np.mean([r["outages"][i]["rejected"][k] for r in rej]) for k in ("lateral", "forward", "vertical")}
+                ep = np.mean([r["outages"][i]["epochs"] for r in rej])
+                lines.append(f"| {i + 1} | {mean['lateral']:.1f} | {mean['forward']:.1f} | {mean['vertical']:.1f} | {ep:.0f} |")
+            tot = {k: np.mean([r["rejected"][k] for r in rej]) for k in ("lateral", "forward", "vertical")}
+            lines += [f"| whole drive | {tot['lateral']:.1f} | {tot['forward']:.1f} | {tot['vertical']:.1f} | "
+                      f"{np.mean([r['epochs'] for r in rej]):.0f} |", ""]
+    return lines
 
 
 def _calibration_summary(rr: list[Run]) -> dict | None:
@@ -439,6 +486,7 @@ def render_markdown(results: dict, modes, strategies) -> str:
             lines.append(f"| S{s} | {v['rms_horizontal_with_gnss_m_mean'] * 100:.2f} | {nees} | "
                          f"{v['realtime_factor_mean']:.0f}x | {v['seconds_mean']:.1f} |")
         lines.append("")
+    lines += render_sigma_and_rejections(results, modes)
     lines += render_criteria(results.get("criteria", {}))
     lines += render_calibration(results, modes)
     return "\n".join(lines)

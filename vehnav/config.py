@@ -104,6 +104,16 @@ class GlyrsSpec:
         return (self.gl1_sigma_mps2 / math.sqrt(self.rate_hz), self.gl2_sigma_mps2 / math.sqrt(self.rate_hz))
 
 
+# slip compliance priors (strategy 5). A driven wheel's slip ratio per m/s^2 of traction is
+# m / (C_kappa F_z): with a longitudinal stiffness C_kappa of 10-30 per unit load and half
+# the weight on the axle, 0.007-0.02 per m/s^2; a rear slip angle per m/s^2 of lateral
+# specific force is m l_f / (L C_alpha,r), 0.002-0.01 rad (0.1-0.6 deg) for cars.
+SLIP_SIGMA_DRIVEN = 0.02            # 1/(m/s^2): covers the range above
+SLIP_SIGMA_UNDRIVEN = 0.002         # 1/(m/s^2): an undriven axle's traction slip (rolling resistance only)
+DEFAULT_LATERAL_COMPLIANCE_SIGMA = 0.01   # rad/(m/s^2)
+DRIVE_AXLES = ("front", "rear", "all", "unknown")
+
+
 @dataclass(frozen=True)
 class WheelSpec:
     rate_hz: float
@@ -113,6 +123,31 @@ class WheelSpec:
     mount_sigma_rad: tuple[float, float, float]
     scale_prior: float = 1.0                # WSS scale S, random constant
     scale_sigma: float = 0.02
+    # strategy 5's slip compliances (`vehnav.models.slip_compliance`), random constants
+    drive_axle: str = "unknown"             # "front", "rear", "all" or "unknown": sets the default below
+    lateral_slip_compliance_rad_per_mps2: float = 0.0    # rear slip angle per m/s^2 of lateral force
+    lateral_slip_compliance_sigma_rad_per_mps2: float = DEFAULT_LATERAL_COMPLIANCE_SIGMA
+    drive_slip_compliance_per_mps2: float = 0.0          # rear-wheel slip ratio per m/s^2 of traction
+    drive_slip_compliance_sigma_per_mps2: float | None = None   # None: by drive_axle (set at construction)
+    brake_slip_compliance_per_mps2: float = 0.0          # the same per m/s^2 of braking
+    brake_slip_compliance_sigma_per_mps2: float = SLIP_SIGMA_DRIVEN
+
+    def __post_init__(self):
+        # k_drive's prior sigma by the drive axle unless given: the rear wheels (eq (9)'s)
+        # of a front-driven car do not slip in traction
+        if self.drive_slip_compliance_sigma_per_mps2 is None:
+            object.__setattr__(self, "drive_slip_compliance_sigma_per_mps2",
+                               SLIP_SIGMA_UNDRIVEN if self.drive_axle == "front" else SLIP_SIGMA_DRIVEN)
+
+    def slip_compliance_prior(self) -> tuple[float, float, float]:
+        """``(k_lat, k_drive, k_brake)`` prior means."""
+        return (self.lateral_slip_compliance_rad_per_mps2, self.drive_slip_compliance_per_mps2,
+                self.brake_slip_compliance_per_mps2)
+
+    def slip_compliance_sigma(self) -> tuple[float, float, float]:
+        """Their prior sigmas."""
+        return (self.lateral_slip_compliance_sigma_rad_per_mps2, self.drive_slip_compliance_sigma_per_mps2,
+                self.brake_slip_compliance_sigma_per_mps2)
 
 
 @dataclass(frozen=True)
@@ -286,6 +321,15 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         Key("scale_prior", "scale_prior", "float", "dimensionless", False,
             lo=WHEEL_SCALE_RANGE[0], hi=WHEEL_SCALE_RANGE[1], why="a unit slip (km/h for m/s is 3.6), not a tyre"),
         Key("scale_sigma", "scale_sigma", "float", "dimensionless", False, positive=True),
+        Key("drive_axle", "drive_axle", "str", "front, rear, all or unknown", False,
+            check=lambda v: None if v in DRIVE_AXLES else f"is {v!r}: expected one of {', '.join(DRIVE_AXLES)}"),
+        Key("lateral_slip_compliance_deg_per_mps2", "lateral_slip_compliance_rad_per_mps2", "float",
+            "deg per m/s^2", False, _DEG, lo=-5.0, hi=5.0, why="cars: 0.1-0.6 deg per m/s^2"),
+        Key("lateral_slip_compliance_sigma_deg_per_mps2", "lateral_slip_compliance_sigma_rad_per_mps2", "float",
+            "deg per m/s^2", False, _DEG, positive=True, hi=5.0, why="cars: 0.1-0.6 deg per m/s^2"),
+        *[Key(f"{w}_slip_compliance{sfx}_per_mps2", f"{w}_slip_compliance{sfx}_per_mps2", "float", "1 per m/s^2",
+              False, positive=bool(sfx), lo=None if sfx else -0.2, hi=0.2, why="cars: 0.007-0.02 per m/s^2")
+          for w in ("drive", "brake") for sfx in ("", "_sigma")],
     ]),
     ("gnss", GnssSpec, [
         _lever_key("antenna_lever_b_m"),

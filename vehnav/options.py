@@ -125,6 +125,8 @@ class VehicleOptions(_Checked):
                         choices=("tied", "paper"))
     wss_glyrs_bias_columns: bool = _opt(True, "filter: GL/YRS bias columns in eq (24) (cases II/III)")
     zupt_at_standstill: bool = _opt(True, "filter: both rear wheels at 0 -> zero-velocity update")
+    gate_sigma: float = _opt(5.0, "strategy 5: a constraint row whose innovation exceeds this many predicted "
+                             "sigmas is violated and left out (filter, incremental, batch alike)", positive=True)
 
 
 @dataclass(frozen=True)

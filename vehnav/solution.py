@@ -20,6 +20,12 @@ import numpy as np
 from vehnav import frames
 
 
+# strategy 5's slip compliances (`vehnav.models.slip_compliance`), calibration columns of
+# every estimator: rear-axle side slip per m/s^2 of lateral specific force, rear-wheel slip
+# ratio per m/s^2 of forward specific force in traction and in braking
+SLIP_COLUMNS = ["slip_lat_rad_per_mps2", "slip_drive_per_mps2", "slip_brake_per_mps2"]
+
+
 @dataclass(frozen=True, eq=False)
 class Solution:
     t_gps_s: np.ndarray                 # (n,)

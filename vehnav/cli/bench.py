@@ -30,7 +30,7 @@ def parse_seeds(text: str) -> list[int]:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seeds", type=parse_seeds, default=[1], help="seeds, e.g. 1-10 or 1,2,5 (default 1)")
     p.add_argument("--modes", default="ekf,incremental,batch", help="comma-separated modes (default all three)")
-    p.add_argument("--strategies", default="1,2,3,4", help="comma-separated strategies (default 1,2,3,4)")
+    p.add_argument("--strategies", default="1,2,3,4,5", help="comma-separated strategies (default 1,2,3,4,5)")
     p.add_argument("--duration-s", type=float, default=None, help="shortened scenario length (default: the full drive)")
     p.add_argument("--options", metavar="FILE.toml", default=None,
                    help="estimator options for every run: [estimator] tables (default: the simulated drives')")
@@ -56,8 +56,8 @@ def run(args: argparse.Namespace) -> int:
         strategies = [int(s) for s in args.strategies.split(",")]
     except ValueError:
         strategies = []
-    if not strategies or any(s not in (1, 2, 3, 4) for s in strategies):
-        raise UsageError(f"--strategies {args.strategies}: strategies are 1, 2, 3, 4")
+    if not strategies or any(s not in (1, 2, 3, 4, 5) for s in strategies):
+        raise UsageError(f"--strategies {args.strategies}: strategies are 1, 2, 3, 4, 5")
     options = None
     if args.options:
         from vehnav.options import Options

@@ -1,6 +1,6 @@
 """``vehnav demo`` (``make demo``): simulate the paper's drive for one seed, shortened so the
 whole run fits in a few minutes on two cores, run every estimator mode
-(ekf, incremental, batch, through `vehnav.api.solve`) for the paper's four strategies on the same data, and print the
+(ekf, incremental, batch, through `vehnav.api.solve`) for the paper's four strategies and vehnav's adaptive S5 on the same data, and print the
 outage table (the paper's Table 2 layout, with the published values beside it) and the
 path of the report. ``vehnav bench`` runs the full drive over many seeds.
 """
@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"length of the simulated drive [s] (default {DEFAULT_DURATION_S:.0f}: up to the end of "
                         "outage 1; the full paper drive is about 1070 s)")
     p.add_argument("--modes", default="ekf,incremental,batch", help="modes to run (default: all built ones)")
-    p.add_argument("--strategies", default="1,2,3,4", help="strategies (default 1,2,3,4)")
+    p.add_argument("--strategies", default="1,2,3,4,5", help="strategies (default 1,2,3,4,5)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
 
 

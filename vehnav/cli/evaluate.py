@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["ekf", "incremental", "batch"],
                    help="the estimator that wrote the solutions (with --strategy: the calibration against the WSS "
                         "model's optimum too; default: each solution's info.json and options.toml)")
-    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4], help="the strategy of the solutions (with --mode)")
+    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4, 5], help="the strategy of the solutions (with --mode)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -25,7 +25,7 @@ MODES = ("rtk", "ekf", "incremental", "batch")
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("drive", nargs="?", help="drive directory (drive.toml, CSV streams, RINEX)")
     p.add_argument("--mode", required=True, choices=MODES, help="estimator")
-    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4], default=1,
+    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4, 5], default=1,
                    help="the paper's integration strategy: 1 GPS/INS, 2 +GL/YRS/WSS with two non-holonomic "
                         "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip (default 1)")
     p.add_argument("--options", metavar="FILE.toml", default=None,

@@ -71,7 +71,7 @@ class ErrorStateEKF:
         self.Qc = D.nav_process_noise_psd(imu.acc_vrw_mps_per_sqrt_s, imu.gyro_arw_rad_per_sqrt_s,
                                           imu.acc_bias_sigma_mps2, imu.acc_bias_tau_s,
                                           imu.gyro_bias_sigma_radps, imu.gyro_bias_tau_s)
-        if self.nb == S.N_VEHICLE:
+        if self.nb >= S.N_VEHICLE:
             g = config.glyrs
             self.yrs_gm = (g.yrs_bias_sigma_radps, g.yrs_bias_tau_s)
             self.gl_gm = (g.gl_bias_sigma_mps2, g.gl_bias_tau_s)
@@ -145,7 +145,7 @@ class ErrorStateEKF:
         self.last_f_b_mps2 = dv_c.sum(axis=0) / T
         e.acc_bias_mps2 = self._gm(T, *self.acc_gm)[0] * e.acc_bias_mps2
         e.gyro_bias_radps = self._gm(T, *self.gyro_gm)[0] * e.gyro_bias_radps
-        if self.nb == S.N_VEHICLE:
+        if self.nb >= S.N_VEHICLE:
             e.yrs_bias_radps *= self._gm(T, *self.yrs_gm)[0]
             e.gl_bias_mps2 = self._gm(T, *self.gl_gm)[0] * e.gl_bias_mps2
         if propagate:
@@ -165,7 +165,7 @@ class ErrorStateEKF:
         n = self.n
         d_rest = np.ones(n - 15)
         q_rest = np.zeros(n - 15)
-        if self.nb == S.N_VEHICLE:
+        if self.nb >= S.N_VEHICLE:
             py, qy = self._gm(T, *self.yrs_gm)
             pgl, qgl = self._gm(T, *self.gl_gm)
             d_rest[S.DYAW - 15] = py

@@ -40,13 +40,15 @@ def initial_covariance(config: DriveConfig, strategy: int, sig_pos_m, sig_vel_mp
     P[S.EPS] = np.broadcast_to(sig_att_rad, 3) ** 2
     P[S.BA] = config.imu.acc_bias_sigma_mps2 ** 2
     P[S.BG] = config.imu.gyro_bias_sigma_radps ** 2
-    if nb == S.N_VEHICLE:
+    if nb >= S.N_VEHICLE:
         w, g = config.wheels, config.glyrs
         P[S.S_] = w.scale_sigma ** 2
         P[S.BV] = np.asarray(w.mount_sigma_rad) ** 2
         P[S.DYAW] = g.yrs_bias_sigma_radps ** 2
         P[S.BGL] = g.gl_bias_sigma_mps2 ** 2
         P[S.BGY] = np.asarray(g.mount_sigma_rad) ** 2
+    if nb == S.N_ADAPTIVE:
+        P[S.SLIP] = np.asarray(config.wheels.slip_compliance_sigma()) ** 2
     return P
 
 
@@ -127,6 +129,8 @@ def initialize(config: DriveConfig, strategy: int, imu, gnss_t_s, gnss_r_ant_e, 
         est.wss_scale = config.wheels.scale_prior
         est.bv_rad = np.asarray(config.wheels.mount_rad, float)
         est.bgy_rad = np.asarray(config.glyrs.mount_rad, float)
+    if strategy == 5:
+        est.slip_k = np.asarray(config.wheels.slip_compliance_prior(), float)
     P = np.diag(initial_covariance(config, strategy, opt.pos_sigma_m, sig_vel, 0.0))
     P[S.EPS, S.EPS] = _att_cov_e(R_e_n, sig_level, sig_head)
     info = {"mode": mode, "align_s": T_static, "t0_gps_s": float(t[i0]),

@@ -19,10 +19,11 @@ from vehnav.ekf import state as S
 from vehnav.ekf.dd_updates import DDProcessor
 from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.ekf.init import initialize
+from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (GnssData: callers' type)
 from vehnav.options import Options
-from vehnav.solution import Solution
+from vehnav.solution import SLIP_COLUMNS, Solution
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +60,10 @@ class _Recorder:
         self.Pvv[k] = P[S.V_, S.V_]
         self.Pee[k] = P[S.EPS, S.EPS]
         vals = [e.acc_bias_mps2, e.gyro_bias_radps]
-        if kf.nb == S.N_VEHICLE:
+        if kf.nb >= S.N_VEHICLE:
             vals += [[e.wss_scale], e.bv_rad, [e.yrs_bias_radps], e.gl_bias_mps2, e.bgy_rad]
+        if kf.nb == S.N_ADAPTIVE:
+            vals += [e.slip_k]
         self.cal[k] = np.concatenate(vals)
         self.cal_var[k] = np.diag(P)[9:kf.nb]
         self.fix[k], self.ratio[k], self.n_sat[k], self.gnss[k], self.beta[k] = fix, ratio, n_sat, gnss, beta
@@ -82,9 +85,11 @@ class _Recorder:
         sig_rpa = np.sqrt(np.clip(np.column_stack([Cb[:, 1, 1], Cb[:, 0, 0], Cn[:, 2, 2]]), 0, None))
         names = ["acc_bias_x_mps2", "acc_bias_y_mps2", "acc_bias_z_mps2",
                  "gyro_bias_x_radps", "gyro_bias_y_radps", "gyro_bias_z_radps"]
-        if nb == S.N_VEHICLE:
+        if nb >= S.N_VEHICLE:
             names += ["wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "yrs_bias_radps",
                       "gl1_bias_mps2", "gl2_bias_mps2", "bgy_alpha_rad", "bgy_beta_rad", "bgy_gamma_rad"]
+        if nb == S.N_ADAPTIVE:
+            names += SLIP_COLUMNS
         cal = {nm: self.cal[:n, i].copy() for i, nm in enumerate(names)}
         cal_sig = {nm: np.sqrt(np.clip(self.cal_var[:n, i], 0, None)) for i, nm in enumerate(names)}
         if "yrs_bias_radps" in cal:
@@ -93,7 +98,7 @@ class _Recorder:
             cal["yrs_bias_radps"] = -cal["yrs_bias_radps"]
         status = {"fix": self.fix[:n].copy(), "ratio": self.ratio[:n].copy(), "n_sat": self.n_sat[:n].copy(),
                   "gnss_used": self.gnss[:n].copy()}
-        if nb == S.N_VEHICLE:
+        if nb >= S.N_VEHICLE:
             status["beta_r_rad"] = np.nan_to_num(self.beta[:n], nan=0.0)
         return Solution(self.t[:n].copy(), r.copy(), self.v[:n].copy(), frames.quat_from_dcm(Rs),
                         sig_pos, sig_vel, sig_rpa, cal, cal_sig, status, label=label)
@@ -121,7 +126,11 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     kf = ErrorStateEKF(cfg, strategy, est, P0, gradient_reuse_m=opts.filter.gradient_reuse_m)
     ddp = DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
                       gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
-    veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 else None
+    veh = None
+    if strategy == 5:
+        veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages)
+    elif strategy != 1:
+        veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle)
     t = imu.t_gps_s
     h_all = np.empty_like(t)
     h_all[1:] = np.diff(t)
@@ -176,6 +185,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,
                  "covariance_inflations": ddp.inflations})
+    if isinstance(veh, AdaptiveVehicleUpdater):
+        info["vehicle_rejections"] = veh.rejections.summary()
     if progress is not None:
         progress(1.0)
     return rec.solution(kf.nb, f"ekf-s{strategy}"), info

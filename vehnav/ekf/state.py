@@ -13,6 +13,8 @@ Order (eq (3) with the DD ambiguities moved to the end, because their number cha
     19     dd_yaw     yaw-rate-sensor bias (Gauss-Markov) [rad/s]
     20:22  db_gl      G-sensor biases GL1, GL2 (Gauss-Markov) [m/s^2]
     22:25  eps_bgy    b-GY misalignment angles of eq (2) (random constant) [rad]
+    --- strategy 5 only (`vehnav.models.slip_compliance`) ---
+    25:28  dk_slip    slip compliances k_lat [rad/(m/s^2)], k_drive, k_brake [1/(m/s^2)] (random constants)
     --- then one single-difference (base-rover) ambiguity per satellite arc and frequency [cycles]
 
 Sign conventions (chosen so that F of eq (3) is the paper's, term by term):
@@ -48,15 +50,18 @@ DYAW = 19
 BGL = slice(20, 22)
 BGY = slice(22, 25)
 
+SLIP = slice(25, 28)
+
 N_INS = 15
 N_VEHICLE = 25
+N_ADAPTIVE = 28
 
 
 def n_base(strategy: int) -> int:
-    """Size of the fixed part of the error state: 15 (strategy 1, GPS/INS) or 25."""
-    if strategy not in (1, 2, 3, 4):
-        raise ValueError(f"strategy must be 1, 2, 3 or 4, got {strategy!r}")
-    return N_INS if strategy == 1 else N_VEHICLE
+    """Size of the fixed part of the error state: 15 (strategy 1, GPS/INS), 25 (2-4) or 28 (5)."""
+    if strategy not in (1, 2, 3, 4, 5):
+        raise ValueError(f"strategy must be 1, 2, 3, 4 or 5, got {strategy!r}")
+    return {1: N_INS, 5: N_ADAPTIVE}.get(strategy, N_VEHICLE)
 
 
 @dataclass
@@ -72,11 +77,12 @@ class Estimate:
     gl_bias_mps2: np.ndarray = field(default_factory=lambda: np.zeros(2))
     bgy_rad: np.ndarray = field(default_factory=lambda: np.zeros(3))     # eq (2)
     amb_cyc: np.ndarray = field(default_factory=lambda: np.zeros(0))     # SD ambiguities, state order
+    slip_k: np.ndarray = field(default_factory=lambda: np.zeros(3))   # strategy 5: k_lat, k_drive, k_brake
 
     def copy(self) -> "Estimate":
         return Estimate(self.nav.copy(), self.acc_bias_mps2.copy(), self.gyro_bias_radps.copy(),
                         float(self.wss_scale), self.bv_rad.copy(), float(self.yrs_bias_radps),
-                        self.gl_bias_mps2.copy(), self.bgy_rad.copy(), self.amb_cyc.copy())
+                        self.gl_bias_mps2.copy(), self.bgy_rad.copy(), self.amb_cyc.copy(), self.slip_k.copy())
 
 
 def retract(est: Estimate, dx: np.ndarray, nb: int) -> Estimate:
@@ -88,12 +94,14 @@ def retract(est: Estimate, dx: np.ndarray, nb: int) -> Estimate:
     nav.R_e_b = so3_exp(-dx[EPS]) @ est.nav.R_e_b
     out.acc_bias_mps2 = est.acc_bias_mps2 + dx[BA]
     out.gyro_bias_radps = est.gyro_bias_radps + dx[BG]
-    if nb == N_VEHICLE:
+    if nb >= N_VEHICLE:
         out.wss_scale = est.wss_scale - dx[S_]
         out.bv_rad = est.bv_rad - dx[BV]
         out.yrs_bias_radps = est.yrs_bias_radps - dx[DYAW]
         out.gl_bias_mps2 = est.gl_bias_mps2 - dx[BGL]
         out.bgy_rad = est.bgy_rad - dx[BGY]
+    if nb == N_ADAPTIVE:
+        out.slip_k = est.slip_k - dx[SLIP]
     if est.amb_cyc.size:
         out.amb_cyc = est.amb_cyc - dx[nb:nb + est.amb_cyc.size]
     return out

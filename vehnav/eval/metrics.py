@@ -76,6 +76,7 @@ class OutageResult:
     end_error_m: float       # horizontal error at the last solution epoch before the outage ends
     max_error_m: float       # maximum horizontal error inside the outage
     t_end_used_gps_s: float  # the epoch taken as "end"
+    end_norm_sq: float | None = None   # at that epoch: mean of (e_E / sigma_E)^2 and (e_N / sigma_N)^2
 
 
 def outage_results(err: Errors, outages, max_gap_s: float = 1.5) -> list[OutageResult]:
@@ -97,8 +98,11 @@ def outage_results(err: Errors, outages, max_gap_s: float = 1.5) -> list[OutageR
         if o.end_gps_s - err.t_gps_s[k] > max_gap_s:
             raise ValueError(f"outage {o.label}: last solution epoch {err.t_gps_s[k]:.3f} is "
                              f"{o.end_gps_s - err.t_gps_s[k]:.2f} s before the outage end")
+        norm_sq = None
+        if err.sigma_enu_m is not None:
+            norm_sq = float(np.mean((err.enu_m[k, :2] / err.sigma_enu_m[k, :2]) ** 2))
         out.append(OutageResult(o.label, o.start_gps_s, o.end_gps_s, float(err.horizontal_m[k]),
-                                float(err.horizontal_m[idx].max()), float(err.t_gps_s[k])))
+                                float(err.horizontal_m[idx].max()), float(err.t_gps_s[k]), norm_sq))
     return out
 
 

@@ -17,6 +17,9 @@ Drive-wide random constants (the paper's):
 ``M_BGY``  3-vector [rad]             b -> GY misalignment (alpha, beta, gamma), eq (2)
 ``IONO``   3-vector [m, ppm, ppm]     residual ionosphere (not the paper's; batch
                                       smoother only), `vehnav.models.ionosphere`
+``SLIP``   3-vector                   slip compliances k_lat [rad/(m/s^2)], k_drive,
+                                      k_brake [1/(m/s^2)] (strategy 5, not the paper's),
+                                      `vehnav.models.slip_compliance`
 =========  =========================  ==========================================
 
 Ambiguities: one single-difference (rover - base) carrier-phase ambiguity in cycles per
@@ -60,6 +63,7 @@ S = gtsam.symbol(_CONST_CHAR, 0)       # WSS scale
 M_BV = gtsam.symbol(_CONST_CHAR, 1)    # b -> v misalignment, eq (1)
 M_BGY = gtsam.symbol(_CONST_CHAR, 2)   # b -> GY misalignment, eq (2)
 IONO = gtsam.symbol(_CONST_CHAR, 3)    # zenith L1 delay [m], east/north gradient [ppm]
+SLIP = gtsam.symbol(_CONST_CHAR, 4)    # slip compliances (k_lat, k_drive, k_brake)
 
 
 def N(arc: int, freq: str = "L1") -> int:
@@ -75,7 +79,7 @@ def describe(key: int) -> str:
         if c == ch:
             return f"{name}({i})"
     if c == _CONST_CHAR:
-        return {0: "S", 1: "M_BV", 2: "M_BGY", 3: "IONO"}.get(i, f"C({i})")
+        return {0: "S", 1: "M_BV", 2: "M_BGY", 3: "IONO", 4: "SLIP"}.get(i, f"C({i})")
     for freq, ch in _AMB_CHARS.items():
         if c == ch:
             return f"N({i}, {freq})"

@@ -37,11 +37,13 @@ def glyrs_bias_prior(key: int, glyrs: GlyrsSpec) -> gtsam.PriorFactorVector:
     return gtsam.PriorFactorVector(key, np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(steady_state_sigma_glyrs(glyrs)))
 
 
-def calibration_priors(cfg: DriveConfig, keys, first_node: int = 0, wheels: bool = True, glyrs: bool = True):
+def calibration_priors(cfg: DriveConfig, keys, first_node: int = 0, wheels: bool = True, glyrs: bool = True,
+                       slip: bool = False):
     """(factors, initial values) for the drive-wide constants and the first node's biases.
 
     ``keys`` is `vehnav.factors.keys`; ``wheels`` / ``glyrs`` select the sensors the strategy
-    uses (their constants are left out otherwise).
+    uses (their constants are left out otherwise); ``slip``: strategy 5's slip compliances
+    (``[wheels]`` priors, `vehnav.models.slip_compliance`).
     """
     factors, init = [], gtsam.Values()
     if cfg.imu is not None:
@@ -51,6 +53,11 @@ def calibration_priors(cfg: DriveConfig, keys, first_node: int = 0, wheels: bool
         factors.append(mount_prior(keys.M_BV, cfg.wheels.mount_rad, cfg.wheels.mount_sigma_rad))
         init.insert(keys.S, float(cfg.wheels.scale_prior))
         init.insert(keys.M_BV, np.asarray(cfg.wheels.mount_rad, dtype=float))
+        if slip:
+            k0 = np.asarray(cfg.wheels.slip_compliance_prior(), dtype=float)
+            factors.append(gtsam.PriorFactorVector(keys.SLIP, k0, gtsam.noiseModel.Diagonal.Sigmas(
+                np.asarray(cfg.wheels.slip_compliance_sigma(), dtype=float))))
+            init.insert(keys.SLIP, k0)
     if glyrs and cfg.glyrs is not None:
         factors.append(mount_prior(keys.M_BGY, cfg.glyrs.mount_rad, cfg.glyrs.mount_sigma_rad))
         factors.append(glyrs_bias_prior(keys.G(first_node), cfg.glyrs))

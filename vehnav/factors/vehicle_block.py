@@ -40,6 +40,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
+from vehnav.factors import slip_wss as fslip
 from vehnav.factors import wss as fwss
 from vehnav.factors.replay_block import ReplayBlock
 from vehnav.factors.values_read import read_poses, read_vectors
@@ -49,6 +50,8 @@ _W_IE_E = frames.earth_rate_e()
 
 _BUILDERS = {"wss": fwss.wss_factor, "zupt": fwss.zupt_factor, "wss_gy": fwss.wss_factor_gy,
              "glyrs": fgl.glyrs_factor_interval}
+# built from specs but linearized by GTSAM one by one (not in the vectorized block)
+_NATIVE_BUILDERS = {"slip_wss": fslip.slip_wss_factor}
 
 
 @dataclass
@@ -62,7 +65,7 @@ class FactorSpec:
     kwargs: dict
 
     def build(self) -> gtsam.CustomFactor:
-        return _BUILDERS[self.kind](**self.kwargs)
+        return (_BUILDERS.get(self.kind) or _NATIVE_BUILDERS[self.kind])(**self.kwargs)
 
 
 def _skew_n(x):

@@ -146,8 +146,8 @@ class GraphBuilder:
         self._new_values = gtsam.Values()
         self.vehicle_factors = None          # a vehnav.graph.vehicle.VehicleFactors (strategies 2-4)
         self._pending_intervals: dict[int, fimu.ImuInterval] = {}   # add_nodes' precomputed IMU intervals
-        if self.opt.strategy not in (1, 2, 3, 4):
-            raise ValueError(f"strategy must be 1..4, got {self.opt.strategy}")
+        if self.opt.strategy not in (1, 2, 3, 4, 5):
+            raise ValueError(f"strategy must be 1..5, got {self.opt.strategy}")
         self.iono_sigma = None                # prior sigmas of IONO, when estimated
         if self.opt.estimate_iono:
             if not self.opt.bundle_epoch:
@@ -245,7 +245,8 @@ class GraphBuilder:
         self._add(gtsam.PriorFactorPose3(K.X(0), T_e_b, gtsam.noiseModel.Diagonal.Sigmas(np.asarray(o.first_pose_sigma))))
         self._add(gtsam.PriorFactorVector(K.V(0), np.asarray(v_e, dtype=float),
                                           gtsam.noiseModel.Isotropic.Sigma(3, o.first_velocity_sigma_mps)))
-        facs, init = fpriors.calibration_priors(self.cfg, K, 0, wheels=self.vehicle, glyrs=self.vehicle)
+        facs, init = fpriors.calibration_priors(self.cfg, K, 0, wheels=self.vehicle, glyrs=self.vehicle,
+                                                slip=self.opt.strategy == 5)
         for f in facs:
             self._add(f)
         for key in init.keys():

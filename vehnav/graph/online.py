@@ -54,6 +54,8 @@ import gtsam
 import numpy as np
 
 from vehnav.factors import keys as K
+from vehnav.models import violation
+from vehnav.solution import SLIP_COLUMNS
 from vehnav.graph.linearization_cache import SELF_CACHING, cache_python_factors
 from vehnav.options import AmbiguityOptions, IncrementalOptions, Options
 
@@ -90,8 +92,10 @@ def _ImuDataGtsamOnly(*args, **kwargs):
 class _Rows:
     """Filtered rows: per node the estimate and marginal covariances after its step."""
 
-    def __init__(self, vehicle: bool = False):
-        self.vehicle = vehicle               # strategies 2-4: G(k) and the drive-wide S, M_bv, M_bGY
+    def __init__(self, vehicle: bool = False, slip: bool = False):
+        self.vehicle = vehicle               # strategies 2-5: G(k) and the drive-wide S, M_bv, M_bGY
+        self.wide_columns = _WIDE_COLUMNS + (_SLIP_COLUMNS if slip else ())   # strategy 5: and SLIP
+        self.last_joint = None               # (keys, joint marginal covariance) of the last row
         self.t, self.T, self.v, self.b = [], [], [], []
         self.P_pose, self.P_v, self.P_b = [], [], []
         self.g, self.P_g = [], []
@@ -126,6 +130,7 @@ class _Rows:
 
 _WIDE_COLUMNS = ((K.S, ["wss_scale"]), (K.M_BV, [f"bv_{c}_rad" for c in ("alpha", "beta", "gamma")]),
                  (K.M_BGY, [f"bgy_{c}_rad" for c in ("alpha", "beta", "gamma")]))
+_SLIP_COLUMNS = ((K.SLIP, list(SLIP_COLUMNS)),)
 
 
 class _StoredMarginals:
@@ -250,8 +255,8 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: Options | 
     process CPU seconds)."""
     opts = options if isinstance(options, Options) else dataclasses.replace(
         drive.config.estimator, incremental=options or drive.config.estimator.incremental)
-    if strategy not in (1, 2, 3, 4):
-        raise ValueError(f"strategy must be 1..4, got {strategy}")
+    if strategy not in (1, 2, 3, 4, 5):
+        raise ValueError(f"strategy must be 1..5, got {strategy}")
     if strategy > 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     wall0 = time.perf_counter()
@@ -336,14 +341,18 @@ class _Feeder:
             # added after the node's IMU prediction (not by add_node, which would expand
             # them about the unpredicted initial value)
             self.vehicle = VehicleFactors(self.builder, drive, opts.vehicle)
+            if strategy == 5:
+                self.vehicle.slip_gate = self._slip_gate
         self.wide_keys = [K.S, K.M_BV, K.M_BGY] if strategy > 1 else []
+        if strategy == 5:
+            self.wide_keys.append(K.SLIP)
         self.solver = IncrementalSolver(IncrementalParams(lag_s=opt.lag_s,
                                                           relinearize_threshold=opt.relinearize_threshold,
                                                           relinearize_skip=opt.relinearize_skip))
         self.life = _AmbiguityLife(self.amb.stale_s)
         self.freqs = bopt.freqs
-        self.rows = _Rows(self.vehicle is not None)
-        self.smooth_rows = _Rows(self.vehicle is not None) if opt.smoothed else None
+        self.rows = _Rows(self.vehicle is not None, strategy == 5)
+        self.smooth_rows = _Rows(self.vehicle is not None, strategy == 5) if opt.smoothed else None
         self.n_smoothed = 0
         self.n_fix_attempts = self.n_holds = self.n_extra = 0
         self.T_prev = gtsam.Pose3(gtsam.Rot3(R0), nav.r_e)
@@ -353,6 +362,23 @@ class _Feeder:
         self.fix_status, self.ratio = 0, 0.0
         self.lag_nodes = int(round(opt.lag_s / self.step_s))
         self.update_s, self.update_cpu_s = [], []   # per node: all its smoother updates
+
+    def _slip_gate(self, k: int, z, J, var_rows):
+        """Strategy 5's violation test at node k (`vehnav.models.violation`, the filter's):
+        ``z`` about node k's IMU prediction, the prediction's covariance that of node k-1's
+        ``X, V`` (and the drive-wide ``S, M_BV, SLIP``) after its step, jointly (the 1-s
+        IMU propagation in between, ~1e-4 m/s of velocity, is left out). Node 0: all rows."""
+        if k == 0 or self.rows.last_joint is None:
+            return np.ones(3, bool)
+        keys, P = self.rows.last_joint
+        dims = {K.X(k - 1): 6, K.V(k - 1): 3, K.B(k - 1): 6, K.G(k - 1): 3, K.S: 1, K.M_BV: 3, K.M_BGY: 3, K.SLIP: 3}
+        start, idx = 0, {}
+        for key in keys:
+            idx[key] = np.arange(start, start + dims[key])
+            start += dims[key]
+        sel = np.concatenate([idx[key] for key in (K.X(k - 1), K.V(k - 1), K.S, K.M_BV, K.SLIP)])
+        C = P[np.ix_(sel, sel)]
+        return violation.rows_that_hold(z, J, C, var_rows, self.vehicle.opt.gate_sigma)
 
     # --- one node -----------------------------------------------------------------------
     def node(self, k: int, t: float) -> None:
@@ -503,6 +529,8 @@ class _Feeder:
                      "step_s": list(solver.timing.seconds), "step_cpu_s": list(solver.timing.cpu_seconds),
                      "update_s": self.update_s, "update_cpu_s": self.update_cpu_s})
         info.update(solver.timing.percentiles_ms())
+        if self.vehicle is not None and self.vehicle.adaptive:
+            info["vehicle_rejections"] = self.vehicle.rejections.summary()
         return info
 
 
@@ -528,8 +556,9 @@ def _append_cov(rows: _Rows, solver, k):
     with vehicle sensors G(k) and the drive-wide S, M_bv, M_bGY (values and sigmas)."""
     keys = [K.X(k), K.V(k), K.B(k)]
     if rows.vehicle:
-        keys += [K.G(k)] + [key for key, _ in _WIDE_COLUMNS]
+        keys += [K.G(k)] + [key for key, _ in rows.wide_columns]
     P = solver.joint_marginal_covariance(keys)
+    rows.last_joint = (keys, P)
     rows.P_pose.append(P[:6, :6])
     rows.P_v.append(P[6:9, 6:9])
     rows.P_b.append(P[9:15, 9:15])
@@ -537,7 +566,7 @@ def _append_cov(rows: _Rows, solver, k):
         rows.P_g.append(P[15:18, 15:18])
         sig = np.sqrt(np.clip(np.diag(P)[18:], 0.0, None))
         val, sg, i = {}, {}, 0
-        for key, names in _WIDE_COLUMNS:
+        for key, names in rows.wide_columns:
             x = np.atleast_1d(solver.estimate_double(key) if key == K.S else solver.estimate_vector(key))
             for j, name in enumerate(names):
                 val[name], sg[name] = float(x[j]), float(sig[i])

@@ -22,7 +22,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.factors import keys as K
-from vehnav.solution import Solution
+from vehnav.solution import SLIP_COLUMNS, Solution
 
 
 def _enu_rot(r_e):
@@ -88,6 +88,8 @@ def solution_from_values(t_nodes, values: gtsam.Values, marginals=None, label: s
         consts.append(("bv", K.M_BV, ["alpha_rad", "beta_rad", "gamma_rad"]))
     if values.exists(K.M_BGY):
         consts.append(("bgy", K.M_BGY, ["alpha_rad", "beta_rad", "gamma_rad"]))
+    if values.exists(K.SLIP):                  # strategy 5's slip compliances
+        consts.append(("slip", K.SLIP, [c[len("slip_"):] for c in SLIP_COLUMNS]))
     if values.exists(K.IONO):                  # the batch smoother's residual ionosphere
         consts.append(("iono", K.IONO, ["zenith_l1_m", "gradient_east_ppm", "gradient_north_ppm"]))
     for base, key, comps in consts:

@@ -41,8 +41,8 @@ def prepare(drive, options: Options | None = None, estimate_iono: bool | None = 
 
 
 def _check(drive, strategy: int) -> None:
-    if strategy not in (1, 2, 3, 4):
-        raise ValueError(f"strategy must be 1..4, got {strategy}")
+    if strategy not in (1, 2, 3, 4, 5):
+        raise ValueError(f"strategy must be 1..5, got {strategy}")
     cfg = drive.config
     if strategy > 1 and (drive.wheels is None or drive.glyrs is None or cfg.wheels is None or cfg.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels.csv, glyrs.csv and their [wheels]/[glyrs] tables")
@@ -68,10 +68,16 @@ def _add_vehicle_and_resolve(b, drive, res, opts: Options, params, vectorized: b
     from vehnav.graph.vehicle import VehicleFactors
 
     vf = VehicleFactors(b, drive, opts.batch.vehicle(opts.vehicle))
+    if vf.adaptive:
+        vf.slip_robust_k = vf.opt.gate_sigma       # strategy 5: robust first pass, then gated
     vf.add_all(res.values)
     b.vehicle_factors = vf
     t_s1 = res.time_s
     res = batch.optimize(b.graph, res.values, params, blocks=batch.factor_blocks(b, vectorized))
+    if vf.adaptive:
+        t_s1 += res.time_s
+        vf.regate_slip(res.values, vf.opt.gate_sigma)
+        res = batch.optimize(b.graph, res.values, params, blocks=batch.factor_blocks(b, vectorized))
     res.time_s += t_s1
     say(f"batch: + {len(vf.wss_index)} WSS (case {vf.case}) and {len(vf.glyrs_index)} GL/YRS factors")
     return res
@@ -163,6 +169,8 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
                 solve_s=res.time_s, marginals_s=t_marg, iterations=res.iterations, final_error=res.error,
                 reason=res.reason, dd_report=report, total_s=total, cpu_s=time.process_time() - cpu_start,
                 span_s=span, x_realtime=span / total if total > 0 else float("inf"))
+    if b.vehicle_factors is not None and b.vehicle_factors.adaptive:
+        info["vehicle_rejections"] = b.vehicle_factors.rejections.summary()
     say(f"batch: LM {res.iterations} iterations ({res.reason}), F {res.initial_error:.3e} -> {res.error:.3e}, "
         f"{res.time_s:.1f} s; marginals {t_marg:.1f} s")
     return sol, info

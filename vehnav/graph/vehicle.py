@@ -50,11 +50,14 @@ import numpy as np
 from vehnav import frames
 from vehnav.factors import glyrs as fgl
 from vehnav.factors import glyrs_batch
+from vehnav.factors import slip_wss as fslip
 from vehnav.factors.vehicle_block import FactorSpec, VehicleBlock
 from vehnav.factors import keys as K
 from vehnav.models import glyrs as mgl
 from vehnav.models import variances as mvar
+from vehnav.models import slip_compliance as slip_model
 from vehnav.models import wss as mwss
+from vehnav.models.violation import Rejections
 from vehnav.options import VehicleOptions
 
 
@@ -65,7 +68,13 @@ class VehicleFactors:
         self.wheels = drive.wheels
         self.gl = drive.glyrs
         self.opt = options or VehicleOptions()
-        self.case = {2: 1, 3: 2, 4: 3}[builder.opt.strategy]
+        self.case = {2: 1, 3: 2, 4: 3, 5: 1}[builder.opt.strategy]
+        # strategy 5: case I with the slip compliances, rows gated (`_slip_wss_factor`);
+        # ``slip_gate(k, z, J) -> mask`` is the estimator's violation test (None: keep all)
+        self.adaptive = builder.opt.strategy == 5
+        self.slip_gate = None
+        self.slip_robust_k = None      # the batch's first pass: Cauchy kernel at this many sigmas
+        self.rejections = Rejections(drive.config.outages) if self.adaptive else None
         self.lever_ra = np.asarray(self.cfg.wheels.rear_axle_lever_b_m, float)
         self.lever_gy = np.asarray(self.cfg.glyrs.lever_b_m, float)
         # L_r: the rear axle lies L_r behind the GL/YRS unit (forward axis of b ~ v)
@@ -82,10 +91,65 @@ class VehicleFactors:
         imu = builder.imu
         self._imu_t = imu.t
         self._gyro = imu.gyro
+        self._acc = getattr(imu, "acc", None)       # strategy 5 only
 
     def gyro_at(self, t):
         i = int(np.clip(np.searchsorted(self._imu_t, t - 1e-7), 0, self._imu_t.size - 1))
         return self._gyro[i] - self.b.initial.atConstantBias(K.B(0)).gyroscope()
+
+    def acc_at(self, t):
+        """The IMU's specific force [m/s^2] of the sample ending at ``t`` (as `gyro_at`),
+        corrected by the first node's accelerometer bias estimate."""
+        i = int(np.clip(np.searchsorted(self._imu_t, t - 1e-7), 0, self._imu_t.size - 1))
+        return self._acc[i] - self.b.initial.atConstantBias(K.B(0)).accelerometer()
+
+    def _slip_wss_factor(self, k, values, v):
+        """Strategy 5 at node k: the rows of the slip-compliant case I that hold
+        (`vehnav.factors.slip_wss`, `vehnav.models.violation`); None when none holds."""
+        t = self.b.t_nodes[k]
+        var_rows = np.array([self.opt.nhc_sigma_mps**2, self.cfg.wheels.sigma_mps**2 / 2.0, self.opt.nhc_sigma_mps**2])
+        ang = np.asarray(values.atVector(K.M_BV), float)
+        f_v = slip_model.specific_force_v(self.acc_at(t), ang)
+        gyro = self.gyro_at(t)
+        ok = np.ones(3, bool)
+        if self.slip_gate is not None:
+            R = values.atPose3(K.X(k)).rotation().matrix()
+            z, J = fslip.slip_wss_linearized(R, values.atVector(K.V(k)), values.atDouble(K.S), ang,
+                                             values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro)
+            ok = np.asarray(self.slip_gate(k, z, J, var_rows), bool)
+        self.rejections.add(t, ~ok)
+        if not ok.any():
+            return None
+        return FactorSpec("slip_wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV,
+                                           slip_key=K.SLIP, v_wss_mps=v, f_v_mps2=f_v, var_rows=var_rows,
+                                           rows=tuple(int(i) for i in np.flatnonzero(ok)), lever_b=self.lever_ra,
+                                           gyro_radps=gyro, robust_k=self.slip_robust_k))
+
+    def regate_slip(self, values, gate_sigma: float) -> None:
+        """The batch's second pass of strategy 5: each node's rows tested about ``values``
+        (the first, robust solution) against their noise alone (the smoothed state's own
+        uncertainty, cm/s, left out), violated rows dropped, Gaussian noise; the factors
+        replaced in the graph and the rejections counted anew. A node with no row left
+        keeps its forward row with a 1e6 variance (a factor needs a row; no information)."""
+        self.rejections = Rejections(self.cfg.outages)
+        for k, idx in self.wss_index.items():
+            spec, _ = self.specs[idx]
+            if spec.kind != "slip_wss":
+                if spec.kind == "zupt":
+                    self.rejections.add(self.b.t_nodes[k], (False, False, False))
+                continue
+            a = dict(spec.kwargs, rows=(0, 1, 2), robust_k=None)
+            z = np.asarray(fslip.slip_wss_factor(**a).unwhitenedError(values))
+            ok = z * z <= gate_sigma**2 * np.asarray(a["var_rows"])
+            self.rejections.add(self.b.t_nodes[k], ~ok)
+            if not ok.any():
+                a["rows"], a["var_rows"] = (1,), np.array([1e6, 1e6, 1e6])
+            else:
+                a["rows"] = tuple(int(i) for i in np.flatnonzero(ok))
+            new = FactorSpec("slip_wss", a)
+            f = new.build()
+            self.b.graph.replace(idx, f)
+            self.specs[idx] = (new, f)
 
     def _gl_samples(self, t0, t1):
         t = self.gl.t_gps_s
@@ -289,7 +353,11 @@ class VehicleFactors:
                 interval=interval, gamma_mean_radps=gamma_mean, L_r_m=self.L_r, cov_V_WSS=cov, lever_b=self.lever_ra,
                 gyro_radps=self.gyro_at(t), hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps))
         if v == 0.0:
+            if self.adaptive and self.rejections is not None:
+                self.rejections.add(self.b.t_nodes[k], (False, False, False))
             return self._zupt(k, values, cov)
+        if self.adaptive:
+            return self._slip_wss_factor(k, values, v)
         return FactorSpec("wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV, V_WSS=V_WSS,
                                       cov_V_WSS=cov, lever_b=self.lever_ra, gyro_radps=self.gyro_at(t),
                                       constraint_rows=(0, 2)))

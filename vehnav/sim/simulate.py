@@ -79,7 +79,8 @@ def drive_config(b: BuiltScenario, base_r_e: np.ndarray, gnss: bool) -> DriveCon
         files=Files(),
         sensors=Sensors(imu=True, wheels=True, glyrs=True, gnss=gnss, gnss_fix=gnss),
         glyrs=dataclasses.replace(cfg.glyrs, lever_b_m=tuple(float(x) for x in g.lever_b(g.glyrs_v_m))),
-        wheels=dataclasses.replace(cfg.wheels, rear_axle_lever_b_m=tuple(float(x) for x in g.lever_b(g.rear_axle_v(p)))),
+        wheels=dataclasses.replace(cfg.wheels, rear_axle_lever_b_m=tuple(float(x) for x in g.lever_b(g.rear_axle_v(p))),
+                                   drive_axle="rear"),   # the car of `vehnav.sim.dynamics` (its data sheet)
         gnss=dataclasses.replace(cfg.gnss, antenna_lever_b_m=tuple(float(x) for x in g.lever_b(g.antenna_v_m)),
                                  base_ecef_m=tuple(float(x) for x in base_r_e)),
         outages=outs,

@@ -1,0 +1,47 @@
+"""The slip-compliance model of strategy 5 (`vehnav.models.slip_compliance`): its
+Jacobians against central differences, and eq (24) of case I when the compliances are 0."""
+
+import numpy as np
+
+from tests.helpers.numdiff import jac as jacobian
+from vehnav import frames
+from vehnav.models import slip_compliance as SC
+from vehnav.models import wss as W
+from vehnav.ins.strapdown import so3_exp
+
+LEVER = np.array([0.05, -1.3, -1.5])
+
+
+def _point(seed):
+    rng = np.random.default_rng(seed)
+    R = frames.R_e_b_from_rpa(0.9, -2.0, *rng.normal(0, 0.05, 2), rng.uniform(0, 6))
+    return (R, R @ np.array([0.4, 11.0, 0.1]), rng.normal(0, 0.02, 3), 1.01, np.array([-0.004, 0.01, 0.005]),
+            np.array([2.0, -1.2 if seed % 2 else 1.3, 0.2]), rng.normal(0, 0.2, 3))
+
+
+def test_zero_compliances_is_case_one():
+    R, v_e, ang, S, _, f_v, w = _point(1)
+    z, J = SC.compliant_residual(S, 10.5, np.zeros(3), f_v, ang, R, v_e, w, LEVER)
+    z1, J1 = W.wss_residual(S, W.wss_vector_case1(10.5), ang, R, v_e, w, LEVER, "paper",
+                            lateral_from_wheels=False, vertical_from_wheels=False)
+    np.testing.assert_allclose(z, z1, atol=1e-12)
+    for key in ("v_e", "eps_e", "angles_bv", "omega_eb_b"):
+        np.testing.assert_allclose(J[key], J1[key], atol=1e-12)
+
+
+def test_jacobians_against_central_differences():
+    for seed in (2, 3):
+        R, v_e, ang, S, k, f_v, w = _point(seed)
+
+        def z_of(**kw):
+            a = dict(S=S, k=k, ang=ang, R=R, v_e=v_e, w=w)
+            a.update(kw)
+            return SC.compliant_residual(a["S"], 10.5, a["k"], f_v, a["ang"], a["R"], a["v_e"], a["w"], LEVER)[0]
+
+        _, J = SC.compliant_residual(S, 10.5, k, f_v, ang, R, v_e, w, LEVER)
+        np.testing.assert_allclose(J["v_e"], jacobian(lambda x: z_of(v_e=x), v_e), atol=1e-6)
+        np.testing.assert_allclose(J["k"], jacobian(lambda x: z_of(k=x), k), atol=1e-6)
+        np.testing.assert_allclose(J["angles_bv"], jacobian(lambda x: z_of(ang=x), ang), atol=1e-6)
+        np.testing.assert_allclose(J["S"], jacobian(lambda x: z_of(S=x[0]), np.array([S]))[:, 0], atol=1e-6)
+        np.testing.assert_allclose(J["eps_e"], jacobian(lambda e: z_of(R=so3_exp(e) @ R), np.zeros(3)), atol=1e-5)
+        np.testing.assert_allclose(J["omega_eb_b"], jacobian(lambda x: z_of(w=x), w), atol=1e-6)

@@ -1,0 +1,64 @@
+"""Strategy 5, "adaptive" (beyond the paper): case I's constraints with the slip
+compliances, each row applied only while it holds.
+
+Per vehicle epoch (every ``glyrs_interval_s``, after the GL/YRS update of eq (21) as in
+strategies 2-4) the three rows of `vehnav.models.slip_compliance.compliant_residual` --
+lateral NHC with the rear-axle side-slip compliance, forward WSS speed with the
+driven-wheel slip compliance, vertical NHC -- are tested one by one against their
+predicted covariance (`vehnav.models.violation`): a row whose innovation exceeds
+``VehicleOptions.gate_sigma`` times the square root of ``(H P H^T + R)_ii`` is violated (a slide, wheel spin or lock, a
+bump) and is left out of the update; the others are applied together. The filter, the
+incremental solver and the batch smoother make this decision with the same threshold
+(`vehnav.graph.vehicle`). Both rear wheels at 0: the zero-velocity update of strategies
+2-4. Rejections are counted per row, over the drive and inside each outage.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav.config import DriveConfig
+from vehnav.ekf import state as S
+from vehnav.ekf.filter import ErrorStateEKF
+from vehnav.ekf.updates import VehicleUpdater
+from vehnav.models import slip_compliance as SC
+from vehnav.models.violation import Rejections, rows_that_hold
+from vehnav.models import wss as W
+from vehnav.options import VehicleOptions
+
+class AdaptiveVehicleUpdater(VehicleUpdater):
+    """GL/YRS (eq (21)) then the gated, slip-compliant case I update of strategy 5."""
+
+    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, options: VehicleOptions | None = None, outages=()):
+        super().__init__(kf, config, 2, options)
+        self.rejections = Rejections(outages)
+
+    def wss_update(self, v_rl_mps: float, v_rr_mps: float):
+        """Strategy 5's constraint update at the current state (module docstring)."""
+        kf = self.kf
+        e = kf.est
+        v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
+        C = np.diag([self.var_nhc, self.var_wss, self.var_nhc])
+        if v_wss == 0.0 and self.opt.zupt_at_standstill:
+            self.rejections.add(e.nav.t_s, (False, False, False))
+            return self._zupt(C)
+        w_eb = W.omega_eb_b(np.asarray(kf.last_gyro_raw_radps) - e.gyro_bias_radps, e.nav.R_e_b)
+        f_v = SC.specific_force_v(kf.last_f_b_mps2, e.bv_rad)
+        z, J = SC.compliant_residual(e.wss_scale, v_wss, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e, w_eb,
+                                     self.lever_rear_b)
+        H = self._rear_axle_design(J, e)
+        H[:, S.S_] = J["S"]
+        H[:, S.BV] = J["angles_bv"]
+        H[:, S.SLIP] = J["k"]
+        R = C.copy()
+        R[1, 1] *= e.wss_scale ** 2                      # the paper form's S v_WSS noise
+        kf.propagate_covariance()
+        ok = rows_that_hold(z, H, kf.P, np.diag(R), self.opt.gate_sigma)
+        self.rejections.add(e.nav.t_s, ~ok)
+        self.last["beta_r"] = np.nan
+        if not ok.any():
+            self.last["nis_wss"] = None
+            return None
+        nis = kf.update(z[ok], H[ok], R[np.ix_(ok, ok)])
+        self.last["nis_wss"] = nis
+        return nis

@@ -1,0 +1,72 @@
+"""Tyre-slip compliance: the case I constraints of eq (12) that hold in ordinary driving
+(strategy 5; beyond the paper).
+
+Eq (12) says the rear-axle centre moves straight ahead at the wheel speed: lateral and
+vertical velocity 0 (the non-holonomic constraints), forward ``S v_WSS`` (eqs (9), (22)).
+Two tyre physics break it in every corner and every acceleration, long before a slide:
+
+* **lateral (rear-axle side slip)**: in the linear tyre range the rear slip angle is the
+  rear lateral force over the cornering stiffness, and that force is a fixed share of the
+  vehicle's lateral specific force, so ``beta_r = k_lat f_x^v``: the rear axle's lateral
+  velocity is ``k_lat f_x^v v_y^v`` (``f^v`` the specific force in v, X right, Y forward;
+  ``k_lat`` in rad per m/s^2, about -0.005 for a sedan: the axle drifts to the outside);
+* **longitudinal (driven-wheel slip)**: a driven or braked wheel turns faster or slower
+  than the ground by the slip ratio ``kappa``, in the linear range proportional to its
+  longitudinal force. That force is a share of the vehicle's ``m f_y^v``, but a different
+  share in traction (all of it on a driven axle, none on an undriven one) and in braking
+  (the brake balance): ``v_WSS = v_y^v (1 + k_drive max(f_y^v, 0) + k_brake min(f_y^v, 0))``
+  (its constant part, rolling resistance and drag at cruise, is in ``S``).
+
+The constraint residual at the rear-axle centre with ``pred = R_v_b (R_b_e v_e + w_eb_b x
+lever_b)`` (eq (22)), in the paper's form of eq (24)::
+
+    z_x = k_lat f_x pred_y - pred_x
+    z_y = S v_WSS - (1 + kappa) pred_y,    kappa = k_drive max(f_y, 0) + k_brake min(f_y, 0)
+    z_z = - pred_z
+
+It vanishes at the truth in the linear tyre range; with ``k = 0`` it is eq (24) of case I
+exactly. ``k = (k_lat, k_drive, k_brake)``: rad per m/s^2, then 1 per m/s^2. ``f^v`` is a measured input (the IMU's bias-corrected specific
+force rotated by the estimated ``R_v_b``), not differentiated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehnav.models import misalignment
+from vehnav.models import wss as W
+
+
+def specific_force_v(f_b_mps2, angles_bv_rad) -> np.ndarray:
+    """``f^v = R_v_b f^b`` [m/s^2]: the regressors of the slip compliances."""
+    return misalignment.dcm(angles_bv_rad) @ np.asarray(f_b_mps2, float)
+
+
+def regressors(f_v_mps2) -> np.ndarray:
+    """``d (k_lat f_x, kappa) / d k`` (2, 3) from ``f^v``: row 0 the side slip, row 1 the
+    slip ratio (module docstring)."""
+    f = np.asarray(f_v_mps2, float)
+    return np.array([[f[0], 0.0, 0.0], [0.0, max(f[1], 0.0), min(f[1], 0.0)]])
+
+
+def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
+                       lever_b_m=None):
+    """Case I residual with the slip compliances ``k = (k_lat, k_drive, k_brake)``
+    (module docstring) and its Jacobians.
+
+    Returns ``(z, J)``; ``J`` holds the derivatives of ``z`` w.r.t. a perturbation of each
+    argument, as `vehnav.models.wss.wss_residual`: ``v_e``, ``eps_e`` (left, in e),
+    ``angles_bv`` [, ``omega_eb_b``] (3x3), ``S`` (3,) and ``k`` (3x3).
+    """
+    A = regressors(f_v_mps2)
+    beta, kappa = A @ np.asarray(k, float)
+    pred = W.predicted_velocity_v(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
+    Jp = W.predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
+    z = np.array([beta * pred[1] - pred[0], S * v_wss_mps - (1.0 + kappa) * pred[1], -pred[2]])
+    M = np.array([[-1.0, beta, 0.0],
+                  [0.0, -(1.0 + kappa), 0.0],
+                  [0.0, 0.0, -1.0]])                     # d z / d pred
+    J = {name: M @ v for name, v in Jp.items() if name != "lever_b"}
+    J["S"] = np.array([0.0, v_wss_mps, 0.0])
+    J["k"] = np.vstack([pred[1] * A[0], -pred[1] * A[1], np.zeros(3)])
+    return z, J
