@@ -63,8 +63,10 @@ BENCHMARKS = (
     Bench("batch_drive_time", ("--quick",), (),
           "batch time per strategy, 10-min S1 S4 (quick) / 30-min S1-S4 racetrack (target < 30 s)"),
     Bench("batch_nees_seeds", None, (), "batch position NEES on the held-out seeds 11-16 (six paper drives)"),
+    Bench("slip_ceiling", None, ("--seeds", "1-10", "--jobs", "2"),
+          "strategy 5 with the simulator's true tyre slip in place of its model (the ceiling; filter)"),
     Bench("vehnav_bench", None, ("--seeds", "1-10", "--out", "results/vehnav_bench", "--quiet"),
-          "Table 2 accuracy, 10 seeds x 3 modes x 4 strategies (the paper drive)",
+          "Table 2 accuracy, 10 seeds x 3 modes x 5 strategies (the paper drive)",
           command=(sys.executable, "-m", "vehnav.cli", "bench"), results="results/vehnav_bench/results.json"),
 )
 

@@ -346,3 +346,39 @@ def test_first_float_epoch_uses_the_code_once(epoch):
     print(f"code+phase vs code-only position after one float epoch: {d * 1000:.2f} mm "
           f"(moved {np.linalg.norm(r_code - r[0] - [2.0, -1.5, 1.0]):.2f} m by the code)")
     assert d < 0.01
+
+
+def test_adaptive_H_slip_compliant_case_one():
+    """Strategy 5 (`vehnav.ekf.adaptive`): H of the three slip-compliant rows, including the
+    compliance columns, in traction and in braking."""
+    from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
+
+    for f_y in (1.4, -2.1):
+        rng = np.random.default_rng(5)
+        est = _estimate(rng)
+        est.slip_k = np.array([-0.005, 0.012, 0.005]) + rng.normal(0, 0.002, 3)
+        cfg = paper_config()
+        kf = ErrorStateEKF(cfg, 5, est, np.full(28, 1e-4))
+        vu = AdaptiveVehicleUpdater(kf, cfg)
+        w_raw, f_b = np.array([0.02, -0.05, 0.4]), np.array([2.5, f_y, 9.8])
+        kf.last_gyro_raw_radps, kf.last_f_b_mps2 = w_raw, f_b
+        z, H, R = vu.design(11.0)
+        h = lambda e: -vu.residual(e, 11.0, w_raw, f_b)[0]
+        steps = np.r_[STEP, np.full(3, 1e-5)]
+        Hn = _numerical(h, est, 28, 28, steps)
+        # f^v = R_v_b f^b is an input (not differentiated): leave the b-v columns' regressor part out
+        # by comparing with the regressors held at the estimate's R_v_b
+        from vehnav.models import slip_compliance as SC
+        f_v = SC.specific_force_v(f_b, est.bv_rad)
+        h_fixed = lambda e: -SC.compliant_residual(
+            e.wss_scale, 11.0, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e,
+            vu._w_eb(e, w_raw), vu.lever_rear_b)[0]
+        _check(H, _numerical(h_fixed, est, 28, 28, steps), rel=1e-5, abs_=1e-7)
+        assert np.abs(H[:, S.SLIP]).max() > 5            # the compliances are observed through v f
+        # the regressors' own b-v dependence (f^v = R_v_b f^b, held as an input) is the only
+        # difference from the full derivative: in the b-v columns, |k| |f^b| |v| at most
+        D = np.abs(H - Hn)
+        D[:, S.BV] = 0.0
+        assert D.max() < 1e-6
+        speed = np.linalg.norm(est.nav.v_e) + 0.5          # |pred| at the rear axle, lever term included
+        assert np.abs(H - Hn)[:, S.BV].max() < np.abs(est.slip_k).max() * speed * np.linalg.norm(f_b)

@@ -29,29 +29,49 @@ from vehnav.options import VehicleOptions
 class AdaptiveVehicleUpdater(VehicleUpdater):
     """GL/YRS (eq (21)) then the gated, slip-compliant case I update of strategy 5."""
 
-    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, options: VehicleOptions | None = None, outages=()):
+    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, options: VehicleOptions | None = None, outages=(),
+                 oracle_slip=None):
+        """``oracle_slip(t_gps_s) -> (beta_r_rad, kappa)``: benchmarks only (the ceiling of
+        `benchmarks/slip_ceiling.py`): the simulator's true rear side slip and rear-wheel
+        slip ratio in place of the compliance model (its columns then carry nothing)."""
         super().__init__(kf, config, 2, options)
         self.rejections = Rejections(outages)
+        self.oracle_slip = oracle_slip
+
+    def residual(self, est: S.Estimate, v_wss_mps: float, gyro_raw_radps, f_b_mps2):
+        """The three rows' residual at ``est`` (`vehnav.models.slip_compliance`) and the
+        model's Jacobians; the body rate is the raw gyro rate corrected by ``est``'s bias."""
+        nav = est.nav
+        w_eb = W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, nav.R_e_b)
+        if self.oracle_slip is None:
+            f_v = SC.specific_force_v(f_b_mps2, est.bv_rad)
+            return SC.compliant_residual(est.wss_scale, v_wss_mps, est.slip_k, f_v, est.bv_rad, nav.R_e_b, nav.v_e,
+                                         w_eb, self.lever_rear_b)
+        beta, kappa = self.oracle_slip(nav.t_s)
+        return SC.given_slip_residual(est.wss_scale, v_wss_mps, float(np.tan(beta)), kappa, est.bv_rad, nav.R_e_b,
+                                      nav.v_e, w_eb, self.lever_rear_b)
+
+    def design(self, v_wss_mps: float):
+        """``(z, H, R)`` of the three rows at the current state (``z = H dx + w``)."""
+        kf = self.kf
+        e = kf.est
+        z, J = self.residual(e, v_wss_mps, kf.last_gyro_raw_radps, kf.last_f_b_mps2)
+        H = self._rear_axle_design(J, e)
+        H[:, S.S_] = J["S"]
+        H[:, S.BV] = J["angles_bv"]
+        H[:, S.SLIP] = J["k"]
+        R = np.diag([self.var_nhc, self.var_wss * e.wss_scale ** 2, self.var_nhc])  # the paper form's S v_WSS noise
+        return z, H, R
 
     def wss_update(self, v_rl_mps: float, v_rr_mps: float):
         """Strategy 5's constraint update at the current state (module docstring)."""
         kf = self.kf
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
-        C = np.diag([self.var_nhc, self.var_wss, self.var_nhc])
         if v_wss == 0.0 and self.opt.zupt_at_standstill:
             self.rejections.add(e.nav.t_s, (False, False, False))
-            return self._zupt(C)
-        w_eb = W.omega_eb_b(np.asarray(kf.last_gyro_raw_radps) - e.gyro_bias_radps, e.nav.R_e_b)
-        f_v = SC.specific_force_v(kf.last_f_b_mps2, e.bv_rad)
-        z, J = SC.compliant_residual(e.wss_scale, v_wss, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e, w_eb,
-                                     self.lever_rear_b)
-        H = self._rear_axle_design(J, e)
-        H[:, S.S_] = J["S"]
-        H[:, S.BV] = J["angles_bv"]
-        H[:, S.SLIP] = J["k"]
-        R = C.copy()
-        R[1, 1] *= e.wss_scale ** 2                      # the paper form's S v_WSS noise
+            return self._zupt(np.diag([self.var_nhc, self.var_wss, self.var_nhc]))
+        z, H, R = self.design(v_wss)
         kf.propagate_covariance()
         ok = rows_that_hold(z, H, kf.P, np.diag(R), self.opt.gate_sigma)
         self.rejections.add(e.nav.t_s, ~ok)

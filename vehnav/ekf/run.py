@@ -105,12 +105,13 @@ class _Recorder:
 
 
 def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=None, t_end_s=None,
-            options: Options | None = None):
+            options: Options | None = None, oracle_slip=None):
     """Run the paper's filter over a drive; returns ``(Solution, info)``.
 
     ``progress(fraction)`` is called about once per simulated minute; ``t_end_s`` stops early;
     ``options``: `vehnav.options.Options` (default: the drive's ``[estimator]``); ``gnss``:
-    the drive's `vehnav.gnss.frontend.load_gnss` result if already loaded.
+    the drive's `vehnav.gnss.frontend.load_gnss` result if already loaded; ``oracle_slip``:
+    strategy 5's benchmark-only true slip (`vehnav.ekf.adaptive.AdaptiveVehicleUpdater`).
     """
     cfg = drive.config
     opts = options or cfg.estimator
@@ -128,7 +129,7 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
                       gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
     veh = None
     if strategy == 5:
-        veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages)
+        veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages, oracle_slip)
     elif strategy != 1:
         veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle)
     t = imu.t_gps_s

@@ -49,6 +49,20 @@ def regressors(f_v_mps2) -> np.ndarray:
     return np.array([[f[0], 0.0, 0.0], [0.0, max(f[1], 0.0), min(f[1], 0.0)]])
 
 
+def given_slip_residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
+                        lever_b_m=None):
+    """The module's residual with the side slip ``tan(beta_r)`` and slip ratio ``kappa``
+    given (a benchmark's truth) instead of modelled; ``J["k"]`` is zero."""
+    pred = W.predicted_velocity_v(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
+    Jp = W.predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
+    z = np.array([tan_beta * pred[1] - pred[0], S * v_wss_mps - (1.0 + kappa) * pred[1], -pred[2]])
+    M = np.array([[-1.0, tan_beta, 0.0], [0.0, -(1.0 + kappa), 0.0], [0.0, 0.0, -1.0]])
+    J = {name: M @ v for name, v in Jp.items() if name != "lever_b"}
+    J["S"] = np.array([0.0, v_wss_mps, 0.0])
+    J["k"] = np.zeros((3, 3))
+    return z, J
+
+
 def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
                        lever_b_m=None):
     """Case I residual with the slip compliances ``k = (k_lat, k_drive, k_brake)``
