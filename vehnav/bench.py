@@ -49,7 +49,7 @@ def simulator(name: str) -> Callable:
     return fns[name]
 
 
-@dataclass(frozen=True)
+@dataclass
 class ApiEstimator:
     """``mode`` through `vehnav.api.solve` with ``options`` (None: each drive's):
     ``est(drive, strategy, progress=None) -> Solution``; ``progress(message)`` gets a line
@@ -57,6 +57,7 @@ class ApiEstimator:
 
     mode: str
     options: object = None
+    last_info: dict | None = field(default=None, compare=False, repr=False)   # the last run's info
 
     def __call__(self, drive, strategy: int, progress=None):
         from vehnav.api import solve
