@@ -65,8 +65,10 @@ BENCHMARKS = (
     Bench("batch_nees_seeds", None, (), "batch position NEES on the held-out seeds 11-16 (six paper drives)"),
     Bench("fleet_speedup", None, (),
           "10 paper drives, batch S1: serial vs a 2-worker Dask LocalCluster, vehnav fleet (target >= 1.7x)"),
+    Bench("slip_ceiling", None, ("--seeds", "1-10", "--jobs", "2"),
+          "strategy 5 with the simulator's true tyre slip in place of its model (the ceiling; filter)"),
     Bench("vehnav_bench", None, ("--seeds", "1-10", "--out", "results/vehnav_bench", "--quiet"),
-          "Table 2 accuracy, 10 seeds x 3 modes x 4 strategies (the paper drive)",
+          "Table 2 accuracy, 10 seeds x 3 modes x 5 strategies (the paper drive)",
           command=(sys.executable, "-m", "vehnav.cli", "bench"), results="results/vehnav_bench/results.json"),
 )
 

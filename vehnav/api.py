@@ -31,7 +31,7 @@ from vehnav.options import Options
 from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
-STRATEGIES = (1, 2, 3, 4, "nhc", "nhc+wheels")   # `vehnav.strategies`
+STRATEGIES = (1, 2, 3, 4, 5, "nhc", "nhc+wheels")   # `vehnav.strategies`
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
 
@@ -143,7 +143,7 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
     from vehnav import strategies as ST
 
     if strategy not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 'nhc', 'nhc+wheels', got {strategy!r}")
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 5, 'nhc', 'nhc+wheels', got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
     from vehnav.gnss.loose import coupling
@@ -167,7 +167,7 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         A `Drive`, or its directory (read here); its truth, if any, is never passed on.
     mode : {"ekf", "incremental", "batch"}
         The estimator (module docstring).
-    strategy : {1, 2, 3, 4, "nhc", "nhc+wheels"}
+    strategy : {1, 2, 3, 4, 5, "nhc", "nhc+wheels"}
         The paper's integration strategy, or a constraint strategy (`vehnav.strategies`).
     options : Options, path or None
         Estimator options; a path is a TOML file of ``[estimator]`` tables applied over the

@@ -24,21 +24,27 @@ rear_axle_lever_b_m``, else ``[vehicle] nhc_lever_b_m`` (default: the IMU itself
 from __future__ import annotations
 
 PAPER = (1, 2, 3, 4)
+ADAPTIVE = 5                    # "adaptive": the paper's sensors, vehnav's strategy
+NUMBERED = (*PAPER, ADAPTIVE)
 CONSTRAINTS: dict[str, tuple[str, ...]] = {"nhc": (), "nhc+wheels": ("wheels",)}
-NAMES = (*PAPER, *CONSTRAINTS)
+NAMES = (*NUMBERED, *CONSTRAINTS)
 
 
 def parse(value) -> int | str:
-    """A strategy from a number (1-4, also as text) or a constraint name; `ValueError` otherwise."""
+    """A strategy from a number (1-5, also as text), ``"adaptive"`` (5) or a constraint
+    name; `ValueError` otherwise."""
     if isinstance(value, str):
         v = value.strip().lower()
         if v.isdigit():
             value = int(v)
+        elif v == "adaptive":
+            return ADAPTIVE
         elif v in CONSTRAINTS:
             return v
-    if isinstance(value, (int,)) and not isinstance(value, bool) and value in PAPER:
+    if isinstance(value, (int,)) and not isinstance(value, bool) and value in NUMBERED:
         return int(value)
-    raise ValueError(f"strategy must be one of 1, 2, 3, 4, {', '.join(repr(n) for n in CONSTRAINTS)}, got {value!r}")
+    raise ValueError(f"strategy must be one of 1, 2, 3, 4, 5, {', '.join(repr(n) for n in CONSTRAINTS)}, "
+                     f"got {value!r}")
 
 
 def is_constraint(strategy) -> bool:

@@ -13,8 +13,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="drive directories, globs (quote them: 'drives/*') or text files listing drive "
                         "directories one per line (relative to the file; # comments)")
     p.add_argument("--mode", required=True, choices=["ekf", "incremental", "batch"], help="estimator")
-    p.add_argument("--strategy", type=int, choices=[1, 2, 3, 4], default=1,
-                   help="the paper's integration strategy (default 1)")
+    from vehnav.cli.solve import _strategy
+
+    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels}",
+                   help="the integration strategy (default 1)")
     p.add_argument("--out", "-o", required=True,
                    help="output directory: OUT/<drive name>/ per drive (the layout of 'vehnav solve') and "
                         "OUT/fleet.csv")

@@ -35,7 +35,7 @@ def _strategy(text: str):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("drive", nargs="?", help="drive directory (drive.toml, CSV streams, RINEX)")
     p.add_argument("--mode", required=True, choices=MODES, help="estimator")
-    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,nhc,nhc+wheels}",
+    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels}",
                    help="the paper's integration strategy: 1 GPS/INS, 2 +GL/YRS/WSS with two non-holonomic "
                         "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip; or the "
                         "constraints from the sensors present: nhc (IMU alone: NHC, ZUPT/ZARU), nhc+wheels "

@@ -21,11 +21,12 @@ from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.ekf.constraint_updates import ConstraintUpdater, drop_unobserved, filled_config
 from vehnav.ekf.init import initialize
 from vehnav.ekf.loose_updates import LooseProcessor
+from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (GnssData: callers' type)
 from vehnav.gnss.loose import LooseData, coupling, load_loose
 from vehnav.options import Options
-from vehnav.solution import Solution
+from vehnav.solution import SLIP_COLUMNS, Solution
 from vehnav.strategies import is_constraint, label, uses_wheels
 
 log = logging.getLogger(__name__)
@@ -63,8 +64,10 @@ class _Recorder:
         self.Pvv[k] = P[S.V_, S.V_]
         self.Pee[k] = P[S.EPS, S.EPS]
         vals = [e.acc_bias_mps2, e.gyro_bias_radps]
-        if kf.nb == S.N_VEHICLE:
+        if kf.nb >= S.N_VEHICLE:
             vals += [[e.wss_scale], e.bv_rad, [e.yrs_bias_radps], e.gl_bias_mps2, e.bgy_rad]
+        if kf.nb == S.N_ADAPTIVE:
+            vals += [e.slip_k]
         self.cal[k] = np.concatenate(vals)
         self.cal_var[k] = np.diag(P)[9:kf.nb]
         self.fix[k], self.ratio[k], self.n_sat[k], self.gnss[k], self.beta[k] = fix, ratio, n_sat, gnss, beta
@@ -86,9 +89,11 @@ class _Recorder:
         sig_rpa = np.sqrt(np.clip(np.column_stack([Cb[:, 1, 1], Cb[:, 0, 0], Cn[:, 2, 2]]), 0, None))
         names = ["acc_bias_x_mps2", "acc_bias_y_mps2", "acc_bias_z_mps2",
                  "gyro_bias_x_radps", "gyro_bias_y_radps", "gyro_bias_z_radps"]
-        if nb == S.N_VEHICLE:
+        if nb >= S.N_VEHICLE:
             names += ["wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "yrs_bias_radps",
                       "gl1_bias_mps2", "gl2_bias_mps2", "bgy_alpha_rad", "bgy_beta_rad", "bgy_gamma_rad"]
+        if nb == S.N_ADAPTIVE:
+            names += SLIP_COLUMNS
         cal = {nm: self.cal[:n, i].copy() for i, nm in enumerate(names)}
         cal_sig = {nm: np.sqrt(np.clip(self.cal_var[:n, i], 0, None)) for i, nm in enumerate(names)}
         if "yrs_bias_radps" in cal:
@@ -97,7 +102,7 @@ class _Recorder:
             cal["yrs_bias_radps"] = -cal["yrs_bias_radps"]
         status = {"fix": self.fix[:n].copy(), "ratio": self.ratio[:n].copy(), "n_sat": self.n_sat[:n].copy(),
                   "gnss_used": self.gnss[:n].copy()}
-        if nb == S.N_VEHICLE:
+        if nb >= S.N_VEHICLE:
             status["beta_r_rad"] = np.nan_to_num(self.beta[:n], nan=0.0)
         return Solution(self.t[:n].copy(), r.copy(), self.v[:n].copy(), frames.quat_from_dcm(Rs),
                         sig_pos, sig_vel, sig_rpa, cal, cal_sig, status, label=label)
@@ -122,12 +127,13 @@ def _gnss_processor(kf: ErrorStateEKF, cfg, gnss, opts: Options, loose: bool):
 
 
 def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=None, t_end_s=None,
-            options: Options | None = None):
+            options: Options | None = None, oracle_slip=None):
     """Run the paper's filter over a drive; returns ``(Solution, info)``.
 
     ``progress(fraction)`` is called about once per simulated minute; ``t_end_s`` stops early;
     ``options``: `vehnav.options.Options` (default: the drive's ``[estimator]``); ``gnss``:
-    the drive's `vehnav.gnss.frontend.load_gnss` result if already loaded.
+    the drive's `vehnav.gnss.frontend.load_gnss` result if already loaded; ``oracle_slip``:
+    strategy 5's benchmark-only true slip (`vehnav.ekf.adaptive.AdaptiveVehicleUpdater`).
     """
     cfg = drive.config
     opts = options or cfg.estimator
@@ -147,7 +153,11 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     ddp = _gnss_processor(kf, cfg, gnss, opts, loose)
     if loose:
         info["loose_report"] = gnss.report
-    veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle) if strategy != 1 and not constraint else None
+    veh = None
+    if strategy == 5:
+        veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages, oracle_slip)
+    elif strategy != 1 and not constraint:
+        veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle)
     con = ConstraintUpdater(kf, cfg_run, imu, drive.wheels if uses_wheels(strategy) else None,
                             opts.constraints) if constraint else None
     t = imu.t_gps_s
@@ -212,6 +222,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,
                  "covariance_inflations": ddp.inflations})
+    if isinstance(veh, AdaptiveVehicleUpdater):
+        info["vehicle_rejections"] = veh.rejections.summary()
     if progress is not None:
         progress(1.0)
     sol = rec.solution(kf.nb, f"ekf-{label(strategy)}")

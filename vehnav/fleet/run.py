@@ -131,8 +131,14 @@ def check_fleet(mode: str, strategy: int, out_dir: Path, options_file: str | Pat
 
     if mode not in MODES:
         raise SolveInputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if int(strategy) not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, got {strategy!r}")
+    from vehnav import strategies as ST
+
+    try:
+        strategy = ST.parse(strategy)
+    except ValueError as exc:
+        raise SolveInputError(str(exc)) from None
+    if strategy not in STRATEGIES:
+        raise SolveInputError(f"strategy must be one of {', '.join(map(str, STRATEGIES))}, got {strategy!r}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: --out is an existing file; give a directory for the fleet's outputs")

@@ -56,6 +56,8 @@ import numpy as np
 from vehnav.factors import keys as K
 from vehnav.factors.gnss_fix import huber_k
 from vehnav.gnss.loose import fix_status
+from vehnav.models import violation
+from vehnav.solution import SLIP_COLUMNS
 from vehnav.graph.linearization_cache import SELF_CACHING, cache_python_factors
 from vehnav.options import AmbiguityOptions, IncrementalOptions, Options
 
@@ -93,9 +95,11 @@ class _Rows:
     """Filtered rows: per node the estimate and marginal covariances after its step."""
 
     def __init__(self, vehicle: bool = False, wide_cols=None):
-        self.vehicle = vehicle               # strategies 2-4: G(k) and the drive-wide S, M_bv, M_bGY
-        # the drive-wide keys and their columns ((key, names) pairs; constraint strategies: M_bv [, S])
+        self.vehicle = vehicle               # strategies 2-5: G(k) and the drive-wide S, M_bv, M_bGY
+        # the drive-wide keys and their columns ((key, names) pairs; constraint strategies: M_bv [, S];
+        # strategy 5: and SLIP)
         self.wide_cols = tuple(_WIDE_COLUMNS if vehicle else ()) if wide_cols is None else tuple(wide_cols)
+        self.last_joint = None               # (keys, joint marginal covariance) of the last row
         self.t, self.T, self.v, self.b = [], [], [], []
         self.P_pose, self.P_v, self.P_b = [], [], []
         self.g, self.P_g = [], []
@@ -130,6 +134,7 @@ class _Rows:
 
 _WIDE_COLUMNS = ((K.S, ["wss_scale"]), (K.M_BV, [f"bv_{c}_rad" for c in ("alpha", "beta", "gamma")]),
                  (K.M_BGY, [f"bgy_{c}_rad" for c in ("alpha", "beta", "gamma")]))
+_SLIP_COLUMNS = ((K.SLIP, list(SLIP_COLUMNS)),)
 
 
 class _StoredMarginals:
@@ -257,7 +262,7 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: Options | 
     from vehnav.strategies import NAMES, is_constraint, label
 
     if strategy not in NAMES:
-        raise ValueError(f"strategy must be 1..4, 'nhc' or 'nhc+wheels', got {strategy!r}")
+        raise ValueError(f"strategy must be 1..5, 'nhc' or 'nhc+wheels', got {strategy!r}")
     if not is_constraint(strategy) and strategy > 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     wall0 = time.perf_counter()
@@ -362,8 +367,13 @@ class _Feeder:
             # added after the node's IMU prediction (not by add_node, which would expand
             # them about the unpredicted initial value)
             self.vehicle = VehicleFactors(self.builder, drive, opts.vehicle)
+            if strategy == 5:
+                self.vehicle.slip_gate = self._slip_gate
         self.wide_keys = [K.S, K.M_BV, K.M_BGY] if paper > 1 else []
         wide_cols = _WIDE_COLUMNS if paper > 1 else ()
+        if strategy == 5:
+            self.wide_keys.append(K.SLIP)
+            wide_cols = _WIDE_COLUMNS + _SLIP_COLUMNS
         if constraint:
             self.wide_keys = self.builder.constraint_factors.wide_keys()
             wide_cols = tuple(c for c in _WIDE_COLUMNS if c[0] in self.wide_keys)
@@ -383,6 +393,23 @@ class _Feeder:
         self.fix_status, self.ratio = 0, 0.0
         self.lag_nodes = int(round(opt.lag_s / self.step_s))
         self.update_s, self.update_cpu_s = [], []   # per node: all its smoother updates
+
+    def _slip_gate(self, k: int, z, J, var_rows):
+        """Strategy 5's violation test at node k (`vehnav.models.violation`, the filter's):
+        ``z`` about node k's IMU prediction, the prediction's covariance that of node k-1's
+        ``X, V`` (and the drive-wide ``S, M_BV, SLIP``) after its step, jointly (the 1-s
+        IMU propagation in between, ~1e-4 m/s of velocity, is left out). Node 0: all rows."""
+        if k == 0 or self.rows.last_joint is None:
+            return np.ones(3, bool)
+        keys, P = self.rows.last_joint
+        dims = {K.X(k - 1): 6, K.V(k - 1): 3, K.B(k - 1): 6, K.G(k - 1): 3, K.S: 1, K.M_BV: 3, K.M_BGY: 3, K.SLIP: 3}
+        start, idx = 0, {}
+        for key in keys:
+            idx[key] = np.arange(start, start + dims[key])
+            start += dims[key]
+        sel = np.concatenate([idx[key] for key in (K.X(k - 1), K.V(k - 1), K.S, K.M_BV, K.SLIP)])
+        C = P[np.ix_(sel, sel)]
+        return violation.rows_that_hold(z, J, C, var_rows, self.vehicle.opt.gate_sigma)
 
     # --- one node -----------------------------------------------------------------------
     def node(self, k: int, t: float) -> None:
@@ -546,6 +573,8 @@ class _Feeder:
         info.update(solver.timing.percentiles_ms())
         if self.loose:
             info.update(gnss_coupling="loose", loose_report=self.loose_report)
+        if self.vehicle is not None and self.vehicle.adaptive:
+            info["vehicle_rejections"] = self.vehicle.rejections.summary()
         return info
 
 
@@ -574,6 +603,7 @@ def _append_cov(rows: _Rows, solver, k):
         keys += [K.G(k)]
     keys += [key for key, _ in rows.wide_cols]
     P = solver.joint_marginal_covariance(keys)
+    rows.last_joint = (keys, P)
     rows.P_pose.append(P[:6, :6])
     rows.P_v.append(P[6:9, 6:9])
     rows.P_b.append(P[9:15, 9:15])
