@@ -68,5 +68,5 @@ def test_a_strategy_without_its_sensors_names_the_file(imu_only):
     with pytest.raises(vehnav.api.SolveInputError, match=r"strategy 2 needs wheels.csv with its \[wheels\] table and "
                                                          r"glyrs.csv with its \[glyrs\] table"):
         vehnav.solve(drive, "batch", 2)
-    with pytest.raises(vehnav.api.SolveInputError, match=r"strategy must be one of 1, 2, 3, 4, 'nhc', 'nhc\+wheels'"):
+    with pytest.raises(vehnav.api.SolveInputError, match=r"strategy must be one of 1, 2, 3, 4, 5, 'nhc', 'nhc\+wheels'"):
         vehnav.solve(drive, "ekf", "nhc+gl")
