@@ -112,6 +112,9 @@ def set_preintegrated(pim: gtsam.PreintegratedImuMeasurements, params: gtsam.Pre
         raise PreintegrationPatchError(f"preintegrated vector not found once in the serialization ({len(hits)} hits)")
     i = hits[0]
     xi = np.asarray(xi, dtype=float)
+    if not np.all(np.isfinite(xi)):
+        raise PreintegrationPatchError("non-finite compensated preintegration (the estimate it was computed "
+                                       "about has diverged)")
     toks[i:i + 9] = [f"{x:.17e}" for x in xi]
     out = gtsam.PreintegratedImuMeasurements(params)
     out.deserialize(" ".join(toks))
