@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 import vehnav
@@ -51,6 +52,17 @@ def test_nhc_from_the_imu_alone_cuts_the_real_time_outage_drift(imu_only, mode):
     cal = res.solution.calibration
     assert "bv_gamma_rad" in cal and "wss_scale" not in cal and "gl1_bias_mps2" not in cal
     assert 0.5 < sum(s.nees_per_axis) / 3 < 2.0
+    # the b-v mounting from the IMU alone against the simulator's truth.toml (measured: pitch -0.08,
+    # heading -0.005 deg off, 0.6 and 0.1 sigma;
+    # roll is not observable by the NHC): within 3 sigma and 0.3 deg
+    import tomllib
+
+    true_deg = tomllib.loads((drive.root / "truth.toml").read_text())["wheels"]["b_to_v_deg"]
+    for i, c in ((0, "alpha"), (2, "gamma")):
+        est, sig = cal[f"bv_{c}_rad"][-1], res.solution.calibration_sigma[f"bv_{c}_rad"][-1]
+        err = est - np.radians(true_deg[i])
+        print(f"  bv_{c}: error {np.degrees(err):+.3f} deg, {err / sig:+.2f} sigma")
+        assert abs(err) < 3 * sig and abs(np.degrees(err)) < 0.3
 
 
 def test_batch_nhc_bridges_the_outage(imu_only):
