@@ -1,6 +1,6 @@
 """The front door: `solve` a drive with one estimator, get a `Result`, `Result.write` it.
 
-Every caller (the ``vehnav`` command, `vehnav.bench`, `vehnav.demo`, scripts) goes through
+Every caller (the ``vehnav`` command, `vehnav.bench`, `vehnav.fleet`, `vehnav.demo`, scripts) goes through
 `solve`; the estimators behind it are
 
 * ``"ekf"``: the paper's error-state Kalman filter (`vehnav.ekf.run.run_ekf`);
