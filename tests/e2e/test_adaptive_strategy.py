@@ -26,7 +26,8 @@ def drive_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def runs(drive_dir):
-    return {(m, s): solve(drive_dir, m, s) for m, s in (("ekf", 1), ("ekf", 2), ("ekf", 5), ("incremental", 5))}
+    return {(m, s): solve(drive_dir, m, s)
+            for m, s in (("ekf", 1), ("ekf", 2), ("ekf", 5), ("incremental", 5), ("batch", 5))}
 
 
 def _outage1(res, drive_dir):
@@ -68,3 +69,16 @@ def test_incremental_makes_the_filters_decisions(runs, drive_dir):
     assert abs(a["outages"][0]["rejected"]["lateral"] - b["outages"][0]["rejected"]["lateral"]) <= 1
     ei, ee = _outage1(ri, drive_dir), _outage1(re, drive_dir)
     assert abs(ei.end_error_m - ee.end_error_m) < 0.25 * max(ee.end_error_m, 0.4)
+
+
+def test_batch_rejects_the_slide_and_bridges_the_outage(runs, drive_dir):
+    """The batch smoother's robust-then-gated pass: the slide's lateral rows out, the outage
+    bridged to decimetres (GNSS on both sides), the compliances estimated as the filter's."""
+    rb = runs["batch", 5]
+    rej = rb.info["vehicle_rejections"]
+    assert rej["outages"][0]["rejected"]["lateral"] >= 2
+    assert rej["rejected"]["lateral"] - rej["outages"][0]["rejected"]["lateral"] <= 3
+    e = _outage1(rb, drive_dir)
+    assert e.max_error_m < 0.3
+    k_lat = rb.solution.calibration["slip_lat_rad_per_mps2"][-1]
+    assert -0.008 < k_lat < -0.002
