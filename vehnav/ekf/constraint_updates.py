@@ -78,20 +78,11 @@ class ConstraintUpdater:
 
     def update(self, t_now: float) -> None:
         """The updates at ``t_now`` (the filter's time)."""
-        o = self.opt
-        t = self.imu.t_gps_s
-        sel = slice(np.searchsorted(t, t_now - o.zupt_window_s, side="right"), np.searchsorted(t, t_now, side="right"))
-        w_win = None
-        if self.wheels is not None:
-            wt = self.wheels.t_gps_s
-            w_win = self.wheels.speed_mps[np.searchsorted(wt, t_now - o.zupt_window_s, side="right"):
-                                          np.searchsorted(wt, t_now, side="right")]
-        gyro = self.imu.gyro_radps[sel]
-        static = C.is_static(gyro, self.imu.acc_mps2[sel], o.zupt_gyro_std_radps, o.zupt_acc_std_mps2, w_win)
+        static, sel, gyro, T_s = C.static_window(t_now, self.imu, self.wheels, self.opt)
         # a standstill the prediction contradicts (smooth straight driving looks still to an
         # IMU without vibration) fails the ZUPT gate: then it is driving, and the NHC apply
         if static and self._zupt():
-            self._zaru(gyro.mean(axis=0), (sel.stop - sel.start) * float(np.median(np.diff(t[sel]))))
+            self._zaru(gyro.mean(axis=0), T_s)
         else:
             self.counts["static_not_confirmed"] = self.counts.get("static_not_confirmed", 0) + int(static)
             self._nhc(t_now)

@@ -77,16 +77,8 @@ class ConstraintFactors:
         o, b, imu = self.opt, self.b, self.drive.imu
         t_k = b.t_nodes[k]
         t = imu.t_gps_s
-        sel = slice(np.searchsorted(t, t_k - o.zupt_window_s, side="right"), np.searchsorted(t, t_k, side="right"))
-        w_win = None
-        if self.wheels is not None:
-            wt = self.wheels.t_gps_s
-            w_win = self.wheels.speed_mps[np.searchsorted(wt, t_k - o.zupt_window_s, side="right"):
-                                          np.searchsorted(wt, t_k, side="right")]
-        gyro = imu.gyro_radps[sel]
-        static = C.is_static(gyro, imu.acc_mps2[sel], o.zupt_gyro_std_radps, o.zupt_acc_std_mps2, w_win)
+        static, sel, gyro, T_s = C.static_window(t_k, imu, self.wheels, o)
         if static and np.linalg.norm(initial.atVector(K.V(k))) < o.zupt_confirm_mps:
-            T_s = (sel.stop - sel.start) * float(np.median(np.diff(t[sel])))
             sig_w = max(o.zaru_sigma_floor_radps, self.drive.config.imu.gyro_arw_rad_per_sqrt_s / math.sqrt(T_s))
             b._add(fc.zupt_factor(K.V(k), o.zupt_sigma_mps, self.k_zupt))
             b._add(fc.zaru_factor(K.B(k), gyro.mean(axis=0), initial.atPose3(K.X(k)).rotation().matrix(), sig_w))

@@ -51,6 +51,24 @@ def wheel_speed(speeds_mps, use: str) -> float:
     return float(np.mean(s[..., cols], axis=-1))
 
 
+def static_window(t_end_gps_s: float, imu, wheels, opt):
+    """The standstill test (`is_static`) over the ``opt.zupt_window_s`` of IMU (and wheel)
+    samples ending at ``t_end_gps_s``, shared by the filter and the graph: ``(static, the IMU
+    sample slice, its gyro samples, the window's duration [s])``."""
+    t = imu.t_gps_s
+    sel = slice(np.searchsorted(t, t_end_gps_s - opt.zupt_window_s, side="right"),
+                np.searchsorted(t, t_end_gps_s, side="right"))
+    w_win = None
+    if wheels is not None:
+        wt = wheels.t_gps_s
+        w_win = wheels.speed_mps[np.searchsorted(wt, t_end_gps_s - opt.zupt_window_s, side="right"):
+                                 np.searchsorted(wt, t_end_gps_s, side="right")]
+    gyro = imu.gyro_radps[sel]
+    static = is_static(gyro, imu.acc_mps2[sel], opt.zupt_gyro_std_radps, opt.zupt_acc_std_mps2, w_win)
+    T_s = (sel.stop - sel.start) * float(np.median(np.diff(t[sel]))) if sel.stop - sel.start > 1 else 0.0
+    return static, sel, gyro, T_s
+
+
 def is_static(gyro_radps, acc_mps2, gyro_std_radps: float, acc_std_mps2: float, wheels_mps=None,
               wheel_rest_mps: float = 0.05, parts: int = 4) -> bool:
     """Standstill over a window of IMU samples: the window cut into ``parts`` and the scatter
