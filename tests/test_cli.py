@@ -125,3 +125,14 @@ def test_a_strategy_whose_sensors_the_drive_lacks_is_an_input_error(tmp_path, ca
     assert cli.main(["solve", str(root), "--mode", "batch", "--strategy", "2", "-q"]) == 2
     err = capsys.readouterr().err
     assert "strategy 2 needs wheels.csv with its [wheels] table and glyrs.csv with its [glyrs] table" in err
+
+
+def test_python_dash_m_vehnav_cli_is_the_command():
+    """``python -m vehnav.cli`` (benchmarks/run_all.py's way) runs the same command."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "vehnav.cli", "bench", "--strategies", "7"],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stderr.strip().startswith("vehnav: --strategies 7: strategies are 1, 2, 3, 4, 5")
