@@ -73,6 +73,17 @@ def survived(max_rms_extra_m: float = 0.02, max_outage_extra_m: float = 0.15, wa
     return expect
 
 
+def warned(warn: str):
+    """A fault vehnav cannot correct but reports: exit 0, a warning matching ``warn`` (the
+    solution's error is measured and shown, not bounded)."""
+    def expect(o: Outcome, clean: Outcome):
+        assert o.exit == 0, o.said
+        hits = [w for w in o.warnings if re.search(warn, w)]
+        assert hits, o.warnings
+        return f"exit 0, warns: `{_short(hits[0])}`", f"horizontal RMS {100 * o.h_rms_m:.1f} cm (clean {100 * clean.h_rms_m:.1f})"
+    return expect
+
+
 def parked(max_rms_m: float = 0.10):
     """A drive that never moves: exit 0, the horizontal RMS with GNSS below ``max_rms_m``. At
     rest the heading comes from gyrocompassing alone (the batch smoother's sigma: ~18 deg on
@@ -108,8 +119,10 @@ ROWS = [
     Row("wheel_spike", "one wheel-speed sample 40 m/s at 12 m/s", "ekf", 2,
         survived(max_outage_extra_m=0.15, warn=r"1 rl_mps sample\(s\) more than 3 m/s .* 40\.000 m/s")),
     Row("lever_100m", "antenna lever arm 100 m", "ekf", 1, refused(r"100 m long")),
-    Row("lever_2m", "antenna lever arm 2 m off (plausible length)", "batch", 1, survived(),
-        xfail="a plausible but wrong lever arm is not detected: the solution is off by the error"),
+    Row("lever_2m", "antenna lever arm 2 m off (plausible length)", "batch", 1,
+        warned(r"residuals are [\d.]+ times their noise models allow")),
+    Row("lever_2m", "antenna lever arm 2 m off (plausible length)", "ekf", 1,
+        warned(r"\d+ of \d+ GNSS epochs \(\d+ %\) failed the DD innovation test")),
     Row("negative_sigma", "negative `phase_sigma_m`", "batch", 1, refused(r"phase_sigma_m", r"> 0")),
     Row("zero_gyro_arw", "zero gyro ARW", "batch", 1, refused(r"gyro_arw_deg_per_sqrt_h", r"> 0")),
     Row("zero_phase_sigma", "zero phase sigma", "batch", 1, refused(r"phase_sigma_m", r"> 0")),
@@ -160,8 +173,9 @@ def markdown(rows=ROWS) -> str:
         tmp = Path(d)
         drives = {"faults": clean_drive(tmp / "_faults"), "parked": clean_drive(tmp / "_parked", scenario=parked_scenario())}
         cache: dict = {}
-        for row in rows:
-            o, clean = measure_row(row, drives, tmp, cache)
+        for i, row in enumerate(rows):
+            (tmp / f"row{i}").mkdir()
+            o, clean = measure_row(row, drives, tmp / f"row{i}", cache)
             try:
                 does, effect = row.expect(o, clean)
                 if row.xfail:

@@ -108,6 +108,23 @@ class _Recorder:
                         sig_pos, sig_vel, sig_rpa, cal, cal_sig, status, label=label)
 
 
+# DD updates that failed their gate, as a share of the epochs used, above which the drive's
+# data contradict each other: 0 on clean simulated drives (paper seeds 1, 2 in S1/S2/S4,
+# racetrack seed 12, stop-and-go seed 13, paper seed 11 200 s), 9 % with an antenna lever
+# arm 2 m off
+GATE_FAILURE_SHARE_WARN = 0.02
+
+
+def _warn_if_inconsistent(n_failed: int, n_epochs: int) -> None:
+    """A warning when more than `GATE_FAILURE_SHARE_WARN` of the DD updates failed their
+    gate: a wrong lever arm, base position or time stamp that the input checks cannot see."""
+    if n_epochs > 0 and n_failed >= 3 and n_failed > GATE_FAILURE_SHARE_WARN * n_epochs:
+        log.warning("ekf: %d of %d GNSS epochs (%.0f %%) failed the DD innovation test (clean drives: none): "
+                    "the data contradict each other -- check the lever arms, the base position, the time stamps "
+                    "and the sigmas in drive.toml; the solution may be metres off",
+                    n_failed, n_epochs, 100.0 * n_failed / n_epochs)
+
+
 def _gnss_data(drive: Drive, opts: Options, gnss):
     """``(gnss data, loose)``: data given by the caller decide by their kind (a caller may hold
     DD epochs of a drive object without RINEX paths); else the drive's [estimator.gnss] coupling."""
@@ -224,6 +241,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
                  "covariance_inflations": ddp.inflations})
     if isinstance(veh, AdaptiveVehicleUpdater):
         info["vehicle_rejections"] = veh.rejections.summary()
+    if not loose:
+        _warn_if_inconsistent(ddp.rejected, len(epochs) - n_out)
     if progress is not None:
         progress(1.0)
     sol = rec.solution(kf.nb, f"ekf-{label(strategy)}")

@@ -122,6 +122,29 @@ def _fix_flags(t_nodes, by_t: dict, fix, fixed_sigma_cyc: float) -> np.ndarray:
     return flags
 
 
+# the batch optimum's chi-square per degree of freedom above which the data contradict their
+# noise models: clean simulated drives give 0.38-0.48 (paper seeds 1, 2 in S1/S4/S5, seed 11
+# 200 s, racetrack seed 12, stop-and-go seed 13), an antenna lever arm 2 m off 2.2 (the fault
+# table's 120-s drive) to 5.5 (200 s, more turns)
+CHI2_PER_DOF_WARN = 1.5         # 3x the largest clean value
+
+
+def _posterior_consistency(graph, res) -> float:
+    """``2 F / (m - n)``: the optimum's residuals against their noise models per degree of
+    freedom (measurement rows ``m``, variable dimensions ``n``; about 1 when the models hold).
+    Above `CHI2_PER_DOF_WARN` a warning: the data contradict themselves, as a wrong lever
+    arm, base position or time stamp makes them (a fault the input checks cannot see)."""
+    m = sum(graph.at(i).dim() for i in range(graph.size()) if graph.at(i) is not None)
+    n = res.values.dim()
+    ratio = float(2.0 * res.error / max(m - n, 1))
+    if ratio > CHI2_PER_DOF_WARN:
+        log.warning("batch: the solution's residuals are %.1f times their noise models allow (chi-square per degree "
+                    "of freedom; clean drives give about 0.5, above %.1f the data contradict each other): check the "
+                    "lever arms, the base position, the time stamps and the sigmas in drive.toml; the solution may "
+                    "be metres off", ratio, CHI2_PER_DOF_WARN)
+    return ratio
+
+
 def solve_batch(drive, strategy: int = 1, options: Options | None = None, progress=None, lm_params=None):
     """Batch solution of a `vehnav.drive.Drive` read without truth; returns ``(Solution, info)``.
 
@@ -200,6 +223,7 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
                 span_s=span, x_realtime=span / total if total > 0 else float("inf"))
     if b.vehicle_factors is not None and b.vehicle_factors.adaptive:
         info["vehicle_rejections"] = b.vehicle_factors.rejections.summary()
+    info["chi2_per_dof"] = _posterior_consistency(b.graph, res)
     say(f"batch: LM {res.iterations} iterations ({res.reason}), F {res.initial_error:.3e} -> {res.error:.3e}, "
         f"{res.time_s:.1f} s; marginals {t_marg:.1f} s")
     return sol, info
