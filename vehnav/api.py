@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import json
 import time
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from vehnav.options import Options
 from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
+log = logging.getLogger(__name__)
 STRATEGIES = (1, 2, 3, 4, 5, "nhc", "nhc+wheels")   # `vehnav.strategies`
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
@@ -123,7 +125,7 @@ def _drive_and_options(drive, options) -> tuple[Drive, Options]:
     if not isinstance(drive, Drive):
         from vehnav.io.drive_dir import read_drive
 
-        drive = read_drive(drive, with_truth=False)
+        drive = read_drive(drive, with_truth=False, imu_gaps="allow")   # `solve` splits at IMU gaps
     if drive.truth is not None:
         drive = dataclasses.replace(drive, truth=None)      # no estimator ever sees the truth
     if options is None:
@@ -188,6 +190,7 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         exact ``options`` used.
     """
     drive, opts = _drive_and_options(drive, options)
+    from vehnav import segments
     from vehnav import strategies as ST
 
     try:
@@ -195,6 +198,50 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
     except ValueError as exc:
         raise SolveInputError(str(exc)) from None
     _check_drive(drive, mode, strategy)
+    gaps = segments.imu_gaps(drive)
+    if not gaps:
+        return _solve_one(drive, opts, mode, strategy, progress, checks)
+    return _solve_parts(drive, opts, mode, strategy, progress, checks, gaps)
+
+
+def _solve_parts(drive, opts, mode, strategy, progress, checks, gaps) -> Result:
+    """A drive with IMU gaps: each part between them solved on its own and the solutions
+    joined (`vehnav.segments`), said in a warning; a part shorter than
+    `vehnav.segments.MIN_PART_S` is left out, said too."""
+    from vehnav import segments
+
+    parts = segments.split(drive, gaps)
+    spans = [(float(p.imu.t_gps_s[0]), float(p.imu.t_gps_s[-1])) for p in parts]
+    log.warning("imu.csv: %d gap(s) in the IMU stream (%s): the drive is solved as %d parts, "
+                "each from its own alignment, with no solution inside a gap", len(gaps),
+                ", ".join(f"{b - a:.2f} s after t_gps_s {a:.3f}" for a, b in gaps), len(parts))
+    results, used = [], []
+    for p, (a, b) in zip(parts, spans):
+        if b - a < segments.MIN_PART_S:
+            log.warning("imu.csv: the part %.3f .. %.3f GPS s (%.1f s) is shorter than %.0f s: not solved", a, b,
+                        b - a, segments.MIN_PART_S)
+            continue
+        results.append(_solve_one(p, opts, mode, strategy, progress, checks))
+        used.append((a, b))
+    if not results:
+        raise SolveInputError(f"{drive.root}: every part between the IMU gaps is shorter than "
+                              f"{segments.MIN_PART_S:.0f} s: nothing to solve")
+    sol = segments.join([r.solution for r in results])
+    info = dict(results[0].info)
+    info.update(parts=[{"t0_gps_s": a, "t1_gps_s": b, **{k: r.info.get(k) for k in ("span_s", "fixed_fraction")}}
+                       for (a, b), r in zip(used, results)],
+                imu_gaps=[{"after_gps_s": a, "length_s": b - a} for a, b in gaps],
+                n_rows=int(sol.t_gps_s.size), span_s=float(sol.t_gps_s[-1] - sol.t_gps_s[0]),
+                solve_wall_s=float(sum(r.info.get("solve_wall_s", 0.0) for r in results)))
+    gnss_rows = _gnss_rows(sol)
+    info["fixed_fraction"] = float(np.mean(sol.status["fix"][gnss_rows] == 2)) if gnss_rows.any() else 0.0
+    return Result(sol, info, opts, mode, strategy, None, tuple(drive.config.outages))
+
+
+def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
+    """`solve` on a drive with a continuous IMU stream."""
+    from vehnav import strategies as ST
+
     if checks:
         from vehnav.io.gnss_plausibility import check_gnss
 

@@ -159,6 +159,9 @@ def _measure(res: Outcome, out: Path, truth_root: Path) -> None:
     res.h_max_m = float(np.max(err.horizontal_m))
     res.fixed_rows_bad = int(np.count_nonzero((fix == 2) & (err.horizontal_m > 0.1)))
     outages = load_config(truth_root / "drive.toml").outages
-    ends = [o.end_error_m for o in outage_results(err, outages)]
+    try:
+        ends = [o.end_error_m for o in outage_results(err, outages)]
+    except ValueError:          # the solution does not reach the outage's end (a drive split at an IMU gap)
+        ends = []
     if ends:
         res.outage_end_m = float(ends[0])

@@ -80,7 +80,10 @@ def warned(warn: str):
         assert o.exit == 0, o.said
         hits = [w for w in o.warnings if re.search(warn, w)]
         assert hits, o.warnings
-        return f"exit 0, warns: `{_short(hits[0])}`", f"horizontal RMS {100 * o.h_rms_m:.1f} cm (clean {100 * clean.h_rms_m:.1f})"
+        effect = f"horizontal RMS {100 * o.h_rms_m:.1f} cm (clean {100 * clean.h_rms_m:.1f})"
+        if o.outage_end_m != o.outage_end_m:
+            effect += ", no solution from the gap to the outage's end (no GNSS to align the second part)"
+        return f"exit 0, warns: `{_short(hits[0])}`", effect
     return expect
 
 
@@ -105,7 +108,7 @@ def _short(s: str, n: int = 160) -> str:
 ROWS = [
     Row("base_km", "`base_ecef_m` 2 km off", "batch", 1, refused(r"base_ecef_m", r"2000\.\d m")),
     Row("swap_rinex", "rover and base RINEX swapped", "ekf", 1, refused(r"base moves", r"swapped")),
-    Row("imu_gap_2s", "2-s gap in imu.csv while driving", "batch", 1, refused(r"2\.01-s gap", r"split the drive")),
+    Row("imu_gap_2s", "2-s gap in imu.csv while driving", "batch", 1, warned(r"1 gap\(s\) in the IMU stream \(2\.01 s after .* solved as 2 parts")),
     Row("gyro_degps", "gyro in deg/s", "ekf", 1, refused(r"deg/s")),
     Row("acc_in_g", "accelerometer in g", "ekf", 1, refused(r"in g ")),
     Row("gyro_x_sign", "gyro Z axis with the wrong sign", "incremental", 1, refused(r"-0\.99\d* times", r"sign")),

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from vehnav.io.drive_dir import read_drive
     from vehnav.options import Options
 
-    drive = read_drive(args.drive, with_truth=False)
+    drive = read_drive(args.drive, with_truth=False, imu_gaps="allow")   # solve splits at IMU gaps
     opts = Options.from_toml(args.options, base=drive.config.estimator) if args.options else drive.config.estimator
     if getattr(args, "gnss", None) is not None:
         import dataclasses
@@ -112,7 +112,7 @@ def _run_rtk(args: argparse.Namespace) -> int:
     if args.drive is not None:
         from vehnav.io.drive_dir import read_drive
 
-        drive = read_drive(args.drive, with_truth=False)
+        drive = read_drive(args.drive, with_truth=False, imu_gaps="allow")   # rtk: the IMU is not used
         for name, attr in (("rover", "rover_obs"), ("base", "base_obs"), ("nav", "nav")):
             if getattr(args, name, None) is None:
                 setattr(args, name, getattr(drive, attr))

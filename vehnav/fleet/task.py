@@ -109,7 +109,7 @@ def _solve(job: DriveJob, emit: Callable) -> dict:
         return {"status": SKIPPED, **_info_columns(info), **_metrics(root, config, out, reuse=True)}
     check_target(out, job.mode, job.strategy, force=job.force)
     with locked(out):                        # one writer per drive output, as `vehnav solve`
-        drive = read_drive(root, with_truth=False)
+        drive = read_drive(root, with_truth=False, imu_gaps="allow")   # solve splits at IMU gaps
         cpu0 = time.process_time()
         res = solve(drive, job.mode, job.strategy, opts, progress=_throttled(emit, job.name))
         res.info[CPU_KEY] = time.process_time() - cpu0

@@ -122,11 +122,12 @@ def read_truth(path) -> Truth:
                  np.column_stack([t["vx_mps"], t["vy_mps"], t["vz_mps"]]), q, extras)
 
 
-def read_drive(root: str | Path, *, with_truth: bool = True) -> Drive:
+def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "refuse") -> Drive:
     """Read and validate a drive directory.
 
     A stream declared in ``[sensors]`` must exist; ``truth.csv`` is read when present and
-    ``with_truth`` (estimators are given drives read with ``with_truth=False``).
+    ``with_truth`` (estimators are given drives read with ``with_truth=False``); an IMU gap
+    is an error unless ``imu_gaps="allow"`` (`vehnav.api.solve` then splits the drive).
     """
     root = Path(root)
     if not root.is_dir():
@@ -155,7 +156,7 @@ def read_drive(root: str | Path, *, with_truth: bool = True) -> Drive:
     if with_truth and (root / f.truth).is_file():
         kw["truth"] = read_truth(root / f.truth)
     drive = Drive(config=cfg, root=root, **kw)
-    check_drive(drive, paths)   # rates, IMU gaps and units, wheel speeds, outage windows (`vehnav.io.plausibility`)
+    check_drive(drive, paths, imu_gaps)   # rates, IMU gaps and units, wheel speeds, outage windows (`vehnav.io.plausibility`)
     return drive
 
 

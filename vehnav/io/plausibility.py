@@ -13,7 +13,8 @@ Checks, in this order (an error stops at the first):
    is an error naming both numbers.
 2. **IMU gaps**: an interval longer than `MAX_IMU_GAP_INTERVALS` (5) median intervals inside
    imu.csv is an error naming the line after the gap and its length (the estimators
-   integrate the IMU from sample to sample and need a continuous stream).
+   integrate the IMU from sample to sample and need a continuous stream), unless the
+   caller allows it: `vehnav.api.solve` splits the drive at its gaps (`vehnav.segments`).
 3. **IMU units at rest**: over the first `REST_WINDOW_S` (1 s) block at rest -- every
    accelerometer axis steadier than `ACC_REST_REL_STD` of the mean magnitude, every gyro axis
    steadier than `GYRO_REST_STD_RADPS`, the mean gyro below `GYRO_REST_MAX_RADPS` and,
@@ -223,8 +224,9 @@ def _outage_message(cfg, index: int, msg: str) -> str:
     return str(TomlContext(cfg.source or "drive.toml", text).fail("outage", "start_gps_s", msg, index))
 
 
-def check_drive(drive, paths: dict[str, Path]) -> None:
-    """Every check above on a `Drive` read from ``paths`` (stream name -> file, for the messages)."""
+def check_drive(drive, paths: dict[str, Path], imu_gaps: str = "refuse") -> None:
+    """Every check above on a `Drive` read from ``paths`` (stream name -> file, for the messages);
+    ``imu_gaps="allow"``: IMU gaps are left to the caller (`vehnav.api.solve` splits the drive)."""
     from vehnav.io.drive_dir import WHEEL_COLUMNS
 
     cfg = drive.config
@@ -235,7 +237,8 @@ def check_drive(drive, paths: dict[str, Path]) -> None:
             dts[name] = check_rate(paths[name], s.t_gps_s, spec.rate_hz, name)
     if drive.imu is not None and drive.imu.t_gps_s.size > 1:
         dt = dts.get("imu", float(np.median(np.diff(drive.imu.t_gps_s))))
-        check_imu_gaps(paths["imu"], drive.imu.t_gps_s, dt)
+        if imu_gaps != "allow":
+            check_imu_gaps(paths["imu"], drive.imu.t_gps_s, dt)
         check_imu_units(paths["imu"], drive.imu, dt, drive.wheels)
     if drive.wheels is not None:
         check_wheels(paths["wheels"], drive.wheels, WHEEL_COLUMNS)
