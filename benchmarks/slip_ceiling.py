@@ -57,18 +57,13 @@ def one_seed(seed: int) -> dict:
         return out
 
 
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = text.split("-")
-        return list(range(int(a), int(b) + 1))
-    return [int(s) for s in text.split(",")]
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="1-3", help="seeds, e.g. 1-10 or 1,2 (default 1-3)")
     p.add_argument("--jobs", type=int, default=1)
     a = p.parse_args(argv)
+    from vehnav.cli.bench import parse_seeds
+
     seeds = parse_seeds(a.seeds)
     if a.jobs > 1:
         with ProcessPoolExecutor(a.jobs) as ex:

@@ -19,28 +19,15 @@ import json
 
 import numpy as np
 
-from vehnav import frames
 from vehnav.api import solve
 from vehnav.io.drive_dir import read_drive
 
 
 def end_errors(sol, truth, outages):
-    from vehnav.eval.metrics import interpolate_truth_position
+    """Per outage ``(end error, (e/sigma)^2 at the end, max inside)`` (`vehnav.eval.metrics`)."""
+    from vehnav.eval.metrics import outage_results, position_errors
 
-    rows = []
-    for o in outages:
-        m = (sol.t_gps_s >= o.start_gps_s) & (sol.t_gps_s < o.end_gps_s)
-        k = int(np.flatnonzero(m)[-1])
-        _, r_true = interpolate_truth_position(truth, sol.t_gps_s[k:k + 1])
-        llh = frames.ecef_to_llh(r_true[0])
-        d = frames.R_e_n(llh[0], llh[1]).T @ (sol.r_e[k] - r_true[0])
-        s = sol.sigma_pos_enu_m[k]
-        idx = np.flatnonzero(m)
-        _, rt = interpolate_truth_position(truth, sol.t_gps_s[idx])
-        dmax = max(float(np.hypot(*(frames.R_e_n(llh[0], llh[1]).T @ (sol.r_e[i] - rt[j]))[:2]))
-                   for j, i in enumerate(idx))
-        rows.append((float(np.hypot(d[0], d[1])), float((d[0] / s[0]) ** 2 + (d[1] / s[1]) ** 2) / 2, dmax))
-    return rows
+    return [(o.end_error_m, o.end_norm_sq, o.max_error_m) for o in outage_results(position_errors(sol, truth), outages)]
 
 
 def main():

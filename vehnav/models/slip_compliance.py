@@ -53,6 +53,12 @@ def given_slip_residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e
                         lever_b_m=None):
     """The module's residual with the side slip ``tan(beta_r)`` and slip ratio ``kappa``
     given (a benchmark's truth) instead of modelled; ``J["k"]`` is zero."""
+    z, J, _ = _residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
+    return z, J
+
+
+def _residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m):
+    """``(z, J, pred)`` of the module docstring's rows for a given side slip and slip ratio."""
     pred = W.predicted_velocity_v(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     Jp = W.predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     z = np.array([tan_beta * pred[1] - pred[0], S * v_wss_mps - (1.0 + kappa) * pred[1], -pred[2]])
@@ -60,7 +66,7 @@ def given_slip_residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e
     J = {name: M @ v for name, v in Jp.items() if name != "lever_b"}
     J["S"] = np.array([0.0, v_wss_mps, 0.0])
     J["k"] = np.zeros((3, 3))
-    return z, J
+    return z, J, pred
 
 
 def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
@@ -70,17 +76,11 @@ def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, ome
 
     Returns ``(z, J)``; ``J`` holds the derivatives of ``z`` w.r.t. a perturbation of each
     argument, as `vehnav.models.wss.wss_residual`: ``v_e``, ``eps_e`` (left, in e),
-    ``angles_bv`` [, ``omega_eb_b``] (3x3), ``S`` (3,) and ``k`` (3x3).
+    ``angles_bv`` [, ``omega_eb_b``] (3x3), ``S`` (3,) and ``k`` (3x3). It is
+    `given_slip_residual` with the modelled side slip (small angle) and slip ratio.
     """
     A = regressors(f_v_mps2)
     beta, kappa = A @ np.asarray(k, float)
-    pred = W.predicted_velocity_v(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
-    Jp = W.predicted_velocity_v_jacobians(angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
-    z = np.array([beta * pred[1] - pred[0], S * v_wss_mps - (1.0 + kappa) * pred[1], -pred[2]])
-    M = np.array([[-1.0, beta, 0.0],
-                  [0.0, -(1.0 + kappa), 0.0],
-                  [0.0, 0.0, -1.0]])                     # d z / d pred
-    J = {name: M @ v for name, v in Jp.items() if name != "lever_b"}
-    J["S"] = np.array([0.0, v_wss_mps, 0.0])
+    z, J, pred = _residual(S, v_wss_mps, beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     J["k"] = np.vstack([pred[1] * A[0], -pred[1] * A[1], np.zeros(3)])
     return z, J
