@@ -20,8 +20,10 @@ def path(name: str) -> Path:
 
 def write(name: str, results: dict) -> Path:
     """Write ``results`` (JSON-able) to `path` ``(name)``, print where, return the path."""
+    from vehnav.io.output_dir import write_text
+
     out = path(name)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2))
+    write_text(out, json.dumps(results, indent=2))      # a temporary name, renamed when complete
     print(f"-> {out}")
     return out

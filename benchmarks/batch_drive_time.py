@@ -118,6 +118,7 @@ import pstats
 import time
 from contextlib import contextmanager
 from pathlib import Path
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 PHASES = ("gnss_prep", "build", "imu_compensation", "vehicle_refresh", "lm", "marginals", "output", "other")
 
@@ -330,12 +331,12 @@ def main() -> int:
                  f"{max(r['max_in_outage_m']):.3f} m" if "h_rms_gnss_m" in r else ""), flush=True)
     results["load_average_at_end"] = os.getloadavg()
     path = res_dir / f"batch_drive_time{suffix}.json"
-    path.write_text(json.dumps(results, indent=2))
+    write_text(path, json.dumps(results, indent=2))
     print(f"wrote {path}")
     for s in args.profile:
         dest = res_dir / f"batch_drive_time{suffix}-s{s}.prof"
         text = profile_strategy(root, s, dest)
-        (res_dir / f"batch_drive_time{suffix}-s{s}-profile.txt").write_text(text)
+        write_text((res_dir / f"batch_drive_time{suffix}-s{s}-profile.txt"), text)
         print(f"--- cProfile S{s} (saved {dest}) ---\n{text}", flush=True)
     return 0
 

@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 
 def main(argv=None):
@@ -72,7 +73,7 @@ def main(argv=None):
                   + " ".join(f"{x:.1f}" for x in r["median_sigma_mm"]) + " mm", flush=True)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1))
+    write_text(out, json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

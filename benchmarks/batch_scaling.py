@@ -37,6 +37,7 @@ from vehnav.factors import imu as fimu
 from vehnav.gnss.ephemeris import geometric_range_m
 from vehnav.graph import batch
 from vehnav.factors.keys import B, N, V, X
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 LAM = 0.190293672798365
 LEVER_B = np.array([0.0, 0.2, 0.25])
@@ -169,7 +170,7 @@ def main() -> int:
           f"(max/min {max(per) / min(per):.2f}); custom/native ratio {', '.join(f'{x:.2f}' for x in ratio)}")
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
-    (out / "batch_scaling.json").write_text(json.dumps(
+    write_text((out / "batch_scaling.json"), json.dumps(
         dict(machine=platform.platform(), python=platform.python_version(), sats=args.sats, rows=rows,
              per_node_per_lin_max_over_min=max(per) / min(per), custom_over_native=ratio), indent=2))
     print(f"wrote {out / 'batch_scaling.json'}")

@@ -23,6 +23,7 @@ import numpy as np
 from vehnav import frames
 from vehnav.ekf.run import run_ekf
 from vehnav.sim import car_drive as cd
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 HERE = Path(__file__).resolve().parent
 
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
               + " ".join(f"{x:.2f}" for x in ends) + " m")
     out = HERE / "results" / "ekf_speed.json"
     out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps({"minutes": args.minutes, "seed": args.seed, "cpus": os.cpu_count(),
+    write_text(out, json.dumps({"minutes": args.minutes, "seed": args.seed, "cpus": os.cpu_count(),
                                "python": platform.python_version(), "load_avg": os.getloadavg(), "runs": rows},
                               indent=2))
     print(f"-> {out}")

@@ -49,6 +49,7 @@ from vehnav.gnss.spp import elevation_rad
 from vehnav.io.rinex import QUANTITIES, ObsData
 
 from vehnav.data import rinex_path  # noqa: E402
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 NAV = rinex_path("brdc1820.10n")
 T0 = 1590 * 604800.0 + 4 * 86400.0 + 6 * 3600.0       # 2010-07-01 06:00 GPS
@@ -138,7 +139,7 @@ def main() -> int:
         print(f"drive {args.drive}: " + ", ".join(f"{k} {v:.2f} s" for k, v in parts.items()) + " (CPU)")
     out = Path(__file__).resolve().parent / "results" / "gnss_speed.json"
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    write_text(out, json.dumps(result, indent=2))
     print(f"wrote {out}")
     return 0 if dt_s < 10.0 else 1
 

@@ -70,6 +70,7 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.sim.library import rover_cycle_slips
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 
 def run_one(root: Path, strategy: int, lag_s: float) -> dict:
@@ -179,7 +180,7 @@ def main() -> int:
               f"{np.median(r['end_of_outage_m']) if r['end_of_outage_m'] else float('nan'):.2f} m", flush=True)
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
-    (out / "incremental_latency.json").write_text(json.dumps(results, indent=2))
+    write_text((out / "incremental_latency.json"), json.dumps(results, indent=2))
     print(f"wrote {out / 'incremental_latency.json'}")
     return 0
 

@@ -20,6 +20,7 @@ import numpy as np
 from vehnav.config import Sensors, paper_config
 from vehnav.drive import Drive, GlyrsStream, ImuStream, WheelStream
 from vehnav.io.drive_dir import read_drive, write_drive
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 TARGET_S = 2.0
 
@@ -59,7 +60,7 @@ def main() -> int:
           f"-> {'PASS' if t_read < TARGET_S else 'FAIL'}; write took {t_write:.2f} s")
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
-    (out / "io_speed.json").write_text(json.dumps({
+    write_text((out / "io_speed.json"), json.dumps({
         "read_s": t_read, "read_runs_s": times, "write_s": t_write, "megabytes": mb, "target_s": TARGET_S,
         "pass": t_read < TARGET_S, "machine": platform.platform(), "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }, indent=2))

@@ -31,6 +31,7 @@ from vehnav import frames
 from vehnav.config import Outage
 from vehnav.eval.metrics import position_errors
 from vehnav.io.drive_dir import read_drive
+from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
 PLAN_0708 = ((60, 40), (130, 15), (175, 40), (245, 15), (290, 40), (360, 15), (405, 40), (475, 15))
 PLAN_RAV4 = ((25, 20),)
@@ -162,7 +163,7 @@ def main(argv=None):
         rows += run_drive("rav4", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1))
+    write_text(out, json.dumps(rows, indent=1))
     print(f"wrote {out}")
     return 0
 
