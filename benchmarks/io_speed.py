@@ -26,14 +26,16 @@ TARGET_S = 2.0
 
 
 def one_hour_drive(seed: int = 0) -> Drive:
-    """Full-precision random values (the worst case for the parser: 17 significant digits)."""
+    """Full-precision random values (the worst case for the parser: 17 significant digits),
+    physically plausible enough for the load-time checks (`vehnav.io.plausibility`): the
+    accelerometer reads gravity plus noise, the gyro 0.1 rad/s of noise."""
     rng = np.random.default_rng(seed)
     t0 = 961977600.0
     t100 = t0 + np.arange(1, 360_001) * 0.01
     t20 = t0 + np.arange(1, 72_001) * 0.05
     cfg = paper_config(sensors=Sensors(imu=True, wheels=True, glyrs=True))
     return Drive(config=cfg,
-                 imu=ImuStream(t100, rng.normal(size=(t100.size, 3)) * 0.1, rng.normal(size=(t100.size, 3))),
+                 imu=ImuStream(t100, rng.normal(size=(t100.size, 3)) * 0.1, rng.normal(size=(t100.size, 3)) * 0.1 + [0.0, 0.0, 9.8]),
                  wheels=WheelStream(t20, rng.uniform(0, 30, size=(t20.size, 4))),
                  glyrs=GlyrsStream(t20, rng.normal(size=t20.size), rng.normal(size=t20.size), rng.normal(size=t20.size)))
 
