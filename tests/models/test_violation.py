@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from vehnav.models.violation import Rejections, rows_that_hold
+from vehnav.models.violation import Rejections, rows_that_hold, standstill_holds
 
 
 def test_a_row_beyond_the_gate_of_its_innovation_sigma_is_violated():
@@ -30,5 +30,33 @@ def test_rejections_counted_over_the_drive_and_per_outage():
     s = r.summary()
     assert s["epochs"] == 5
     assert s["rejected"] == {"lateral": 3, "forward": 1, "vertical": 1}
-    assert s["outages"][0] == {"epochs": 2, "rejected": {"lateral": 1, "forward": 1, "vertical": 1}}
-    assert s["outages"][1] == {"epochs": 1, "rejected": {"lateral": 0, "forward": 0, "vertical": 0}}
+    assert s["outages"][0] == {"epochs": 2, "rejected": {"lateral": 1, "forward": 1, "vertical": 1},
+                               "standstill_refused": 0}
+    assert s["outages"][1] == {"epochs": 1, "rejected": {"lateral": 0, "forward": 0, "vertical": 0},
+                               "standstill_refused": 0}
+    assert s["standstill_refused"] == 0
+
+
+def test_refused_standstills_counted_apart_over_the_drive_and_per_outage():
+    outages = [SimpleNamespace(start_gps_s=10.0, end_gps_s=20.0)]
+    r = Rejections(outages)
+    for t in (5.0, 12.0, 13.0, 20.0):
+        r.refuse_standstill(t)
+    s = r.summary()
+    assert s["standstill_refused"] == 4 and s["outages"][0]["standstill_refused"] == 2
+    assert s["epochs"] == 0 and s["rejected"] == {"lateral": 0, "forward": 0, "vertical": 0}
+
+
+def test_a_standstill_holds_only_when_every_zero_velocity_row_does():
+    """At rest the prediction's rear-axle velocity is ~0: a standstill. Moving at 12 m/s
+    with the wheels at 0 (a lock), the forward row fails: not a standstill; a lateral row
+    alone beyond its gate is enough too."""
+    J = np.eye(3)
+    C = np.diag([0.01, 0.01, 0.01]) ** 2            # the prediction: 1 cm/s per axis
+    R = np.array([0.1, 0.02, 0.1]) ** 2
+    assert standstill_holds(np.array([0.003, -0.01, 0.002]), J, C, R, 5.0)
+    assert not standstill_holds(np.array([0.0, -12.0, 0.0]), J, C, R, 5.0)
+    assert not standstill_holds(np.array([0.6, 0.0, 0.0]), J, C, R, 5.0)          # 6.0 sigma
+    assert standstill_holds(np.array([0.49, 0.0, 0.0]), J, C, R, 5.0)             # 4.9 sigma
+    # an uncertain prediction (long outage, 1 m/s) cannot tell 0.3 m/s from rest
+    assert standstill_holds(np.array([0.0, -0.3, 0.0]), J, np.eye(3), R, 5.0)

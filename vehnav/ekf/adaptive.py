@@ -10,7 +10,9 @@ predicted covariance (`vehnav.models.violation`): a row whose innovation exceeds
 bump) and is left out of the update; the others are applied together. The filter, the
 incremental solver and the batch smoother make this decision with the same threshold
 (`vehnav.graph.vehicle`). Both rear wheels at 0: the zero-velocity update of strategies
-2-4. Rejections are counted per row, over the drive and inside each outage.
+2-4 when its rows pass the same test (a standstill), else the rows above with the wheels'
+0 (a wheel lock: the forward row fails). Rejections are counted per row, over the drive and
+inside each outage, the refused standstills apart.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from vehnav.ekf import state as S
 from vehnav.ekf.filter import ErrorStateEKF
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.models import slip_compliance as SC
-from vehnav.models.violation import Rejections, rows_that_hold
+from vehnav.models.violation import Rejections, rows_that_hold, standstill_holds
 from vehnav.models import wss as W
 from vehnav.options import VehicleOptions
 
@@ -63,14 +65,28 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         R = np.diag([self.var_nhc, self.var_wss * e.wss_scale ** 2, self.var_nhc])  # the paper form's S v_WSS noise
         return z, H, R
 
+    def standstill_confirmed(self, R_zupt) -> bool:
+        """Both rear wheels at 0: is it a standstill? The zero-velocity update's rows (the
+        rear-axle centre's velocity, `_zupt`) tested against ``H P H^T + R`` like the
+        constraint rows (`vehnav.models.violation.standstill_holds`); a car the IMU says is
+        moving (a wheel lock) fails it."""
+        kf = self.kf
+        e = kf.est
+        z, J = self.wss_residual(e, np.zeros(3), kf.last_gyro_raw_radps)
+        kf.propagate_covariance()
+        return standstill_holds(z, self._rear_axle_design(J, e), kf.P, np.diag(R_zupt), self.opt.gate_sigma)
+
     def wss_update(self, v_rl_mps: float, v_rr_mps: float):
         """Strategy 5's constraint update at the current state (module docstring)."""
         kf = self.kf
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)
         if v_wss == 0.0 and self.opt.zupt_at_standstill:
-            self.rejections.add(e.nav.t_s, (False, False, False))
-            return self._zupt(np.diag([self.var_nhc, self.var_wss, self.var_nhc]))
+            R0 = np.diag([self.var_nhc, self.var_wss, self.var_nhc])
+            if self.standstill_confirmed(R0):
+                self.rejections.add(e.nav.t_s, (False, False, False))
+                return self._zupt(R0)
+            self.rejections.refuse_standstill(e.nav.t_s)     # a wheel lock: the moving car's rows below
         z, H, R = self.design(v_wss)
         kf.propagate_covariance()
         ok = rows_that_hold(z, H, kf.P, np.diag(R), self.opt.gate_sigma)

@@ -57,6 +57,7 @@ from vehnav.models import glyrs as mgl
 from vehnav.models import variances as mvar
 from vehnav.models import slip_compliance as slip_model
 from vehnav.models import wss as mwss
+from vehnav.models import violation
 from vehnav.models.violation import Rejections
 from vehnav.options import VehicleOptions
 
@@ -138,6 +139,8 @@ class VehicleFactors:
                 if spec.kind == "zupt":
                     self.rejections.add(self.b.t_nodes[k], (False, False, False))
                 continue
+            if spec.kwargs["v_wss_mps"] == 0.0:
+                self.rejections.refuse_standstill(self.b.t_nodes[k])    # refused by `_standstill_confirmed`
             a = dict(spec.kwargs, rows=(0, 1, 2), robust_k=None)
             z = np.asarray(fslip.slip_wss_factor(**a).unwhitenedError(values))
             ok = z * z <= gate_sigma**2 * np.asarray(a["var_rows"])
@@ -354,13 +357,31 @@ class VehicleFactors:
                 gyro_radps=self.gyro_at(t), hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps))
         if v == 0.0:
             if self.adaptive and self.rejections is not None:
-                self.rejections.add(self.b.t_nodes[k], (False, False, False))
+                if not self._standstill_confirmed(k, values, cov):
+                    self.rejections.refuse_standstill(t)          # a wheel lock: the moving car's rows
+                    return self._slip_wss_factor(k, values, v)
+                self.rejections.add(t, (False, False, False))
             return self._zupt(k, values, cov)
         if self.adaptive:
             return self._slip_wss_factor(k, values, v)
         return FactorSpec("wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV, V_WSS=V_WSS,
                                       cov_V_WSS=cov, lever_b=self.lever_ra, gyro_radps=self.gyro_at(t),
                                       constraint_rows=(0, 2)))
+
+    def _standstill_confirmed(self, k, values, cov) -> bool:
+        """Strategy 5, both rear wheels at 0 at node k: a standstill only when the
+        zero-velocity rows (`_zupt`'s residual about ``values``) pass the violation test
+        (`vehnav.models.violation.standstill_holds`) -- against the prediction's covariance
+        with the estimator's ``slip_gate`` (the incremental solver's, as the filter's
+        ``H P H^T + R``), else (the batch, about its GNSS/INS solution) against the noise
+        alone, as `regate_slip`. A wheel lock on a moving car fails it."""
+        spec = self._zupt(k, values, np.ones(3))          # unit noise: the linearization is (J, -z)
+        Ab = np.asarray(spec.build().linearize(values).augmentedJacobian())
+        z, J = -Ab[:, -1], np.hstack([Ab[:, :-1], np.zeros((3, 7))])    # [X, V | S, M_BV, SLIP]
+        var = np.diag(np.asarray(cov, float))
+        if self.slip_gate is not None:
+            return bool(np.all(self.slip_gate(k, z, J, var)))
+        return violation.standstill_holds(z, np.zeros((3, 1)), np.zeros((1, 1)), var, self.opt.gate_sigma)
 
     def _zupt(self, k, values, cov):
         """Both rear wheels read 0: eq (24) as a zero-velocity update on ``X(k), V(k)``
