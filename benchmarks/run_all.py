@@ -62,6 +62,8 @@ BENCHMARKS = (
           "incremental latency, 10-min (quick) / 10-30-60-min racetrack (target >= 50x real time)"),
     Bench("batch_drive_time", ("--quick",), (),
           "batch time per strategy, 10-min S1 S4 (quick) / 30-min S1-S4 racetrack (target < 30 s)"),
+    Bench("adaptive_speed", ("--quick",), ("--repeat", "2"),
+          "S5 / S4 run time per mode, paper drive seed 11, first 360 s (quick) / whole (target <= 1.5)"),
     Bench("batch_nees_seeds", None, (), "batch position NEES on the held-out seeds 11-16 (six paper drives)"),
     Bench("fleet_speedup", None, (),
           "10 paper drives, batch S1: serial vs a 2-worker Dask LocalCluster, vehnav fleet (target >= 1.7x)"),

@@ -56,11 +56,9 @@ def inject_wheel_fault(clean: Path, out: Path, t0_gps_s: float, t1_gps_s: float,
     return out
 
 
-@pytest.fixture(scope="module")
-def drives(tmp_path_factory):
-    """``{"clean": dir, "lock": dir, "spin": dir}``, the outage and the fault window."""
-    base = tmp_path_factory.mktemp("robust")
-    clean = clean_drive(base / "clean", seed=SEED)
+def make_drives(base: Path, seed: int = SEED):
+    """``({"clean": dir, "lock": dir, "spin": dir}, outage, fault window)`` under ``base``."""
+    clean = clean_drive(base / "clean", seed=seed)
     outage = read_drive(clean, with_truth=False).config.outages[0]
     t0 = outage.start_gps_s + FAULT_AT_S
     window = (t0, t0 + FAULT_S)
@@ -68,6 +66,11 @@ def drives(tmp_path_factory):
     for name, factor in FAULTS.items():
         out[name] = inject_wheel_fault(clean, base / name, *window, factor)
     return out, outage, window
+
+
+@pytest.fixture(scope="module")
+def drives(tmp_path_factory):
+    return make_drives(tmp_path_factory.mktemp("robust"))
 
 
 class Runs:
@@ -100,6 +103,14 @@ def errors(res, drives) -> dict:
             "end": outage_results(err, [outage])[0].end_error_m}
 
 
+def table(mode, fault, e1, e2, e5, rej) -> str:
+    """The errors of S1, S2, S5 and S5's rejections in the outage, as printed."""
+    return (f"{mode:11s} {fault}: horizontal error [m]    window  fault..end  outage end\n"
+            + "\n".join(f"    S{s}  {e['window']:17.3f} {e['after']:11.3f} {e['end']:11.3f}"
+                        for s, e in ((1, e1), (2, e2), (5, e5)))
+            + f"\n    S5 rejections in the outage: {rej}")
+
+
 @pytest.mark.parametrize("fault", list(FAULTS))
 @pytest.mark.parametrize("mode", MODES)
 def test_s5_survives_the_wheel_fault_within_twice_gps_ins(drives, run, mode, fault):
@@ -107,10 +118,7 @@ def test_s5_survives_the_wheel_fault_within_twice_gps_ins(drives, run, mode, fau
     r5 = run(mode, fault, 5)
     e2, e5 = errors(run(mode, fault, 2), drives), errors(r5, drives)
     rej = r5.info["vehicle_rejections"]["outages"][0]
-    print(f"\n{mode:11s} {fault}: horizontal error [m]    window  fault..end  outage end\n"
-          + "\n".join(f"    S{s}  {e['window']:17.3f} {e['after']:11.3f} {e['end']:11.3f}"
-                      for s, e in ((1, e1), (2, e2), (5, e5)))
-          + f"\n    S5 rejections in the outage: {rej}")
+    print("\n" + table(mode, fault, e1, e2, e5, rej))
     assert e5["window"] <= 2.0 * e1["window"]
     assert e5["end"] <= 2.0 * e1["end"]
     # the forward row out for the whole fault (3 s at 1 Hz, +1 where a node's interpolated
@@ -147,3 +155,30 @@ def test_the_load_time_wheel_screen_passes_both_faults_on(drives):
     for fault in FAULTS:
         d = read_drive(drives[0][fault], with_truth=False)
         assert screen_wheels(d) is d
+
+
+def main(argv=None) -> int:
+    """``python -m tests.e2e.test_adaptive_robustness --seeds 12,13``: the test's table on
+    other seeds of the same drive (no assertion)."""
+    import argparse
+    import tempfile
+
+    ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    ap.add_argument("--seeds", default=str(SEED), help="comma-separated simulator seeds")
+    args = ap.parse_args(argv)
+    for seed in (int(x) for x in args.seeds.split(",")):
+        with tempfile.TemporaryDirectory() as tmp:
+            d = make_drives(Path(tmp), seed)
+            run = Runs(d)
+            print(f"seed {seed}")
+            for mode in MODES:
+                e1 = errors(run(mode, "clean", 1), d)
+                for fault in FAULTS:
+                    r5 = run(mode, fault, 5)
+                    print(table(mode, fault, e1, errors(run(mode, fault, 2), d), errors(r5, d),
+                                r5.info["vehicle_rejections"]["outages"][0]), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
