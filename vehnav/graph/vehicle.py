@@ -381,7 +381,8 @@ class VehicleFactors:
         var = np.diag(np.asarray(cov, float))
         if self.slip_gate is not None:
             return bool(np.all(self.slip_gate(k, z, J, var)))
-        return violation.standstill_holds(z, np.zeros((3, 1)), np.zeros((1, 1)), var, self.opt.gate_sigma)
+        no_prediction = np.zeros((3, 1)), np.zeros((1, 1))          # J C J^T = 0: the noise alone
+        return violation.standstill_holds(z, *no_prediction, var, self.opt.gate_sigma)
 
     def _zupt(self, k, values, cov):
         """Both rear wheels read 0: eq (24) as a zero-velocity update on ``X(k), V(k)``
