@@ -150,3 +150,19 @@ def test_jobs_below_one_is_refused(capsys):
 
     assert main(["bench", "--jobs", "0", "--modes", "ekf", "--out", "unused"]) == 2
     assert capsys.readouterr().err.startswith("vehnav: --jobs 0: expected a whole number")
+
+
+def test_calibration_table_shows_strategy5_slip_compliances():
+    """The bench's calibration table picks up the slip-compliance rows of
+    `vehnav.eval.calibration` (z per seed, mean, seeds within 3 sigma)."""
+    def run(seed, z):
+        return bench.Run(seed, "ekf", 5, 1.0, 10.0, 0.01, None, [0.1], [0.1],
+                         calib_z={"wss_scale": 0.5, "slip_brake_per_mps2": z, "slip_brake_per_mps2_effective": z / 2},
+                         calib_error={"wss_scale": 1e-4, "slip_brake_per_mps2": 1e-3, "slip_brake_per_mps2_effective": 5e-4})
+
+    summary = bench._calibration_summary([run(1, 5.0), run(2, 1.0)])
+    assert summary["slip_brake_per_mps2"]["within_3_sigma"] == 1 and summary["slip_brake_per_mps2"]["z_mean"] == 3.0
+    lines = bench.render_calibration({"modes": {"ekf": {"5": {"calibration": summary}}}}, ["ekf"])
+    header = next(line for line in lines if line.startswith("| strategy"))
+    assert header == "| strategy | wss_scale | slip_brake_per_mps2 | slip_brake_per_mps2_effective |"
+    assert lines[lines.index(header) + 2] == "| S5 | +0.5 [2/2] | +3.0 [1/2] | +1.5 [2/2] |"

@@ -62,3 +62,32 @@ def test_truth_without_the_simulator_tables_is_an_error_naming_the_file(tmp_path
     path.write_text("[wheels]\nS_eq22 = 0.985\n")
     with pytest.raises(ValueError, match=r"truth.toml: no \[wheels\] b_to_v_deg"):
         truth_calibration(path, tr, 0)
+
+
+def test_slip_compliance_rows_for_a_strategy5_solution(tmp_path, truth):
+    """truth.toml's closed-form slip compliances and the drive's fit (``_effective``) are
+    rows named as the solution's columns (`vehnav.solution.SLIP_COLUMNS`), both compared
+    with the one estimate; a solution without them (strategies 1-4) has no slip rows."""
+    from vehnav.solution import SLIP_COLUMNS
+
+    _, tr = truth
+    path = tmp_path / "truth5.toml"
+    path.write_text(TRUTH_TOML.replace("[glyrs]", "slip_lat_rad_per_mps2 = -0.0044\nslip_drive_per_mps2 = 0.0112\n"
+                                       "slip_brake_per_mps2 = 0.0039\nslip_lat_effective_rad_per_mps2 = -0.0045\n"
+                                       "slip_drive_effective_per_mps2 = 0.0114\nslip_brake_effective_per_mps2 = 0.0053\n"
+                                       "[glyrs]"))
+    est = {"slip_lat_rad_per_mps2": -0.0047, "slip_drive_per_mps2": 0.0111, "slip_brake_per_mps2": 0.0060}
+    sig = {"slip_lat_rad_per_mps2": 3e-4, "slip_drive_per_mps2": 5e-4, "slip_brake_per_mps2": 4e-4}
+    sol = SimpleNamespace(t_gps_s=np.array([0.0, 4.0]),
+                          calibration={n: np.array([0.0, est[n]]) for n in SLIP_COLUMNS},
+                          calibration_sigma={n: np.array([1.0, sig[n]]) for n in SLIP_COLUMNS})
+    c = check_at_end(sol, tr, path)
+    assert list(c.z) == ["slip_lat_rad_per_mps2", "slip_lat_rad_per_mps2_effective", "slip_drive_per_mps2",
+                         "slip_drive_per_mps2_effective", "slip_brake_per_mps2", "slip_brake_per_mps2_effective"]
+    assert c.z["slip_lat_rad_per_mps2"] == pytest.approx((-0.0047 + 0.0044) / 3e-4)
+    assert c.z["slip_brake_per_mps2"] == pytest.approx((0.0060 - 0.0039) / 4e-4)
+    assert c.z["slip_brake_per_mps2_effective"] == pytest.approx((0.0060 - 0.0053) / 4e-4)
+    assert c.error["slip_drive_per_mps2_effective"] == pytest.approx(0.0111 - 0.0114)
+    # a truth.toml from before the slip keys: no slip rows, the others unchanged
+    old = check_at_end(sol, tr, truth[0])
+    assert old is not None and old.z == {}

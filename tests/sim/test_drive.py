@@ -408,3 +408,25 @@ def test_wheels_without_slip_follow_the_paper_model():
     _, roll_on = vs.wheel_speeds(b, t, spec, zero, on)
     assert vs.effective_scale(b, t, roll_off, spec, off) == pytest.approx(1 / (1 + off.radius_scale_error), abs=1e-12)
     assert vs.effective_scale(b, t, roll_on, spec, on) < 1 / (1 + on.radius_scale_error) - 5e-4
+
+
+def test_truth_toml_has_the_slip_compliances_and_drive_toml_does_not(sim_dir, cal):
+    """``[wheels]`` carries the tyre model's closed form (`vehnav.sim.slip_truth`) and the
+    drive's fit with the estimator's regressors; an estimator must not see either."""
+    from vehnav.sim import slip_truth
+    from vehnav.sim.dynamics import VehicleParams
+
+    w = cal["wheels"]
+    cf = slip_truth.closed_form(VehicleParams())
+    assert w["slip_lat_rad_per_mps2"] == cf.lat_rad_per_mps2
+    assert (w["slip_drive_per_mps2"], w["slip_brake_per_mps2"]) == (cf.drive_per_mps2, cf.brake_per_mps2)
+    # the fit of this drive's truth: the closed form within 5 % laterally and in traction;
+    # k_brake's depends on how much of the braking is light (rolling resistance and drag
+    # keep the rear tyres in traction there): 0.94 of the closed form on these 600 s, 1.36
+    # on the whole paper drive (docs/slip-truth.md)
+    assert w["slip_lat_effective_rad_per_mps2"] == pytest.approx(cf.lat_rad_per_mps2, rel=0.05)
+    assert w["slip_drive_effective_per_mps2"] == pytest.approx(cf.drive_per_mps2, rel=0.05)
+    assert w["slip_brake_effective_per_mps2"] == pytest.approx(cf.brake_per_mps2, rel=0.35)
+    text = (sim_dir / "drive.toml").read_text()
+    for key in [k for k in w if k.startswith("slip_")]:
+        assert key not in text and repr(w[key]) not in text

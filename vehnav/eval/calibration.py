@@ -2,7 +2,14 @@
 
 The truth of the drive-wide constants is in the drive's ``truth.toml`` (``[wheels] S_eq22``,
 ``b_to_v_deg``; ``[glyrs] b_to_gy_deg``; the residual ionosphere ``[gnss.iono]``), that of the GL/YRS biases (Gauss-Markov processes)
-in ``truth.csv``'s extras. The estimators' names and conventions (`vehnav.io.solution_csv`):
+in ``truth.csv``'s extras.
+
+Strategy 5's slip compliances (``slip_lat_rad_per_mps2``, ``slip_drive_per_mps2``,
+``slip_brake_per_mps2``) have two truths as well (`vehnav.sim.slip_truth`, docs/slip-truth.md):
+the tyre model's closed form (``[wheels] slip_lat_rad_per_mps2`` ...) and the fit of the
+drive's own true slip on the estimator's regressors (``[wheels] slip_lat_effective_rad_per_mps2``
+..., the rows ``slip_lat_rad_per_mps2_effective`` ...); they differ most in ``k_brake``, whose
+regressor's kink is at ``f_y = 0`` while the tyres' is at zero tyre force. The estimators' names and conventions (`vehnav.io.solution_csv`):
 
 * ``wss_scale`` is eq (22)'s S; ``bv_*_rad`` / ``bgy_*_rad`` the eq (1)(2) angles of the b-v
   and b-GY misalignments, in the order of ``b_to_v_deg`` / ``b_to_gy_deg``;
@@ -36,18 +43,23 @@ from pathlib import Path
 
 import numpy as np
 
+from vehnav.solution import SLIP_COLUMNS
+
 CONSTANTS = ("wss_scale", "bv_alpha_rad", "bv_beta_rad", "bv_gamma_rad", "bgy_alpha_rad", "bgy_beta_rad",
              "bgy_gamma_rad")
 PROCESSES = ("yrs_bias_radps", "gl1_bias_mps2", "gl2_bias_mps2")
 # the batch smoother's residual ionosphere (`vehnav.models.ionosphere`; truth.toml [gnss.iono])
 IONO = ("iono_zenith_l1_m", "iono_gradient_east_ppm", "iono_gradient_north_ppm")
-NAMES = CONSTANTS + PROCESSES + IONO
+# strategy 5's slip compliances (`vehnav.solution.SLIP_COLUMNS`; truth.toml [wheels], `vehnav.sim.slip_truth`)
+SLIP = tuple(SLIP_COLUMNS)
+NAMES = CONSTANTS + PROCESSES + IONO + SLIP
 # truth rows that compare an estimate with a second truth: row -> the estimate's name
 ALTERNATES = {"wss_scale_effective": "wss_scale", "wss_scale_model": "wss_scale",
               "bv_alpha_rad_model": "bv_alpha_rad", "bv_beta_rad_model": "bv_beta_rad",
-              "bv_gamma_rad_model": "bv_gamma_rad"}
-ROWS = (("wss_scale", "wss_scale_effective", "wss_scale_model") + NAMES[1:4]
-        + ("bv_alpha_rad_model", "bv_beta_rad_model", "bv_gamma_rad_model") + NAMES[4:])
+              "bv_gamma_rad_model": "bv_gamma_rad", **{f"{n}_effective": n for n in SLIP}}
+ROWS = (("wss_scale", "wss_scale_effective", "wss_scale_model") + CONSTANTS[1:4]
+        + ("bv_alpha_rad_model", "bv_beta_rad_model", "bv_gamma_rad_model") + CONSTANTS[4:] + PROCESSES + IONO
+        + tuple(r for n in SLIP for r in (n, f"{n}_effective")))
 
 
 @dataclass(frozen=True)
@@ -77,10 +89,26 @@ def truth_calibration(truth_toml: Path, truth, i: int) -> dict[str, float]:
     out.update({f"bgy_{a}_rad": float(v) for a, v in zip(("alpha", "beta", "gamma"), bgy)})
     out.update({f"iono_{k}": float(v) for k, v in tt.get("gnss", {}).get("iono", {}).items()
                 if f"iono_{k}" in IONO})
+    out.update(_slip_truth(tt["wheels"]))
     if "gl1_bias_mps2" in ex and "yrs_bias_radps" in ex:
         b1, b2 = float(ex["gl1_bias_mps2"][i]), float(ex["gl2_bias_mps2"][i])
         out.update(yrs_bias_radps=float(ex["yrs_bias_radps"][i]), gl1_bias_mps2=(b1 + b2) * c,
                    gl2_bias_mps2=(b2 - b1) * c)
+    return out
+
+
+def _slip_truth(wheels: dict) -> dict[str, float]:
+    """The slip-compliance rows from truth.toml's ``[wheels]``: ``slip_lat_rad_per_mps2`` etc.
+    (the tyre model's closed form) and ``slip_lat_effective_rad_per_mps2`` etc. (the drive's fit
+    with the estimator's regressors) as the rows ``slip_lat_rad_per_mps2_effective`` etc."""
+    out = {}
+    for n in SLIP:
+        what, unit = n.split("_", 2)[1], n.split("_", 2)[2]     # "lat", "rad_per_mps2"
+        if n in wheels:
+            out[n] = float(wheels[n])
+        eff = f"slip_{what}_effective_{unit}"
+        if eff in wheels:
+            out[f"{n}_effective"] = float(wheels[eff])
     return out
 
 

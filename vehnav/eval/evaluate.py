@@ -124,5 +124,5 @@ def _calibration(sol, drv, truth_toml: Path, mode, strategy, opts, say) -> dict 
         return None
     say(f"  calibration at t = {cal.t_gps_s:.1f} s, (estimate - truth) / sigma:")
     for name, z in cal.z.items():
-        say(f"    {name:22s} {z:+8.2f}   (error {cal.error[name]:+.3e})")
+        say(f"    {name:31s} {z:+8.2f}   (error {cal.error[name]:+.3e})")
     return {"t_gps_s": cal.t_gps_s, "z": cal.z, "error": cal.error}

@@ -13,6 +13,7 @@ Public API
                                             (r_e, v_e, a_e, R_e_b, w_eb_b); ``specific_force_b``,
                                             ``angular_rate_ib_b``, ``point_kinematics``.
 ``imu.ideal_imu(traj, t, dt)``              exact interval averages; ``imu_errors``, ``corrupt``, ``gauss_markov``.
+``slip_truth.closed_form / drive_fit``      the slip compliances the tyre model implies (truth.toml [wheels]).
 ``vehicle_sensors.wheel_speeds / glyrs / side_slip``  WSS (eq (9) inputs), GL1/GL2/YRS (eqs (2)(4)), beta_r (eq (11)).
 ``gnss_obs.simulate_receiver``              L1/L2 phase, C1/P1/P2, D1/D2 from the broadcast ephemeris.
 ``vehnav.io.rinex_write.write_obs``         RINEX 2.11 observation writer.

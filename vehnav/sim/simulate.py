@@ -5,7 +5,8 @@
 every sensor from the one smooth truth, and writes with the project's writer
 (`vehnav.io.drive_dir.write_drive`) and RINEX writer. Estimators read ``drive.toml`` and
 the sensor files only; the calibration truth (true WSS scale, b->v and b->GY
-misalignments, biases, cycle slips, receiver clocks) goes to ``truth.toml`` and the
+misalignments, biases, the slip compliances of strategy 5 (`vehnav.sim.slip_truth`), cycle
+slips, receiver clocks) goes to ``truth.toml`` and the
 time series truth to ``truth.csv``. The GNSS error model's parameters (multipath share,
 time constants and L1/L2 correlation, ionosphere) go into ``drive.toml``'s ``[gnss]`` as
 the receiver's and site's data sheet (`gnss_data_sheet`), like the other sensors' noise
@@ -30,6 +31,7 @@ from vehnav.drive import Drive, GlyrsStream, GnssFixStream, ImuStream, Truth, Wh
 from vehnav.io.drive_dir import write_drive
 from vehnav.io.rinex_write import write_obs
 from vehnav.sim import imu as imu_mod
+from vehnav.sim import slip_truth
 from vehnav.sim import vehicle_sensors as vs
 from vehnav.sim.library import SCENARIOS
 from vehnav.sim.scenario import BuiltScenario, Scenario, build, scenario_from_toml, ScenarioError
@@ -211,8 +213,23 @@ def _gnss_truth(m, rover, base) -> dict:
             "base_clock_bias_first_last_s": [float(base.clock_s[0]), float(base.clock_s[-1])]}
 
 
+def slip_compliance_truth(b: BuiltScenario, t_rel_s: np.ndarray, wheel_model) -> dict[str, float]:
+    """truth.toml's ``[wheels]`` slip-compliance keys (`vehnav.sim.slip_truth`): the tyre
+    model's closed form (``slip_lat_rad_per_mps2``, ``slip_drive_per_mps2``,
+    ``slip_brake_per_mps2``) and this drive's fit with the estimator's regressors at
+    ``t_rel_s`` (``slip_lat_effective_rad_per_mps2``, ...; left out when the drive has too
+    little traction or braking in the linear tyre range to fit)."""
+    out = slip_truth.closed_form(b.params, wheel_model.longitudinal_slip).as_toml()
+    try:
+        fit = slip_truth.drive_fit(b.params, **slip_truth.truth_samples(b, t_rel_s),
+                                   longitudinal_slip=wheel_model.longitudinal_slip)
+    except ValueError:
+        return out
+    return out | fit.as_toml("_effective")
+
+
 def _truth_calibration(sc: Scenario, seed: int, t0: float, T: float, b: BuiltScenario, wheel_model, s_effective,
-                       err, gl_err, cal_gnss: dict) -> dict:
+                       err, gl_err, cal_gnss: dict, slip: dict) -> dict:
     """truth.toml's content: scenario, calibration truth and what truth.csv's extra columns mean."""
     g = b.geometry
     return {
@@ -221,7 +238,7 @@ def _truth_calibration(sc: Scenario, seed: int, t0: float, T: float, b: BuiltSce
                    "S_eq22": 1.0 / (1.0 + wheel_model.radius_scale_error),
                    "S_effective": s_effective, "longitudinal_slip": wheel_model.longitudinal_slip,
                    "quantum_mps": wheel_model.quantum_mps, "min_speed_mps": wheel_model.min_speed_mps,
-                   "b_to_v_deg": list(g.b_to_v_deg)},
+                   "b_to_v_deg": list(g.b_to_v_deg), **slip},
         "glyrs": {"b_to_gy_deg": list(g.b_to_gy_deg),
                   "gl_bias_initial_mps2": [float(x) for x in gl_err.gl_bias_mps2[0]],
                   "yrs_bias_initial_radps": float(gl_err.yrs_bias_radps[0])},
@@ -317,7 +334,8 @@ def simulate(out_dir: str | Path, scenario: str | Path | Scenario = "paper", see
                   glyrs=GlyrsStream(t0 + t_gl, gl_meas[:, 0], gl_meas[:, 1], gl_meas[:, 2]),
                   truth=truth, root=out, **drive_kw)
     write_drive(drive, out)
-    cal = _truth_calibration(sc, seed, t0, T, b, wheel_model, s_effective, err, gl_err, cal_gnss)
+    slip = slip_compliance_truth(b, t_veh, wheel_model)
+    cal = _truth_calibration(sc, seed, t0, T, b, wheel_model, s_effective, err, gl_err, cal_gnss, slip)
     (out / "truth.toml").write_text(tomli_w.dumps(cal), encoding="utf-8")
     return SimResult(out_dir=out, built=b, drive=drive, truth_calibration=cal)
 
