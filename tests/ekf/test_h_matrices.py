@@ -372,7 +372,7 @@ def test_adaptive_H_slip_compliant_case_one():
         f_v = SC.specific_force_v(f_b, est.bv_rad)
         h_fixed = lambda e: -SC.compliant_residual(
             e.wss_scale, 11.0, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e,
-            vu._w_eb(e, w_raw), vu.lever_rear_b)[0]
+            vu._w_eb(e, w_raw), vu.lever_rear_b, vu.opt.slip_road_load_mps2)[0]
         _check(H, _numerical(h_fixed, est, 28, 28, steps), rel=1e-5, abs_=1e-7)
         assert np.abs(H[:, S.SLIP]).max() > 5            # the compliances are observed through v f
         # the regressors' own b-v dependence (f^v = R_v_b f^b, held as an input) is the only

@@ -62,7 +62,8 @@ def test_zero_at_truth_in_traction_and_braking(f_y):
 def test_jacobians_against_central_differences(seed, rows):
     R, v_e, ang, scale, k, f_v, gyro, v_wss = _truth(seed, 1.0 if seed % 2 else -1.0)
     rng = np.random.default_rng(seed + 10)
-    f = fsw.slip_wss_factor(X(0), V(0), S, M_BV, SLIP, v_wss + 0.03, f_v, [0.01, 0.0013, 0.01], rows, LEVER_RA, gyro)
+    f = fsw.slip_wss_factor(X(0), V(0), S, M_BV, SLIP, v_wss + 0.03, f_v, [0.01, 0.0013, 0.01], rows, LEVER_RA, gyro,
+                            road_load_mps2=0.15)
     vals = _values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
                    ang + rng.normal(0, 0.01, 3), scale + 0.01, k + rng.normal(0, 0.002, 3))
     assert f.dim() == len(rows)
@@ -76,11 +77,12 @@ def test_factor_equals_the_filters_model():
     R, v_e, ang, scale, k, f_v, gyro, v_wss = _truth(5)
     k = k + 0.003
     w_eb = gyro - R.T @ frames.earth_rate_e()
-    z_m, _ = SC.compliant_residual(scale, v_wss, k, f_v, ang, R, v_e, w_eb, LEVER_RA)
-    f = fsw.slip_wss_factor(X(0), V(0), S, M_BV, SLIP, v_wss, f_v, np.ones(3), (0, 1, 2), LEVER_RA, gyro)
+    z_m, _ = SC.compliant_residual(scale, v_wss, k, f_v, ang, R, v_e, w_eb, LEVER_RA, road_load_mps2=0.15)
+    f = fsw.slip_wss_factor(X(0), V(0), S, M_BV, SLIP, v_wss, f_v, np.ones(3), (0, 1, 2), LEVER_RA, gyro,
+                            road_load_mps2=0.15)
     z_f = np.asarray(f.unwhitenedError(_values(R, v_e, ang, scale, k)))
     np.testing.assert_allclose(z_f[[0, 2]], z_m[[0, 2]], atol=1e-12)
     np.testing.assert_allclose(z_f[1], z_m[1] / scale, atol=1e-12)
-    z_l, J_l = fsw.slip_wss_linearized(R, v_e, scale, ang, k, v_wss, f_v, LEVER_RA, gyro)
+    z_l, J_l = fsw.slip_wss_linearized(R, v_e, scale, ang, k, v_wss, f_v, LEVER_RA, gyro, 0.15)
     np.testing.assert_allclose(z_l, z_f, atol=1e-12)
     assert J_l.shape == (3, 16)

@@ -45,3 +45,18 @@ def test_jacobians_against_central_differences():
         np.testing.assert_allclose(J["S"], jacobian(lambda x: z_of(S=x[0]), np.array([S]))[:, 0], atol=1e-6)
         np.testing.assert_allclose(J["eps_e"], jacobian(lambda e: z_of(R=so3_exp(e) @ R), np.zeros(3)), atol=1e-5)
         np.testing.assert_allclose(J["omega_eb_b"], jacobian(lambda x: z_of(w=x), w), atol=1e-6)
+
+
+def test_the_road_load_moves_the_traction_braking_switch():
+    """A light deceleration (f_y = -0.1 m/s^2) is still traction at the driven wheels when
+    the road load is 0.15 m/s^2; without it, it counts as braking."""
+    np.testing.assert_allclose(SC.regressors([0.3, -0.1, 9.8], 0.15), [[0.3, 0, 0], [0, 0.05, 0]], atol=1e-15)
+    np.testing.assert_allclose(SC.regressors([0.3, -0.1, 9.8]), [[0.3, 0, 0], [0, 0, -0.1]], atol=1e-15)
+    np.testing.assert_allclose(SC.regressors([0.3, -1.0, 9.8], 0.15), [[0.3, 0, 0], [0, 0, -0.85]], atol=1e-15)
+
+
+def test_row_variances_grow_with_the_force_that_makes_the_slip():
+    var = SC.row_variances(0.02, 0.05**2 / 2, [2.0, -3.0, 9.8], 10.0, (0.003, 0.006))
+    np.testing.assert_allclose(var, [0.02**2 + (0.003 * 2 * 10) ** 2, 0.05**2 / 2 + (0.006 * 3 * 10) ** 2, 0.02**2])
+    # straight at constant speed: the noise alone
+    np.testing.assert_allclose(SC.row_variances(0.02, 1e-3, [0, 0, 9.8], 20.0, (0.003, 0.006)), [4e-4, 1e-3, 4e-4])

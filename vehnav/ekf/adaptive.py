@@ -37,6 +37,7 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         super().__init__(kf, config, 2, options)
         self.rejections = Rejections(outages)
         self.oracle_slip = oracle_slip
+        self._model_sigma = (self.opt.slip_model_lateral_sigma_rad_per_mps2, self.opt.slip_model_forward_sigma_per_mps2)
 
     def residual(self, est: S.Estimate, v_wss_mps: float, gyro_raw_radps, f_b_mps2):
         """The three rows' residual at ``est`` (`vehnav.models.slip_compliance`) and the
@@ -46,7 +47,7 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         if self.oracle_slip is None:
             f_v = SC.specific_force_v(f_b_mps2, est.bv_rad)
             return SC.compliant_residual(est.wss_scale, v_wss_mps, est.slip_k, f_v, est.bv_rad, nav.R_e_b, nav.v_e,
-                                         w_eb, self.lever_rear_b)
+                                         w_eb, self.lever_rear_b, self.opt.slip_road_load_mps2)
         beta, kappa = self.oracle_slip(nav.t_s)
         return SC.given_slip_residual(est.wss_scale, v_wss_mps, float(np.tan(beta)), kappa, est.bv_rad, nav.R_e_b,
                                       nav.v_e, w_eb, self.lever_rear_b)
@@ -60,7 +61,10 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         H[:, S.S_] = J["S"]
         H[:, S.BV] = J["angles_bv"]
         H[:, S.SLIP] = J["k"]
-        R = np.diag([self.var_nhc, self.var_wss * e.wss_scale ** 2, self.var_nhc])  # the paper form's S v_WSS noise
+        f_v = SC.specific_force_v(kf.last_f_b_mps2, e.bv_rad)
+        var = SC.row_variances(self.opt.adaptive_nhc_sigma_mps, 0.0, f_v, v_wss_mps, self._model_sigma)
+        var[1] += self.var_wss * e.wss_scale ** 2                 # the paper form's S v_WSS noise
+        R = np.diag(var)
         return z, H, R
 
     def wss_update(self, v_rl_mps: float, v_rr_mps: float):

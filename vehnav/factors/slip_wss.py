@@ -6,7 +6,9 @@ A unary factor at node k on ``[X(k), V(k), S, M_BV, SLIP]``: the rows of
 ``pred = R_v_b (R_e_b^T v_e + w_eb_b x lever_b)`` of eq (22)::
 
     z_x = k_lat f_x pred_y - pred_x
-    z_y = v_WSS - (1 + kappa) pred_y / S       kappa = k_drive max(f_y, 0) + k_brake min(f_y, 0)
+    z_y = v_WSS - (1 + kappa) pred_y / S       kappa = k_drive max(g, 0) + k_brake min(g, 0)
+
+with ``g = f_y + road_load`` (`vehnav.models.slip_compliance`).
     z_z = - pred_z
 
 The forward row is eq (24)'s "divided" form (`vehnav.factors.wss`: its noise is exactly
@@ -28,7 +30,7 @@ from vehnav.models import slip_compliance as SC
 
 def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, slip_key: int, v_wss_mps: float,
                     f_v_mps2, var_rows, rows=(0, 1, 2), lever_b=None, gyro_radps=None,
-                    robust_k: float | None = None) -> gtsam.CustomFactor:
+                    robust_k: float | None = None, road_load_mps2: float = 0.0) -> gtsam.CustomFactor:
     """The factor of the module docstring. ``var_rows`` (3,): the rows' variances (NHC,
     wheel speed, NHC) [m^2/s^2]; ``rows``: the rows kept (at least one); ``robust_k``: a
     Cauchy kernel at this many sigmas on the whitened rows (GTSAM's `mEstimator.Cauchy`)."""
@@ -38,7 +40,7 @@ def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int,
     noise = gtsam.noiseModel.Diagonal.Variances(np.asarray(var_rows, dtype=float)[rows])
     if robust_k is not None:
         noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(float(robust_k)), noise)
-    A = SC.regressors(f_v_mps2)
+    A = SC.regressors(f_v_mps2, road_load_mps2)
     v = float(v_wss_mps)
     # the rear-axle point in the paper form with V_WSS = 0 and no wheel row: z = -pred
     ra = _RearAxle(lever_b, gyro_radps, "paper", lateral_from_wheels=False, vertical_from_wheels=False)
@@ -68,11 +70,13 @@ def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int,
     return gtsam.CustomFactor(noise, [pose_key, vel_key, scale_key, mount_key, slip_key], error)
 
 
-def slip_wss_linearized(R_e_b, v_e, S, angles_bv, k, v_wss_mps, f_v_mps2, lever_b, gyro_radps):
+def slip_wss_linearized(R_e_b, v_e, S, angles_bv, k, v_wss_mps, f_v_mps2, lever_b, gyro_radps,
+                        road_load_mps2: float = 0.0):
     """``(z (3,), J (3, 16))`` of all three rows at a point, ``J`` over the tangents
     ``[X (6), V (3), S (1), M_BV (3), SLIP (3)]``: the violation test's inputs."""
     keys = [1, 2, 3, 4, 5]
-    f = slip_wss_factor(*keys, v_wss_mps, f_v_mps2, np.ones(3), (0, 1, 2), lever_b, gyro_radps)
+    f = slip_wss_factor(*keys, v_wss_mps, f_v_mps2, np.ones(3), (0, 1, 2), lever_b, gyro_radps,
+                        road_load_mps2=road_load_mps2)
     vals = gtsam.Values()
     vals.insert(1, gtsam.Pose3(gtsam.Rot3(np.asarray(R_e_b, float)), np.zeros(3)))
     vals.insert(2, np.asarray(v_e, float))

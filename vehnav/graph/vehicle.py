@@ -107,15 +107,19 @@ class VehicleFactors:
         """Strategy 5 at node k: the rows of the slip-compliant case I that hold
         (`vehnav.factors.slip_wss`, `vehnav.models.violation`); None when none holds."""
         t = self.b.t_nodes[k]
-        var_rows = np.array([self.opt.nhc_sigma_mps**2, self.cfg.wheels.sigma_mps**2 / 2.0, self.opt.nhc_sigma_mps**2])
         ang = np.asarray(values.atVector(K.M_BV), float)
         f_v = slip_model.specific_force_v(self.acc_at(t), ang)
+        o = self.opt
+        var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
+                                            (o.slip_model_lateral_sigma_rad_per_mps2,
+                                             o.slip_model_forward_sigma_per_mps2))
         gyro = self.gyro_at(t)
         ok = np.ones(3, bool)
         if self.slip_gate is not None:
             R = values.atPose3(K.X(k)).rotation().matrix()
             z, J = fslip.slip_wss_linearized(R, values.atVector(K.V(k)), values.atDouble(K.S), ang,
-                                             values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro)
+                                             values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro,
+                                             o.slip_road_load_mps2)
             ok = np.asarray(self.slip_gate(k, z, J, var_rows), bool)
         self.rejections.add(t, ~ok)
         if not ok.any():
@@ -123,7 +127,8 @@ class VehicleFactors:
         return FactorSpec("slip_wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV,
                                            slip_key=K.SLIP, v_wss_mps=v, f_v_mps2=f_v, var_rows=var_rows,
                                            rows=tuple(int(i) for i in np.flatnonzero(ok)), lever_b=self.lever_ra,
-                                           gyro_radps=gyro, robust_k=self.slip_robust_k))
+                                           gyro_radps=gyro, robust_k=self.slip_robust_k,
+                                           road_load_mps2=o.slip_road_load_mps2))
 
     def regate_slip(self, values, gate_sigma: float) -> None:
         """The batch's second pass of strategy 5: each node's rows tested about ``values``

@@ -14,14 +14,18 @@ Two tyre physics break it in every corner and every acceleration, long before a 
   than the ground by the slip ratio ``kappa``, in the linear range proportional to its
   longitudinal force. That force is a share of the vehicle's ``m f_y^v``, but a different
   share in traction (all of it on a driven axle, none on an undriven one) and in braking
-  (the brake balance): ``v_WSS = v_y^v (1 + k_drive max(f_y^v, 0) + k_brake min(f_y^v, 0))``
-  (its constant part, rolling resistance and drag at cruise, is in ``S``).
+  (the brake balance). The driven wheels also carry the road load (rolling resistance and
+  drag), which the specific force does not see: the tyres' force is ``m (f_y^v + c)`` with
+  ``c`` = ``VehicleOptions.slip_road_load_mps2`` (cars: 0.1-0.25 m/s^2), so
+  ``v_WSS = v_y^v (1 + k_drive max(g, 0) + k_brake min(g, 0))``, ``g = f_y^v + c`` (a light
+  deceleration is still traction at the rear; with ``c = 0`` the constant part of the drive
+  slip goes into ``S``).
 
 The constraint residual at the rear-axle centre with ``pred = R_v_b (R_b_e v_e + w_eb_b x
 lever_b)`` (eq (22)), in the paper's form of eq (24)::
 
     z_x = k_lat f_x pred_y - pred_x
-    z_y = S v_WSS - (1 + kappa) pred_y,    kappa = k_drive max(f_y, 0) + k_brake min(f_y, 0)
+    z_y = S v_WSS - (1 + kappa) pred_y,    kappa = k_drive max(g, 0) + k_brake min(g, 0)
     z_z = - pred_z
 
 It vanishes at the truth in the linear tyre range; with ``k = 0`` it is eq (24) of case I
@@ -42,11 +46,12 @@ def specific_force_v(f_b_mps2, angles_bv_rad) -> np.ndarray:
     return misalignment.dcm(angles_bv_rad) @ np.asarray(f_b_mps2, float)
 
 
-def regressors(f_v_mps2) -> np.ndarray:
+def regressors(f_v_mps2, road_load_mps2: float = 0.0) -> np.ndarray:
     """``d (k_lat f_x, kappa) / d k`` (2, 3) from ``f^v``: row 0 the side slip, row 1 the
-    slip ratio (module docstring)."""
+    slip ratio (module docstring) with the traction specific force ``f_y + road_load``."""
     f = np.asarray(f_v_mps2, float)
-    return np.array([[f[0], 0.0, 0.0], [0.0, max(f[1], 0.0), min(f[1], 0.0)]])
+    g = f[1] + road_load_mps2
+    return np.array([[f[0], 0.0, 0.0], [0.0, max(g, 0.0), min(g, 0.0)]])
 
 
 def given_slip_residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
@@ -69,8 +74,25 @@ def _residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb
     return z, J, pred
 
 
+def row_variances(nhc_sigma_mps: float, wheel_var_mps2: float, f_v_mps2, v_mps: float,
+                  model_sigma=(0.0, 0.0)) -> np.ndarray:
+    """The three rows' noise variances [m^2/s^2]: the lateral and vertical rows ``nhc_sigma^2``,
+    the forward row the wheel average's ``wheel_var``; the lateral and forward rows plus the
+    compliance model's own error, ``(s_lat |f_x| v)^2`` and ``(s_long |f_y| v)^2`` with
+    ``model_sigma = (s_lat, s_long)`` (rad, resp. 1, per m/s^2): the side slip and slip ratio
+    the model predicts are uncertain in proportion to the force that causes them (the linear
+    tyre range bends towards the friction limit). ``v_mps``: the wheel speed, ``f^v`` as in
+    `regressors`. The same in the filter and the graph (the filter's paper form scales only
+    the wheel noise by ``S^2``)."""
+    f = np.asarray(f_v_mps2, float)
+    s_lat, s_long = model_sigma
+    return np.array([nhc_sigma_mps**2 + (s_lat * f[0] * v_mps) ** 2,
+                     wheel_var_mps2 + (s_long * f[1] * v_mps) ** 2,
+                     nhc_sigma_mps**2])
+
+
 def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
-                       lever_b_m=None):
+                       lever_b_m=None, road_load_mps2: float = 0.0):
     """Case I residual with the slip compliances ``k = (k_lat, k_drive, k_brake)``
     (module docstring) and its Jacobians.
 
@@ -79,7 +101,7 @@ def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, ome
     ``angles_bv`` [, ``omega_eb_b``] (3x3), ``S`` (3,) and ``k`` (3x3). It is
     `given_slip_residual` with the modelled side slip (small angle) and slip ratio.
     """
-    A = regressors(f_v_mps2)
+    A = regressors(f_v_mps2, road_load_mps2)
     beta, kappa = A @ np.asarray(k, float)
     z, J, pred = _residual(S, v_wss_mps, beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     J["k"] = np.vstack([pred[1] * A[0], -pred[1] * A[1], np.zeros(3)])
