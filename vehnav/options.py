@@ -169,14 +169,14 @@ class VehicleOptions(_Checked):
     zupt_at_standstill: bool = _opt(True, "filter: both rear wheels at 0 -> zero-velocity update")
     gate_sigma: float = _opt(5.0, "strategy 5: a constraint row whose innovation exceeds this many predicted "
                              "sigmas is violated and left out (filter, incremental, batch alike)", positive=True)
-    adaptive_nhc_sigma_mps: float = _opt(0.02, "strategy 5: sigma of its lateral and vertical rows at the rear "
+    adaptive_nhc_sigma_mps: float = _opt(0.03, "strategy 5: sigma of its lateral and vertical rows at the rear "
                                          "axle, the slip compliance's model error aside [m/s]", positive=True)
     slip_model_lateral_sigma_rad_per_mps2: float = _opt(
-        0.003, "strategy 5: model error of the lateral compliance (its rear slip angle's sigma per m/s^2 of "
-        "lateral specific force, ~60 % of a car's): adds (this |f_x| v)^2 to the lateral row's variance")
+        0.0015, "strategy 5: model error of the lateral compliance (its rear slip angle's sigma per m/s^2 of "
+        "lateral specific force, ~30 % of a car's): adds (this |f_x| v)^2 to the lateral row's variance")
     slip_model_forward_sigma_per_mps2: float = _opt(
-        0.006, "strategy 5: model error of the longitudinal compliance (slip ratio sigma per m/s^2 of "
-        "traction or braking, ~50 % of a driven wheel's): adds (this |f_y| v)^2 to the forward row's variance")
+        0.003, "strategy 5: model error of the longitudinal compliance (slip ratio sigma per m/s^2 of "
+        "traction or braking, ~25 % of a driven wheel's): adds (this |f_y| v)^2 to the forward row's variance")
     slip_road_load_mps2: float = _opt(0.15, "strategy 5: rolling resistance and drag as a specific force, carried "
                                       "by the driven wheels and not seen by the IMU: the slip ratio's traction is "
                                       "f_y + this (cars: 0.1-0.25 m/s^2) [m/s^2]")
