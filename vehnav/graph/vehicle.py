@@ -113,7 +113,7 @@ class VehicleFactors:
         o = self.opt
         var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
-                                             o.slip_model_forward_sigma_per_mps2))
+                                             o.slip_model_forward_sigma_per_mps2), o.adaptive_vertical_sigma_mps)
         gyro = self.gyro_at(t)
         ok = np.ones(3, bool)
         if self.slip_gate is not None:
