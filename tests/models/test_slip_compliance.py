@@ -56,7 +56,7 @@ def test_the_road_load_moves_the_traction_braking_switch():
 
 
 def test_row_variances_grow_with_the_force_that_makes_the_slip():
-    var = SC.row_variances(0.02, 0.05**2 / 2, [2.0, -3.0, 9.8], 10.0, (0.003, 0.006))
-    np.testing.assert_allclose(var, [0.02**2 + (0.003 * 2 * 10) ** 2, 0.05**2 / 2 + (0.006 * 3 * 10) ** 2, 0.02**2])
+    var = SC.row_variances(0.02, 0.1, 0.05**2 / 2, [2.0, -3.0, 9.8], 10.0, (0.003, 0.006))
+    np.testing.assert_allclose(var, [0.02**2 + (0.003 * 2 * 10) ** 2, 0.05**2 / 2 + (0.006 * 3 * 10) ** 2, 0.1**2])
     # straight at constant speed: the noise alone
-    np.testing.assert_allclose(SC.row_variances(0.02, 1e-3, [0, 0, 9.8], 20.0, (0.003, 0.006)), [4e-4, 1e-3, 4e-4])
+    np.testing.assert_allclose(SC.row_variances(0.02, 0.1, 1e-3, [0, 0, 9.8], 20.0, (0.003, 0.006)), [4e-4, 1e-3, 1e-2])

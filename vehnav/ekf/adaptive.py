@@ -64,8 +64,8 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         H[:, S.BV] = J["angles_bv"]
         H[:, S.SLIP] = J["k"]
         f_v = SC.specific_force_v(kf.last_f_b_mps2, e.bv_rad)
-        var = SC.row_variances(self.opt.adaptive_nhc_sigma_mps, 0.0, f_v, v_wss_mps, self._model_sigma,
-                               self.opt.adaptive_vertical_sigma_mps)
+        var = SC.row_variances(self.opt.adaptive_nhc_sigma_mps, self.opt.adaptive_vertical_sigma_mps, 0.0, f_v,
+                               v_wss_mps, self._model_sigma)
         var[1] += self.var_wss * e.wss_scale ** 2                 # the paper form's S v_WSS noise
         R = np.diag(var)
         return z, H, R

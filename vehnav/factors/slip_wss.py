@@ -7,9 +7,9 @@ A unary factor at node k on ``[X(k), V(k), S, M_BV, SLIP]``: the rows of
 
     z_x = k_lat f_x pred_y - pred_x
     z_y = v_WSS - (1 + kappa) pred_y / S       kappa = k_drive max(g, 0) + k_brake min(g, 0)
+    z_z = - pred_z
 
 with ``g = f_y + road_load`` (`vehnav.models.slip_compliance`).
-    z_z = - pred_z
 
 The forward row is eq (24)'s "divided" form (`vehnav.factors.wss`: its noise is exactly
 the wheel speed's); ``f^v`` (the specific force in v) and ``w_ib_b`` are constants of the

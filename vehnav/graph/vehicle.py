@@ -111,9 +111,10 @@ class VehicleFactors:
         ang = np.asarray(values.atVector(K.M_BV), float)
         f_v = slip_model.specific_force_v(self.acc_at(t), ang)
         o = self.opt
-        var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
+        var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, o.adaptive_vertical_sigma_mps,
+                                            self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
-                                             o.slip_model_forward_sigma_per_mps2), o.adaptive_vertical_sigma_mps)
+                                             o.slip_model_forward_sigma_per_mps2))
         gyro = self.gyro_at(t)
         ok = np.ones(3, bool)
         if self.slip_gate is not None:
@@ -148,7 +149,8 @@ class VehicleFactors:
                 self.rejections.refuse_standstill(self.b.t_nodes[k])    # refused by `_standstill_confirmed`
             a = dict(spec.kwargs, rows=(0, 1, 2), robust_k=None)
             z = np.asarray(fslip.slip_wss_factor(**a).unwhitenedError(values))
-            ok = z * z <= gate_sigma**2 * np.asarray(a["var_rows"])
+            no_prediction = np.zeros((3, 1)), np.zeros((1, 1))          # J C J^T = 0: the noise alone
+            ok = violation.rows_that_hold(z, *no_prediction, a["var_rows"], gate_sigma)
             self.rejections.add(self.b.t_nodes[k], ~ok)
             if not ok.any():
                 a["rows"], a["var_rows"] = (1,), np.array([1e6, 1e6, 1e6])
@@ -361,7 +363,7 @@ class VehicleFactors:
                 interval=interval, gamma_mean_radps=gamma_mean, L_r_m=self.L_r, cov_V_WSS=cov, lever_b=self.lever_ra,
                 gyro_radps=self.gyro_at(t), hold_bv_heading_rad=hold, slow_mps=self.opt.min_speed_mps))
         if v == 0.0:
-            if self.adaptive and self.rejections is not None:
+            if self.adaptive:
                 if not self._standstill_confirmed(k, values, cov):
                     self.rejections.refuse_standstill(t)          # a wheel lock: the moving car's rows
                     return self._slip_wss_factor(k, values, v)

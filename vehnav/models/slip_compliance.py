@@ -74,11 +74,11 @@ def _residual(S, v_wss_mps, tan_beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb
     return z, J, pred
 
 
-def row_variances(nhc_sigma_mps: float, wheel_var_mps2: float, f_v_mps2, v_mps: float,
-                  model_sigma=(0.0, 0.0), vertical_sigma_mps: float | None = None) -> np.ndarray:
-    """The three rows' noise variances [m^2/s^2]: the lateral row ``nhc_sigma^2``, the vertical
-    ``vertical_sigma^2`` (default ``nhc_sigma``),
-    the forward row the wheel average's ``wheel_var``; the lateral and forward rows plus the
+def row_variances(lateral_sigma_mps: float, vertical_sigma_mps: float, wheel_var_mps2: float, f_v_mps2,
+                  v_mps: float, model_sigma=(0.0, 0.0)) -> np.ndarray:
+    """The three rows' noise variances [m^2/s^2]: the lateral row ``lateral_sigma^2``, the
+    vertical ``vertical_sigma^2``, the forward row the wheel average's ``wheel_var``; the
+    lateral and forward rows plus the
     compliance model's own error, ``(s_lat |f_x| v)^2`` and ``(s_long |f_y| v)^2`` with
     ``model_sigma = (s_lat, s_long)`` (rad, resp. 1, per m/s^2): the side slip and slip ratio
     the model predicts are uncertain in proportion to the force that causes them (the linear
@@ -87,9 +87,9 @@ def row_variances(nhc_sigma_mps: float, wheel_var_mps2: float, f_v_mps2, v_mps: 
     the wheel noise by ``S^2``)."""
     f = np.asarray(f_v_mps2, float)
     s_lat, s_long = model_sigma
-    return np.array([nhc_sigma_mps**2 + (s_lat * f[0] * v_mps) ** 2,
+    return np.array([lateral_sigma_mps**2 + (s_lat * f[0] * v_mps) ** 2,
                      wheel_var_mps2 + (s_long * f[1] * v_mps) ** 2,
-                     (nhc_sigma_mps if vertical_sigma_mps is None else vertical_sigma_mps) ** 2])
+                     vertical_sigma_mps**2])
 
 
 def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
