@@ -6,8 +6,8 @@ Z up; v rolls and pitches with the body on its suspension):
 
 * ``k_lat``: rear-axle side slip ``tan(beta_r) = k_lat f_x^v`` [rad per m/s^2];
 * ``k_drive``, ``k_brake``: rear-wheel slip ratio
-  ``kappa = c + k_drive max(f_y^v, 0) + k_brake min(f_y^v, 0)`` [1 per m/s^2], the constant
-  ``c`` (rolling resistance and drag) absorbed by the WSS scale.
+  ``kappa = k_drive max(f_y^v + c, 0) + k_brake min(f_y^v + c, 0)`` [1 per m/s^2], ``c`` the
+  estimator's road load (``VehicleOptions.slip_road_load_mps2``).
 
 Two truths, as for the WSS scale (``S_eq22`` / ``S_effective``):
 
@@ -23,8 +23,9 @@ Two truths, as for the WSS scale (``S_eq22`` / ``S_effective``):
 
 `drive_fit`
     the weighted least-squares fit of the simulator's own true ``tan(beta_r)`` and
-    ``kappa_rear`` on exactly the estimator's regressors over one drive's linear tyre range:
-    what the estimator's model can recover from this drive. It differs from the closed form
+    ``kappa_rear`` over one drive's linear tyre range on the regressors with the kink at
+    ``f_y^v = 0`` and a free constant (the estimator's before it had the road load; since then
+    the closed form is the truth to compare with, ``docs/slip-truth.md``). It differs from the closed form
     where the tyre model is not the estimator's: the traction/braking kink lies at zero
     tyre force (``f_y^v`` about ``-(rolling resistance + drag) / m``), not at ``f_y^v = 0``,
     so on a drive with much light braking ``k_brake`` is pulled towards ``k_drive``; load
