@@ -39,7 +39,8 @@ estimator), in a few seconds on a 20-min drive:
    reading below `WHEEL_DEAD_REL` (5 %) of the GNSS speed is an error ("all wheels read 0
    while moving"); the rear wheels' mean / GNSS speed outside `SCALE_BAND` is an error
    naming the ratio (3.6: km/h); one wheel alone below 5 % is a warning (dead sensor;
-   the WSS update drops it, `vehnav.models.wss.usable_rear_wheels`).
+   a dead rear wheel disagrees with its front wheel and `vehnav.io.wheel_screen` replaces it;
+   a dead front wheel is read only by ``nhc+wheels`` with ``wheels = "front"`` or ``"all"``).
 
 Lever arms beyond a road vehicle's size are refused when drive.toml is read
 (`vehnav.config`); a lever arm wrong by a plausible amount is not detected here.
@@ -332,7 +333,8 @@ def check_wheel_motion(path: Path, wheels, motion: GnssMotion, columns) -> None:
                           f"wheel / GNSS speed {', '.join(f'{r:.3f}' for r in ratio)}): wheel speeds missing or zero")
     for j in np.flatnonzero(dead):
         log.warning("%s: %s reads %.1f %% of the GNSS speed while moving (median of %d epochs at %.1f m/s): a dead "
-                    "wheel-speed sensor? (the WSS update leaves it out)", path, names[j], 100 * ratio[j],
+                    "wheel-speed sensor? (a rear one is replaced by the wheel screen; a front one is read only by "
+                    "nhc+wheels with wheels = front or all)", path, names[j], 100 * ratio[j],
                     int(ok.sum()), float(np.median(s_m)))
     rear = [j for j in (2, 3) if j < ratio.size and not dead[j]]
     if not rear:

@@ -77,7 +77,7 @@ def _finite_rows(path: Path, t: np.ndarray, v: np.ndarray, report: list[str], wh
                       f"{' ...' if bad.size > 10 else ''})")
     rows = np.nonzero(ok)[0]
     check_increasing(path, t[ok], rows + 1, "t")            # "line" = 1-based row of the array
-    return t[ok], v[ok]
+    return t[ok], v[ok], rows
 
 
 def _pose_frame_check(src: Path, t_pose, q_e_dev, t_imu, gyro_dev) -> str:
@@ -98,7 +98,7 @@ def _pose_frame_check(src: Path, t_pose, q_e_dev, t_imu, gyro_dev) -> str:
 
 def _fixes(src: Path, s: dict, offset_s: float, pose, report: list[str]) -> Fixes:
     path = src / "processed_log/GNSS/live_gnss_ublox/value"
-    t_log, v = _finite_rows(path, _load(src, "processed_log/GNSS/live_gnss_ublox/t"),
+    t_log, v, rows = _finite_rows(path, _load(src, "processed_log/GNSS/live_gnss_ublox/t"),
                             _load(src, "processed_log/GNSS/live_gnss_ublox/value"), report, "u-blox fix")
     if v.ndim != 2 or v.shape[1] != 6:
         raise ImportInputError(path, None, f"shape {v.shape}, expected (n, 6): lat, lon, speed, UTC ms, altitude, bearing")
@@ -106,10 +106,10 @@ def _fixes(src: Path, s: dict, offset_s: float, pose, report: list[str]) -> Fixe
     lat = t - (t_log + offset_s)
     if not (np.all(lat < 0.05) and np.all(lat > -MAX_FIX_LATENCY_S)):
         k = int(np.argmax(np.abs(lat + 0.2)))
-        raise ImportInputError(path, k + 1, f"time check: fix epoch (UTC + {int(timebase.leap_seconds_at_unix_utc(v[k, 3] / 1e3))} "
+        raise ImportInputError(path, int(rows[k]) + 1, f"time check: fix epoch (UTC + {int(timebase.leap_seconds_at_unix_utc(v[k, 3] / 1e3))} "
                                f"leap s) minus its log time (boot + offset) is {lat[k]:+.3f} s, expected -{MAX_FIX_LATENCY_S:g}"
                                f"..0 s: the UTC -> GPST leap seconds or the boot offset is wrong")
-    check_increasing(path, t, np.arange(1, t.size + 1), "fix UTC time")
+    check_increasing(path, t, rows + 1, "fix UTC time")
     t_p, r_p = pose
     h_ref = np.interp(t, t_p, frames.ecef_to_llh(r_p)[:, 2])
     dh = float(np.median(v[:, 4] - h_ref))
@@ -128,7 +128,7 @@ def _truth(src: Path, offset_s: float, report: list[str]):
     t = gt[:, 0] * WEEK_S + gt[:, 1]
     r, v = _load(src, "global_pose/frame_positions"), _load(src, "global_pose/frame_velocities")
     q = _load(src, "global_pose/frame_orientations")
-    t, stacked = _finite_rows(src / "global_pose/frame_positions", t, np.column_stack([r, v, q]), report, "pose")
+    t, stacked, _ = _finite_rows(src / "global_pose/frame_positions", t, np.column_stack([r, v, q]), report, "pose")
     q = stacked[:, 6:10] / np.linalg.norm(stacked[:, 6:10], axis=1, keepdims=True)
     return t, stacked[:, 0:3], stacked[:, 3:6], q
 
@@ -151,7 +151,7 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
         raise ImportInputError(src / "processed_log/IMU/gyro/t", None, "the gyro and accelerometer time stamps differ: "
                                "expected one stamp per IMU sample")
     imu_path = src / "processed_log/IMU/accelerometer/value"
-    t_boot, fg = _finite_rows(imu_path, ta, np.column_stack([acc, gyro]), report, "IMU")
+    t_boot, fg, _ = _finite_rows(imu_path, ta, np.column_stack([acc, gyro]), report, "IMU")
     R_b_s = axes_mod.R_b_s_from_axes(s["axes"]["convention"])
     t_imu = t_boot + offset
     acc_b, gyro_b = fg[:, :3] @ R_b_s.T, fg[:, 3:] @ R_b_s.T
@@ -166,13 +166,13 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
                checks.check_forward(imu_path, t_imu, acc_b, track, axes_text, R_b_s, up)]
     # wheels
     wpath = src / "processed_log/CAN/wheel_speed/value"
-    tw, w = _finite_rows(wpath, _load(src, "processed_log/CAN/wheel_speed/t"),
+    tw, w, _ = _finite_rows(wpath, _load(src, "processed_log/CAN/wheel_speed/t"),
                          _load(src, "processed_log/CAN/wheel_speed/value"), report, "wheel-speed")
     w = w / 3.6 if s["wheels"]["unit"] == "km/h" else w
     tw = tw + offset
     report.append(checks.check_wheel_speed(wpath, tw, w, track))
-    # truth: device frame (FRD) -> b
-    R_dev_b = axes_mod.R_b_s_from_axes("FRD").T
+    # truth: the device frame (the IMU's, `_pose_frame_check`) -> b, by the same [axes] convention
+    R_dev_b = R_b_s.T
     q_e_b = frames.quat_from_dcm(frames.dcm_from_quat(q_dev) @ R_dev_b)
     q_e_b /= np.linalg.norm(q_e_b, axis=1, keepdims=True)
     report.append(f"global_pose: {t_p.size} poses -> truth.csv (the IMU point, lever camera -> IMU unknown, 0 assumed)")

@@ -201,7 +201,7 @@ def _assemble(path, system, form, rows, t, nan_lines, s, head) -> PosFile:
     floored: list[int] = []
     sd = a[:, 5:11]
     if form == "xyz":
-        R = np.array([frames.R_e_n(la, lo).T for la, lo in llh[:, :2]])      # e -> n (ENU)
+        R = np.swapaxes(frames.R_e_n(llh[:, 0], llh[:, 1]), -1, -2)      # e -> n (ENU), per row
         cov = np.einsum("kij,kjl,kml->kim", R, _cov(sd), R)
         sig = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
         names = ("sdx/sdy/sdz east", "north", "up")
