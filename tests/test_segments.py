@@ -40,3 +40,24 @@ def test_join_keeps_every_row_and_numbers_the_parts():
     assert j.status["part"].tolist() == [1, 1, 1, 2, 2]
     assert j.calibration["wss_scale"].tolist() == [0, 0, 0, 10, 10]
     assert j.r_e[3, 0] == 10.0 and dataclasses.is_dataclass(j)
+
+
+def test_join_keeps_a_column_one_part_lacks_as_nan(caplog):
+    """A calibration column estimated in one part only is kept, NaN in the other, and named."""
+    from vehnav import segments
+    from vehnav.solution import Solution
+
+    def sol(t0, cal):
+        n = 3
+        t = t0 + np.arange(n, dtype=float)
+        z = np.zeros((n, 3))
+        q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        return Solution(t, z, z, q, z + 1, z + 1, z + 1, {k: np.full(n, v) for k, v in cal.items()},
+                        {k: np.full(n, 0.1) for k in cal}, {"fix": np.ones(n)}, label="ekf-s1")
+
+    with caplog.at_level("WARNING"):
+        j = segments.join([sol(0.0, {"wss_scale": 1.0}), sol(10.0, {})])
+    np.testing.assert_array_equal(j.calibration["wss_scale"][:3], 1.0)
+    assert np.isnan(j.calibration["wss_scale"][3:]).all()
+    assert "wss_scale" in caplog.text and "part(s) 2" in caplog.text
+    np.testing.assert_array_equal(j.status["part"], [1, 1, 1, 2, 2, 2])

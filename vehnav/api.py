@@ -233,6 +233,8 @@ def _solve_parts(drive, opts, mode, strategy, progress, checks, gaps) -> Result:
                 imu_gaps=[{"after_gps_s": a, "length_s": b - a} for a, b in gaps],
                 n_rows=int(sol.t_gps_s.size), span_s=float(sol.t_gps_s[-1] - sol.t_gps_s[0]),
                 solve_wall_s=float(sum(r.info.get("solve_wall_s", 0.0) for r in results)))
+    if info["solve_wall_s"] > 0:
+        info["x_realtime"] = float(sum(b - a for a, b in used) / info["solve_wall_s"])
     gnss_rows = _gnss_rows(sol)
     info["fixed_fraction"] = float(np.mean(sol.status["fix"][gnss_rows] == 2)) if gnss_rows.any() else 0.0
     return Result(sol, info, opts, mode, strategy, None, tuple(drive.config.outages))

@@ -12,12 +12,15 @@ solutions are joined: no row inside a gap, a status column ``part`` (1, 2, ...).
 from __future__ import annotations
 
 import dataclasses
+import logging
 
 import numpy as np
 
 from vehnav.drive import Drive
 from vehnav.io.plausibility import MAX_IMU_GAP_INTERVALS
 from vehnav.solution import Solution
+
+log = logging.getLogger(__name__)
 
 MIN_PART_S = 20.0     # a part shorter than this is not solved: too short to align (in motion: GNSS velocity) and fix
 
@@ -68,10 +71,15 @@ def join(solutions: list[Solution]) -> Solution:
         return None if any(v is None for v in vals) else np.concatenate(vals)
 
     def cat_dict(name):
-        keys = set(getattr(solutions[0], name))
-        for s in solutions[1:]:
-            keys &= set(getattr(s, name))
-        return {k: np.concatenate([getattr(s, name)[k] for s in solutions]) for k in sorted(keys)}
+        # a column one part lacks (a state it did not estimate) is NaN there, never dropped
+        keys = sorted(set().union(*(getattr(s, name) for s in solutions)))
+        missing = {k: [i + 1 for i, s in enumerate(solutions) if k not in getattr(s, name)] for k in keys}
+        for k, parts in missing.items():
+            if parts:
+                log.warning("solution: %s column %s is missing from part(s) %s: NaN there", name, k,
+                            ", ".join(map(str, parts)))
+        return {k: np.concatenate([getattr(s, name)[k] if k in getattr(s, name) else np.full(s.t_gps_s.size, np.nan)
+                                   for s in solutions]) for k in keys}
 
     status = cat_dict("status")
     status["part"] = np.concatenate([np.full(s.t_gps_s.size, float(i + 1)) for i, s in enumerate(solutions)])

@@ -113,15 +113,18 @@ def without_satellite(ep, s: int, why: str):
 
 def screen_code(epochs, spp_t_s, spp_r_e, base_r_e, report: dict) -> list:
     """The epochs with code blunders excluded (module docstring); counts added to ``report``
-    under "code blunders excluded (FDE)" and "epochs dropped (FDE)"."""
+    under "code blunders excluded (FDE)" and "epochs dropped (FDE)", and the epochs it could
+    not test (no single-point position, fewer than `MIN_DD` DDs) under "epochs not screened
+    (FDE)"."""
     base_r_e = np.asarray(base_r_e, float)
     t_index = {round(float(t), 3): i for i, t in enumerate(spp_t_s)}
-    out, n_sat, n_drop, first = [], 0, 0, None
+    out, n_sat, n_drop, n_unscreened, first = [], 0, 0, 0, None
     for ep in epochs:
         i = t_index.get(round(ep.t_gps_s, 3))
         r0 = spp_r_e[i] if i is not None else None
         freqs = [f for f in ep.dd_code_m]
         if r0 is None or not np.all(np.isfinite(r0)) or ep.D.shape[0] < MIN_DD:
+            n_unscreened += 1
             out.append(ep)
             continue
         dropped = False
@@ -140,6 +143,8 @@ def screen_code(epochs, spp_t_s, spp_r_e, base_r_e, report: dict) -> list:
             first = first or (ep.t_gps_s, "the epoch", w)
             continue
         out.append(ep)
+    if n_unscreened:
+        report["epochs not screened (FDE)"] = n_unscreened
     if n_sat or n_drop:
         report["code blunders excluded (FDE)"] = n_sat
         report["epochs dropped (FDE)"] = n_drop
