@@ -33,8 +33,7 @@ from vehnav.models import constraints as C
 from vehnav.models import wss as W
 from vehnav.options import ConstraintOptions
 
-_W_IE = frames.earth_rate_e()
-_OMEGA_SKEW = frames.skew(_W_IE)
+_OMEGA_SKEW = frames.skew(frames.earth_rate_e())
 _STAND_IN_GLYRS = GlyrsSpec(rate_hz=1.0, gl1_sigma_mps2=1.0, gl2_sigma_mps2=1.0, yrs_sigma_radps=1.0,
                             gl_bias_sigma_mps2=1e-3, gl_bias_tau_s=1e4, yrs_bias_sigma_radps=1e-5,
                             yrs_bias_tau_s=1e4, lever_b_m=(0.0, 0.0, 0.0), mount_rad=(0.0, 0.0, 0.0),
@@ -103,10 +102,10 @@ class ConstraintUpdater:
 
     def zaru_design(self, est: S.Estimate, gyro_mean):
         """ZARU residual ``w_mean - b_g - R_b_e w_ie`` and its design at ``est``."""
-        z, _ = C.zaru_residual(gyro_mean, est.gyro_bias_radps, est.nav.R_e_b)
+        z, J = C.zaru_residual(gyro_mean, est.gyro_bias_radps, est.nav.R_e_b)
         H = np.zeros((3, self.kf.n))
-        H[:, S.BG] = np.eye(3)
-        H[:, S.EPS] = -est.nav.R_e_b.T @ frames.skew(_W_IE)
+        H[:, S.BG] = -J["gyro_bias"]          # the error state's bias error: true = estimate + dx
+        H[:, S.EPS] = J["eps_e"]
         return z, H
 
     def _zaru(self, gyro_mean, T_s: float) -> None:
