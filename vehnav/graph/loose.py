@@ -76,7 +76,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     from vehnav.graph import batch
     from vehnav.graph.builder import BuildOptions, GraphBuilder
     from vehnav.graph.output import solution_from_values
-    from vehnav.graph.smoother import _add_vehicle_and_resolve
+    from vehnav.graph.smoother import first_solve
     from vehnav.strategies import is_constraint, label
 
     bo = opts.batch
@@ -105,10 +105,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     t_build = time.perf_counter() - t_start
     say(f"batch (loose GNSS): {len(t_nodes)} nodes ({n_gnss} with a fix), {b.graph.size()} factors; "
         f"initial values from the filter; built in {t_build:.1f} s")
-    params = lm_params or batch.LMParams(max_iterations=bo.max_iterations, relative_error_tol=bo.relative_error_tol)
-    res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, bo.vectorized))
-    if not constraint and strategy > 1:
-        res = _add_vehicle_and_resolve(b, drive, res, opts, params, bo.vectorized, say)
+    res, params = first_solve(b, drive, strategy, opts, lm_params, say)
     t_s1 = res.time_s
     b.recompensate_imu(res.values)
     res = batch.optimize(b.graph, res.values, params, blocks=batch.factor_blocks(b, bo.vectorized))

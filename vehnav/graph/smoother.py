@@ -65,6 +65,21 @@ def node_times(imu_t, ep_t, step_s: float) -> np.ndarray:
     return imu_t[near]
 
 
+def first_solve(b, drive, strategy, opts: Options, lm_params, say):
+    """LM from ``b.initial`` and, for the paper's vehicle strategies (2-5), the vehicle
+    factors added about that solution and a second solve (`_add_vehicle_and_resolve`): the
+    tight and the loose batch alike. Returns ``(result, LM parameters)``."""
+    from vehnav.graph import batch
+    from vehnav.strategies import is_constraint
+
+    bo = opts.batch
+    params = lm_params or batch.LMParams(max_iterations=bo.max_iterations, relative_error_tol=bo.relative_error_tol)
+    res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, bo.vectorized))
+    if not is_constraint(strategy) and strategy > 1:
+        res = _add_vehicle_and_resolve(b, drive, res, opts, params, bo.vectorized, say)
+    return res, params
+
+
 def _add_vehicle_and_resolve(b, drive, res, opts: Options, params, vectorized: bool, say):
     """Stage 2 (strategies 2-4): the vehicle factors about the GNSS/INS solution (a good V0
     for eq (16) and for the case II/III measurements), then the whole graph again."""
@@ -196,10 +211,7 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     t_build = time.perf_counter() - t_start
     say(f"batch: {len(t_nodes)} nodes ({n_gnss} with GNSS), {b.graph.size()} factors, "
         f"{b.initial.size()} variables; built in {t_build:.1f} s")
-    params = lm_params or batch.LMParams(max_iterations=bo.max_iterations, relative_error_tol=bo.relative_error_tol)
-    res = batch.optimize(b.graph, b.initial, params, blocks=batch.factor_blocks(b, bo.vectorized))
-    if not constraint and strategy > 1:
-        res = _add_vehicle_and_resolve(b, drive, res, opts, params, bo.vectorized, say)
+    res, params = first_solve(b, drive, strategy, opts, lm_params, say)
     res, fix = _fix_ambiguities(b, res, opts, params, bo.vectorized, say)
     t_marg = time.perf_counter()
     m = batch.marginals(res)
