@@ -66,27 +66,23 @@ def test_left_handed_code_is_refused():
                                        "letter (e.g. x back, y right, z up is \"BRU\")")
 
 
-def test_acc_in_g_declared_mps2_is_the_gravity_error(workdir, sim_drive):
+@pytest.mark.parametrize("declared, pattern", [
+    # acc in g declared m/s^2: the gravity check names the unit the values fit
+    (("FRD", "m/s^2", "deg/s"), r"imu_in.csv: gravity check: the specific force over .* is 1\.0\d* m/s\^2 "
+                                r"after the unit conversion .*: the file's values fit \[units\] acc = \"g\""),
+    # gyro in deg/s declared rad/s: the yaw-rate slope names the unit
+    (("FRD", "g", "rad/s"), r"yaw-rate check: the gyro Z is 5\d\.\d+ x the GNSS heading rate .*"
+                            r"the file's values fit \[units\] gyro = \"deg/s\""),
+    # z down declared up: the gravity check names the axes the data fit
+    (("FLU", "g", "deg/s"), r"gravity check: with axes = \"FLU\" the specific force .* points 1\d\d deg "
+                            r"away from b's \+Z \(up\), along b's -Z: the up axis is wrong, the data fit axes = \"FRD\""),
+], ids=["acc_g_declared_mps2", "gyro_degps_declared_radps", "z_down_declared_up"])
+def test_a_wrong_unit_or_axis_setting_is_the_check_that_names_it(workdir, sim_drive, declared, pattern):
+    """An FRD file in g and deg/s imported with one wrong setting: the error names the check
+    and the setting the data fit."""
     sensor_csv(workdir / "imu_in.csv", sim_drive, axes.R_b_s_from_axes("FRD"), G, DEG)
-    (workdir / "s.toml").write_text(settings_text("FRD", "m/s^2", "deg/s"))
-    with pytest.raises(ImportInputError, match=r"imu_in.csv: gravity check: the specific force over .* is 1\.0\d* m/s\^2 "
-                       r"after the unit conversion .*: the file's values fit \[units\] acc = \"g\""):
-        imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
-
-
-def test_gyro_in_degps_declared_radps_is_the_yaw_slope_error(workdir, sim_drive):
-    sensor_csv(workdir / "imu_in.csv", sim_drive, axes.R_b_s_from_axes("FRD"), G, DEG)
-    (workdir / "s.toml").write_text(settings_text("FRD", "g", "rad/s"))
-    with pytest.raises(ImportInputError, match=r"yaw-rate check: the gyro Z is 5\d\.\d+ x the GNSS heading rate .*"
-                       r"the file's values fit \[units\] gyro = \"deg/s\""):
-        imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
-
-
-def test_z_down_declared_up_is_the_gravity_error_naming_the_axes(workdir, sim_drive):
-    sensor_csv(workdir / "imu_in.csv", sim_drive, axes.R_b_s_from_axes("FRD"), G, DEG)
-    (workdir / "s.toml").write_text(settings_text("FLU", "g", "deg/s"))
-    with pytest.raises(ImportInputError, match=r"gravity check: with axes = \"FLU\" the specific force .* points 1\d\d deg "
-                       r"away from b's \+Z \(up\), along b's -Z: the up axis is wrong, the data fit axes = \"FRD\""):
+    (workdir / "s.toml").write_text(settings_text(*declared))
+    with pytest.raises(ImportInputError, match=pattern):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
 
 

@@ -50,10 +50,15 @@ def test_comma2k19_cut(tmp_path):
     assert "antenna_lever_b_m = [0.0, 0.0, 0.0]          # unknown: 0 assumed" in text
 
 
-def test_comma2k19_wrong_axes_setting_is_the_gravity_error(tmp_path):
-    (tmp_path / "s.toml").write_text('[axes]\nconvention = "FLU"\n')
-    with pytest.raises(ImportInputError, match=r"accelerometer/value: gravity check: with axes = \"FLU\" the specific "
-                       r"force .* along b's -Z: the up axis is wrong"):
+@pytest.mark.parametrize("settings, pattern", [
+    ('[axes]\nconvention = "FLU"\n', r"accelerometer/value: gravity check: with axes = \"FLU\" the specific "
+                                       r"force .* along b's -Z: the up axis is wrong"),
+    ('[wheels]\nunit = "km/h"\n', r"wheel_speed/value: wheel-speed check: the median wheel speed is "
+                                    r"0\.27\d* x the GNSS speed while moving, expected 0\.8-1\.25: not m/s\?"),
+], ids=["axes_FLU_is_the_gravity_error", "km_per_h_wheels_is_the_wheel_error"])
+def test_comma2k19_wrong_setting_is_the_check_that_names_it(tmp_path, settings, pattern):
+    (tmp_path / "s.toml").write_text(settings)
+    with pytest.raises(ImportInputError, match=pattern):
         comma2k19.run(COMMA, tmp_path / "s.toml")
 
 
@@ -69,13 +74,6 @@ def test_comma2k19_utc_off_by_a_second_is_the_time_error(tmp_path):
                        r"s\) minus its log time \(boot \+ offset\) is \+0\.\d+ s, expected -1\.\.0 s: the UTC -> GPST "
                        r"leap seconds or the boot offset is wrong"):
         comma2k19.run(seg)
-
-
-def test_comma2k19_km_per_h_wheels_is_the_wheel_error(tmp_path):
-    (tmp_path / "s.toml").write_text('[wheels]\nunit = "km/h"\n')
-    with pytest.raises(ImportInputError, match=r"wheel_speed/value: wheel-speed check: the median wheel speed is "
-                       r"0\.27\d* x the GNSS speed while moving, expected 0\.8-1\.25: not m/s\?"):
-        comma2k19.run(COMMA, tmp_path / "s.toml")
 
 
 def test_gnss_imu_cut(tmp_path):
