@@ -83,6 +83,7 @@ class ImuSpec:
     acc_bias_tau_s: float
     gyro_scale_sigma: float = 0.0           # random constant, dimensionless
     acc_scale_sigma: float = 0.0
+    time_offset_s: float = 0.0              # added to every IMU stamp on reading (GPST = stamp + offset)
 
 
 @dataclass(frozen=True)
@@ -312,6 +313,8 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         # used by the simulator only (the estimators do not estimate IMU scale factors): 0 allowed
         Key("gyro_scale_sigma_ppm", "gyro_scale_sigma", "float", "ppm", False, 1e-6, lo=0.0),
         Key("acc_scale_sigma_ppm", "acc_scale_sigma", "float", "ppm", False, 1e-6, lo=0.0),
+        # a logging delay of the IMU against GNSS time (GPST of a sample = its stamp + this)
+        Key("time_offset_s", "time_offset_s", "float", "s", False, lo=-1.0, hi=1.0),
     ]),
     ("glyrs", GlyrsSpec, [
         Key("rate_hz", "rate_hz", "float", "Hz", positive=True),

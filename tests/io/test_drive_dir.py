@@ -56,6 +56,27 @@ def test_round_trip_is_exact(tmp_path):
     assert "1: 961977601.0 .. 961977603.0 GPS s (2 s)" in r.summary()
 
 
+def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
+    """[imu] time_offset_s is added to the IMU stamps on reading (the other streams keep
+    theirs), imu.csv keeps the logged stamps, and writing the drive back does not add it twice."""
+    from vehnav.io.drive_dir import read_imu
+
+    d = make_drive()
+    write_drive(d, tmp_path / "d")
+    cfg_path = tmp_path / "d" / "drive.toml"
+    text = cfg_path.read_text()
+    assert text.count("time_offset_s = 0.0\n") == 1
+    cfg_path.write_text(text.replace("time_offset_s = 0.0\n", "time_offset_s = -0.085\n"))
+    r = read_drive(tmp_path / "d")
+    assert r.config.imu.time_offset_s == -0.085
+    np.testing.assert_allclose(r.imu.t_gps_s, d.imu.t_gps_s - 0.085, rtol=0, atol=1e-6)
+    assert np.array_equal(r.wheels.t_gps_s, d.wheels.t_gps_s) and np.array_equal(r.gnss_fix.t_gps_s, d.gnss_fix.t_gps_s)
+    assert np.array_equal(read_imu(tmp_path / "d" / "imu.csv").t_gps_s, d.imu.t_gps_s)
+    again = read_drive(write_drive(r, tmp_path / "again"))
+    np.testing.assert_allclose(again.imu.t_gps_s, r.imu.t_gps_s, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(read_imu(tmp_path / "again" / "imu.csv").t_gps_s, d.imu.t_gps_s, rtol=0, atol=1e-6)
+
+
 @pytest.fixture()
 def drive_dir(tmp_path) -> Path:
     return write_drive(make_drive(n_imu=50), tmp_path / "d")

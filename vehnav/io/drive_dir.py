@@ -17,6 +17,7 @@ then checks the streams' plausibility against drive.toml (`vehnav.io.plausibilit
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -153,6 +154,9 @@ def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "re
         kw["rover_obs"] = need("gnss", f.rover_obs)
         kw["base_obs"] = need("gnss", f.base_obs)
         kw["nav"] = need("gnss", f.nav)
+    if cfg.imu is not None and cfg.imu.time_offset_s != 0.0 and "imu" in kw:
+        imu = kw["imu"]   # [imu] time_offset_s: the IMU's stamps in GPST (the importers measure it)
+        kw["imu"] = dataclasses.replace(imu, t_gps_s=imu.t_gps_s + cfg.imu.time_offset_s)
     if with_truth and (root / f.truth).is_file():
         kw["truth"] = read_truth(root / f.truth)
     drive = Drive(config=cfg, root=root, **kw)
@@ -170,7 +174,8 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
     save_config(cfg, root / CONFIG_NAME)
     if drive.imu is not None:
         i = drive.imu
-        write_table(root / f.imu, IMU_COLUMNS, [i.t_gps_s, *i.gyro_radps.T, *i.acc_mps2.T])
+        stamp_s = i.t_gps_s - (cfg.imu.time_offset_s if cfg.imu is not None else 0.0)   # undo [imu] time_offset_s
+        write_table(root / f.imu, IMU_COLUMNS, [stamp_s, *i.gyro_radps.T, *i.acc_mps2.T])
     if drive.wheels is not None:
         w = drive.wheels
         write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s, *w.speed_mps.T])
