@@ -8,11 +8,13 @@ comma2k19``. Outages are ``[[outage]]`` windows given to the estimators (the fix
 are dropped by `vehnav.gnss.loose`): on drive 0708 four of 40 s and four of 15 s, each
 followed by at least 30 s of GNSS; on the RAV4 segment one of 20 s. The reference is the
 dropped RTK fixes (drive 0708: the solution's antenna against the fixes at its rows, within
-6 ms) or comma.ai's reference pose (the RAV4's truth.csv, the IMU point). Per mode and
+0.1 s) or comma.ai's reference pose (the RAV4's truth.csv, the IMU point). Per mode and
 strategy (GPS/INS and every constraint strategy the drive supports): horizontal RMS with
 GNSS (outside the outages and 10 s after each), each outage's end and maximum error, and how honest sigma is: the share of reference
 points inside the solution's 1/2/3-sigma horizontal ellipses (axis-aligned E/N; 39 / 86 /
-99 % if honest). Nothing is tuned here.
+99 % if honest). Nothing is tuned here. First (unless ``--no-time-offset``) the loose batch
+smoother's estimate of the IMU-GNSS time offset, with the outages dropped, is added to
+``[imu] time_offset_s`` for every run, as its log message asks a user to do.
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ def _with_outages(drive, plan):
 
 def _errors_vs_fixes(sol, fixes, lever_b):
     """(t, ENU error of the antenna, ENU sigma) at the fixes: a 20-Hz filter solution
-    interpolated linearly to each fix (1 mm at 3 m/s^2); a graph's 1-Hz nodes only where a
-    fix is within 6 ms (moved by the node's velocity)."""
+    interpolated linearly to each fix (1 mm at 3 m/s^2); a graph's nodes only where a fix
+    is within 0.1 s (moved by the node's velocity: the nodes are on fixes, off them by an
+    estimated IMU time offset)."""
     ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, np.asarray(lever_b, float))
     ft, st = fixes.t_gps_s, sol.t_gps_s
     if np.median(np.diff(st)) < 0.1:
@@ -60,7 +63,7 @@ def _errors_vs_fixes(sol, fixes, lever_b):
         i = np.clip(np.searchsorted(ft, st), 1, ft.size - 1)
         i = np.where(np.abs(ft[i - 1] - st) < np.abs(ft[i] - st), i - 1, i)
         dt = ft[i] - st
-        ok = np.abs(dt) < 0.006
+        ok = np.abs(dt) < 0.1      # a row moved by v dt: a dt^2 / 2 < 5 mm at 1 m/s^2 (rows shifted by a time offset)
         t, r_fix, sig = st[ok], fixes.r_e[i[ok]], sol.sigma_pos_enu_m[ok]
         pos = ant[ok] + sol.v_e[ok] * dt[ok, None]
     llh = frames.ecef_to_llh(r_fix)
@@ -89,10 +92,27 @@ def _metrics(t, enu, sig, outages):
             "sigma_shares": shares, "sigma_shares_in_outages": [float(np.mean(q[inside] <= k * k)) for k in (1, 2, 3)]}
 
 
-def run_drive(name, root, plan, modes, strategies, reference):
+def _with_time_offset(drive, name):
+    """The drive with the loose batch smoother's IMU-GNSS time offset (S1, on the drive as
+    given, outages dropped) added to ``[imu] time_offset_s``, as its log message tells a
+    user to do for the filter and the incremental mode."""
+    res = vehnav.solve(drive, "batch", 1)
+    tau, s_tau = res.info["imu_time_offset_s"], res.info["imu_time_offset_sigma_s"]   # 0 when not determined
+    spec = drive.config.imu
+    print(f"{name:6s} time offset from the batch smoother: {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
+          f"[imu] time_offset_s {spec.time_offset_s:g} -> {spec.time_offset_s + tau:.4f} s", flush=True)
+    cfg = dataclasses.replace(drive.config, imu=dataclasses.replace(spec, time_offset_s=spec.time_offset_s + tau))
+    return dataclasses.replace(drive, config=cfg, imu=dataclasses.replace(drive.imu, t_gps_s=drive.imu.t_gps_s + tau)), \
+        {"imu_time_offset_s": tau, "imu_time_offset_sigma_s": s_tau}
+
+
+def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
     full = read_drive(root, with_truth=True)
     truth = full.truth
     drive = _with_outages(dataclasses.replace(full, truth=None), plan)
+    offset = {}
+    if time_offset:
+        drive, offset = _with_time_offset(drive, name)
     out = []
     for mode in modes:
         for st in strategies:
@@ -106,7 +126,7 @@ def run_drive(name, root, plan, modes, strategies, reference):
                 e = position_errors(sol, truth)
                 t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
             m = _metrics(t, enu, sig, drive.config.outages)
-            m.update(drive=name, mode=mode, strategy=st, x_realtime=res.info["x_realtime"], wall_s=wall)
+            m.update(drive=name, mode=mode, strategy=st, x_realtime=res.info["x_realtime"], wall_s=wall, **offset)
             out.append(m)
             ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
             print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
@@ -149,6 +169,8 @@ def main(argv=None):
     p.add_argument("--modes", default="ekf,incremental,batch")
     p.add_argument("--out", default="benchmarks/results/real_drives.json")
     p.add_argument("--plot", default=None, help="also write each drive's track with its outages (PNG)")
+    p.add_argument("--no-time-offset", action="store_true",
+                   help="run on drive.toml's [imu] time_offset_s (default: add the batch smoother's estimate first)")
     a = p.parse_args(argv)
     if a.plot:
         drives = [(n, r, pl) for n, r, pl in (("drive 0708", a.d0708, PLAN_0708), ("RAV4 segment", a.rav4, PLAN_RAV4))
@@ -158,9 +180,9 @@ def main(argv=None):
     modes = a.modes.split(",")
     rows = []
     if a.d0708:
-        rows += run_drive("0708", a.d0708, PLAN_0708, modes, [1, "nhc"], "fixes")
+        rows += run_drive("0708", a.d0708, PLAN_0708, modes, [1, "nhc"], "fixes", not a.no_time_offset)
     if a.rav4:
-        rows += run_drive("rav4", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth")
+        rows += run_drive("rav4", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth", not a.no_time_offset)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text(out, json.dumps(rows, indent=1))

@@ -239,6 +239,9 @@ class BatchOptions(_Checked):
     case2_hold_bv_heading: bool = _opt(False, "case II b-v heading estimated over the drive (held cost accuracy)")
     glyrs_noise: str = _opt("white", "GL/YRS interval variance of white samples (per sample / n)",
                             choices=("per_sample", "white"))
+    loose_time_offset_sigma_s: float = _opt(
+        0.1, "loose GNSS: the IMU-GNSS time offset TAU estimated (beyond [imu] time_offset_s), its prior sigma [s]; "
+        "0: not estimated (`vehnav.factors.time_offset`)")
 
     def vehicle(self, base: VehicleOptions) -> VehicleOptions:
         """The batch smoother's vehicle options: ``base`` with this table's two changes."""

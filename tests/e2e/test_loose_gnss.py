@@ -119,3 +119,26 @@ def test_mems_alignment_levels_at_rest_and_takes_the_heading_from_gnss(loose_dri
     gyro = vehnav.solve(bad, "ekf", 1, options=dataclasses.replace(
         opts, alignment=dataclasses.replace(opts.alignment, heading="gyrocompass")))
     assert gyro.info["mode"] == "static" and gyro.info["sigma_heading_deg"] == pytest.approx(30.0)   # clipped: a lie
+
+
+def test_batch_estimates_a_late_imu_clock(loose_drive):
+    """IMU stamps 50 ms late against GNSS time: the loose batch smoother's first pass
+    estimates the offset (`vehnav.factors.time_offset`) and its second pass, on the moved
+    stamps, is as accurate and as honest as on the true stamps; without the estimate the
+    along-track error is v x 50 ms."""
+    drive, truth = loose_drive
+    late = dataclasses.replace(drive, imu=dataclasses.replace(drive.imu, t_gps_s=drive.imu.t_gps_s + 0.05))
+    res = vehnav.solve(late, "batch", 1)
+    tau, s_tau = res.info["imu_time_offset_s"], res.info["imu_time_offset_sigma_s"]
+    print(f"tau {1e3 * tau:+.2f} +- {1e3 * s_tau:.2f} ms (truth -50 ms)")
+    assert abs(tau + 0.05) < max(3 * s_tau, 0.002)
+    err = position_errors(res.solution, truth)
+    keep = (err.t_gps_s > err.t_gps_s[0] + 60.0) & ~in_any_outage(err.t_gps_s, drive.config.outages)
+    nees = np.mean((err.enu_m[keep] / err.sigma_enu_m[keep]) ** 2, axis=0)
+    rms = float(np.sqrt(np.mean(err.horizontal_m[keep] ** 2)))
+    assert rms < 0.04
+    assert 0.5 < float(np.mean(nees[:2])) < 2.0, nees
+    opts = drive.config.estimator
+    off = dataclasses.replace(opts, batch=dataclasses.replace(opts.batch, loose_time_offset_sigma_s=0.0))
+    err0 = position_errors(vehnav.solve(late, "batch", 1, options=off).solution, truth)
+    assert float(np.sqrt(np.mean(err0.horizontal_m[keep] ** 2))) > 2.5 * rms

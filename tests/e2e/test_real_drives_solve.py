@@ -41,14 +41,15 @@ def _cut(drive, t0, t1):
 
 
 def _vs_fixes(sol, drive):
-    """Horizontal errors of the solution's antenna against the fixes at its rows (within 6 ms)."""
+    """Horizontal errors of the solution's antenna against the fixes at its rows (within 0.1 s,
+    moved by the row's velocity: the batch rows are off the fixes by its estimated time offset)."""
     fx = drive.gnss_fix
     lever = np.asarray(drive.config.gnss.antenna_lever_b_m)
     ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, lever)
     i = np.clip(np.searchsorted(fx.t_gps_s, sol.t_gps_s), 1, fx.t_gps_s.size - 1)
     i = np.where(np.abs(fx.t_gps_s[i - 1] - sol.t_gps_s) < np.abs(fx.t_gps_s[i] - sol.t_gps_s), i - 1, i)
     dt = fx.t_gps_s[i] - sol.t_gps_s
-    ok = np.abs(dt) < 0.006
+    ok = np.abs(dt) < 0.1
     r_fix = fx.r_e[i[ok]]
     llh = frames.ecef_to_llh(r_fix)
     enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), r_fix - ant[ok] - sol.v_e[ok] * dt[ok, None])

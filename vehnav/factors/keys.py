@@ -20,6 +20,9 @@ Drive-wide random constants (the paper's):
 ``SLIP``   3-vector                   slip compliances k_lat [rad/(m/s^2)], k_drive,
                                       k_brake [1/(m/s^2)] (strategy 5, not the paper's),
                                       `vehnav.models.slip_compliance`
+``TAU``    1-vector [s]               IMU - GNSS time offset, added to the IMU stamps
+                                      (loose batch smoother; not the paper's),
+                                      `vehnav.factors.time_offset`
 =========  =========================  ==========================================
 
 Ambiguities: one single-difference (rover - base) carrier-phase ambiguity in cycles per
@@ -64,6 +67,7 @@ M_BV = gtsam.symbol(_CONST_CHAR, 1)    # b -> v misalignment, eq (1)
 M_BGY = gtsam.symbol(_CONST_CHAR, 2)   # b -> GY misalignment, eq (2)
 IONO = gtsam.symbol(_CONST_CHAR, 3)    # zenith L1 delay [m], east/north gradient [ppm]
 SLIP = gtsam.symbol(_CONST_CHAR, 4)    # slip compliances (k_lat, k_drive, k_brake)
+TAU = gtsam.symbol(_CONST_CHAR, 5)     # IMU - GNSS time offset [s] (loose batch)
 
 
 def N(arc: int, freq: str = "L1") -> int:
@@ -79,7 +83,7 @@ def describe(key: int) -> str:
         if c == ch:
             return f"{name}({i})"
     if c == _CONST_CHAR:
-        return {0: "S", 1: "M_BV", 2: "M_BGY", 3: "IONO", 4: "SLIP"}.get(i, f"C({i})")
+        return {0: "S", 1: "M_BV", 2: "M_BGY", 3: "IONO", 4: "SLIP", 5: "TAU"}.get(i, f"C({i})")
     for freq, ch in _AMB_CHARS.items():
         if c == ch:
             return f"N({i}, {freq})"

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
+from vehnav import frames
 from vehnav.config import DriveConfig
 from vehnav.factors import bias as fbias
 from vehnav.factors import doppler as fdop
@@ -78,6 +79,9 @@ class BuildOptions:
     estimate_iono: bool = False
     # loose GNSS fixes (`add_loose_fix`): Huber threshold on the whitened error norm (None: Gaussian)
     loose_huber_k: float | None = None
+    # loose GNSS fixes with the IMU-GNSS time offset ``TAU`` estimated (`vehnav.factors.time_offset`):
+    # its zero-mean prior sigma [s] (None: no offset variable, GTSAM's GPSFactorArm)
+    loose_time_offset_sigma_s: float | None = None
 
 
 @dataclass
@@ -162,8 +166,6 @@ class GraphBuilder:
                 # a zero magnitude holds its parameter at zero (1e-4 m / ppm: no zero sigma in GTSAM's
                 # Diagonal noise model)
                 self.iono_sigma = np.maximum([g.iono_zenith_l1_m, g.iono_gradient_ppm, g.iono_gradient_ppm], 1e-4)
-                from vehnav import frames
-
                 self._base_llh = frames.ecef_to_llh(self.base_e)
 
     @property
@@ -241,12 +243,30 @@ class GraphBuilder:
             raise ValueError(f"loose fix at {fix.t_gps_s} given for node at {self.t_nodes[k]}")
         self.epoch_of_node[k] = fix
         hk = self.opt.loose_huber_k
-        self._add(fgf.position_fix_factor(K.X(k), fix.r_ant_e, fix.cov_e_m2, self.lever_ant_b, hk))
+        tau = self.opt.loose_time_offset_sigma_s is not None
+        if tau and not self.initial.exists(K.TAU):
+            self._insert(K.TAU, np.zeros(1))
+            self._add(gtsam.PriorFactorVector(K.TAU, np.zeros(1), gtsam.noiseModel.Isotropic.Sigma(
+                1, self.opt.loose_time_offset_sigma_s)))
+        if tau:
+            from vehnav.factors import time_offset as fto
+
+            self._add(fto.position_fix_offset_factor(K.X(k), K.V(k), K.TAU, fix.r_ant_e, fix.cov_e_m2,
+                                                     self.lever_ant_b, hk))
+        else:
+            self._add(fgf.position_fix_factor(K.X(k), fix.r_ant_e, fix.cov_e_m2, self.lever_ant_b, hk))
         if fix.v_ant_e is not None:
             i = int(np.clip(np.searchsorted(self.imu.t, self.t_nodes[k] - 1e-7), 0, self.imu.t.size - 1))
-            w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray((bias or gtsam.imuBias.ConstantBias()).gyroscope())
-            self._add(fgf.velocity_fix_factor(K.X(k), K.V(k), fix.v_ant_e, fix.cov_v_e_m2, self.lever_ant_b,
-                                              w_ib_b, hk))
+            b = bias or gtsam.imuBias.ConstantBias()
+            w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray(b.gyroscope())
+            if tau:
+                f_ib_b = np.asarray(self.imu.acc[i], float) - np.asarray(b.accelerometer())
+                self._add(fto.velocity_fix_offset_factor(K.X(k), K.V(k), K.TAU, fix.v_ant_e, fix.cov_v_e_m2,
+                                                         self.lever_ant_b, w_ib_b, f_ib_b,
+                                                         frames.normal_gravity_e(fix.r_ant_e), hk))
+            else:
+                self._add(fgf.velocity_fix_factor(K.X(k), K.V(k), fix.v_ant_e, fix.cov_v_e_m2, self.lever_ant_b,
+                                                  w_ib_b, hk))
 
     def add_nodes(self, t_gps_s, T_e_b, v_e, dd_epochs) -> None:
         """`add_node` for a whole sequence (batch): the same graph, with the IMU

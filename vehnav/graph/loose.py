@@ -16,6 +16,7 @@ fix is RTK-fixed, 1 for other fixes, 0 without a fix.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import gtsam
@@ -23,6 +24,9 @@ import numpy as np
 
 from vehnav.gnss.loose import fix_status
 from vehnav.options import Options
+
+
+TIME_OFFSET_DETERMINED = 0.3     # the offset is applied when its sigma is below 0.3 x its prior's
 
 
 def _nearest_stamp(imu_t: np.ndarray, t: float) -> float:
@@ -68,7 +72,46 @@ def _initial_from_filter(sol, t_nodes):
 
 
 def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
-    """The batch smoother with loose GNSS (module docstring); returns ``(Solution, info)``."""
+    """The batch smoother with loose GNSS (module docstring); returns ``(Solution, info)``.
+
+    With ``[estimator.batch] loose_time_offset_sigma_s > 0`` (the default) two passes: the
+    first estimates the IMU-GNSS time offset ``TAU`` (`vehnav.factors.time_offset`), the
+    second is the smoother on the IMU stamps moved by it -- its rows and sigmas in GPST,
+    conditional on the estimated offset (info ``imu_time_offset_s`` and its sigma; the
+    solution's ``imu_time_offset_s`` column). An offset the fixes do not determine (its
+    sigma above `TIME_OFFSET_DETERMINED` x the prior's: a short drive, metre-level fixes) is
+    reported, set to 0 and not applied. Without, one pass on drive.toml's stamps."""
+    bo = opts.batch
+    if bo.loose_time_offset_sigma_s < 0:
+        raise ValueError(f"[estimator.batch] loose_time_offset_sigma_s must be >= 0, got {bo.loose_time_offset_sigma_s}")
+    if bo.loose_time_offset_sigma_s == 0:
+        return _solve_once(drive, strategy, opts, say, lm_params, None)
+    t_start = time.perf_counter()
+    first, info1 = _solve_once(drive, strategy, opts, say, lm_params, bo.loose_time_offset_sigma_s)
+    tau, s_tau = float(first.calibration["imu_time_offset_s"][0]), float(first.calibration_sigma["imu_time_offset_s"][0])
+    estimate = tau
+    if s_tau > TIME_OFFSET_DETERMINED * bo.loose_time_offset_sigma_s:
+        say(f"batch: IMU-GNSS time offset not determined by the fixes ({1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
+            f"prior sigma {1e3 * bo.loose_time_offset_sigma_s:.0f} ms): not applied")
+        tau = 0.0
+    else:
+        say(f"batch: IMU-GNSS time offset {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms beyond drive.toml's [imu] "
+            f"time_offset_s = {drive.config.imu.time_offset_s:g} s (add it there for the filter and the incremental "
+            f"mode); second pass on the moved IMU stamps")
+    moved = dataclasses.replace(drive, imu=dataclasses.replace(drive.imu, t_gps_s=drive.imu.t_gps_s + tau))
+    sol, info = _solve_once(moved, strategy, opts, say, lm_params, None)
+    n = sol.t_gps_s.size
+    sol.calibration["imu_time_offset_s"] = np.full(n, tau)
+    sol.calibration_sigma["imu_time_offset_s"] = np.full(n, s_tau)
+    total = time.perf_counter() - t_start
+    info.update(imu_time_offset_s=tau, imu_time_offset_sigma_s=s_tau, imu_time_offset_estimate_s=estimate,
+                first_pass_s=info1["total_s"], total_s=total,
+                cpu_s=info["cpu_s"] + info1["cpu_s"], x_realtime=info["span_s"] / total if total > 0 else float("inf"))
+    return sol, info
+
+
+def _solve_once(drive, strategy, opts: Options, say, lm_params, tau_sigma):
+    """One pass of the loose batch smoother; ``tau_sigma``: the ``TAU`` prior sigma [s] (None: no ``TAU``)."""
     from vehnav.ekf.run import run_ekf
     from vehnav.factors.gnss_fix import huber_k
     from vehnav.factors.imu import ImuData
@@ -94,7 +137,8 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     Ts, vs = _initial_from_filter(ekf_sol, t_nodes)
     constraint = is_constraint(strategy)
     b = GraphBuilder(cfg, imu, data.base_r_e, BuildOptions(strategy=1 if constraint else strategy, use_doppler=False,
-                                                           loose_huber_k=huber_k(opts.gnss.loose_gate_prob)))
+                                                           loose_huber_k=huber_k(opts.gnss.loose_gate_prob),
+                                                           loose_time_offset_sigma_s=tau_sigma))
     if constraint:
         from vehnav.graph.constraints import ConstraintFactors
 

@@ -11,8 +11,9 @@ Calibration columns (SI names, `vehnav.solution`): IMU biases ``acc_bias_{x,y,z}
 ``gyro_bias_{x,y,z}_radps`` per node; GL/YRS biases ``gl1_bias_mps2``, ``gl2_bias_mps2``
 and ``yrs_bias_radps`` (the bias of the drive directory's right-handed yaw rate, i.e.
 minus the paper's ``d_Yaw``, `vehnav.models.glyrs.paper_gamma`); drive-wide
-``wss_scale``, ``bv_{alpha,beta,gamma}_rad``, ``bgy_{alpha,beta,gamma}_rad`` repeated per
-row. Each with ``calibration_sigma`` of the same name.
+``wss_scale``, ``bv_{alpha,beta,gamma}_rad``, ``bgy_{alpha,beta,gamma}_rad`` (and where
+estimated the slip compliances, ``iono_*`` and ``imu_time_offset_s``, the time to add to the
+IMU stamps beyond drive.toml's) repeated per row. Each with ``calibration_sigma`` of the same name.
 """
 
 from __future__ import annotations
@@ -92,6 +93,8 @@ def solution_from_values(t_nodes, values: gtsam.Values, marginals=None, label: s
         consts.append(("slip", K.SLIP, [c[len("slip_"):] for c in SLIP_COLUMNS]))
     if values.exists(K.IONO):                  # the batch smoother's residual ionosphere
         consts.append(("iono", K.IONO, ["zenith_l1_m", "gradient_east_ppm", "gradient_north_ppm"]))
+    if values.exists(K.TAU):                   # the loose batch smoother's IMU-GNSS time offset
+        consts.append(("imu_time_offset_s", K.TAU, [None]))
     for base, key, comps in consts:
         val = np.atleast_1d(values.atDouble(key) if key == K.S else values.atVector(key))
         sig = marginals.sigma(key) if marginals is not None else np.full(val.size, np.nan)

@@ -199,3 +199,15 @@ def test_settings_errors_name_file_line_and_key(workdir, sim_drive):
     (workdir / "s.toml").write_text(settings_text().replace("[units]", "[units]\ngyr = 1"))
     with pytest.raises(ConfigError, match=r"line 13: \[units\] unknown key 'gyr' \(did you mean 'gyro'\?\)"):
         imu_csv.run(workdir / "imu_in.csv", workdir / "s.toml")
+
+
+def test_node_rate_is_the_fix_rate_only_for_rtk_fixed_fixes(sim_drive):
+    from vehnav.io.importers.fixes import Fixes, estimator_rows
+
+    t, llh = truth_pos(sim_drive, rate_hz=5.0)
+    n = t.size
+    for q, want in ((1, 5.0), (5, 1.0)):
+        f = Fixes(t, np.degrees(llh[:, 0]), np.degrees(llh[:, 1]), llh[:, 2], np.full((n, 3), 0.01),
+                  quality=np.full(n, q))
+        (row,) = estimator_rows(f)
+        assert row[:2] == ("node_rate_hz", want)

@@ -197,7 +197,8 @@ def check_yaw_rate(path, t, gyro_b, track: Track, gyro_factor: float, axes_text:
                                f"(correlation {corr[2]:+.3f}), expected {YAW_SLOPE_BAND[0]:g}-{YAW_SLOPE_BAND[1]:g}{hint}")
     lag = _best_lag(t, gyro_b[:, 2], edges[:-1][use], edges[1:][use], r)
     return (f"yaw rate: gyro Z vs GNSS heading rate correlation {corr[2]:+.3f}, slope {slope:.3f}, "
-            f"best lag {lag:+.2f} s (1-s intervals: a rough estimate), over {use.sum()} intervals")
+            f"best lag {lag:+.2f} s (1-s intervals, and the GNSS course leads the yaw by the side slip: a rough "
+            f"estimate; the loose batch smoother estimates the time offset), over {use.sum()} intervals")
 
 
 def _best_lag(t, w, t0, t1, r) -> float:

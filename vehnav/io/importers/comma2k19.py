@@ -29,7 +29,7 @@ from vehnav import frames
 from vehnav.io.importers import axes as axes_mod
 from vehnav.io.importers import checks, timebase
 from vehnav.io.importers.errors import ImportInputError
-from vehnav.io.importers.fixes import Fixes
+from vehnav.io.importers.fixes import Fixes, estimator_rows
 from vehnav.io.importers.imu_csv import SCHEMA as IMU_SCHEMA
 from vehnav.io.importers.settings import Setting, load_settings
 from vehnav.io.importers.write import ImportedDrive, check_increasing, median_rate_hz
@@ -195,6 +195,7 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset) -> ImportedDriv
                     "heading misalignment unknown"),
                    ("mount_sigma_deg", [2.0, 3.0, 3.0], "assumed")],
         "gnss": [("antenna_lever_b_m", zero, "unknown: 0 assumed (u-blox antenna position not published)")],
+        "estimator": estimator_rows(fixes),
     }
     assumptions = [
         f"IMU axes \"{s['axes']['convention']}\" (device forward, right, down) rotated into b = X right, Y forward, Z up",

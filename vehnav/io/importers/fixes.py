@@ -68,3 +68,26 @@ def write_fixes(path: str | Path, fixes: Fixes) -> None:
     """Write ``gnss_fix.csv`` (exact floats; `vehnav.io.csvtable.write_table`)."""
     names, cols = fixes.columns()
     write_table(path, names, cols)
+
+
+RTK_FIXED_SHARE = 0.9        # a drive whose fixes are >= 90 % RTK-fixed gets one node per fix
+MAX_NODE_RATE_HZ = 10.0
+
+
+def estimator_rows(fixes: Fixes) -> list:
+    """drive.toml ``[estimator] node_rate_hz`` for a drive with these fixes: the fix rate
+    (at most `MAX_NODE_RATE_HZ`) when they are mostly RTK-fixed -- centimetre errors close
+    to white, so every fix adds information -- else 1 Hz: float and single-point errors are
+    correlated over tens of seconds, more of them per second add confidence, not information
+    (measured on the RAV4 segment: at 5 Hz its sigmas are 2x too small, `docs/importers.md`)."""
+    dt = np.diff(fixes.t_gps_s)
+    rate_hz = float(f"{1.0 / np.median(dt):.3g}") if dt.size else 1.0
+    fixed = float(np.mean(fixes.quality == 1)) if fixes.quality is not None and len(fixes) else 0.0
+    if fixed >= RTK_FIXED_SHARE and rate_hz > 1.0:
+        r = min(rate_hz, MAX_NODE_RATE_HZ)
+        return [("node_rate_hz", r, f"one graph node / filter update per fix: {100 * fixed:.0f} % of the fixes are "
+                 f"RTK-fixed at {rate_hz:g} Hz (1 Hz would use one fix in {rate_hz:g})")]
+    why = (f"{100 * fixed:.0f} % RTK-fixed" if fixes.quality is not None else "fix quality unknown")
+    return [("node_rate_hz", 1.0, f"one fix per second of the {rate_hz:g}-Hz fixes ({why}: errors correlated over "
+             "seconds, more fixes per second would make the sigmas too small)")]
+

@@ -33,6 +33,7 @@ import numpy as np
 from vehnav.io.importers import axes as axes_mod
 from vehnav.io.importers import checks, rtklib_pos, timebase
 from vehnav.io.importers.errors import ImportInputError
+from vehnav.io.importers.fixes import estimator_rows
 from vehnav.io.importers.settings import Setting, load_settings
 from vehnav.io.importers.write import ImportedDrive, check_increasing, median_rate_hz
 
@@ -236,12 +237,14 @@ def imu_checks(path: Path, imu: ImuData, s: dict, track: checks.Track | None) ->
 
 
 def imu_table(s: dict, rate_hz: float) -> list:
-    """drive.toml [imu] rows from the settings' noise values."""
+    """drive.toml [imu] rows from the settings' noise values, and ``time_offset_s`` 0."""
     i = s["imu"]
     keys = ("gyro_arw_deg_per_sqrt_h", "acc_vrw_mps_per_sqrt_h", "gyro_bias_sigma_deg_per_h", "gyro_bias_tau_s",
             "acc_bias_sigma_mg", "acc_bias_tau_s")
     return [("rate_hz", rate_hz, "median of the data"),
-            *((k, i[k], i["source"] if j == 0 else "same source") for j, k in enumerate(keys))]
+            *((k, i[k], i["source"] if j == 0 else "same source") for j, k in enumerate(keys)),
+            ("time_offset_s", 0.0, "added to the IMU stamps: the loose batch smoother estimates it (its "
+             "imu_time_offset_s column); enter that here for the filter and the incremental mode")]
 
 
 def run(src: str | Path, settings_path: str | Path | None = None, base: dict | None = None,
@@ -277,6 +280,7 @@ def run(src: str | Path, settings_path: str | Path | None = None, base: dict | N
     if fixes is not None:
         tables["gnss"] = [("antenna_lever_b_m", [float(x) for x in (lever or (0.0, 0.0, 0.0))],
                            s["gnss"]["lever_source"] if lever else "unknown: 0 assumed")]
+        tables["estimator"] = estimator_rows(fixes)
     t = s["time"]
     assumptions = [f"IMU axes {imu.axes_text} (sensor x, y, z) rotated into b = X right, Y forward, Z up",
                    f"units: acc {s['units']['acc']}, gyro {s['units']['gyro']}",

@@ -25,7 +25,7 @@ import numpy as np
 from vehnav import frames
 from vehnav.gpstime import t_gps_s_from_datetime, t_gps_s_from_week_tow
 from vehnav.io.importers.errors import ImportInputError
-from vehnav.io.importers.fixes import Fixes
+from vehnav.io.importers.fixes import Fixes, estimator_rows
 from vehnav.io.importers.settings import Setting
 from vehnav.io.importers.timebase import gpst_from_utc_datetime
 
@@ -251,7 +251,8 @@ def run(src: str | Path, settings_path: str | Path | None = None):
     pos = read_pos(src, s["rtklib_pos"])
     f = pos.fixes
     tables = {"drive": [("name", src.stem, "")],
-              "sensors": [("imu", False, "a .pos file alone: no IMU"), ("gnss_fix", True, f"from {src.name}")]}
+              "sensors": [("imu", False, "a .pos file alone: no IMU"), ("gnss_fix", True, f"from {src.name}")],
+              "estimator": estimator_rows(f)}
     assumptions = [f"times in {pos.time_system}" + (" converted to GPST with the leap seconds" if pos.time_system != "GPST"
                                                     else ""),
                    "positions are the antenna's (RTKLIB's solution point), heights ellipsoidal",
