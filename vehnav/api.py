@@ -254,9 +254,13 @@ def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
         drive = screen_wheels(drive)        # spikes and a disagreeing rear wheel out of the WSS update (logged)
     from vehnav.ins.rest_noise import with_rest_noise
 
+    from vehnav.ins.innovation_noise import with_innovation_noise
+
     declared_imu = drive.config.imu
+    t0 = time.perf_counter()                    # the noise calibration counts in the run time
     drive = with_rest_noise(drive, opts)        # [imu] noise as the standstills show it, if larger
-    t0 = time.perf_counter()
+    drive, innovation_noise = with_innovation_noise(drive, opts)   # loose GNSS: as the innovations show it
+    calibration_s = time.perf_counter() - t0
     smoothed = None
     if mode == "ekf":
         from vehnav.ekf.run import run_ekf
@@ -276,6 +280,9 @@ def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
     if drive.config.imu is not declared_imu:
         info["imu_noise_from_rest"] = {k: getattr(drive.config.imu, k) for k in (
             "gyro_arw_rad_per_sqrt_s", "acc_vrw_mps_per_sqrt_s")}
+    if innovation_noise is not None:
+        info["imu_noise_from_innovations"] = innovation_noise
+    info["noise_calibration_s"] = calibration_s
     gnss_rows = _gnss_rows(sol)
     span = float(sol.t_gps_s[-1] - sol.t_gps_s[0]) if sol.t_gps_s.size else 0.0
     info.update(estimator=mode, strategy=strategy, n_rows=int(sol.t_gps_s.size), span_s=span,

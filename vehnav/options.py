@@ -120,6 +120,13 @@ class AlignmentOptions(_Checked):
         "is 10x its data sheet); `vehnav.ins.rest_noise`")
     rest_noise_factor: float = _opt(2.0, "imu_noise_from_rest: only when the measured noise exceeds the declared "
                                     "this many times", positive=True)
+    imu_noise_from_innovations: bool = _opt(
+        True, "loose GNSS: scale [imu] ARW/VRW until the filter's position NIS/dof is 1 when it exceeds "
+        "innovation_nis_trigger (vibration while driving); `vehnav.ins.innovation_noise`")
+    innovation_nis_trigger: float = _opt(1.25, "imu_noise_from_innovations: the mean NIS/dof that triggers it",
+                                         positive=True)
+    max_innovation_noise_scale: float = _opt(10.0, "imu_noise_from_innovations: the largest noise factor",
+                                             positive=True)
     max_gyrocompass_sigma_deg: float = _opt(
         30.0, "auto: a gyrocompass heading sigma above this (a MEMS gyro's bias >> Earth rate) -> GNSS heading "
         "(30: the clip the static alignment always had)", positive=True)

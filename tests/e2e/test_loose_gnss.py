@@ -13,21 +13,14 @@ import numpy as np
 import pytest
 
 import vehnav
-from vehnav.config import load_config, save_config
 from vehnav.eval.metrics import in_any_outage, position_errors
+from tests.helpers.loose_sim import simulate_loose
 from vehnav.io.drive_dir import read_drive, read_truth
 
 
 @pytest.fixture(scope="module")
 def loose_drive(tmp_path_factory):
-    from vehnav.sim.simulate import simulate_paper
-
-    root = tmp_path_factory.mktemp("sim") / "loose200"
-    simulate_paper(root, seed=4, duration_s=200.0)
-    cfg = load_config(root / "drive.toml")
-    save_config(dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gnss=False)), root / "drive.toml")
-    for name in (cfg.files.rover_obs, cfg.files.base_obs, cfg.files.nav):
-        (root / name).unlink()
+    root = simulate_loose(tmp_path_factory.mktemp("sim") / "loose200", seed=4, duration_s=200.0)
     return read_drive(root, with_truth=False), read_truth(root / "truth.csv")
 
 

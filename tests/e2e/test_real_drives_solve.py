@@ -94,3 +94,21 @@ def test_rav4_segment(rav4, mode, strategy):
     assert rms < 4.0
     if strategy != 1:
         assert "wss_scale" in res.solution.calibration
+
+
+def test_drive_0708_innovations_raise_the_imu_noise(tmp_path):
+    """The MEMS IMU's noise while driving, the whole drive 0708: the loose filter's NIS
+    ratio with drive.toml's noise (raised to the rest values) is above the trigger; with the
+    factor found it is consistent (`vehnav.ins.innovation_noise`)."""
+    from vehnav.ins.innovation_noise import nis_ratio, with_innovation_noise
+    from vehnav.ins.rest_noise import with_rest_noise
+
+    assert main(["import", "gnss-imu", str(REAL / "gnss-imu-drive-0708"), str(tmp_path / "d")]) == 0
+    full = read_drive(tmp_path / "d", with_truth=False)
+    opts = full.config.estimator
+    drive = with_rest_noise(full, opts)
+    raised, report = with_innovation_noise(drive, opts)
+    print(report)
+    assert report["nis_per_dof"]["1"] > opts.alignment.innovation_nis_trigger
+    assert 1.5 < report["scale"] < opts.alignment.max_innovation_noise_scale
+    assert 0.8 < nis_ratio(raised, opts) < 1.2

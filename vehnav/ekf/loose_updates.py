@@ -84,12 +84,14 @@ class LooseProcessor:
         self.inflations = 0          # gate failures taken as the filter's (covariance inflated)
         self._in_row = {"pos": 0, "vel": 0}
         self._last_ok = {"pos": -np.inf, "vel": -np.inf}
+        self.nis = {"pos": [], "vel": []}   # NIS / dof of every fix, gated or not (`vehnav.ins.innovation_noise`)
 
     def _update(self, z, H, R, kind: str, t_s: float) -> bool:
         """One gated update (module docstring); returns whether the measurement was used."""
         kf = self.kf
         PHt = kf.P @ H.T
         nis = float(z @ np.linalg.solve(H @ PHt + R, z))
+        self.nis[kind].append(nis / z.size)
         if nis > self.gate:
             tracking = self._in_row[kind] < self.gate_reset and t_s - self._last_ok[kind] <= self.tracking_gap_s
             if tracking:

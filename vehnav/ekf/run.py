@@ -234,7 +234,10 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     if con is not None:
         info["constraint_updates"] = dict(con.counts)
     if loose:
-        info.update(gnss_coupling="loose", rejected_velocity=ddp.rejected_velocity)
+        info.update(gnss_coupling="loose", rejected_velocity=ddp.rejected_velocity,
+                    nis_per_dof={k: {"n": len(v), "mean": float(np.mean(v)) if v else float("nan"),
+                                     "median": float(np.median(v)) if v else float("nan")}
+                                 for k, v in ddp.nis.items()})
     info.update({"strategy": strategy, "wall_s": wall, "span_s": span,
                  "x_realtime": span / wall if wall > 0 else np.inf,
                  "gnss_epochs": len(epochs), "gnss_epochs_in_outages": n_out, "rejected": ddp.rejected,
