@@ -33,7 +33,7 @@ from vehnav.solution import Solution
 
 MODES = ("ekf", "incremental", "batch")
 log = logging.getLogger(__name__)
-STRATEGIES = (1, 2, 3, 4, 5, "nhc", "nhc+wheels")   # `vehnav.strategies`
+STRATEGIES = (1, 2, 3, 4, 5, "nhc", "nhc+wheels", "nhc+speed")   # `vehnav.strategies`
 Progress = Callable[[float, str], None]
 """``progress(fraction, message)``: ``fraction`` in [0, 1] of the run, ``message`` what is done."""
 
@@ -145,7 +145,8 @@ def _check_drive(drive: Drive, mode: str, strategy: int) -> None:
     from vehnav import strategies as ST
 
     if strategy not in STRATEGIES:
-        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 5, 'nhc', 'nhc+wheels', got {strategy!r}")
+        raise SolveInputError(f"strategy must be one of 1, 2, 3, 4, 5, 'nhc', 'nhc+wheels', 'nhc+speed', "
+                              f"got {strategy!r}")
     if drive.imu is None:
         raise SolveInputError(f"{drive.root}: mode {mode} needs an IMU stream (imu.csv)")
     from vehnav.gnss.loose import coupling
@@ -169,7 +170,7 @@ def solve(drive: Drive | str | Path, mode: str, strategy: int = 1, options: Opti
         A `Drive`, or its directory (read here); its truth, if any, is never passed on.
     mode : {"ekf", "incremental", "batch"}
         The estimator (module docstring).
-    strategy : {1, 2, 3, 4, 5, "nhc", "nhc+wheels"}
+    strategy : {1, 2, 3, 4, 5, "nhc", "nhc+wheels", "nhc+speed"}
         The paper's integration strategy, or a constraint strategy (`vehnav.strategies`).
     options : Options, path or None
         Estimator options; a path is a TOML file of ``[estimator]`` tables applied over the
@@ -248,7 +249,8 @@ def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
         from vehnav.io.gnss_plausibility import check_gnss
 
         check_gnss(drive)
-    if ST.uses_wheels(strategy) or (not ST.is_constraint(strategy) and strategy > 1):
+    wheel_file = ST.is_constraint(strategy) and "wheels" in ST.CONSTRAINTS[strategy]   # not nhc+speed's speed.csv
+    if wheel_file or (not ST.is_constraint(strategy) and strategy > 1):
         from vehnav.io.wheel_screen import screen_wheels
 
         drive = screen_wheels(drive)        # spikes and a disagreeing rear wheel out of the WSS update (logged)

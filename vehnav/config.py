@@ -61,6 +61,7 @@ class Files:
     nav: str = "nav.nav"
     gnss_fix: str = "gnss_fix.csv"
     truth: str = "truth.csv"
+    speed: str = "speed.csv"
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class Sensors:
     glyrs: bool = False
     gnss: bool = False
     gnss_fix: bool = False
+    speed: bool = False          # one vehicle speed (speed.csv; its spec is the [wheels] table)
 
 
 @dataclass(frozen=True)
@@ -297,9 +299,9 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         Key("description", "description", "str", "text", False),
     ]),
     ("files", Files, [Key(k, k, "str", "file name in the drive directory", False)
-                      for k in ("imu", "wheels", "glyrs", "rover_obs", "base_obs", "nav", "gnss_fix", "truth")]),
+                      for k in ("imu", "wheels", "glyrs", "rover_obs", "base_obs", "nav", "gnss_fix", "truth", "speed")]),
     ("sensors", Sensors, [Key(k, k, "bool", "true/false", False)
-                          for k in ("imu", "wheels", "glyrs", "gnss", "gnss_fix")]),
+                          for k in ("imu", "wheels", "glyrs", "gnss", "gnss_fix", "speed")]),
     ("imu", ImuSpec, [
         Key("rate_hz", "rate_hz", "float", "Hz", positive=True),
         Key("gyro_arw_deg_per_sqrt_h", "gyro_arw_rad_per_sqrt_s", "float", "deg/sqrt(h)", factor=_DEG / 60.0,

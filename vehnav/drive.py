@@ -190,6 +190,7 @@ class Drive:
     glyrs: GlyrsStream | None = None
     gnss_fix: GnssFixStream | None = None
     truth: Truth | None = None
+    speed: WheelStream | None = None     # one vehicle speed, in all four columns (speed.csv)
     rover_obs: Path | None = None
     base_obs: Path | None = None
     nav: Path | None = None
@@ -197,7 +198,7 @@ class Drive:
 
     def streams(self) -> dict[str, object]:
         """The sensor streams present, by name."""
-        names = ("imu", "wheels", "glyrs", "gnss_fix", "truth")
+        names = ("imu", "wheels", "glyrs", "gnss_fix", "speed", "truth")
         return {n: getattr(self, n) for n in names if getattr(self, n) is not None}
 
     def time_span_gps_s(self) -> tuple[float, float]:

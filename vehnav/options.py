@@ -193,7 +193,7 @@ class VehicleOptions(_Checked):
 
 @dataclass(frozen=True)
 class ConstraintOptions(_Checked):
-    """The constraint strategies ``"nhc"``, ``"nhc+wheels"`` (`vehnav.strategies`): all three
+    """The constraint strategies ``"nhc"``, ``"nhc+wheels"``, ``"nhc+speed"`` (`vehnav.strategies`): all three
     estimators, once per ``[estimator] glyrs_interval_s`` (filter) or node (graph)."""
 
     nhc_sigma_mps: float = _opt(0.1, "lateral and vertical velocity sigma at the constraint point (the paper's "

@@ -14,6 +14,10 @@ Constraint strategies (names say which sensors they need; `vehnav.models.constra
                                         (``[estimator.vehicle] constraint_wheels``: rear,
                                         front or all; no GL/YRS), the WSS scale estimated,
                                         standstills also from the wheels
+``"nhc+speed"``    imu.csv, speed.csv   the same with one vehicle speed (CAN, odometer) in
+                                        place of the wheels; its sigma, scale prior, lever
+                                        arm (the point whose speed it is) and mounting
+                                        prior are the ``[wheels]`` table's
 =================  ===================  ===============================================
 
 The b -> v mounting prior: ``[wheels] mount_deg / mount_sigma_deg`` when the drive has
@@ -26,7 +30,7 @@ from __future__ import annotations
 PAPER = (1, 2, 3, 4)
 ADAPTIVE = 5                    # "adaptive": the paper's sensors, vehnav's strategy
 NUMBERED = (*PAPER, ADAPTIVE)
-CONSTRAINTS: dict[str, tuple[str, ...]] = {"nhc": (), "nhc+wheels": ("wheels",)}
+CONSTRAINTS: dict[str, tuple[str, ...]] = {"nhc": (), "nhc+wheels": ("wheels",), "nhc+speed": ("speed",)}
 NAMES = (*NUMBERED, *CONSTRAINTS)
 
 
@@ -53,8 +57,26 @@ def is_constraint(strategy) -> bool:
 
 
 def uses_wheels(strategy) -> bool:
-    """True when a constraint strategy uses the wheel speeds."""
-    return is_constraint(strategy) and "wheels" in CONSTRAINTS[strategy]
+    """True when a constraint strategy uses the wheel speeds (or one vehicle speed read as
+    four equal wheels: `vehnav.api.solve` puts speed.csv in the wheels' place)."""
+    return is_constraint(strategy) and bool({"wheels", "speed"} & set(CONSTRAINTS[strategy]))
+
+
+def wheel_stream(drive, strategy):
+    """The wheel speeds a strategy uses: speed.csv's (four equal wheels) for ``"nhc+speed"``,
+    else wheels.csv's; None for a strategy without wheels."""
+    if not uses_wheels(strategy):
+        return None
+    return drive.speed if "speed" in CONSTRAINTS[strategy] else drive.wheels
+
+
+def speed_channels(strategy, wheels_option: str) -> int:
+    """How many independent speed samples the forward-speed row averages: 1 for one vehicle
+    speed, else 2 wheels (``[estimator.constraints] wheels`` rear or front) or 4 (all); its
+    variance is the ``[wheels] sigma_mps`` squared over this."""
+    if is_constraint(strategy) and "speed" in CONSTRAINTS[strategy]:
+        return 1
+    return 4 if wheels_option == "all" else 2
 
 
 def label(strategy) -> str:
@@ -69,6 +91,7 @@ def missing_streams(drive, strategy) -> list[str]:
     files = drive.config.files
     out = []
     for n in need:
-        if getattr(drive, n) is None or getattr(drive.config, n) is None:
-            out.append(f"{getattr(files, n)} with its [{n}] table")
+        table = "wheels" if n == "speed" else n          # a vehicle speed's spec is the [wheels] table
+        if getattr(drive, n) is None or getattr(drive.config, table) is None:
+            out.append(f"{getattr(files, n)} with its [{table}] table")
     return out

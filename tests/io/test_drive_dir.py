@@ -56,6 +56,19 @@ def test_round_trip_is_exact(tmp_path):
     assert "1: 961977601.0 .. 961977603.0 GPS s (2 s)" in r.summary()
 
 
+def test_speed_csv_round_trip(tmp_path):
+    """speed.csv (one vehicle speed) reads as four equal wheels and writes back as one column."""
+    d = make_drive()
+    v = d.wheels.speed_mps[:, 2]
+    cfg = dataclasses.replace(d.config, sensors=dataclasses.replace(d.config.sensors, speed=True))
+    d = dataclasses.replace(d, config=cfg, speed=WheelStream(d.wheels.t_gps_s, np.repeat(v[:, None], 4, axis=1)))
+    write_drive(d, tmp_path / "d")
+    assert (tmp_path / "d" / "speed.csv").read_text().splitlines()[0] == "t_gps_s,speed_mps"
+    r = read_drive(tmp_path / "d")
+    assert np.array_equal(r.speed.speed_mps, d.speed.speed_mps) and np.array_equal(r.speed.t_gps_s, d.speed.t_gps_s)
+    assert "speed" in r.streams()
+
+
 def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
     """[imu] time_offset_s is added to the IMU stamps on reading (the other streams keep
     theirs), imu.csv keeps the logged stamps, and writing the drive back does not add it twice."""

@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "model's optimum too; default: each solution's info.json and options.toml)")
     from vehnav.cli.solve import _strategy
 
-    p.add_argument("--strategy", type=_strategy, metavar="{1,2,3,4,5,nhc,nhc+wheels}",
+    p.add_argument("--strategy", type=_strategy, metavar="{1,2,3,4,5,nhc,nhc+wheels,nhc+speed}",
                    help="the strategy of the solutions (with --mode)")
 
 

@@ -15,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", required=True, choices=["ekf", "incremental", "batch"], help="estimator")
     from vehnav.cli.solve import _strategy
 
-    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels}",
+    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels,nhc+speed}",
                    help="the integration strategy (default 1)")
     p.add_argument("--out", "-o", required=True,
                    help="output directory: OUT/<drive name>/ per drive (the layout of 'vehnav solve') and "

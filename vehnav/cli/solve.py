@@ -35,11 +35,11 @@ def _strategy(text: str):
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("drive", nargs="?", help="drive directory (drive.toml, CSV streams, RINEX)")
     p.add_argument("--mode", required=True, choices=MODES, help="estimator")
-    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels}",
+    p.add_argument("--strategy", type=_strategy, default=1, metavar="{1,2,3,4,5,nhc,nhc+wheels,nhc+speed}",
                    help="the paper's integration strategy: 1 GPS/INS, 2 +GL/YRS/WSS with two non-holonomic "
                         "constraints, 3 +lateral velocity from GL/YRS, 4 +WSS decomposed by side slip; or the "
                         "constraints from the sensors present: nhc (IMU alone: NHC, ZUPT/ZARU), nhc+wheels "
-                        "(+ the wheel speeds, no GL/YRS) (default 1)")
+                        "(+ the wheel speeds, no GL/YRS), nhc+speed (+ one vehicle speed, speed.csv) (default 1)")
     p.add_argument("--options", metavar="FILE.toml", default=None,
                    help="estimator options: [estimator] tables over the drive's (see docs/options.md)")
     p.add_argument("--gnss", choices=("auto", "tight", "loose"), default=None,

@@ -1,4 +1,4 @@
-"""The filter's constraint strategies ``"nhc"`` and ``"nhc+wheels"`` (`vehnav.strategies`).
+"""The filter's constraint strategies ``"nhc"``, ``"nhc+wheels"`` and ``"nhc+speed"`` (`vehnav.strategies`).
 
 Once per ``[estimator] glyrs_interval_s``: a standstill test over the last
 ``zupt_window_s`` (`vehnav.models.constraints.is_static`: IMU scatter, and the wheels when
@@ -63,12 +63,14 @@ def drop_unobserved(sol, has_wheels: bool):
 class ConstraintUpdater:
     """NHC / speed / ZUPT / ZARU updates of the 25-state filter (module docstring)."""
 
-    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, imu, wheels=None, options: ConstraintOptions | None = None):
+    def __init__(self, kf: ErrorStateEKF, config: DriveConfig, imu, wheels=None, options: ConstraintOptions | None = None,
+                 speed_channels: int = 2):
         self.kf, self.imu, self.wheels = kf, imu, wheels
         self.opt = options or ConstraintOptions()
         _, _, lever = vehicle_body(config)
         self.lever_b = np.asarray(lever, float)
-        self.var_speed = (config.wheels.sigma_mps ** 2 / (2 if self.opt.wheels != "all" else 4)) if wheels else 0.0
+        # the speed row's variance: sigma^2 over the independent samples it averages (`vehnav.strategies.speed_channels`)
+        self.var_speed = (config.wheels.sigma_mps ** 2 / speed_channels) if wheels else 0.0
         self.arw = config.imu.gyro_arw_rad_per_sqrt_s
         self.gate = {m: float(chi2.ppf(self.opt.gate_prob, m)) for m in (1, 2, 3)}
         if wheels is not None:

@@ -27,7 +27,7 @@ from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (
 from vehnav.gnss.loose import LooseData, coupling, load_loose
 from vehnav.options import Options
 from vehnav.solution import SLIP_COLUMNS, Solution
-from vehnav.strategies import is_constraint, label, uses_wheels
+from vehnav.strategies import is_constraint, label, speed_channels, uses_wheels, wheel_stream
 
 log = logging.getLogger(__name__)
 
@@ -175,8 +175,8 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
         veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages, oracle_slip)
     elif strategy != 1 and not constraint:
         veh = VehicleUpdater(kf, cfg, strategy, opts.vehicle)
-    con = ConstraintUpdater(kf, cfg_run, imu, drive.wheels if uses_wheels(strategy) else None,
-                            opts.constraints) if constraint else None
+    con = ConstraintUpdater(kf, cfg_run, imu, wheel_stream(drive, strategy), opts.constraints,
+                            speed_channels(strategy, opts.constraints.wheels)) if constraint else None
     t = imu.t_gps_s
     t_c0 = t[i0]
     h_all = np.empty_like(t)

@@ -1,4 +1,4 @@
-"""Constraint factors of the strategies ``"nhc"``, ``"nhc+wheels"`` (`vehnav.strategies`).
+"""Constraint factors of the strategies ``"nhc"``, ``"nhc+wheels"``, ``"nhc+speed"`` (`vehnav.strategies`).
 
 * `nhc_factor` on ``X(k), V(k), B(k), M_BV[, S]``: the rows of
   `vehnav.models.constraints.nhc_residual` (divided form: the noise of the speed row is

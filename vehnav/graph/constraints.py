@@ -33,7 +33,7 @@ from vehnav.factors import keys as K
 from vehnav.factors import priors as fpriors
 from vehnav.models import constraints as C
 from vehnav.options import ConstraintOptions
-from vehnav.strategies import uses_wheels
+from vehnav.strategies import speed_channels, wheel_stream
 
 
 class ConstraintFactors:
@@ -45,12 +45,13 @@ class ConstraintFactors:
         self.b, self.drive = builder, drive
         self.auto = auto        # added by GraphBuilder.add_node (else the caller calls `add`)
         self.opt = options or ConstraintOptions()
-        self.wheels = drive.wheels if uses_wheels(strategy) else None
+        self.wheels = wheel_stream(drive, strategy)
         mount, msig, lever = vehicle_body(drive.config)
         self.mount, self.mount_sigma, self.lever_b = np.asarray(mount), np.asarray(msig), np.asarray(lever)
         self.k_zupt = huber_k(self.opt.gate_prob)
         cfg = drive.config
-        self.sig_speed = (cfg.wheels.sigma_mps / math.sqrt(2 if self.opt.wheels != "all" else 4)) if self.wheels else 0.0
+        self.sig_speed = (cfg.wheels.sigma_mps / math.sqrt(speed_channels(strategy, self.opt.wheels))
+                          if self.wheels else 0.0)
         if self.wheels is not None:
             self._t_wheel_mid = self.wheels.t_gps_s - 0.5 * np.median(np.diff(self.wheels.t_gps_s))
         # initial values of M_BV and S (the priors, or a filter's estimates: `set_initial`)

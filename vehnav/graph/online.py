@@ -262,7 +262,7 @@ def run_incremental(drive, strategy: int = 1, progress=None, options: Options | 
     from vehnav.strategies import NAMES, is_constraint, label
 
     if strategy not in NAMES:
-        raise ValueError(f"strategy must be 1..5, 'nhc' or 'nhc+wheels', got {strategy!r}")
+        raise ValueError(f"strategy must be 1..5, 'nhc', 'nhc+wheels' or 'nhc+speed', got {strategy!r}")
     if not is_constraint(strategy) and strategy > 1 and (drive.wheels is None or drive.glyrs is None):
         raise ValueError(f"strategy {strategy} needs wheels and glyrs streams")
     wall0 = time.perf_counter()

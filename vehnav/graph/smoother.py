@@ -44,7 +44,7 @@ def _check(drive, strategy) -> None:
     from vehnav.strategies import NAMES, is_constraint
 
     if strategy not in NAMES:
-        raise ValueError(f"strategy must be 1..5, 'nhc' or 'nhc+wheels', got {strategy!r}")
+        raise ValueError(f"strategy must be 1..5, 'nhc', 'nhc+wheels' or 'nhc+speed', got {strategy!r}")
     if is_constraint(strategy):
         return
     cfg = drive.config

@@ -3,6 +3,7 @@
     drive.toml        configuration (`vehnav.config`)
     imu.csv           t_gps_s, gyro_{x,y,z}_radps, acc_{x,y,z}_mps2
     wheels.csv        t_gps_s, fl_mps, fr_mps, rl_mps, rr_mps
+    speed.csv         t_gps_s, speed_mps (one vehicle speed; its spec is [wheels])
     glyrs.csv         t_gps_s, gl1_mps2, gl2_mps2, yaw_rate_radps
     rover.obs base.obs nav.nav   RINEX (paths only; `vehnav.gnss` reads them)
     gnss_fix.csv      t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, sigma_u_m,
@@ -31,6 +32,7 @@ from vehnav.io.plausibility import check_drive
 IMU_COLUMNS = ("t_gps_s", "gyro_x_radps", "gyro_y_radps", "gyro_z_radps", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2")
 WHEEL_COLUMNS = ("t_gps_s", "fl_mps", "fr_mps", "rl_mps", "rr_mps")
 GLYRS_COLUMNS = ("t_gps_s", "gl1_mps2", "gl2_mps2", "yaw_rate_radps")
+SPEED_COLUMNS = ("t_gps_s", "speed_mps")
 GNSS_FIX_COLUMNS = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
 GNSS_FIX_VEL_COLUMNS = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
 GNSS_FIX_OPTIONAL = ("quality", "n_sat", *GNSS_FIX_VEL_COLUMNS)
@@ -53,6 +55,13 @@ def read_imu(path) -> ImuStream:
 def read_wheels(path) -> WheelStream:
     t = _read(Path(path), WHEEL_COLUMNS)
     return WheelStream(t["t_gps_s"], np.column_stack([t[c] for c in WHEEL_COLUMNS[1:]]))
+
+
+def read_speed(path) -> WheelStream:
+    """speed.csv, one vehicle speed [m/s] (CAN or odometer; the average over the interval
+    ending at the stamp), as a `WheelStream` whose four wheels read it."""
+    t = _read(Path(path), SPEED_COLUMNS)
+    return WheelStream(t["t_gps_s"], np.repeat(t["speed_mps"][:, None], 4, axis=1))
 
 
 def read_glyrs(path) -> GlyrsStream:
@@ -146,7 +155,8 @@ def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "re
     kw: dict[str, object] = {}
     paths: dict[str, Path] = {}
     for name, fname, reader in (("imu", f.imu, read_imu), ("wheels", f.wheels, read_wheels),
-                                ("glyrs", f.glyrs, read_glyrs), ("gnss_fix", f.gnss_fix, read_gnss_fix)):
+                                ("glyrs", f.glyrs, read_glyrs), ("gnss_fix", f.gnss_fix, read_gnss_fix),
+                                ("speed", f.speed, read_speed)):
         if getattr(s, name):
             paths[name] = need(name, fname)
             kw[name] = reader(paths[name])
@@ -179,6 +189,8 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
     if drive.wheels is not None:
         w = drive.wheels
         write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s, *w.speed_mps.T])
+    if drive.speed is not None:
+        write_table(root / f.speed, SPEED_COLUMNS, [drive.speed.t_gps_s, drive.speed.speed_mps[:, 2]])
     if drive.glyrs is not None:
         g = drive.glyrs
         write_table(root / f.glyrs, GLYRS_COLUMNS, [g.t_gps_s, g.gl1_mps2, g.gl2_mps2, g.yaw_rate_radps])

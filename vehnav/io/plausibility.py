@@ -242,4 +242,6 @@ def check_drive(drive, paths: dict[str, Path], imu_gaps: str = "refuse") -> None
         check_imu_units(paths["imu"], drive.imu, dt, drive.wheels)
     if drive.wheels is not None:
         check_wheels(paths["wheels"], drive.wheels, WHEEL_COLUMNS)
+    if drive.speed is not None:
+        check_wheels(paths["speed"], drive.speed, ("t_gps_s",) + ("speed_mps",) * 4)
     check_outages(cfg, {k: v for k, v in drive.streams().items() if k != "truth"})
