@@ -8,13 +8,12 @@ gated out). Measured on this drive (seed 4): filter end-of-outage 2.09 m (S1) ->
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 import vehnav
-from vehnav.config import VehicleSpec, load_config, save_config
+from tests.helpers.loose_sim import cut_drive
+from vehnav.config import VehicleSpec, load_config
 from vehnav.eval.metrics import summarize
 from vehnav.io.drive_dir import read_drive, read_truth
 
@@ -25,13 +24,8 @@ def imu_only(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("sim") / "imu-only"
     simulate_paper(root, seed=4, duration_s=360.0)
-    cfg = load_config(root / "drive.toml")
-    lever = cfg.wheels.rear_axle_lever_b_m
-    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gnss=False, wheels=False, glyrs=False),
-                              wheels=None, glyrs=None, vehicle=VehicleSpec(nhc_lever_b_m=lever))
-    save_config(cfg, root / "drive.toml")
-    for name in (cfg.files.rover_obs, cfg.files.base_obs, cfg.files.nav, cfg.files.wheels, cfg.files.glyrs):
-        (root / name).unlink()
+    lever = load_config(root / "drive.toml").wheels.rear_axle_lever_b_m
+    cut_drive(root, ("wheels", "glyrs"), wheels=None, glyrs=None, vehicle=VehicleSpec(nhc_lever_b_m=lever))
     return read_drive(root, with_truth=False), read_truth(root / "truth.csv")
 
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import vehnav
-from vehnav.config import load_config, save_config
+from tests.helpers.loose_sim import cut_drive
+from vehnav.config import load_config
 from vehnav.eval.metrics import summarize
 from vehnav.io.csvtable import write_table
 from vehnav.io.drive_dir import SPEED_COLUMNS, read_drive, read_truth, read_wheels
@@ -29,11 +30,7 @@ def speed_drive(tmp_path_factory):
     cfg = load_config(root / "drive.toml")
     w = read_wheels(root / cfg.files.wheels)
     write_table(root / cfg.files.speed, SPEED_COLUMNS, [w.t_gps_s, w.speed_mps[:, 2:].mean(axis=1)])
-    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gnss=False, wheels=False, glyrs=False,
-                                                               speed=True), glyrs=None)
-    save_config(cfg, root / "drive.toml")
-    for name in (cfg.files.rover_obs, cfg.files.base_obs, cfg.files.nav, cfg.files.wheels, cfg.files.glyrs):
-        (root / name).unlink()
+    cut_drive(root, ("wheels", "glyrs"), add=("speed",), glyrs=None)
     return read_drive(root, with_truth=False), read_truth(root / "truth.csv")
 
 
