@@ -48,6 +48,7 @@ def test_drive_toml_estimator_tables_parse_and_round_trip():
     ("[estimator.vehicle]\nv0_mode = \"tie\"\n", 2, "key 'v0_mode' must be one of 'tied', 'paper'"),
     ("[estimator.filter]\nsamples_per_step = 2.5\n", 2, "key 'samples_per_step' must be an integer"),
     ("[estimator.incremental]\nlag_s = -1\n", 2, "key 'lag_s' must be > 0"),
+    ("[estimator.batch]\nloose_time_offset_sigma_s = -0.1\n", 2, "key 'loose_time_offset_sigma_s' must be >= 0"),
     ("[estimator.batch]\nestimate_iono = 1\n", 2, "key 'estimate_iono' must be true or false"),
     ("[estimator.filtre]\nx = 1\n", 1, "[estimator] unknown key 'filtre' (did you mean 'filter'?)"),
 ])

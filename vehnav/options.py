@@ -25,8 +25,9 @@ from pathlib import Path
 from typing import Any
 
 
-def _opt(default, why: str, choices: tuple | None = None, positive: bool = False):
-    return field(default=default, metadata={"why": why, "choices": choices, "positive": positive})
+def _opt(default, why: str, choices: tuple | None = None, positive: bool = False, nonnegative: bool = False):
+    return field(default=default, metadata={"why": why, "choices": choices, "positive": positive,
+                                            "nonnegative": nonnegative})
 
 
 class _Checked:
@@ -40,6 +41,8 @@ class _Checked:
                 raise ValueError(f"{type(self).__name__}.{f.name}: expected one of {choices}, got {v!r}")
             if f.metadata.get("positive") and not v > 0:
                 raise ValueError(f"{type(self).__name__}.{f.name}: must be > 0, got {v!r}")
+            if f.metadata.get("nonnegative") and not v >= 0:
+                raise ValueError(f"{type(self).__name__}.{f.name}: must be >= 0, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -248,7 +251,7 @@ class BatchOptions(_Checked):
                             choices=("per_sample", "white"))
     loose_time_offset_sigma_s: float = _opt(
         0.1, "loose GNSS: the IMU-GNSS time offset TAU estimated (beyond [imu] time_offset_s), its prior sigma [s]; "
-        "0: not estimated (`vehnav.factors.time_offset`)")
+        "0: not estimated (`vehnav.factors.time_offset`)", nonnegative=True)
 
     def vehicle(self, base: VehicleOptions) -> VehicleOptions:
         """The batch smoother's vehicle options: ``base`` with this table's two changes."""
@@ -350,6 +353,8 @@ def _convert(ctx, table: str, f: dataclasses.Field, default, value):
         raise bad("one of " + ", ".join(repr(c) for c in choices))
     if f.metadata.get("positive") and not value > 0:
         raise bad("> 0")
+    if f.metadata.get("nonnegative") and not value >= 0:
+        raise bad(">= 0")
     return value
 
 

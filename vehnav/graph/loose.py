@@ -82,8 +82,6 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     sigma above `TIME_OFFSET_DETERMINED` x the prior's: a short drive, metre-level fixes) is
     reported, set to 0 and not applied. Without, one pass on drive.toml's stamps."""
     bo = opts.batch
-    if bo.loose_time_offset_sigma_s < 0:
-        raise ValueError(f"[estimator.batch] loose_time_offset_sigma_s must be >= 0, got {bo.loose_time_offset_sigma_s}")
     if bo.loose_time_offset_sigma_s == 0:
         return _solve_once(drive, strategy, opts, say, lm_params, None)
     t_start = time.perf_counter()
