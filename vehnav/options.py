@@ -244,7 +244,8 @@ class BatchOptions(_Checked):
     use_doppler: bool = _opt(False, "DD Doppler factors: nothing measurable with fixed phase, 1.7-2.1x LM time")
     estimate_iono: bool = _opt(True, "residual ionosphere as three drive-wide parameters (not the paper's)")
     vectorized: bool = _opt(True, "vehicle and DD factors linearized in vectorized blocks (the same optimum)")
-    max_iterations: int = _opt(100, "Levenberg-Marquardt iterations at most", positive=True)
+    max_iterations: int = _opt(1000, "Levenberg-Marquardt iterations at most (a warning when reached; the RAV4 "
+                               "segment's S1 takes hundreds, the simulated and 0708 drives < 15)", positive=True)
     relative_error_tol: float = _opt(1e-6, "Levenberg-Marquardt relative error decrease to stop", positive=True)
     case2_hold_bv_heading: bool = _opt(False, "case II b-v heading estimated over the drive (held cost accuracy)")
     glyrs_noise: str = _opt("white", "GL/YRS interval variance of white samples (per sample / n)",

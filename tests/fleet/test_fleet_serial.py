@@ -125,7 +125,7 @@ def test_complete_means_every_file_the_same_stamp_and_the_same_options(drive, tm
     assert not is_complete(d, stamp(drive, cfg, "batch", 2, cfg.estimator), cfg.estimator)
     assert not is_complete(d, stamp(drive, cfg, "ekf", 1, cfg.estimator), cfg.estimator)
     text = (d / "options.toml").read_text()
-    (d / "options.toml").write_text(text.replace("max_iterations = 100", "max_iterations = 7"))
+    (d / "options.toml").write_text(text.replace("max_iterations = 1000", "max_iterations = 7"))
     assert not is_complete(d, expected, cfg.estimator)             # the written options differ
     (d / "options.toml").write_text(text)
     (d / "track.geojson").unlink()

@@ -61,11 +61,14 @@ in one sweep over the cliques (`vehnav.graph.bayes_tree_marginals`), joint ones 
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -459,6 +462,11 @@ def optimize(graph: gtsam.NonlinearFactorGraph, initial: gtsam.Values,
             reason, converged = stop, True
             break
     final_linear = s.linear        # linearized at the returned values
+    if not converged:
+        log.warning("Levenberg-Marquardt stopped at max_iterations = %d before converging (F %.6g, last relative "
+                    "decrease %.2g): the solution is not the optimum; raise [estimator.batch] max_iterations",
+                    p.max_iterations, s.err, (s.history[-2] - s.err) / max(abs(s.history[-2]), 1e-300)
+                    if len(s.history) > 1 else float("nan"))
     return LMResult(values=s.values, error=s.err, initial_error=err0, iterations=it, converged=converged,
                     reason=reason, history=s.history, linearizations=s.n_lin,
                     time_s=time.perf_counter() - t_start, linear=final_linear, accelerated=s.n_accel)
