@@ -101,9 +101,7 @@ def _with_time_offset(drive, name):
     spec = drive.config.imu
     print(f"{name:6s} time offset from the batch smoother: {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
           f"[imu] time_offset_s {spec.time_offset_s:g} -> {spec.time_offset_s + tau:.4f} s", flush=True)
-    cfg = dataclasses.replace(drive.config, imu=dataclasses.replace(spec, time_offset_s=spec.time_offset_s + tau))
-    return dataclasses.replace(drive, config=cfg, imu=dataclasses.replace(drive.imu, t_gps_s=drive.imu.t_gps_s + tau)), \
-        {"imu_time_offset_s": tau, "imu_time_offset_sigma_s": s_tau}
+    return drive.with_imu_time_offset(tau), {"imu_time_offset_s": tau, "imu_time_offset_sigma_s": s_tau}
 
 
 def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):

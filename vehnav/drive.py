@@ -9,7 +9,7 @@ holds their paths and `vehnav.gnss` reads them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -195,6 +195,13 @@ class Drive:
     base_obs: Path | None = None
     nav: Path | None = None
     root: Path | None = None
+
+    def with_imu_time_offset(self, dt_s: float) -> "Drive":
+        """The drive with ``dt_s`` added to the IMU stamps and to ``[imu] time_offset_s`` (so
+        `vehnav.io.drive_dir.write_drive` still writes the logged stamps)."""
+        spec = self.config.imu
+        cfg = self.config if spec is None else replace(self.config, imu=replace(spec, time_offset_s=spec.time_offset_s + dt_s))
+        return replace(self, imu=replace(self.imu, t_gps_s=self.imu.t_gps_s + dt_s), config=cfg)
 
     def streams(self) -> dict[str, object]:
         """The sensor streams present, by name."""

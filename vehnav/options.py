@@ -253,6 +253,8 @@ class BatchOptions(_Checked):
     loose_time_offset_sigma_s: float = _opt(
         0.1, "loose GNSS: the IMU-GNSS time offset TAU estimated (beyond [imu] time_offset_s), its prior sigma [s]; "
         "0: not estimated (`vehnav.factors.time_offset`)", nonnegative=True)
+    loose_time_offset_determined: float = _opt(
+        0.3, "the estimated time offset is applied when its sigma is below this share of the prior's", positive=True)
 
     def vehicle(self, base: VehicleOptions) -> VehicleOptions:
         """The batch smoother's vehicle options: ``base`` with this table's two changes."""

@@ -88,6 +88,11 @@ def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
     again = read_drive(write_drive(r, tmp_path / "again"))
     np.testing.assert_allclose(again.imu.t_gps_s, r.imu.t_gps_s, rtol=0, atol=1e-6)
     np.testing.assert_allclose(read_imu(tmp_path / "again" / "imu.csv").t_gps_s, d.imu.t_gps_s, rtol=0, atol=1e-6)
+    moved = r.with_imu_time_offset(0.02)        # the estimators' shift keeps the config in step
+    assert moved.config.imu.time_offset_s == pytest.approx(-0.065)
+    np.testing.assert_allclose(moved.imu.t_gps_s, d.imu.t_gps_s - 0.065, rtol=0, atol=1e-6)
+    write_drive(moved, tmp_path / "moved")
+    np.testing.assert_allclose(read_imu(tmp_path / "moved" / "imu.csv").t_gps_s, d.imu.t_gps_s, rtol=0, atol=1e-6)
 
 
 @pytest.fixture()

@@ -16,7 +16,6 @@ fix is RTK-fixed, 1 for other fixes, 0 without a fix.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import gtsam
@@ -24,9 +23,6 @@ import numpy as np
 
 from vehnav.gnss.loose import fix_status
 from vehnav.options import Options
-
-
-TIME_OFFSET_DETERMINED = 0.3     # the offset is applied when its sigma is below 0.3 x its prior's
 
 
 def _nearest_stamp(imu_t: np.ndarray, t: float) -> float:
@@ -79,7 +75,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     second is the smoother on the IMU stamps moved by it -- its rows and sigmas in GPST,
     conditional on the estimated offset (info ``imu_time_offset_s`` and its sigma; the
     solution's ``imu_time_offset_s`` column). An offset the fixes do not determine (its
-    sigma above `TIME_OFFSET_DETERMINED` x the prior's: a short drive, metre-level fixes) is
+    sigma above ``loose_time_offset_determined`` x the prior's: a short drive, metre-level fixes) is
     reported, set to 0 and not applied. Without, one pass on drive.toml's stamps."""
     bo = opts.batch
     if bo.loose_time_offset_sigma_s == 0:
@@ -88,7 +84,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
     first, info1 = _solve_once(drive, strategy, opts, say, lm_params, bo.loose_time_offset_sigma_s)
     tau, s_tau = float(first.calibration["imu_time_offset_s"][0]), float(first.calibration_sigma["imu_time_offset_s"][0])
     estimate = tau
-    if s_tau > TIME_OFFSET_DETERMINED * bo.loose_time_offset_sigma_s:
+    if s_tau > bo.loose_time_offset_determined * bo.loose_time_offset_sigma_s:
         say(f"batch: IMU-GNSS time offset not determined by the fixes ({1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
             f"prior sigma {1e3 * bo.loose_time_offset_sigma_s:.0f} ms): not applied")
         tau = 0.0
@@ -96,8 +92,7 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
         say(f"batch: IMU-GNSS time offset {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms beyond drive.toml's [imu] "
             f"time_offset_s = {drive.config.imu.time_offset_s:g} s (add it there for the filter and the incremental "
             f"mode); second pass on the moved IMU stamps")
-    moved = dataclasses.replace(drive, imu=dataclasses.replace(drive.imu, t_gps_s=drive.imu.t_gps_s + tau))
-    sol, info = _solve_once(moved, strategy, opts, say, lm_params, None)
+    sol, info = _solve_once(drive.with_imu_time_offset(tau), strategy, opts, say, lm_params, None)
     n = sol.t_gps_s.size
     sol.calibration["imu_time_offset_s"] = np.full(n, tau)
     sol.calibration_sigma["imu_time_offset_s"] = np.full(n, s_tau)
