@@ -10,9 +10,11 @@ followed by at least 30 s of GNSS; on the RAV4 segment one of 20 s. The referenc
 dropped RTK fixes (drive 0708: the solution's antenna against the fixes at its rows, within
 0.1 s) or comma.ai's reference pose (the RAV4's truth.csv, the IMU point). Per mode and
 strategy (GPS/INS and every constraint strategy the drive supports): horizontal RMS with
-GNSS (outside the outages and 10 s after each), each outage's end and maximum error, and how honest sigma is: the share of reference
-points inside the solution's 1/2/3-sigma horizontal ellipses (axis-aligned E/N; 39 / 86 /
-99 % if honest). Nothing is tuned here. First (unless ``--no-time-offset``) the loose batch
+GNSS (outside the outages and 10 s after each), each outage's end and maximum error, and how
+honest sigma is: the share of reference points inside the solution's 1/2/3-sigma horizontal
+ellipses (axis-aligned E/N; 39 / 86 / 99 % if honest), with GNSS and inside the outages
+(on drive 0708 only the latter is a test of sigma: with GNSS the reference is the fix the
+estimator was fed, whose difference from the estimate has the covariance R - Sigma). Nothing is tuned here. First (unless ``--no-time-offset``) the loose batch
 smoother's estimate of the IMU-GNSS time offset, with the outages dropped, is added to
 ``[imu] time_offset_s`` for every run, as its log message asks a user to do.
 """
@@ -128,7 +130,8 @@ def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
             out.append(m)
             ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
             print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
-                  f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])}  "
+                  f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])} "
+                  f"(in outages {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares_in_outages'])})  "
                   f"{m['x_realtime']:5.0f}x  outages end/max [m]: {ends}", flush=True)
     return out
 

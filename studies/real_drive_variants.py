@@ -1,7 +1,8 @@
 """One-off: an imported real drive solved with one setting changed, against its reference.
 
     python studies/real_drive_variants.py DRIVE MODE [--strategy S] [--node-rate-hz R]
-        [--add-time-offset-s DT] [--no-innovation-noise] [--no-time-offset] [--outages 0708|rav4]
+        [--add-time-offset-s DT] [--no-innovation-noise] [--no-gap-noise] [--no-time-offset]
+        [--outages 0708|rav4]
 
 DRIVE: a directory of `vehnav import gnss-imu` (reference: its RTK fixes) or `vehnav import
 comma2k19` (reference: truth.csv). Prints the horizontal RMS with GNSS, the 1/2/3-sigma
@@ -34,6 +35,7 @@ def main(argv=None):
     p.add_argument("--node-rate-hz", type=float)
     p.add_argument("--add-time-offset-s", type=float, default=0.0)
     p.add_argument("--no-innovation-noise", action="store_true")
+    p.add_argument("--no-gap-noise", action="store_true", help="no bias instability test (vehnav.ins.gap_noise)")
     p.add_argument("--no-time-offset", action="store_true", help="the batch does not estimate the offset")
     p.add_argument("--outages", choices=("0708", "rav4"))
     a = p.parse_args(argv)
@@ -43,7 +45,8 @@ def main(argv=None):
     o = d.config.estimator
     o = dataclasses.replace(
         o, node_rate_hz=a.node_rate_hz or o.node_rate_hz,
-        alignment=dataclasses.replace(o.alignment, imu_noise_from_innovations=not a.no_innovation_noise),
+        alignment=dataclasses.replace(o.alignment, imu_noise_from_innovations=not a.no_innovation_noise,
+                                      imu_bias_from_gaps=not a.no_gap_noise),
         batch=dataclasses.replace(o.batch, loose_time_offset_sigma_s=0.0 if a.no_time_offset
                                   else o.batch.loose_time_offset_sigma_s))
     res = vehnav.solve(d, a.mode, parse(a.strategy), options=o)
@@ -56,8 +59,10 @@ def main(argv=None):
     outs = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
     print(f"{a.mode} {a.strategy} node rate {o.node_rate_hz:g} Hz, IMU offset added {a.add_time_offset_s:+.3f} s: "
           f"RMS {100 * m['rms_h_with_gnss_m']:.2f} cm, 1/2/3 sigma "
-          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares'])}, batch time offset "
-          f"{res.info.get('imu_time_offset_s')}, noise {res.info.get('imu_noise_from_innovations')}"
+          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares'])} (in outages "
+          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares_in_outages'])}), batch time offset "
+          f"{res.info.get('imu_time_offset_s')}, noise {res.info.get('imu_noise_from_innovations')}, "
+          f"bias {res.info.get('imu_bias_from_gaps')}"
           + (f", outages end/max [m] {outs}" if outs else ""))
     return 0
 

@@ -256,12 +256,14 @@ def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
         drive = screen_wheels(drive)        # spikes and a disagreeing rear wheel out of the WSS update (logged)
     from vehnav.ins.rest_noise import with_rest_noise
 
+    from vehnav.ins.gap_noise import with_gap_noise
     from vehnav.ins.innovation_noise import with_innovation_noise
 
     declared_imu = drive.config.imu
     t0 = time.perf_counter()                    # the noise calibration counts in the run time
     drive = with_rest_noise(drive, opts)        # [imu] noise as the standstills show it, if larger
     drive, innovation_noise = with_innovation_noise(drive, opts)   # loose GNSS: as the innovations show it
+    drive, gap_noise = with_gap_noise(drive, opts)                 # loose GNSS: bias instability, short gaps
     calibration_s = time.perf_counter() - t0
     smoothed = None
     if mode == "ekf":
@@ -284,6 +286,8 @@ def _solve_one(drive, opts, mode, strategy, progress, checks) -> Result:
             "gyro_arw_rad_per_sqrt_s", "acc_vrw_mps_per_sqrt_s")}
     if innovation_noise is not None:
         info["imu_noise_from_innovations"] = innovation_noise
+    if gap_noise is not None:
+        info["imu_bias_from_gaps"] = gap_noise
     info["noise_calibration_s"] = calibration_s
     gnss_rows = _gnss_rows(sol)
     span = float(sol.t_gps_s[-1] - sol.t_gps_s[0]) if sol.t_gps_s.size else 0.0

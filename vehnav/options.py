@@ -130,6 +130,16 @@ class AlignmentOptions(_Checked):
                                          positive=True)
     max_innovation_noise_scale: float = _opt(10.0, "imu_noise_from_innovations: the largest noise factor",
                                              positive=True)
+    imu_bias_from_gaps: bool = _opt(
+        True, "loose GNSS: shorten the [imu] bias time constants until the first fix after short test gaps has "
+        "NIS/dof 1, when it exceeds gap_nis_trigger (MEMS bias instability); `vehnav.ins.gap_noise`")
+    gap_test_s: float = _opt(5.0, "imu_bias_from_gaps: the length of each test gap [s]", positive=True)
+    gap_lead_s: float = _opt(20.0, "imu_bias_from_gaps: fixes needed before each test gap [s]", positive=True)
+    gap_min_count: int = _opt(8, "imu_bias_from_gaps: fewest test gaps that make a test", positive=True)
+    gap_nis_trigger: float = _opt(2.5, "imu_bias_from_gaps: the median NIS ratio that triggers it (99.9th "
+                                  "percentile over 8 consistent gaps: 2.6)", positive=True)
+    min_bias_tau_s: float = _opt(10.0, "imu_bias_from_gaps: the shortest bias time constant it sets [s]",
+                                 positive=True)
     max_gyrocompass_sigma_deg: float = _opt(
         30.0, "auto: a gyrocompass heading sigma above this (a MEMS gyro's bias >> Earth rate) -> GNSS heading "
         "(30: the clip the static alignment always had)", positive=True)

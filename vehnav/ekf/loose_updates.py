@@ -85,6 +85,7 @@ class LooseProcessor:
         self._in_row = {"pos": 0, "vel": 0}
         self._last_ok = {"pos": -np.inf, "vel": -np.inf}
         self.nis = {"pos": [], "vel": []}   # NIS / dof of every fix, gated or not (`vehnav.ins.innovation_noise`)
+        self.nis_sink = None         # a list: (t_gps_s, NIS / dof) of every position fix appended (`vehnav.ins.gap_noise`)
 
     def _update(self, z, H, R, kind: str, t_s: float) -> bool:
         """One gated update (module docstring); returns whether the measurement was used."""
@@ -92,6 +93,8 @@ class LooseProcessor:
         PHt = kf.P @ H.T
         nis = float(z @ np.linalg.solve(H @ PHt + R, z))
         self.nis[kind].append(nis / z.size)
+        if kind == "pos" and self.nis_sink is not None:
+            self.nis_sink.append((t_s, nis / z.size))
         if nis > self.gate:
             tracking = self._in_row[kind] < self.gate_reset and t_s - self._last_ok[kind] <= self.tracking_gap_s
             if tracking:

@@ -144,13 +144,15 @@ def _gnss_processor(kf: ErrorStateEKF, cfg, gnss, opts: Options, loose: bool):
 
 
 def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=None, t_end_s=None,
-            options: Options | None = None, oracle_slip=None):
+            options: Options | None = None, oracle_slip=None, nis_sink: list | None = None):
     """Run the paper's filter over a drive; returns ``(Solution, info)``.
 
     ``progress(fraction)`` is called about once per simulated minute; ``t_end_s`` stops early;
     ``options``: `vehnav.options.Options` (default: the drive's ``[estimator]``); ``gnss``:
     the drive's `vehnav.gnss.frontend.load_gnss` result if already loaded; ``oracle_slip``:
-    strategy 5's benchmark-only true slip (`vehnav.ekf.adaptive.AdaptiveVehicleUpdater`).
+    strategy 5's benchmark-only true slip (`vehnav.ekf.adaptive.AdaptiveVehicleUpdater`);
+    ``nis_sink``: loose GNSS only, a list that receives ``(t_gps_s, NIS / dof)`` of every
+    position fix, gated or not (`vehnav.ins.gap_noise`).
     """
     cfg = drive.config
     opts = options or cfg.estimator
@@ -170,6 +172,7 @@ def run_ekf(drive: Drive, strategy: int, gnss: GnssData | None = None, progress=
     ddp = _gnss_processor(kf, cfg, gnss, opts, loose)
     if loose:
         info["loose_report"] = gnss.report
+        ddp.nis_sink = nis_sink
     veh = None
     if strategy == 5:
         veh = AdaptiveVehicleUpdater(kf, cfg, opts.vehicle, cfg.outages, oracle_slip)

@@ -1,0 +1,165 @@
+"""The IMU's bias instability as short GNSS gaps show it.
+
+A MEMS data sheet's bias random walk (drive 0708's: time constants of 50-160 days at the
+initial-uncertainty sigma) describes the bias over hours in a lab; on a car the bias moves
+with temperature and vibration within a minute. With GNSS every fix hides that (the filter
+follows the bias it cannot see), so the 4-Hz innovations of `vehnav.ins.innovation_noise`
+do not show it; an outage does: the error grows far beyond the reported sigma within
+seconds (drive 0708 with the data sheet's model: (e/sigma)^2 of 14-56 four seconds into the
+outages). The test here makes its own short outages where the drive has GNSS and looks at
+the first fix after each.
+
+`with_gap_noise` (loose GNSS only; after `innovation_noise`):
+
+1. gaps of ``AlignmentOptions.gap_test_s`` (5 s) where the drive has fixes, each after at
+   least ``gap_lead_s`` (20 s) of fixes with no outage or gap (`gap_windows`); the
+   drive's own ``[[outage]]`` windows stay dropped, and the fix that ends one of them is not
+   used (a benchmark's outage is never part of the test);
+2. the loose filter (strategy 1) on the drive with these gaps; the NIS/dof of the first
+   position fix after each gap, their median over a consistent filter's (0.789, chi-square
+   with 3 dof): the ratio, 1 when consistent (`gap_nis_ratio`);
+3. with at least ``gap_min_count`` (8) gaps and a ratio above ``gap_nis_trigger`` (2.5: the
+   99.9th percentile of that median over 8 consistent samples is 2.6, over 10 it is 2.4),
+   both biases' Gauss-Markov time constants are shortened to a common ``tau_b`` (the data
+   sheet's sigma kept: the bias wanders over its own range within ``tau_b``) for ``tau_b``
+   = 1000, 300, 100, 30, 10 s until the ratio is at most 1, ``log ratio`` interpolated
+   linearly in ``log tau_b`` between the last two; never below ``min_bias_tau_s``; logged.
+
+Nothing here sees a reference or a benchmark's outage data, and there is no fitted number:
+the gap length and lead are chosen from the filter's settling after a gap (a few seconds
+at 4 Hz), the trigger from the chi-square. Cost: one filter run, and 2-5 more when
+triggered (drive 0708: 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+
+import numpy as np
+
+from vehnav.config import Outage
+from vehnav.ins.innovation_noise import CHI2_3_MEDIAN_PER_DOF
+
+log = logging.getLogger(__name__)
+
+TAU_STEPS_S = (1000.0, 300.0, 100.0, 30.0, 10.0)
+
+
+def gap_windows(t_fix_s: np.ndarray, outages, gap_s: float, lead_s: float, max_step_s: float) -> list[Outage]:
+    """Test gaps ``[a, a + gap_s)`` over fixes stamped ``t_fix_s`` (sorted), on a 1-s grid of
+    ``a``: each where the fixes outside ``outages`` cover the ``lead_s`` before it (no two
+    more than ``max_step_s`` apart, none of the span uncovered longer) and one follows
+    within ``max_step_s`` of its end; the first at least ``3 lead_s`` after the first fix
+    (the filter's alignment), each next one a whole lead after the last."""
+    t = np.asarray(t_fix_s, float)
+    free = np.ones(t.size, bool)
+    for o in outages:
+        free &= ~((t >= o.start_gps_s) & (t < o.end_gps_s))
+    t = t[free]
+    if t.size < 2:
+        return []
+
+    def covered(lo, hi):
+        s = t[(t >= lo) & (t < hi)]
+        return s.size > 1 and s[0] - lo <= max_step_s and hi - s[-1] <= max_step_s and np.diff(s).max() <= max_step_s
+
+    gaps = []
+    a = np.ceil(t[0] + 3.0 * lead_s)
+    while a + gap_s < t[-1]:
+        after = t[(t >= a + gap_s) & (t < a + gap_s + max_step_s)]
+        if after.size and covered(a - lead_s, a):
+            gaps.append(Outage(float(a), float(a + gap_s), f"gap test at +{a - t[0]:.0f} s"))
+            a += gap_s + lead_s
+        else:
+            a += 1.0
+    return gaps
+
+
+def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
+    """``(ratio, n)``: the median NIS/dof of the first position fix after each of ``gaps``
+    (n of them) over a consistent filter's, the loose filter (strategy 1) run with the gaps
+    as outages besides the drive's own."""
+    from vehnav.ekf.run import run_ekf
+
+    cfg = drive.config
+    with_gaps = dataclasses.replace(drive, config=dataclasses.replace(cfg, outages=tuple(cfg.outages) + tuple(gaps)))
+    sink: list = []
+    run_ekf(with_gaps, 1, options=options, nis_sink=sink)
+    if not sink:
+        return float("nan"), 0
+    t = np.array([s[0] for s in sink])
+    nis = np.array([s[1] for s in sink])
+    first = []
+    for g in gaps:
+        k = np.searchsorted(t, g.end_gps_s)
+        if k < t.size and t[k] - g.end_gps_s < g.end_gps_s - g.start_gps_s:
+            first.append(nis[k])
+    if not first:
+        return float("nan"), 0
+    return float(np.median(first)) / CHI2_3_MEDIAN_PER_DOF, len(first)
+
+
+def _with_bias_tau(drive, tau_s: float):
+    spec = drive.config.imu
+    s = dataclasses.replace(spec, gyro_bias_tau_s=min(spec.gyro_bias_tau_s, tau_s),
+                            acc_bias_tau_s=min(spec.acc_bias_tau_s, tau_s))
+    return dataclasses.replace(drive, config=dataclasses.replace(drive.config, imu=s))
+
+
+def bias_tau(ratio_at, first_ratio: float, min_tau_s: float) -> tuple[float | None, dict]:
+    """The common bias time constant with ratio 1: ``ratio_at(tau)`` at `TAU_STEPS_S` (those
+    at or above ``min_tau_s``) until it is at most 1, then ``log ratio`` interpolated
+    linearly in ``log tau`` between the last two (the first of them the data sheet's model,
+    ``first_ratio``, at the longer of its two time constants). Returns ``(tau or None,
+    {tau: ratio})``; None when the ratio does not fall."""
+    seen: dict = {}
+    prev_tau, prev = None, first_ratio
+    for tau in (s for s in TAU_STEPS_S if s >= min_tau_s):
+        r = ratio_at(tau)
+        seen[tau] = r
+        if not r < prev:
+            return None, seen
+        if r <= 1.0:
+            if prev_tau is None:
+                return tau, seen
+            a, b = math.log(prev), math.log(r)
+            x = math.log(prev_tau) + (math.log(tau) - math.log(prev_tau)) * a / (a - b)
+            return float(max(math.exp(x), min_tau_s)), seen
+        prev_tau, prev = tau, r
+    return (prev_tau, seen) if prev_tau is not None else (None, seen)
+
+
+def with_gap_noise(drive, options):
+    """``(drive, report)``: the drive with its [imu] bias time constants shortened as the
+    module docstring says (unchanged, report None, when not loose GNSS or not triggered;
+    a report with ``"tau_s": None`` and a warning when too few gaps fit or the ratio does not
+    fall)."""
+    from vehnav.gnss.loose import coupling
+
+    al = options.alignment
+    if (not al.imu_bias_from_gaps or drive.imu is None or drive.config.imu is None
+            or drive.gnss_fix is None or coupling(drive, options) != "loose"):
+        return drive, None
+    step_s = max(2.0 / options.node_rate_hz, 2.0 * float(np.median(np.diff(drive.gnss_fix.t_gps_s))))
+    gaps = gap_windows(drive.gnss_fix.t_gps_s, drive.config.outages, al.gap_test_s, al.gap_lead_s, step_s)
+    if len(gaps) < al.gap_min_count:
+        log.info("IMU bias instability not tested: %d GNSS gap tests fit (%d needed)", len(gaps), al.gap_min_count)
+        return drive, None
+    r0, n = gap_nis_ratio(drive, options, gaps)
+    if not r0 > al.gap_nis_trigger:
+        return drive, None
+    tau, seen = bias_tau(lambda s: gap_nis_ratio(_with_bias_tau(drive, s), options, gaps)[0], r0, al.min_bias_tau_s)
+    report = {"gaps": n, "nis_ratio": {"declared": r0, **{f"{k:g}": v for k, v in seen.items()}}, "tau_s": tau}
+    steps = ", ".join(f"{v:.2f} at {k:g} s" for k, v in seen.items())
+    if tau is None:
+        log.warning("GNSS gap tests (%d of %.0f s): NIS ratio %.2f with drive.toml's IMU bias model, not lowered by "
+                    "shorter bias time constants (%s): left as declared", n, al.gap_test_s, r0, steps)
+        return drive, report
+    spec = drive.config.imu
+    log.warning("GNSS gap tests (%d of %.0f s: NIS ratio %.2f with drive.toml's bias model, %s) call for IMU bias "
+                "time constants of %.0f s: gyro_bias_tau_s %.3g -> %.3g, acc_bias_tau_s %.3g -> %.3g (the bias "
+                "sigmas as declared)", n, al.gap_test_s, r0, steps, tau, spec.gyro_bias_tau_s,
+                min(spec.gyro_bias_tau_s, tau), spec.acc_bias_tau_s, min(spec.acc_bias_tau_s, tau))
+    return _with_bias_tau(drive, tau), report
