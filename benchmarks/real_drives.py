@@ -91,7 +91,8 @@ def _metrics(t, enu, sig, outages):
     q = (enu[:, 0] / sig[:, 0]) ** 2 + (enu[:, 1] / sig[:, 1]) ** 2
     shares = [float(np.mean(q[with_gnss] <= k * k)) for k in (1, 2, 3)]
     return {"rms_h_with_gnss_m": float(np.sqrt(np.mean(h[with_gnss] ** 2))), "outages": rows,
-            "sigma_shares": shares, "sigma_shares_in_outages": [float(np.mean(q[inside] <= k * k)) for k in (1, 2, 3)]}
+            "sigma_shares": shares, "sigma_shares_in_outages": [float(np.mean(q[inside] <= k * k)) if inside.any() else float("nan")
+                                        for k in (1, 2, 3)]}
 
 
 def _with_time_offset(drive, name):

@@ -59,8 +59,9 @@ def main(argv=None):
     outs = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
     print(f"{a.mode} {a.strategy} node rate {o.node_rate_hz:g} Hz, IMU offset added {a.add_time_offset_s:+.3f} s: "
           f"RMS {100 * m['rms_h_with_gnss_m']:.2f} cm, 1/2/3 sigma "
-          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares'])} (in outages "
-          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares_in_outages'])}), batch time offset "
+          f"{' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares'])}"
+          + (f" (in outages {' '.join(f'{100 * s:.0f}%' for s in m['sigma_shares_in_outages'])})" if outs else "")
+          + f", batch time offset "
           f"{res.info.get('imu_time_offset_s')}, noise {res.info.get('imu_noise_from_innovations')}, "
           f"bias {res.info.get('imu_bias_from_gaps')}"
           + (f", outages end/max [m] {outs}" if outs else ""))
