@@ -33,7 +33,7 @@ import numpy as np
 import vehnav
 from vehnav import frames
 from vehnav.config import Outage
-from vehnav.eval.metrics import position_errors
+from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors
 from vehnav.io.drive_dir import read_drive
 from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
 
@@ -46,31 +46,6 @@ def _with_outages(drive, plan):
     t0 = float(drive.imu.t_gps_s[0])
     outs = tuple(Outage(t0 + a, t0 + a + n, f"{n} s at +{a} s") for a, n in plan)
     return dataclasses.replace(drive, config=dataclasses.replace(drive.config, outages=outs))
-
-
-def _errors_vs_fixes(sol, fixes, lever_b):
-    """(t, ENU error of the antenna, ENU sigma) at the fixes: a 20-Hz filter solution
-    interpolated linearly to each fix (1 mm at 3 m/s^2); a graph's nodes only where a fix
-    is within 0.1 s (moved by the node's velocity: the nodes are on fixes, off them by an
-    estimated IMU time offset)."""
-    ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, np.asarray(lever_b, float))
-    ft, st = fixes.t_gps_s, sol.t_gps_s
-    if np.median(np.diff(st)) < 0.1:
-        ok = (ft >= st[0]) & (ft <= st[-1])
-        t = ft[ok]
-        pos = np.column_stack([np.interp(t, st, ant[:, j]) for j in range(3)])
-        sig = np.column_stack([np.interp(t, st, sol.sigma_pos_enu_m[:, j]) for j in range(3)])
-        r_fix = fixes.r_e[ok]
-    else:
-        i = np.clip(np.searchsorted(ft, st), 1, ft.size - 1)
-        i = np.where(np.abs(ft[i - 1] - st) < np.abs(ft[i] - st), i - 1, i)
-        dt = ft[i] - st
-        ok = np.abs(dt) < 0.1      # a row moved by v dt: a dt^2 / 2 < 5 mm at 1 m/s^2 (rows shifted by a time offset)
-        t, r_fix, sig = st[ok], fixes.r_e[i[ok]], sol.sigma_pos_enu_m[ok]
-        pos = ant[ok] + sol.v_e[ok] * dt[ok, None]
-    llh = frames.ecef_to_llh(r_fix)
-    Ren = frames.R_e_n(llh[:, 0], llh[:, 1])
-    return t, np.einsum("nji,nj->ni", Ren, pos - r_fix), sig
 
 
 RECOVERY_S = 10.0     # "with GNSS" leaves out this long after each outage (as `vehnav evaluate`)
@@ -122,10 +97,10 @@ def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
             wall = time.perf_counter() - t_w
             sol = res.solution
             if reference == "fixes":
-                t, enu, sig = _errors_vs_fixes(sol, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
+                e = antenna_errors_vs_fixes(sol, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
             else:
                 e = position_errors(sol, truth)
-                t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
+            t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
             m = _metrics(t, enu, sig, drive.config.outages)
             m.update(drive=name, mode=mode, strategy=st, x_realtime=res.info["x_realtime"], wall_s=wall, **offset)
             out.append(m)

@@ -21,8 +21,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import vehnav  # noqa: E402
-from real_drives import PLAN_0708, PLAN_RAV4, _errors_vs_fixes, _metrics, _with_outages  # noqa: E402
-from vehnav.eval.metrics import position_errors  # noqa: E402
+from real_drives import PLAN_0708, PLAN_RAV4, _metrics, _with_outages  # noqa: E402
+from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors  # noqa: E402
 from vehnav.io.drive_dir import read_drive  # noqa: E402
 from vehnav.strategies import parse  # noqa: E402
 
@@ -51,10 +51,10 @@ def main(argv=None):
                                   else o.batch.loose_time_offset_sigma_s))
     res = vehnav.solve(d, a.mode, parse(a.strategy), options=o)
     if full.truth is None:
-        t, enu, sig = _errors_vs_fixes(res.solution, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
+        e = antenna_errors_vs_fixes(res.solution, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
     else:
         e = position_errors(res.solution, full.truth)
-        t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
+    t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
     m = _metrics(t, enu, sig, d.config.outages)
     outs = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
     print(f"{a.mode} {a.strategy} node rate {o.node_rate_hz:g} Hz, IMU offset added {a.add_time_offset_s:+.3f} s: "

@@ -18,10 +18,9 @@ import numpy as np
 import pytest
 
 import vehnav
-from vehnav import frames
 from vehnav.cli import main
 from vehnav.drive import ImuStream, WheelStream
-from vehnav.eval.metrics import position_errors
+from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors
 from vehnav.io.drive_dir import read_drive
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
@@ -40,22 +39,6 @@ def _cut(drive, t0, t1):
     return dataclasses.replace(drive, **kw)
 
 
-def _vs_fixes(sol, drive):
-    """Horizontal errors of the solution's antenna against the fixes at its rows (within 0.1 s,
-    moved by the row's velocity: the batch rows are off the fixes by its estimated time offset)."""
-    fx = drive.gnss_fix
-    lever = np.asarray(drive.config.gnss.antenna_lever_b_m)
-    ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, lever)
-    i = np.clip(np.searchsorted(fx.t_gps_s, sol.t_gps_s), 1, fx.t_gps_s.size - 1)
-    i = np.where(np.abs(fx.t_gps_s[i - 1] - sol.t_gps_s) < np.abs(fx.t_gps_s[i] - sol.t_gps_s), i - 1, i)
-    dt = fx.t_gps_s[i] - sol.t_gps_s
-    ok = np.abs(dt) < 0.1
-    r_fix = fx.r_e[i[ok]]
-    llh = frames.ecef_to_llh(r_fix)
-    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), r_fix - ant[ok] - sol.v_e[ok] * dt[ok, None])
-    return np.hypot(enu[:, 0], enu[:, 1])
-
-
 @pytest.fixture(scope="module")
 def d0708(tmp_path_factory):
     out = tmp_path_factory.mktemp("real") / "d0708"
@@ -69,7 +52,7 @@ def d0708(tmp_path_factory):
 def test_drive_0708_cut(d0708, mode, strategy):
     res = vehnav.solve(d0708, mode, strategy)
     assert res.info["gnss_coupling"] == "loose" and "imu_noise_from_rest" in res.info
-    h = _vs_fixes(res.solution, d0708)
+    h = antenna_errors_vs_fixes(res.solution, d0708.gnss_fix, d0708.config.gnss.antenna_lever_b_m).horizontal_m
     rms = float(np.sqrt(np.mean(h ** 2)))
     print(f"0708 cut {mode} {strategy}: {h.size} rows at fixes, horizontal RMS {100 * rms:.1f} cm, "
           f"{res.info['x_realtime']:.0f}x real time")

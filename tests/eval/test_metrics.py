@@ -95,3 +95,44 @@ def test_table2_partial_outages_compare_like_with_like():
     # the paper's columns are averaged over the same outage (1 only), not its 4-outage average
     assert "| average of outage 1 | 2.00 | 3.42 | 0.50 | 0.09 |" in md
     assert f"| [%] over S1 | — | — | 75.0 | {100 * (1 - 0.09 / 3.42):.1f} |" in md
+
+
+def _fixes_of(t, r_ant_e):
+    from vehnav.drive import GnssFixStream
+
+    llh = frames.ecef_to_llh(r_ant_e)
+    return GnssFixStream(t, np.degrees(llh[:, 0]), np.degrees(llh[:, 1]), llh[:, 2], np.full((t.size, 3), 0.01))
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_antenna_errors_vs_fixes(dense):
+    """The antenna (IMU point + R_e_b lever) against fixes of it: zero on the true track,
+    both for a 20-Hz solution interpolated to the fixes and for graph rows 30 ms off them
+    (moved by v dt); a 1-m east offset of the solution reads 1 m east."""
+    q_e_b = np.array([0.5, 0.5, -0.5, 0.5])                        # some attitude, fixed
+    lever_b = np.array([0.3, 1.2, -0.8])
+    v_e = np.array([8.0, -3.0, 1.0])
+    r0 = frames.llh_to_ecef(LLH0)
+
+    def track(t):
+        return r0 + np.outer(t - T0, v_e)
+
+    sol0 = Solution(np.array([T0]), r0[None], v_e[None], q_e_b[None])
+    R = sol0.R_e_b[0]
+    t_fix = T0 + np.arange(0, 40.0, 0.25)
+    fixes = _fixes_of(t_fix, track(t_fix) + R @ lever_b)
+    t_sol = T0 + np.arange(0, 40.0, 0.05) if dense else t_fix[1:-1] + 0.03
+    n = t_sol.size
+
+    def solution(shift_e):
+        return Solution(t_sol, track(t_sol) + shift_e, np.tile(v_e, (n, 1)), np.tile(q_e_b, (n, 1)),
+                        sigma_pos_enu_m=np.full((n, 3), 0.02))
+
+    e = metrics.antenna_errors_vs_fixes(solution(0.0), fixes, lever_b)
+    assert e.t_gps_s.size == (t_fix.size if dense else n)
+    assert np.abs(e.enu_m).max() < 1e-6 and e.sigma_enu_m.shape == (e.t_gps_s.size, 3)
+    llh = frames.ecef_to_llh(fixes.r_e[:1])
+    east_e = frames.R_e_n(llh[:, 0], llh[:, 1])[0][:, 0]
+    e = metrics.antenna_errors_vs_fixes(solution(east_e), fixes, lever_b)
+    assert np.allclose(e.enu_m[:, 0], 1.0, atol=1e-4) and np.allclose(e.horizontal_m, 1.0, atol=1e-4)
+    assert np.abs(metrics.antenna_errors_vs_fixes(solution(0.0), fixes, np.zeros(3)).horizontal_m).min() > 1.0

@@ -58,6 +58,39 @@ def position_errors(sol: Solution, truth: Truth) -> Errors:
     return Errors(sol.t_gps_s[inside], enu, np.hypot(enu[:, 0], enu[:, 1]), sig, int((~inside).sum()))
 
 
+def antenna_errors_vs_fixes(sol: Solution, fixes, lever_b) -> Errors:
+    """Errors of the solution's antenna (``r + R_e_b lever_b``) against position fixes
+    (`vehnav.drive.GnssFixStream`; a real drive's reference when it has no truth: drive
+    0708's RTK fixes), in ENU at the fix. A dense solution (rows < 0.1 s apart: the
+    filter's 20 Hz) is interpolated linearly to each fix inside its span (1 mm at 3 m/s^2);
+    a graph's rows only where a fix is within 0.1 s, moved to it by the row's velocity
+    (``v dt``; the rows are on the fixes, or off them by an estimated IMU time offset, or on
+    a 1-Hz grid inside outages). ``t_gps_s`` are the fix times (dense) or the rows' (graph);
+    ``n_outside_truth`` counts the rows with no fix around them."""
+    ant = sol.r_e + np.einsum("nij,j->ni", sol.R_e_b, np.asarray(lever_b, float))
+    ft, st = fixes.t_gps_s, sol.t_gps_s
+    if np.median(np.diff(st)) < 0.1:
+        ok = (ft >= st[0]) & (ft <= st[-1])
+        t = ft[ok]
+        pos = np.column_stack([np.interp(t, st, ant[:, j]) for j in range(3)])
+        sig = None if sol.sigma_pos_enu_m is None else np.column_stack(
+            [np.interp(t, st, sol.sigma_pos_enu_m[:, j]) for j in range(3)])
+        r_fix = fixes.r_e[ok]
+        n_out = int(np.sum((st < ft[0]) | (st > ft[-1])))
+    else:
+        i = np.clip(np.searchsorted(ft, st), 1, ft.size - 1)
+        i = np.where(np.abs(ft[i - 1] - st) < np.abs(ft[i] - st), i - 1, i)
+        dt = ft[i] - st
+        ok = np.abs(dt) < 0.1      # a row moved by v dt: a dt^2 / 2 < 5 mm at 1 m/s^2
+        t, r_fix = st[ok], fixes.r_e[i[ok]]
+        sig = None if sol.sigma_pos_enu_m is None else sol.sigma_pos_enu_m[ok]
+        pos = ant[ok] + sol.v_e[ok] * dt[ok, None]
+        n_out = int((~ok).sum())
+    llh = frames.ecef_to_llh(r_fix)
+    enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), pos - r_fix)
+    return Errors(t, enu, np.hypot(enu[:, 0], enu[:, 1]), sig, n_out)
+
+
 def in_any_outage(t_gps_s: np.ndarray, outages: tuple[Outage, ...] | list[Outage]) -> np.ndarray:
     """Epochs the evaluation counts as inside an outage, ``(start, end]``: the epoch at ``end``
     is the last one before GNSS returns (the estimators drop GNSS on ``[start, end)``,
