@@ -154,11 +154,11 @@ def with_gap_noise(drive, options):
     report = {"gaps": n, "nis_ratio": {"declared": r0, **{f"{k:g}": v for k, v in seen.items()}}, "tau_s": tau}
     steps = ", ".join(f"{v:.2f} at {k:g} s" for k, v in seen.items())
     if tau is None:
-        log.warning("GNSS gap tests (%d of %.0f s): NIS ratio %.2f with drive.toml's IMU bias model, not lowered by "
-                    "shorter bias time constants (%s): left as declared", n, al.gap_test_s, r0, steps)
+        log.warning("GNSS gap tests (%d gaps of %.0f s): NIS ratio %.2f with drive.toml's IMU bias model, not "
+                    "lowered by shorter bias time constants (%s): left as declared", n, al.gap_test_s, r0, steps)
         return drive, report
     spec = drive.config.imu
-    log.warning("GNSS gap tests (%d of %.0f s: NIS ratio %.2f with drive.toml's bias model, %s) call for IMU bias "
+    log.warning("GNSS gap tests (%d gaps of %.0f s; NIS ratio %.2f with drive.toml's bias model, %s) call for IMU bias "
                 "time constants of %.0f s: gyro_bias_tau_s %.3g -> %.3g, acc_bias_tau_s %.3g -> %.3g (the bias "
                 "sigmas as declared)", n, al.gap_test_s, r0, steps, tau, spec.gyro_bias_tau_s,
                 min(spec.gyro_bias_tau_s, tau), spec.acc_bias_tau_s, min(spec.acc_bias_tau_s, tau))
