@@ -86,3 +86,30 @@ def test_factor_equals_the_filters_model():
     z_l, J_l = fsw.slip_wss_linearized(R, v_e, scale, ang, k, v_wss, f_v, LEVER_RA, gyro, 0.15)
     np.testing.assert_allclose(z_l, z_f, atol=1e-12)
     assert J_l.shape == (3, 16)
+
+
+def _true_slip(k, f_v):
+    """The truth's (tan beta_r, kappa) of `_truth` (its rear axle slides by k_lat f_x v)."""
+    return k[0] * f_v[0], k[1] * max(f_v[1], 0) + k[2] * min(f_v[1], 0)
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_given_slip_zero_at_truth_and_jacobians(seed):
+    """The ceiling's form (`given_slip`: the true slip in place of A k): zero at the truth
+    whatever the compliance variable holds, no Jacobian on it, the others against central
+    differences, and equal to the filter's `given_slip_residual`."""
+    R, v_e, ang, scale, k, f_v, gyro, v_wss = _truth(seed, 1.0 if seed % 2 else -1.0)
+    given = _true_slip(k, f_v)
+    f = fsw.slip_wss_factor(X(0), V(0), S, M_BV, SLIP, v_wss, f_v, [0.01, 0.0013, 0.01], (0, 1, 2), LEVER_RA, gyro,
+                            given_slip=given)
+    assert np.max(np.abs(f.unwhitenedError(_values(R, v_e, ang, scale, np.zeros(3))))) < 1e-12
+    rng = np.random.default_rng(seed + 20)
+    vals = _values(R @ gtsam.Rot3.Expmap(rng.normal(0, 0.02, 3)).matrix(), v_e + rng.normal(0, 0.3, 3),
+                   ang + rng.normal(0, 0.01, 3), scale + 0.01, k + rng.normal(0, 0.002, 3))
+    assert worst_relative_difference(f, vals, step=1e-6) < 1e-6
+    z_l, J_l = fsw.slip_wss_linearized(R, v_e, scale, ang, k, v_wss + 0.02, f_v, LEVER_RA, gyro, 0.0, given)
+    assert np.all(J_l[:, 13:] == 0.0)
+    w_eb = gyro - R.T @ frames.earth_rate_e()
+    z_m, _ = SC.given_slip_residual(scale, v_wss + 0.02, given[0], given[1], ang, R, v_e, w_eb, LEVER_RA)
+    np.testing.assert_allclose(z_l[[0, 2]], z_m[[0, 2]], atol=1e-12)
+    np.testing.assert_allclose(z_l[1], z_m[1] / scale, atol=1e-12)

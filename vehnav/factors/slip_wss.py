@@ -30,10 +30,14 @@ from vehnav.models import slip_compliance as SC
 
 def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int, slip_key: int, v_wss_mps: float,
                     f_v_mps2, var_rows, rows=(0, 1, 2), lever_b=None, gyro_radps=None,
-                    robust_k: float | None = None, road_load_mps2: float = 0.0) -> gtsam.CustomFactor:
+                    robust_k: float | None = None, road_load_mps2: float = 0.0,
+                    given_slip: tuple[float, float] | None = None) -> gtsam.CustomFactor:
     """The factor of the module docstring. ``var_rows`` (3,): the rows' variances (NHC,
     wheel speed, NHC) [m^2/s^2]; ``rows``: the rows kept (at least one); ``robust_k``: a
-    Cauchy kernel at this many sigmas on the whitened rows (GTSAM's `mEstimator.Cauchy`)."""
+    Cauchy kernel at this many sigmas on the whitened rows (GTSAM's `mEstimator.Cauchy`);
+    ``given_slip``: ``(tan beta_r, kappa)`` in place of the compliances' ``A k`` (the
+    ceiling benchmark's true slip, `benchmarks/slip_ceiling.py`; the SLIP key then has a
+    zero Jacobian)."""
     rows = np.asarray(sorted(rows), dtype=int)
     if rows.size == 0:
         raise ValueError("slip_wss_factor: no row to keep")
@@ -52,14 +56,14 @@ def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int,
         Rv, dRv = misalignment_dcm(ang)
         mz, J = ra.residual(R, v_e, 1.0, Rv, dRv, zero3, H is not None)
         p = -mz
-        beta, kappa = A @ k
+        beta, kappa = A @ k if given_slip is None else given_slip
         z = np.array([beta * p[1] - p[0], v - (1.0 + kappa) * p[1] / S, -p[2]])
         if H is not None:
             D = np.array([[-1.0, beta, 0.0], [0.0, -(1.0 + kappa) / S, 0.0], [0.0, 0.0, -1.0]])   # dz/dpred
             Dm = -D            # J = d(-pred)/d(.)
             dth, dv, dang = Dm @ J[0], Dm @ J[1], Dm @ J[3]
             dS = np.array([0.0, (1.0 + kappa) * p[1] / (S * S), 0.0])
-            dk = np.vstack([p[1] * A[0], -p[1] / S * A[1], np.zeros(3)])
+            dk = np.vstack([p[1] * A[0], -p[1] / S * A[1], np.zeros(3)]) if given_slip is None else np.zeros((3, 3))
             H[0] = np.concatenate((dth, np.zeros((3, 3))), axis=1)[rows]
             H[1] = dv[rows]
             H[2] = dS[rows].reshape(-1, 1)
@@ -71,12 +75,12 @@ def slip_wss_factor(pose_key: int, vel_key: int, scale_key: int, mount_key: int,
 
 
 def slip_wss_linearized(R_e_b, v_e, S, angles_bv, k, v_wss_mps, f_v_mps2, lever_b, gyro_radps,
-                        road_load_mps2: float = 0.0):
+                        road_load_mps2: float = 0.0, given_slip=None):
     """``(z (3,), J (3, 16))`` of all three rows at a point, ``J`` over the tangents
     ``[X (6), V (3), S (1), M_BV (3), SLIP (3)]``: the violation test's inputs."""
     keys = [1, 2, 3, 4, 5]
     f = slip_wss_factor(*keys, v_wss_mps, f_v_mps2, np.ones(3), (0, 1, 2), lever_b, gyro_radps,
-                        road_load_mps2=road_load_mps2)
+                        road_load_mps2=road_load_mps2, given_slip=given_slip)
     vals = gtsam.Values()
     vals.insert(1, gtsam.Pose3(gtsam.Rot3(np.asarray(R_e_b, float)), np.zeros(3)))
     vals.insert(2, np.asarray(v_e, float))

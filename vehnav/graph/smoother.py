@@ -160,12 +160,15 @@ def _posterior_consistency(graph, res) -> float:
     return ratio
 
 
-def solve_batch(drive, strategy: int = 1, options: Options | None = None, progress=None, lm_params=None):
+def solve_batch(drive, strategy: int = 1, options: Options | None = None, progress=None, lm_params=None,
+                oracle_slip=None):
     """Batch solution of a `vehnav.drive.Drive` read without truth; returns ``(Solution, info)``.
 
     ``options``: `vehnav.options.Options` (default: the drive's ``[estimator]``);
     ``progress``: None or a callable taking a message string (each stage's summary);
-    ``lm_params``: `vehnav.graph.batch.LMParams` replacing the options' LM settings.
+    ``lm_params``: `vehnav.graph.batch.LMParams` replacing the options' LM settings;
+    ``oracle_slip``: strategy 5's benchmark-only true slip, ``t -> (beta_r, kappa)``
+    (`vehnav.graph.vehicle.VehicleFactors`; tight GNSS only).
     """
     import gtsam  # noqa: F401  (import cost only when solving)
 
@@ -201,6 +204,7 @@ def solve_batch(drive, strategy: int = 1, options: Options | None = None, progre
     b = GraphBuilder(cfg, imu, base_e, BuildOptions(strategy=1 if constraint else strategy, use_doppler=bo.use_doppler,
                                                     estimate_iono=bo.estimate_iono,
                                                     ambiguity_pin_sigma_cyc=opts.ambiguity.pin_sigma_cyc))
+    b.oracle_slip = oracle_slip
     eps = [by_t.get(round(float(t), 3)) for t in t_nodes]
     n_gnss = sum(ep is not None for ep in eps)
     if constraint:

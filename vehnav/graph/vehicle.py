@@ -76,6 +76,9 @@ class VehicleFactors:
         self.slip_gate = None
         self.slip_robust_k = None      # the batch's first pass: Cauchy kernel at this many sigmas
         self.rejections = Rejections(drive.config.outages) if self.adaptive else None
+        # benchmarks only: ``oracle_slip(t) -> (beta_r, kappa)``, the true slip in place of the
+        # compliances (the ceiling, `benchmarks/slip_ceiling.py`; set on the builder by `solve_batch`)
+        self.oracle_slip = getattr(builder, "oracle_slip", None)
         self.lever_ra = np.asarray(self.cfg.wheels.rear_axle_lever_b_m, float)
         self.lever_gy = np.asarray(self.cfg.glyrs.lever_b_m, float)
         # L_r: the rear axle lies L_r behind the GL/YRS unit (forward axis of b ~ v)
@@ -116,12 +119,16 @@ class VehicleFactors:
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
                                              o.slip_model_forward_sigma_per_mps2))
         gyro = self.gyro_at(t)
+        given = None
+        if self.oracle_slip is not None:
+            beta, kappa = self.oracle_slip(t)
+            given = (float(np.tan(beta)), float(kappa))
         ok = np.ones(3, bool)
         if self.slip_gate is not None:
             R = values.atPose3(K.X(k)).rotation().matrix()
             z, J = fslip.slip_wss_linearized(R, values.atVector(K.V(k)), values.atDouble(K.S), ang,
                                              values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro,
-                                             o.slip_road_load_mps2)
+                                             o.slip_road_load_mps2, given)
             ok = np.asarray(self.slip_gate(k, z, J, var_rows), bool)
         self.rejections.add(t, ~ok)
         if not ok.any():
@@ -130,7 +137,7 @@ class VehicleFactors:
                                            slip_key=K.SLIP, v_wss_mps=v, f_v_mps2=f_v, var_rows=var_rows,
                                            rows=tuple(int(i) for i in np.flatnonzero(ok)), lever_b=self.lever_ra,
                                            gyro_radps=gyro, robust_k=self.slip_robust_k,
-                                           road_load_mps2=o.slip_road_load_mps2))
+                                           road_load_mps2=o.slip_road_load_mps2, given_slip=given))
 
     def regate_slip(self, values, gate_sigma: float) -> None:
         """The batch's second pass of strategy 5: each node's rows tested about ``values``
