@@ -87,6 +87,9 @@ class GnssOptions(_Checked):
     loose_gate_reset: int = _opt(1, "filter: after this many fixes rejected in a row a failing one inflates the "
                                  "covariance and is used (the prediction, not the fixes, has gone wrong)",
                                  positive=True)
+    loose_tracking_gap_intervals: float = _opt(
+        2.5, "filter: tracking (a failing fix is a blunder) while the last accepted fix is at most this many node "
+        "intervals old; after a longer gap a failing fix inflates the covariance", positive=True)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,8 @@ dx)) = h(x) + H dx``::
     H_vel = [0, -I, [R (w x l) x] - [w_ie x][(R l) x], 0, R [l x]]    (r, v, eps, b_a, b_g)
 
 Gate: the normalized innovation squared against ``chi2(loose_gate_prob, 3)``. A fix beyond
-it while the filter is tracking (the previous fix accepted, at most ``2.5 / node_rate_hz``
+it while the filter is tracking (the previous fix accepted, at most
+``[estimator.gnss] loose_tracking_gap_intervals / node_rate_hz``
 ago) is a blunder: rejected and counted. Beyond it after a gap (an outage, a rejected fix
 or ``loose_gate_reset`` in a row) the *filter* is taken to be inconsistent (constraints
 violated in an outage leave its covariance too small), as the DD path does

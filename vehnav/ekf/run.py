@@ -138,7 +138,7 @@ def _gnss_processor(kf: ErrorStateEKF, cfg, gnss, opts: Options, loose: bool):
     """The loose fixes' or the DD epochs' update (`process(ep, dt_s)`, counters)."""
     if loose:
         return LooseProcessor(kf, cfg.gnss.antenna_lever_b_m, opts.gnss.loose_gate_prob, opts.gnss.loose_gate_reset,
-                              tracking_gap_s=2.5 / opts.node_rate_hz)
+                              tracking_gap_s=opts.gnss.loose_tracking_gap_intervals / opts.node_rate_hz)
     return DDProcessor(kf, cfg.gnss.antenna_lever_b_m, gnss.base_r_e, use_doppler=opts.filter.use_doppler,
                        gate_prob=opts.filter.dd_gate_prob, ambiguity=opts.ambiguity)
 
