@@ -38,6 +38,7 @@ def test_time_constant_search_interpolates_to_ratio_one():
     assert tau == pytest.approx(50.0, rel=1e-9)                    # between 100 and 30
     assert bias_tau(lambda s: 0.9, 16.0, 10.0)[0] == 1000.0        # the first step is enough
     assert bias_tau(lambda s: 20.0, 16.0, 10.0)[0] is None         # no fall: left alone
+    assert bias_tau(lambda s: {1000.0: 4.0}.get(s, 4.5), 16.0, 10.0)[0] == 1000.0   # falls, then not: the last fall
     assert bias_tau(lambda s: 4.0 + s / 1000.0, 16.0, 10.0)[0] == 10.0   # never at 1: the shortest
     assert bias_tau(lambda s: 4.0 + s / 1000.0, 16.0, 30.0)[0] == 30.0   # ... not below min_bias_tau_s
 

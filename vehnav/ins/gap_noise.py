@@ -111,16 +111,19 @@ def _with_bias_tau(drive, tau_s: float):
 def bias_tau(ratio_at, first_ratio: float, min_tau_s: float) -> tuple[float | None, dict]:
     """The common bias time constant with ratio 1: ``ratio_at(tau)`` at `TAU_STEPS_S` (those
     at or above ``min_tau_s``) until it is at most 1, then ``log ratio`` interpolated
-    linearly in ``log tau`` between the last two (the first of them the data sheet's model,
-    ``first_ratio``, at the longer of its two time constants). Returns ``(tau or None,
-    {tau: ratio})``; None when the ratio does not fall."""
+    linearly in ``log tau`` between the last two steps (the first step itself when it
+    already reaches 1; ``first_ratio`` is the data sheet's model's). A step where the
+    ratio does not fall ends the search at the step before it (a median over ~10 gaps
+    scatters; the shorter time constants are not what lowers it); the smallest step when
+    1 is never reached. Returns ``(tau or None, {tau: ratio})``; None when the first step
+    does not fall."""
     seen: dict = {}
     prev_tau, prev = None, first_ratio
     for tau in (s for s in TAU_STEPS_S if s >= min_tau_s):
         r = ratio_at(tau)
         seen[tau] = r
         if not r < prev:
-            return None, seen
+            return prev_tau, seen
         if r <= 1.0:
             if prev_tau is None:
                 return tau, seen
