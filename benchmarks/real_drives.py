@@ -35,7 +35,7 @@ from vehnav import frames
 from vehnav.config import Outage
 from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors
 from vehnav.io.drive_dir import read_drive
-from vehnav.io.output_dir import write_text  # a temporary name, renamed when complete
+from vehnav.io.output_dir import replace_file, write_text  # a temporary name, renamed when complete
 
 PLAN_0708 = ((60, 40), (130, 15), (175, 40), (245, 15), (290, 40), (360, 15), (405, 40), (475, 15))
 PLAN_RAV4 = ((25, 20),)
@@ -135,7 +135,7 @@ def plot_tracks(drives, path):
         ax.set_title(name)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    replace_file(path, lambda p: fig.savefig(p, dpi=110, format="png"))
     plt.close(fig)
 
 

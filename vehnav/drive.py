@@ -196,12 +196,17 @@ class Drive:
     nav: Path | None = None
     root: Path | None = None
 
+    def with_imu_spec(self, **changes) -> "Drive":
+        """The drive with these fields of its ``[imu]`` spec (`vehnav.config.ImuSpec`)
+        replaced: the noise and bias calibrations of `vehnav.ins`, the time offset."""
+        return replace(self, config=replace(self.config, imu=replace(self.config.imu, **changes)))
+
     def with_imu_time_offset(self, dt_s: float) -> "Drive":
         """The drive with ``dt_s`` added to the IMU stamps and to ``[imu] time_offset_s`` (so
         `vehnav.io.drive_dir.write_drive` still writes the logged stamps)."""
         spec = self.config.imu
-        cfg = self.config if spec is None else replace(self.config, imu=replace(spec, time_offset_s=spec.time_offset_s + dt_s))
-        return replace(self, imu=replace(self.imu, t_gps_s=self.imu.t_gps_s + dt_s), config=cfg)
+        d = self if spec is None else self.with_imu_spec(time_offset_s=spec.time_offset_s + dt_s)
+        return replace(d, imu=replace(self.imu, t_gps_s=self.imu.t_gps_s + dt_s))
 
     def streams(self) -> dict[str, object]:
         """The sensor streams present, by name."""

@@ -61,15 +61,17 @@ def gap_windows(t_fix_s: np.ndarray, outages, gap_s: float, lead_s: float, max_s
     if t.size < 2:
         return []
 
+    def window(lo, hi):                     # the fixes in [lo, hi), by bisection (long drives)
+        return t[np.searchsorted(t, lo):np.searchsorted(t, hi)]
+
     def covered(lo, hi):
-        s = t[(t >= lo) & (t < hi)]
+        s = window(lo, hi)
         return s.size > 1 and s[0] - lo <= max_step_s and hi - s[-1] <= max_step_s and np.diff(s).max() <= max_step_s
 
     gaps = []
     a = np.ceil(t[0] + 3.0 * lead_s)
     while a + gap_s < t[-1]:
-        after = t[(t >= a + gap_s) & (t < a + gap_s + max_step_s)]
-        if after.size and covered(a - lead_s, a):
+        if window(a + gap_s, a + gap_s + max_step_s).size and covered(a - lead_s, a):
             gaps.append(Outage(float(a), float(a + gap_s), f"gap test at +{a - t[0]:.0f} s"))
             a += gap_s + lead_s
         else:
@@ -89,23 +91,20 @@ def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
     run_ekf(with_gaps, 1, options=options, nis_sink=sink)
     if not sink:
         return float("nan"), 0
-    t = np.array([s[0] for s in sink])
-    nis = np.array([s[1] for s in sink])
-    first = []
-    for g in gaps:
-        k = np.searchsorted(t, g.end_gps_s)
-        if k < t.size and t[k] - g.end_gps_s < g.end_gps_s - g.start_gps_s:
-            first.append(nis[k])
-    if not first:
+    t, nis = np.asarray(sink, float).T
+    end = np.array([g.end_gps_s for g in gaps])
+    k = np.searchsorted(t, end)
+    ok = k < t.size
+    ok[ok] = t[k[ok]] - end[ok] < end[ok] - np.array([g.start_gps_s for g in gaps])[ok]   # a fix right after it
+    if not ok.any():
         return float("nan"), 0
-    return float(np.median(first)) / CHI2_3_MEDIAN_PER_DOF, len(first)
+    return float(np.median(nis[k[ok]])) / CHI2_3_MEDIAN_PER_DOF, int(ok.sum())
 
 
 def _with_bias_tau(drive, tau_s: float):
     spec = drive.config.imu
-    s = dataclasses.replace(spec, gyro_bias_tau_s=min(spec.gyro_bias_tau_s, tau_s),
-                            acc_bias_tau_s=min(spec.acc_bias_tau_s, tau_s))
-    return dataclasses.replace(drive, config=dataclasses.replace(drive.config, imu=s))
+    return drive.with_imu_spec(gyro_bias_tau_s=min(spec.gyro_bias_tau_s, tau_s),
+                               acc_bias_tau_s=min(spec.acc_bias_tau_s, tau_s))
 
 
 def bias_tau(ratio_at, first_ratio: float, min_tau_s: float) -> tuple[float | None, dict]:
@@ -145,6 +144,7 @@ def with_gap_noise(drive, options):
     if (not al.imu_bias_from_gaps or drive.imu is None or drive.config.imu is None
             or drive.gnss_fix is None or coupling(drive, options) != "loose"):
         return drive, None
+    # a hole in the fixes: longer than two node intervals or two fix intervals (one missing fix is not one)
     step_s = max(2.0 / options.node_rate_hz, 2.0 * float(np.median(np.diff(drive.gnss_fix.t_gps_s))))
     gaps = gap_windows(drive.gnss_fix.t_gps_s, drive.config.outages, al.gap_test_s, al.gap_lead_s, step_s)
     if len(gaps) < al.gap_min_count:

@@ -22,7 +22,6 @@ more when triggered (drive 0708: 3).
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 
@@ -33,9 +32,8 @@ log = logging.getLogger(__name__)
 
 def _scaled(drive, k: float):
     spec = drive.config.imu
-    s = dataclasses.replace(spec, gyro_arw_rad_per_sqrt_s=spec.gyro_arw_rad_per_sqrt_s * k,
-                            acc_vrw_mps_per_sqrt_s=spec.acc_vrw_mps_per_sqrt_s * k)
-    return dataclasses.replace(drive, config=dataclasses.replace(drive.config, imu=s))
+    return drive.with_imu_spec(gyro_arw_rad_per_sqrt_s=spec.gyro_arw_rad_per_sqrt_s * k,
+                               acc_vrw_mps_per_sqrt_s=spec.acc_vrw_mps_per_sqrt_s * k)
 
 
 CHI2_3_MEDIAN_PER_DOF = float(chi2.median(3) / 3.0)    # 0.789: the median NIS/dof of a consistent filter

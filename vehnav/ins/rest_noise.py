@@ -16,7 +16,6 @@ as the simulator's, keeps its declared values), with a logged warning.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 
 import numpy as np
@@ -65,5 +64,4 @@ def with_rest_noise(drive, options):
         return drive
     log.warning("IMU noise at rest (%.0f s of standstill) exceeds drive.toml's: %s", rest_s, ", ".join(
         f"{k} {getattr(spec, k):.3g} -> {v:.3g}" for k, v in changes.items()))
-    cfg = dataclasses.replace(drive.config, imu=dataclasses.replace(spec, **changes))
-    return dataclasses.replace(drive, config=cfg)
+    return drive.with_imu_spec(**changes)
