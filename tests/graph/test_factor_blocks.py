@@ -386,6 +386,17 @@ def _random_linear_graph(seed, n=60):
     return g, dims
 
 
+def _dense_marginals(g, dims):
+    keys = sorted(dims)
+    ordering = gtsam.Ordering()
+    for k in keys:
+        ordering.push_back(k)
+    H, _ = g.hessian(ordering)
+    P = np.linalg.inv(H)
+    off = np.cumsum([0] + [dims[k] for k in keys])
+    return {k: P[off[i]:off[i + 1], off[i]:off[i + 1]] for i, k in enumerate(keys)}
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_block_marginals_equal_the_dense_inverse(seed):
     """`vehnav.graph.bayes_tree_marginals.block_marginals` (one sweep over the Bayes tree)
@@ -395,25 +406,56 @@ def test_block_marginals_equal_the_dense_inverse(seed):
 
     g, dims = _random_linear_graph(seed)
     keys = sorted(dims)
-    ordering = gtsam.Ordering()
-    for k in keys:
-        ordering.push_back(k)
-    H, _ = g.hessian(ordering)
-    P = np.linalg.inv(H)
-    off = np.cumsum([0] + [dims[k] for k in keys])
+    dense = _dense_marginals(g, dims)
     out = block_marginals(g, dims)
     values = gtsam.Values()
     for k in keys:
         values.insert(k, np.zeros(dims[k]))
     ref = gtsam.Marginals(g, values)
     assert sorted(out) == keys
-    for i, k in enumerate(keys):
-        Pk = P[off[i]:off[i + 1], off[i]:off[i + 1]]
+    for k in keys:
+        Pk = dense[k]
         s = np.sqrt(np.diag(Pk))
         assert np.max(np.abs(out[k] - Pk) / np.outer(s, s)) < 1e-9, gtsam.DefaultKeyFormatter(k)
         assert np.max(np.abs(out[k] - ref.marginalCovariance(k)) / np.outer(s, s)) < 1e-9
     mc = batch.MarginalCovariances(g, values)
-    assert np.allclose(mc.sigma(keys[5]), np.sqrt(np.diag(P[off[5]:off[6], off[5]:off[6]])), rtol=1e-9, atol=0)
+    assert np.allclose(mc.sigma(keys[5]), np.sqrt(np.diag(dense[keys[5]])), rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("corrupt_calls", [1, 2])
+def test_block_marginals_repairs_a_sweep_that_lost_precision(monkeypatch, caplog, corrupt_calls):
+    """A sweep whose deepest key is off by 1e-4 of its variance (drive 0708 with 45-s bias
+    time constants lost every digit 900 cliques down a 1845-clique chain) is caught by the
+    check at that key: repeated on the second tree when only the first sweep is wrong, every
+    key from `gtsam.Marginals` when both are (a warning). Either way the result is the dense
+    inverse's, and a negative variance anywhere fails the check as well."""
+    import vehnav.graph.bayes_tree_marginals as BT
+
+    g, dims = _random_linear_graph(2)
+    dense = _dense_marginals(g, dims)
+    sweep, calls = BT._sweep, []
+
+    def corrupted(bt, d):
+        out, deep = sweep(bt, d)
+        calls.append(deep)
+        if len(calls) <= corrupt_calls:
+            out[deep] = out[deep] * (1.0 + 1e-4)
+        return out, deep
+
+    monkeypatch.setattr(BT, "_sweep", corrupted)
+    with caplog.at_level("INFO", logger=BT.__name__):
+        out = BT.block_marginals(g, dims)
+    assert len(calls) == 2
+    assert ("gtsam.Marginals" in caplog.text) == (corrupt_calls == 2)
+    for k, P in dense.items():
+        s = np.sqrt(np.diag(P))
+        assert np.max(np.abs(out[k] - P) / np.outer(s, s)) < 1e-9, gtsam.DefaultKeyFormatter(k)
+    monkeypatch.setattr(BT, "_sweep", sweep)
+    good, deep = BT._sweep(BT._eliminate(g, None), dims)
+    assert BT._check(g, dims, good, deep)[0]
+    other = next(k for k in good if k != deep)
+    good[other] = -good[other]
+    assert not BT._check(g, dims, good, deep)[0]
 
 
 def test_grouped_damping_equals_per_key_damping(drive_setup):

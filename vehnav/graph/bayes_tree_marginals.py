@@ -18,13 +18,31 @@ and the clique's joint over ``F u S`` is kept until its children have used it. T
 result equals the per-key queries to round-off (tests). Hand-written: GTSAM's Python
 wrapper exposes the per-key and joint queries only; the cliques, their conditionals and
 parents are exposed, which is all the sweep needs.
+
+**The sweep is checked.** Covariance propagation down a deep tree can lose every digit: a
+navigation graph's Bayes tree is a chain as long as the drive, and when its root is poorly
+determined (COLAMD put drive 0708's first node, at rest with an unobservable heading, at
+the root of a 1845-clique chain) ``Sigma_SS`` carries large terms whose cancellation leaves
+the positions' small variances wrong, even negative, 900 cliques down (there with IMU bias
+time constants of 45 s; 117 s was still exact). So `block_marginals` compares the deepest
+clique's first frontal key with its marginal from an elimination that ends on it (that
+key's clique is then the root: ``R^-1 R^-T``, no propagation). Within
+``CHECK_TOLERANCE`` the sweep stands; otherwise it is repeated on that second tree (its
+root where the first tree's deepest leaf was) and checked the same way, and if that fails
+too every key is asked of `gtsam.Marginals` (logged). The check costs one elimination.
 """
 
 from __future__ import annotations
 
+import logging
+
 import gtsam
 import numpy as np
 from scipy.linalg import lapack
+
+log = logging.getLogger(__name__)
+
+CHECK_TOLERANCE = 1e-6   # |sweep - reference| / (sigma sigma^T), largest element, at the deepest key
 
 
 def is_indeterminant(exc: BaseException) -> bool:
@@ -46,18 +64,75 @@ def qr_joint_covariance(linear: gtsam.GaussianFactorGraph, keys) -> np.ndarray:
     return Rinv @ Rinv.T
 
 
-def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
-                    ordering: gtsam.Ordering | None = None) -> dict[int, np.ndarray]:
-    """Marginal covariance (dim x dim, tangent space) of every key of ``linear``;
-    ``dims``: key -> dimension; ``ordering``: the elimination order (COLAMD if None)."""
+def _eliminate(linear: gtsam.GaussianFactorGraph, ordering: gtsam.Ordering | None):
+    """The Bayes tree of ``linear`` (COLAMD if ``ordering`` is None); by QR where Cholesky's
+    pivots are too small."""
     try:
-        bt = linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
-    except RuntimeError as exc:             # Cholesky's pivots too small: the same tree by QR
+        return linear.eliminateMultifrontal(ordering) if ordering is not None else linear.eliminateMultifrontal()
+    except RuntimeError as exc:
         if not is_indeterminant(exc):
             raise
         if ordering is None:
             ordering = gtsam.Ordering.ColamdGaussianFactorGraph(linear)
-        bt = linear.eliminateMultifrontal(ordering, gtsam.EliminateQR)
+        return linear.eliminateMultifrontal(ordering, gtsam.EliminateQR)
+
+
+def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
+                    ordering: gtsam.Ordering | None = None) -> dict[int, np.ndarray]:
+    """Marginal covariance (dim x dim, tangent space) of every key of ``linear``;
+    ``dims``: key -> dimension; ``ordering``: the elimination order (COLAMD if None). The
+    sweep is checked at its deepest key and redone on a second tree when it lost precision
+    (module docstring)."""
+    out, deep = _sweep(_eliminate(linear, ordering), dims)
+    ok, tree = _check(linear, dims, out, deep)
+    if ok:
+        return out
+    out2, deep2 = _sweep(tree, dims)
+    ok2, _ = _check(linear, dims, out2, deep2)
+    if ok2:
+        log.info("marginal covariances: the Bayes-tree sweep lost precision at %s; repeated on a tree rooted "
+                 "there", gtsam.DefaultKeyFormatter(deep))
+        return out2
+    log.warning("marginal covariances: the Bayes-tree sweep lost precision on two elimination orders (at %s and "
+                "%s); every key asked of gtsam.Marginals (slower)", gtsam.DefaultKeyFormatter(deep),
+                gtsam.DefaultKeyFormatter(deep2))
+    values = gtsam.VectorValues()
+    for k, n in dims.items():
+        values.insert(k, np.zeros(n))
+    m = gtsam.Marginals(linear, values)
+    out = {}
+    for k in dims:
+        try:
+            out[k] = m.marginalCovariance(k)
+        except RuntimeError as exc:         # Cholesky's pivots too small here: this key by QR
+            if not is_indeterminant(exc):
+                raise
+            out[k] = qr_joint_covariance(linear, [k])
+    return out
+
+
+def _check(linear, dims, out, key) -> tuple[bool, object]:
+    """``(ok, tree)``: whether ``out[key]`` equals the marginal of ``key`` from the tree
+    ``linear`` eliminates last on ``key`` (its root: ``R^-1 R^-T``, no propagation) to
+    `CHECK_TOLERANCE`, every block of ``out`` finite with a positive diagonal; that tree."""
+    tree = _eliminate(linear, gtsam.Ordering.ColamdConstrainedLastGaussianFactorGraph(linear, [key]))
+    cond = tree[key].conditional()
+    keys = list(cond.keys())
+    Rinv, info = lapack.dtrtri(cond.R(), lower=0)
+    if info != 0:
+        return False, tree
+    off = sum(dims[k] for k in keys[:keys.index(key)])
+    ref = (Rinv @ Rinv.T)[off:off + dims[key], off:off + dims[key]]
+    s = np.sqrt(np.diag(ref))
+    diags = np.concatenate([np.diag(P) for P in out.values()])
+    ok = (bool(np.all(np.isfinite(diags)) and np.all(diags > 0))
+          and float(np.max(np.abs(out[key] - ref) / np.outer(s, s))) < CHECK_TOLERANCE)
+    return ok, tree
+
+
+def _sweep(bt, dims: dict[int, int]) -> tuple[dict[int, np.ndarray], int]:
+    """Every key's marginal from the Bayes tree ``bt`` (module docstring), and the first
+    frontal key of its deepest clique."""
     cliques: dict[int, object] = {}
     for key in dims:
         c = bt[key]
@@ -82,6 +157,7 @@ def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
 
     for fk in cliques:
         depth_of(fk)
+    deepest = max(cliques, key=depth.__getitem__)
     joint: dict[int, tuple[dict[int, slice], np.ndarray]] = {}
     out: dict[int, np.ndarray] = {}
     for fk in sorted(cliques, key=depth.__getitem__):
@@ -129,7 +205,7 @@ def block_marginals(linear: gtsam.GaussianFactorGraph, dims: dict[int, int],
             children_left[par] -= 1
             if children_left[par] == 0:
                 del joint[par]
-    return out
+    return out, deepest
 
 
 __all__ = ["block_marginals"]
