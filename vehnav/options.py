@@ -141,6 +141,9 @@ class AlignmentOptions(_Checked):
     gap_min_count: int = _opt(8, "imu_bias_from_gaps: fewest test gaps that make a test", positive=True)
     gap_nis_trigger: float = _opt(2.5, "imu_bias_from_gaps: the median NIS ratio that triggers it (99.9th "
                                   "percentile over 8 consistent gaps: 2.6)", positive=True)
+    gap_fit_statistic: str = _opt(
+        "mean", "imu_bias_from_gaps: what the time constant brings to 1 -- the mean NIS/dof of the gaps' first "
+        "fixes (the mean square the sigma is for) or their median ratio (a typical gap)", choices=("mean", "median"))
     min_bias_tau_s: float = _opt(10.0, "imu_bias_from_gaps: the shortest bias time constant it sets [s]",
                                  positive=True)
     max_gyrocompass_sigma_deg: float = _opt(

@@ -87,6 +87,6 @@ def test_a_bias_that_wanders_faster_than_declared_is_found(loose_drive):
     opts = drive.config.estimator                                 # declared: sigma right, tau the data sheet's
     raised, report = with_gap_noise(drive, opts)
     print(report)
-    assert report is not None and report["nis_ratio"]["declared"] > opts.alignment.gap_nis_trigger
+    assert report is not None and report["median_ratio_declared"] > opts.alignment.gap_nis_trigger
     assert 10.0 <= report["tau_s"] <= 100.0
     assert raised.config.imu.acc_bias_tau_s == pytest.approx(report["tau_s"])

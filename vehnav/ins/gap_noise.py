@@ -16,19 +16,26 @@ the first fix after each.
    drive's own ``[[outage]]`` windows stay dropped, and the fix that ends one of them is not
    used (a benchmark's outage is never part of the test);
 2. the loose filter (strategy 1) on the drive with these gaps; the NIS/dof of the first
-   position fix after each gap, their median over a consistent filter's (0.789, chi-square
-   with 3 dof): the ratio, 1 when consistent (`gap_nis_ratio`);
-3. with at least ``gap_min_count`` (8) gaps and a ratio above ``gap_nis_trigger`` (2.5: the
-   99.9th percentile of that median over 8 consistent samples is 2.6, over 10 it is 2.4),
-   both biases' Gauss-Markov time constants are shortened to a common ``tau_b`` (the data
-   sheet's sigma kept: the bias wanders over its own range within ``tau_b``) for ``tau_b``
-   = 1000, 300, 100, 30, 10 s until the ratio is at most 1, ``log ratio`` interpolated
-   linearly in ``log tau_b`` between the last two; never below ``min_bias_tau_s``; logged.
+   position fix after each gap (`gap_nis`): their median over a consistent filter's (0.789,
+   chi-square with 3 dof) is the detection ratio, their mean the fit statistic, both 1 when
+   consistent;
+3. with at least ``gap_min_count`` (8) gaps and a detection ratio above ``gap_nis_trigger``
+   (2.5: the 99.9th percentile of that median over 8 consistent samples is 2.6, over 10 it
+   is 2.4; the median, so that one blunder does not trigger it), both biases' Gauss-Markov
+   time constants are shortened to a common ``tau_b`` (the data sheet's sigma kept: the bias
+   wanders over its own range within ``tau_b``) for ``tau_b`` = 1000, 300, 100, 30, 10 s
+   until the fit statistic (``gap_fit_statistic``: the mean by default) is at most 1,
+   ``log`` of it interpolated linearly in ``log tau_b`` between the last two; never below
+   ``min_bias_tau_s``; logged. The mean, because the sigma is to hold in mean square: a
+   bias that wanders faster in part of a drive shows in a few gaps, which the median
+   ignores (drive 0708: gaps of NIS/dof 0.3-4.8 at the median's 117 s, mean 1.4; inside
+   the outages the sigma was then too large in the drive's first half and too small in the
+   second). ``"median"`` fits the typical gap instead.
 
 Nothing here sees a reference or a benchmark's outage data, and there is no fitted number:
 the gap length and lead are chosen from the filter's settling after a gap (a few seconds
 at 4 Hz), the trigger from the chi-square. Cost: one filter run, and 2-5 more when
-triggered (drive 0708: 4).
+triggered (drive 0708: 5).
 """
 
 from __future__ import annotations
@@ -79,10 +86,9 @@ def gap_windows(t_fix_s: np.ndarray, outages, gap_s: float, lead_s: float, max_s
     return gaps
 
 
-def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
-    """``(ratio, n)``: the median NIS/dof of the first position fix after each of ``gaps``
-    (n of them) over a consistent filter's, the loose filter (strategy 1) run with the gaps
-    as outages besides the drive's own."""
+def gap_nis(drive, options, gaps) -> np.ndarray:
+    """The NIS/dof of the first position fix after each of ``gaps`` that has one right after
+    it, the loose filter (strategy 1) run with the gaps as outages besides the drive's own."""
     from vehnav.ekf.run import run_ekf
 
     cfg = drive.config
@@ -90,15 +96,26 @@ def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
     sink: list = []
     run_ekf(with_gaps, 1, options=options, nis_sink=sink)
     if not sink:
-        return float("nan"), 0
+        return np.empty(0)
     t, nis = np.asarray(sink, float).T
     end = np.array([g.end_gps_s for g in gaps])
     k = np.searchsorted(t, end)
     ok = k < t.size
     ok[ok] = t[k[ok]] - end[ok] < end[ok] - np.array([g.start_gps_s for g in gaps])[ok]   # a fix right after it
-    if not ok.any():
-        return float("nan"), 0
-    return float(np.median(nis[k[ok]])) / CHI2_3_MEDIAN_PER_DOF, int(ok.sum())
+    return nis[k[ok]]
+
+
+def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
+    """``(ratio, n)``: the median of `gap_nis` (n of them) over a consistent filter's."""
+    nis = gap_nis(drive, options, gaps)
+    return (float(np.median(nis)) / CHI2_3_MEDIAN_PER_DOF if nis.size else float("nan")), int(nis.size)
+
+
+def _fit_statistic(nis: np.ndarray, how: str) -> float:
+    """1 when consistent: the mean NIS/dof, or the median's ratio (`gap_nis_ratio`)."""
+    if not nis.size:
+        return float("nan")
+    return float(np.mean(nis)) if how == "mean" else float(np.median(nis)) / CHI2_3_MEDIAN_PER_DOF
 
 
 def _with_bias_tau(drive, tau_s: float):
@@ -150,19 +167,28 @@ def with_gap_noise(drive, options):
     if len(gaps) < al.gap_min_count:
         log.info("IMU bias instability not tested: %d GNSS gap tests fit (%d needed)", len(gaps), al.gap_min_count)
         return drive, None
-    r0, n = gap_nis_ratio(drive, options, gaps)
+    nis0 = gap_nis(drive, options, gaps)
+    n = int(nis0.size)
+    r0 = float(np.median(nis0)) / CHI2_3_MEDIAN_PER_DOF if n else float("nan")
     if not r0 > al.gap_nis_trigger:
         return drive, None
-    tau, seen = bias_tau(lambda s: gap_nis_ratio(_with_bias_tau(drive, s), options, gaps)[0], r0, al.min_bias_tau_s)
-    report = {"gaps": n, "nis_ratio": {"declared": r0, **{f"{k:g}": v for k, v in seen.items()}}, "tau_s": tau}
+    how = al.gap_fit_statistic
+    f0 = _fit_statistic(nis0, how)
+    tau, seen = bias_tau(lambda s: _fit_statistic(gap_nis(_with_bias_tau(drive, s), options, gaps), how), f0,
+                         al.min_bias_tau_s)
+    report = {"gaps": n, "median_ratio_declared": r0, "fit_statistic": how,
+              "fit": {"declared": f0, **{f"{k:g}": v for k, v in seen.items()}}, "tau_s": tau}
     steps = ", ".join(f"{v:.2f} at {k:g} s" for k, v in seen.items())
+    what = "mean NIS/dof" if how == "mean" else "median NIS ratio"
     if tau is None:
-        log.warning("GNSS gap tests (%d gaps of %.0f s): NIS ratio %.2f with drive.toml's IMU bias model, not "
-                    "lowered by shorter bias time constants (%s): left as declared", n, al.gap_test_s, r0, steps)
+        log.warning("GNSS gap tests (%d gaps of %.0f s): median NIS ratio %.2f with drive.toml's IMU bias model; %s "
+                    "%.2f, not lowered by shorter bias time constants (%s): left as declared", n, al.gap_test_s, r0,
+                    what, f0, steps)
         return drive, report
     spec = drive.config.imu
-    log.warning("GNSS gap tests (%d gaps of %.0f s; NIS ratio %.2f with drive.toml's bias model, %s) call for IMU bias "
-                "time constants of %.0f s: gyro_bias_tau_s %.3g -> %.3g, acc_bias_tau_s %.3g -> %.3g (the bias "
-                "sigmas as declared)", n, al.gap_test_s, r0, steps, tau, spec.gyro_bias_tau_s,
-                min(spec.gyro_bias_tau_s, tau), spec.acc_bias_tau_s, min(spec.acc_bias_tau_s, tau))
+    log.warning("GNSS gap tests (%d gaps of %.0f s; median NIS ratio %.2f with drive.toml's bias model; %s %.2f, %s) "
+                "call for IMU bias time constants of %.0f s: gyro_bias_tau_s %.3g -> %.3g, acc_bias_tau_s %.3g -> "
+                "%.3g (the bias sigmas as declared)", n, al.gap_test_s, r0, what, f0, steps, tau,
+                spec.gyro_bias_tau_s, min(spec.gyro_bias_tau_s, tau), spec.acc_bias_tau_s,
+                min(spec.acc_bias_tau_s, tau))
     return _with_bias_tau(drive, tau), report
