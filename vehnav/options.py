@@ -205,9 +205,13 @@ class VehicleOptions(_Checked):
     slip_model_forward_sigma_per_mps2: float = _opt(
         0.003, "strategy 5: model error of the longitudinal compliance (slip ratio sigma per m/s^2 of "
         "traction or braking, ~25 % of a driven wheel's): adds (this |f_y| v)^2 to the forward row's variance")
-    slip_road_load_mps2: float = _opt(0.15, "strategy 5: rolling resistance and drag as a specific force, carried "
-                                      "by the driven wheels and not seen by the IMU: the slip ratio's traction is "
-                                      "f_y + this (cars: 0.1-0.25 m/s^2) [m/s^2]")
+    slip_road_load_mps2: float = _opt(0.12, "strategy 5: rolling resistance as a specific force (c_rr g; cars "
+                                      "0.08-0.15), carried by the driven wheels with the drag (slip_road_drag_per_m) "
+                                      "and not seen by the IMU: the slip ratio's traction is f_y + this + the drag "
+                                      "[m/s^2]", nonnegative=True)
+    slip_road_drag_per_m: float = _opt(3e-4, "strategy 5: aerodynamic drag over mass, rho C_d A / (2 m), times the "
+                                       "wheel speed squared: the road load's speed-dependent part (cars 2-4e-4; "
+                                       "0 for a constant road load) [1/m]", nonnegative=True)
 
 
 @dataclass(frozen=True)

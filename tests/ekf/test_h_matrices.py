@@ -372,7 +372,8 @@ def test_adaptive_H_slip_compliant_case_one():
         f_v = SC.specific_force_v(f_b, est.bv_rad)
         h_fixed = lambda e: -SC.compliant_residual(
             e.wss_scale, 11.0, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e,
-            vu._w_eb(e, w_raw), vu.lever_rear_b, vu.opt.slip_road_load_mps2)[0]
+            vu._w_eb(e, w_raw), vu.lever_rear_b,
+            SC.road_load_mps2(vu.opt.slip_road_load_mps2, vu.opt.slip_road_drag_per_m, 11.0))[0]
         _check(H, _numerical(h_fixed, est, 28, 28, steps), rel=1e-5, abs_=1e-7)
         assert np.abs(H[:, S.SLIP]).max() > 5            # the compliances are observed through v f
         # the regressors' own b-v dependence (f^v = R_v_b f^b, held as an input) is the only
@@ -382,3 +383,40 @@ def test_adaptive_H_slip_compliant_case_one():
         assert D.max() < 1e-6
         speed = np.linalg.norm(est.nav.v_e) + 0.5          # |pred| at the rear axle, lever term included
         assert np.abs(H - Hn)[:, S.BV].max() < np.abs(est.slip_k).max() * speed * np.linalg.norm(f_b)
+
+
+def test_adaptive_road_load_grows_with_the_wheel_speed():
+    """Strategy 5's road load is rolling resistance plus drag, ``c0 + c2 v^2`` with ``v`` the
+    wheel speed (`vehnav.models.slip_compliance.road_load_mps2`): at f_y = -0.2 m/s^2 the
+    driven wheels still pull at 25 m/s (0.12 + 3e-4 * 625 = 0.31 > 0.2) and brake at 5 m/s
+    (0.1275 < 0.2), in the filter and in the graph's factor alike."""
+    from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
+    from vehnav.factors import slip_wss as fslip
+    from vehnav.models import slip_compliance as SC
+
+    rng = np.random.default_rng(7)
+    est = _estimate(rng)
+    est.slip_k = np.array([-0.005, 0.012, 0.004])
+    est.bv_rad = np.zeros(3)                            # f^v = f^b
+    cfg = paper_config()
+    vu = AdaptiveVehicleUpdater(ErrorStateEKF(cfg, 5, est, np.full(28, 1e-4)), cfg)
+    o = vu.opt
+    assert (o.slip_road_load_mps2, o.slip_road_drag_per_m) == (0.12, 3e-4)
+    w_raw, f_b = np.array([0.0, 0.0, 0.1]), np.array([0.0, -0.2, 9.8])
+    f_v = SC.specific_force_v(f_b, est.bv_rad)
+    w_eb = vu._w_eb(est, w_raw)
+    for v, traction in ((25.0, True), (5.0, False)):
+        c = SC.road_load_mps2(o.slip_road_load_mps2, o.slip_road_drag_per_m, v)
+        assert (f_v[1] + c > 0) == traction
+        z = vu.residual(est, v, w_raw, f_b)[0]
+        ref = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_v, est.bv_rad, est.nav.R_e_b, est.nav.v_e, w_eb,
+                                    vu.lever_rear_b, c)[0]
+        np.testing.assert_allclose(z, ref, rtol=0, atol=1e-12)
+        const = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_v, est.bv_rad, est.nav.R_e_b, est.nav.v_e,
+                                      w_eb, vu.lever_rear_b, o.slip_road_load_mps2)[0]
+        assert abs(z[1] - const[1]) > 1e-4                 # the drag term moved the forward row
+        R = est.nav.R_e_b
+        zg, _ = fslip.slip_wss_linearized(R, est.nav.v_e, est.wss_scale, est.bv_rad, est.slip_k, v, f_v,
+                                          vu.lever_rear_b, w_raw - est.gyro_bias_radps, c, None)
+        # the graph's rows with the same load (its forward row is the filter's over S)
+        np.testing.assert_allclose(np.abs(zg * [1.0, est.wss_scale, 1.0]), np.abs(ref), rtol=1e-9, atol=1e-12)

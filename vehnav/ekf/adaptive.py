@@ -49,7 +49,9 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         if self.oracle_slip is None:
             f_v = SC.specific_force_v(f_b_mps2, est.bv_rad)
             return SC.compliant_residual(est.wss_scale, v_wss_mps, est.slip_k, f_v, est.bv_rad, nav.R_e_b, nav.v_e,
-                                         w_eb, self.lever_rear_b, self.opt.slip_road_load_mps2)
+                                         w_eb, self.lever_rear_b,
+                                         SC.road_load_mps2(self.opt.slip_road_load_mps2, self.opt.slip_road_drag_per_m,
+                                                           v_wss_mps))
         beta, kappa = self.oracle_slip(nav.t_s)
         return SC.given_slip_residual(est.wss_scale, v_wss_mps, float(np.tan(beta)), kappa, est.bv_rad, nav.R_e_b,
                                       nav.v_e, w_eb, self.lever_rear_b)

@@ -119,6 +119,7 @@ class VehicleFactors:
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
                                              o.slip_model_forward_sigma_per_mps2))
         gyro = self.gyro_at(t)
+        road = slip_model.road_load_mps2(o.slip_road_load_mps2, o.slip_road_drag_per_m, v)
         given = None
         if self.oracle_slip is not None:
             beta, kappa = self.oracle_slip(t)
@@ -128,7 +129,7 @@ class VehicleFactors:
             R = values.atPose3(K.X(k)).rotation().matrix()
             z, J = fslip.slip_wss_linearized(R, values.atVector(K.V(k)), values.atDouble(K.S), ang,
                                              values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro,
-                                             o.slip_road_load_mps2, given)
+                                             road, given)
             ok = np.asarray(self.slip_gate(k, z, J, var_rows), bool)
         self.rejections.add(t, ~ok)
         if not ok.any():
@@ -137,7 +138,7 @@ class VehicleFactors:
                                            slip_key=K.SLIP, v_wss_mps=v, f_v_mps2=f_v, var_rows=var_rows,
                                            rows=tuple(int(i) for i in np.flatnonzero(ok)), lever_b=self.lever_ra,
                                            gyro_radps=gyro, robust_k=self.slip_robust_k,
-                                           road_load_mps2=o.slip_road_load_mps2, given_slip=given))
+                                           road_load_mps2=road, given_slip=given))
 
     def regate_slip(self, values, gate_sigma: float) -> None:
         """The batch's second pass of strategy 5: each node's rows tested about ``values``

@@ -16,7 +16,8 @@ Two tyre physics break it in every corner and every acceleration, long before a 
   share in traction (all of it on a driven axle, none on an undriven one) and in braking
   (the brake balance). The driven wheels also carry the road load (rolling resistance and
   drag), which the specific force does not see: the tyres' force is ``m (f_y^v + c)`` with
-  ``c`` = ``VehicleOptions.slip_road_load_mps2`` (cars: 0.1-0.25 m/s^2), so
+  ``c`` the road load `road_load_mps2`, ``VehicleOptions.slip_road_load_mps2 +
+  slip_road_drag_per_m v^2`` (cars: 0.1-0.25 m/s^2 at 10-25 m/s), so
   ``v_WSS = v_y^v (1 + k_drive max(g, 0) + k_brake min(g, 0))``, ``g = f_y^v + c`` (a light
   deceleration is still traction at the rear; with ``c = 0`` the constant part of the drive
   slip goes into ``S``).
@@ -44,6 +45,13 @@ from vehnav.models import wss as W
 def specific_force_v(f_b_mps2, angles_bv_rad) -> np.ndarray:
     """``f^v = R_v_b f^b`` [m/s^2]: the regressors of the slip compliances."""
     return misalignment.dcm(angles_bv_rad) @ np.asarray(f_b_mps2, float)
+
+
+def road_load_mps2(rolling_mps2: float, drag_per_m: float, v_mps: float) -> float:
+    """The road load the driven wheels carry, as a specific force [m/s^2]: rolling
+    resistance plus aerodynamic drag, ``c_rr g + rho C_d A v^2 / (2 m)`` (``v_mps`` the
+    wheel speed, a measured input)."""
+    return float(rolling_mps2 + drag_per_m * v_mps * v_mps)
 
 
 def regressors(f_v_mps2, road_load_mps2: float = 0.0) -> np.ndarray:
