@@ -7,6 +7,14 @@ the machine's load). Prints how many values were compared and every difference; 
 status 1 when any value differs (target: none).
 
     python benchmarks/compare_results.py BEFORE/results.json AFTER/results.json
+
+BEFORE from an older commit: check out a worktree and run the bench from a directory that
+is *not* a checkout, or ``python -m`` puts the current directory's ``vehnav`` first on
+``sys.path``, ahead of ``PYTHONPATH``, and both runs are of the new code::
+
+    git worktree add /tmp/old REV
+    (cd /tmp && PYTHONPATH=/tmp/old python -m vehnav.cli bench --seeds 1 --duration-s 300 --out /tmp/before -q)
+    (cd /tmp && PYTHONPATH=/tmp/old python -c "import vehnav; print(vehnav.__file__)")   # /tmp/old/...
 """
 
 from __future__ import annotations
