@@ -82,3 +82,23 @@ def test_batch_rejects_the_slide_and_bridges_the_outage(runs, drive_dir):
     assert e.max_error_m < 0.3
     k_lat = rb.solution.calibration["slip_lat_rad_per_mps2"][-1]
     assert -0.008 < k_lat < -0.002
+
+
+def test_batch_wss_scale_is_the_tyres(runs, drive_dir):
+    """The batch's WSS scale against the tyre's ``S_eq22`` within 3 sigma, and equal to the
+    filter's within half a sigma (one drive-wide constant, the same model and data): the
+    batch's second pass recomputes the rows' ``f^v`` with the estimated b-v angles (the first
+    pass's came from the GNSS/INS solution's prior angles, and a 0.8-deg pitch mounting put
+    0.14 m/s^2 of gravity into ``f_y^v``, which the WSS scale took as drive slip: 1.5e-3,
+    about 4 sigma, below the filter's)."""
+    import tomllib
+
+    with open(drive_dir / "truth.toml", "rb") as fh:
+        s_true = tomllib.load(fh)["wheels"]["S_eq22"]
+    for mode in ("batch", "ekf"):
+        sol = runs[mode, 5].solution
+        s, sig = sol.calibration["wss_scale"][-1], sol.calibration_sigma["wss_scale"][-1]
+        print(f"\n{mode} S {s:.6f} +- {sig:.6f}, tyre {s_true:.6f}: z {(s - s_true) / sig:+.2f}")
+        assert abs(s - s_true) < 3.0 * sig
+    s_b, s_f = (runs[m, 5].solution.calibration["wss_scale"][-1] for m in ("batch", "ekf"))
+    assert abs(s_b - s_f) < 0.5 * runs["batch", 5].solution.calibration_sigma["wss_scale"][-1]

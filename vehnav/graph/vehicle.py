@@ -101,23 +101,32 @@ class VehicleFactors:
         i = int(np.clip(np.searchsorted(self._imu_t, t - 1e-7), 0, self._imu_t.size - 1))
         return self._gyro[i] - self.b.initial.atConstantBias(K.B(0)).gyroscope()
 
-    def acc_at(self, t):
+    def acc_at(self, t, acc_bias_mps2=None):
         """The IMU's specific force [m/s^2] of the sample ending at ``t`` (as `gyro_at`),
-        corrected by the first node's accelerometer bias estimate."""
+        corrected by ``acc_bias_mps2`` (default: the first node's accelerometer bias estimate)."""
         i = int(np.clip(np.searchsorted(self._imu_t, t - 1e-7), 0, self._imu_t.size - 1))
-        return self._acc[i] - self.b.initial.atConstantBias(K.B(0)).accelerometer()
+        if acc_bias_mps2 is None:
+            acc_bias_mps2 = self.b.initial.atConstantBias(K.B(0)).accelerometer()
+        return self._acc[i] - acc_bias_mps2
+
+    def _slip_inputs(self, t, ang, v, acc_bias_mps2=None):
+        """``(f^v, var_rows)`` of strategy 5's rows at ``t``: the specific force in v with the
+        b-v angles ``ang`` (`vehnav.models.slip_compliance`) and the rows' variances."""
+        f_v = slip_model.specific_force_v(self.acc_at(t, acc_bias_mps2), ang)
+        o = self.opt
+        var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, o.adaptive_vertical_sigma_mps,
+                                            self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
+                                            (o.slip_model_lateral_sigma_rad_per_mps2,
+                                             o.slip_model_forward_sigma_per_mps2))
+        return f_v, var_rows
 
     def _slip_wss_factor(self, k, values, v):
         """Strategy 5 at node k: the rows of the slip-compliant case I that hold
         (`vehnav.factors.slip_wss`, `vehnav.models.violation`); None when none holds."""
         t = self.b.t_nodes[k]
         ang = np.asarray(values.atVector(K.M_BV), float)
-        f_v = slip_model.specific_force_v(self.acc_at(t), ang)
+        f_v, var_rows = self._slip_inputs(t, ang, v)
         o = self.opt
-        var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, o.adaptive_vertical_sigma_mps,
-                                            self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
-                                            (o.slip_model_lateral_sigma_rad_per_mps2,
-                                             o.slip_model_forward_sigma_per_mps2))
         gyro = self.gyro_at(t)
         road = slip_model.road_load_mps2(o.slip_road_load_mps2, o.slip_road_drag_per_m, v)
         given = None
@@ -145,7 +154,12 @@ class VehicleFactors:
         (the first, robust solution) against their noise alone (the smoothed state's own
         uncertainty, cm/s, left out), violated rows dropped, Gaussian noise; the factors
         replaced in the graph and the rejections counted anew. A node with no row left
-        keeps its forward row with a 1e6 variance (a factor needs a row; no information)."""
+        keeps its forward row with a 1e6 variance (a factor needs a row; no information).
+        The rows' input ``f^v`` is recomputed about ``values`` too (their b-v angles and the
+        node's accelerometer bias): the first pass's came from the GNSS/INS solution, whose
+        b-v angles are the prior's, and a pitch mounting of 0.8 deg puts 0.14 m/s^2 of
+        gravity into ``f_y^v`` -- the WSS scale took ``k_drive`` times that (-1.5e-3, where
+        the filter, which rotates by its current angles, had none)."""
         self.rejections = Rejections(self.cfg.outages)
         for k, idx in self.wss_index.items():
             spec, _ = self.specs[idx]
@@ -155,7 +169,10 @@ class VehicleFactors:
                 continue
             if spec.kwargs["v_wss_mps"] == 0.0:
                 self.rejections.refuse_standstill(self.b.t_nodes[k])    # refused by `_standstill_confirmed`
-            a = dict(spec.kwargs, rows=(0, 1, 2), robust_k=None)
+            f_v, var_rows = self._slip_inputs(self.b.t_nodes[k], np.asarray(values.atVector(K.M_BV), float),
+                                              spec.kwargs["v_wss_mps"],
+                                              values.atConstantBias(K.B(k)).accelerometer())
+            a = dict(spec.kwargs, f_v_mps2=f_v, var_rows=var_rows, rows=(0, 1, 2), robust_k=None)
             z = np.asarray(fslip.slip_wss_factor(**a).unwhitenedError(values))
             no_prediction = np.zeros((3, 1)), np.zeros((1, 1))          # J C J^T = 0: the noise alone
             ok = violation.rows_that_hold(z, *no_prediction, a["var_rows"], gate_sigma)
