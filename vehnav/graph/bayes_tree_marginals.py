@@ -19,12 +19,9 @@ result equals the per-key queries to round-off (tests). Hand-written: GTSAM's Py
 wrapper exposes the per-key and joint queries only; the cliques, their conditionals and
 parents are exposed, which is all the sweep needs.
 
-**The sweep is checked.** Covariance propagation down a deep tree can lose every digit: a
-navigation graph's Bayes tree is a chain as long as the drive, and when its root is poorly
-determined (COLAMD put drive 0708's first node, at rest with an unobservable heading, at
-the root of a 1845-clique chain) ``Sigma_SS`` carries large terms whose cancellation leaves
-the positions' small variances wrong, even negative, 900 cliques down (there with IMU bias
-time constants of 45 s; 117 s was still exact). So `block_marginals` compares the deepest
+**The sweep is checked.** Covariance propagation down a deep tree (a navigation graph's
+is a chain as long as the drive) can lose every digit when its root is poorly determined
+(a measured case: docs/design.md, batch mode). So `block_marginals` compares the deepest
 clique's first frontal key with its marginal from an elimination that ends on it (that
 key's clique is then the root: ``R^-1 R^-T``, no propagation). Within
 ``CHECK_TOLERANCE`` the sweep stands; otherwise it is repeated on that second tree (its

@@ -155,11 +155,10 @@ class VehicleFactors:
         uncertainty, cm/s, left out), violated rows dropped, Gaussian noise; the factors
         replaced in the graph and the rejections counted anew. A node with no row left
         keeps its forward row with a 1e6 variance (a factor needs a row; no information).
-        The rows' input ``f^v`` is recomputed about ``values`` too (their b-v angles and the
-        node's accelerometer bias): the first pass's came from the GNSS/INS solution, whose
-        b-v angles are the prior's, and a pitch mounting of 0.8 deg puts 0.14 m/s^2 of
-        gravity into ``f_y^v`` -- the WSS scale took ``k_drive`` times that (-1.5e-3, where
-        the filter, which rotates by its current angles, had none)."""
+        The rows' input ``f^v`` is recomputed about ``values`` too, with their b-v angles and
+        the node's accelerometer bias, as the filter rotates by its current angles (the
+        first pass's came from the GNSS/INS solution's prior angles; why it matters:
+        docs/results.md, "Then the batch's -1.5e-3, found")."""
         self.rejections = Rejections(self.cfg.outages)
         for k, idx in self.wss_index.items():
             spec, _ = self.specs[idx]

@@ -27,10 +27,8 @@ the first fix after each.
    until the fit statistic (``gap_fit_statistic``: the mean by default) is at most 1,
    ``log`` of it interpolated linearly in ``log tau_b`` between the last two; never below
    ``min_bias_tau_s``; logged. The mean, because the sigma is to hold in mean square: a
-   bias that wanders faster in part of a drive shows in a few gaps, which the median
-   ignores (drive 0708: gaps of NIS/dof 0.3-4.8 at the median's 117 s, mean 1.4; inside
-   the outages the sigma was then too large in the drive's first half and too small in the
-   second). ``"median"`` fits the typical gap instead.
+   bias that wanders faster in part of a drive shows in a few gaps only, which the median
+   ignores (the measurements: docs/options.md). ``"median"`` fits the typical gap instead.
 
 Nothing here sees a reference or a benchmark's outage data, and there is no fitted number:
 the gap length and lead are chosen from the filter's settling after a gap (a few seconds
@@ -108,7 +106,7 @@ def gap_nis(drive, options, gaps) -> np.ndarray:
 def gap_nis_ratio(drive, options, gaps) -> tuple[float, int]:
     """``(ratio, n)``: the median of `gap_nis` (n of them) over a consistent filter's."""
     nis = gap_nis(drive, options, gaps)
-    return (float(np.median(nis)) / CHI2_3_MEDIAN_PER_DOF if nis.size else float("nan")), int(nis.size)
+    return _fit_statistic(nis, "median"), int(nis.size)
 
 
 def _fit_statistic(nis: np.ndarray, how: str) -> float:
@@ -168,8 +166,7 @@ def with_gap_noise(drive, options):
         log.info("IMU bias instability not tested: %d GNSS gap tests fit (%d needed)", len(gaps), al.gap_min_count)
         return drive, None
     nis0 = gap_nis(drive, options, gaps)
-    n = int(nis0.size)
-    r0 = float(np.median(nis0)) / CHI2_3_MEDIAN_PER_DOF if n else float("nan")
+    n, r0 = int(nis0.size), _fit_statistic(nis0, "median")        # the detection ratio
     if not r0 > al.gap_nis_trigger:
         return drive, None
     how = al.gap_fit_statistic
