@@ -252,6 +252,8 @@ class IncrementalOptions(_Checked):
     smoothed: bool = _opt(False, "also output each node as it leaves the window")
     compensate_imu: bool = _opt(True, "exact strapdown compensation of each IMU interval")
     cache_linearization: bool = _opt(True, "cache the Python factors' linearization")
+    anchor_wide_keys: bool = _opt(True, "linearize each new factor at the drive-wide keys' current estimates "
+                                  "(iSAM2's marginalization fixes their own linearization point for good)")
     iterate_above_m: float = _opt(0.5, "extra iSAM2 iterations when an epoch moves the newest position more")
     max_extra_iterations: int = _opt(4, "at most this many extra iterations")
     iteration_tol_m: float = _opt(1e-3, "extra iterations stop below this position change", positive=True)

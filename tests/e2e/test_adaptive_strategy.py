@@ -71,6 +71,23 @@ def test_incremental_makes_the_filters_decisions(runs, drive_dir):
     assert abs(ei.end_error_m - ee.end_error_m) < 0.25 * max(ee.end_error_m, 0.4)
 
 
+def test_incremental_calibration_is_the_filters(runs):
+    """The b-v angles at the drive's end: the incremental solver's equal to the filter's
+    within a quarter of the filter's sigma, with the same sigma within 20 %. The roll and
+    the heading trade off through the side slip (``k_lat g``), so the heading's sigma
+    carries the roll's; iSAM2 fixes the drive-wide keys' linearization point at the first
+    marginalization (k_lat 0, roll 0 there), and without `anchored_linearization` the
+    solver's heading sigma was half the filter's and its angles 0.9-1.5 sigma away."""
+    ci, ce = runs["incremental", 5].solution, runs["ekf", 5].solution
+    for a in ("alpha", "beta", "gamma"):
+        n = f"bv_{a}_rad"
+        x_i, x_e = ci.calibration[n][-1], ce.calibration[n][-1]
+        s_i, s_e = ci.calibration_sigma[n][-1], ce.calibration_sigma[n][-1]
+        print(f"\n{n}: incremental {x_i:+.5f} +- {s_i:.5f}, filter {x_e:+.5f} +- {s_e:.5f}")
+        assert abs(x_i - x_e) < 0.25 * s_e
+        assert abs(s_i / s_e - 1.0) < 0.2
+
+
 def test_batch_rejects_the_slide_and_bridges_the_outage(runs, drive_dir):
     """The batch smoother's robust-then-gated pass: the slide's lateral rows out, the outage
     bridged to decimetres (GNSS on both sides), the compliances estimated as the filter's."""
@@ -87,10 +104,10 @@ def test_batch_rejects_the_slide_and_bridges_the_outage(runs, drive_dir):
 def test_batch_wss_scale_is_the_tyres(runs, drive_dir):
     """The batch's WSS scale against the tyre's ``S_eq22`` within 3 sigma, and equal to the
     filter's within half a sigma (one drive-wide constant, the same model and data): the
-    batch's second pass recomputes the rows' ``f^v`` with the estimated b-v angles (the first
-    pass's came from the GNSS/INS solution's prior angles, and a 0.8-deg pitch mounting put
-    0.14 m/s^2 of gravity into ``f_y^v``, which the WSS scale took as drive slip: 1.5e-3,
-    about 4 sigma, below the filter's)."""
+    rows' ``f^v`` is rotated by the estimated b-v angles (when it was the GNSS/INS
+    solution's prior angles, a 0.8-deg pitch mounting put 0.14 m/s^2 of gravity into
+    ``f_y^v``, which the WSS scale took as drive slip: 1.5e-3, about 4 sigma, below the
+    filter's)."""
     import tomllib
 
     with open(drive_dir / "truth.toml", "rb") as fh:

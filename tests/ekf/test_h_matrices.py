@@ -350,7 +350,7 @@ def test_first_float_epoch_uses_the_code_once(epoch):
 
 def test_adaptive_H_slip_compliant_case_one():
     """Strategy 5 (`vehnav.ekf.adaptive`): H of the three slip-compliant rows, including the
-    compliance columns, in traction and in braking."""
+    compliance columns and the b-v angles' rotation of f^b, in traction and in braking."""
     from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
 
     for f_y in (1.4, -2.1):
@@ -366,23 +366,10 @@ def test_adaptive_H_slip_compliant_case_one():
         h = lambda e: -vu.residual(e, 11.0, w_raw, f_b)[0]
         steps = np.r_[STEP, np.full(3, 1e-5)]
         Hn = _numerical(h, est, 28, 28, steps)
-        # f^v = R_v_b f^b is an input (not differentiated): leave the b-v columns' regressor part out
-        # by comparing with the regressors held at the estimate's R_v_b
-        from vehnav.models import slip_compliance as SC
-        f_v = SC.specific_force_v(f_b, est.bv_rad)
-        h_fixed = lambda e: -SC.compliant_residual(
-            e.wss_scale, 11.0, e.slip_k, f_v, e.bv_rad, e.nav.R_e_b, e.nav.v_e,
-            vu._w_eb(e, w_raw), vu.lever_rear_b,
-            SC.road_load_mps2(vu.opt.slip_road_load_mps2, vu.opt.slip_road_drag_per_m, 11.0))[0]
-        _check(H, _numerical(h_fixed, est, 28, 28, steps), rel=1e-5, abs_=1e-7)
+        # every column, the b-v angles' through f^v = R_v_b f^b included (a roll error moves f_x^v by g)
+        _check(H, Hn, rel=1e-5, abs_=1e-7)
         assert np.abs(H[:, S.SLIP]).max() > 5            # the compliances are observed through v f
-        # the regressors' own b-v dependence (f^v = R_v_b f^b, held as an input) is the only
-        # difference from the full derivative: in the b-v columns, |k| |f^b| |v| at most
-        D = np.abs(H - Hn)
-        D[:, S.BV] = 0.0
-        assert D.max() < 1e-6
-        speed = np.linalg.norm(est.nav.v_e) + 0.5          # |pred| at the rear axle, lever term included
-        assert np.abs(H - Hn)[:, S.BV].max() < np.abs(est.slip_k).max() * speed * np.linalg.norm(f_b)
+        assert abs(H[0, S.BV.start + 1]) > 0.1            # the roll through k_lat g v (0.5 here)
 
 
 def test_adaptive_road_load_grows_with_the_wheel_speed():
@@ -409,14 +396,14 @@ def test_adaptive_road_load_grows_with_the_wheel_speed():
         c = SC.road_load_mps2(o.slip_road_load_mps2, o.slip_road_drag_per_m, v)
         assert (f_v[1] + c > 0) == traction
         z = vu.residual(est, v, w_raw, f_b)[0]
-        ref = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_v, est.bv_rad, est.nav.R_e_b, est.nav.v_e, w_eb,
+        ref = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_b, est.bv_rad, est.nav.R_e_b, est.nav.v_e, w_eb,
                                     vu.lever_rear_b, c)[0]
         np.testing.assert_allclose(z, ref, rtol=0, atol=1e-12)
-        const = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_v, est.bv_rad, est.nav.R_e_b, est.nav.v_e,
+        const = SC.compliant_residual(est.wss_scale, v, est.slip_k, f_b, est.bv_rad, est.nav.R_e_b, est.nav.v_e,
                                       w_eb, vu.lever_rear_b, o.slip_road_load_mps2)[0]
         assert abs(z[1] - const[1]) > 1e-4                 # the drag term moved the forward row
         R = est.nav.R_e_b
-        zg, _ = fslip.slip_wss_linearized(R, est.nav.v_e, est.wss_scale, est.bv_rad, est.slip_k, v, f_v,
+        zg, _ = fslip.slip_wss_linearized(R, est.nav.v_e, est.wss_scale, est.bv_rad, est.slip_k, v, f_b,
                                           vu.lever_rear_b, w_raw - est.gyro_bias_radps, c, None)
         # the graph's rows with the same load (its forward row is the filter's over S)
         np.testing.assert_allclose(np.abs(zg * [1.0, est.wss_scale, 1.0]), np.abs(ref), rtol=1e-9, atol=1e-12)

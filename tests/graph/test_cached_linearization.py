@@ -71,3 +71,64 @@ def test_cached_linearization_same_result_recomputed_only_when_a_variable_change
         np.testing.assert_array_equal(b, b0)
         c.linearize(w)
         assert len(calls) == n + 2      # the second call at w: from the cache
+
+
+def _bilinear_factor():
+    """``z = k[0] * a[1] * v - v0`` on V(0), M_BV (a) and SLIP (k): the Jacobian in each
+    variable depends on the other (the slip row's roll-through-k_lat coupling)."""
+    keys = [K.V(0), K.M_BV, K.SLIP, K.S]
+    noise = gtsam.noiseModel.Isotropic.Sigma(1, 0.5)
+
+    def error(this, values, H):
+        v, a, k, s = values.atVector(K.V(0)), values.atVector(K.M_BV), values.atVector(K.SLIP), values.atDouble(K.S)
+        z = np.array([k[0] * a[1] * v[1] * s - v[0]])
+        if H is not None:
+            H[0] = np.array([[-1.0, k[0] * a[1] * s, 0.0]])
+            H[1] = np.array([[0.0, k[0] * v[1] * s, 0.0]])
+            H[2] = np.array([[a[1] * v[1] * s, 0.0, 0.0]])
+            H[3] = np.array([[k[0] * a[1] * v[1]]])
+        return z
+
+    return gtsam.CustomFactor(noise, keys, error)
+
+
+def test_anchored_linearization_takes_the_jacobians_at_the_anchor():
+    """Anchored at the wide keys' estimate: Jacobians there (not at theta), the residual
+    shifted back to theta to first order; anchored at theta itself: the factor's own."""
+    from vehnav.graph.linearization_cache import anchored_linearization
+
+    f = _bilinear_factor()
+    theta = gtsam.Values()
+    theta.insert(K.V(0), np.array([0.1, 15.0, 0.0]))
+    theta.insert(K.M_BV, np.array([0.0, 0.0, 0.04]))          # roll 0: the first marginalization's
+    theta.insert(K.SLIP, np.array([0.0, 0.01, 0.0]))           # k_lat 0
+    theta.insert(K.S, 1.0)
+    est = gtsam.Values()
+    est.insert(K.M_BV, np.array([0.01, -0.02, 0.044]))
+    est.insert(K.SLIP, np.array([-0.0045, 0.011, 0.004]))
+    est.insert(K.S, 0.985)
+    A0, b0 = f.linearize(theta).jacobian()
+    A1, b1 = anchored_linearization(f, _theta_only(theta)).linearize(theta).jacobian()
+    np.testing.assert_allclose(A1, A0, atol=1e-14)
+    np.testing.assert_allclose(b1, b0, atol=1e-14)
+    A, b = anchored_linearization(f, est).linearize(theta).jacobian()
+    x = gtsam.Values()
+    x.insert(K.V(0), theta.atVector(K.V(0)))
+    for key in (K.M_BV, K.SLIP):
+        x.insert(key, est.atVector(key))
+    x.insert(K.S, est.atDouble(K.S))
+    Ax, bx = f.linearize(x).jacobian()
+    np.testing.assert_allclose(A, Ax, atol=1e-14)                   # the roll column is k_lat v, not 0
+    assert abs(A[0, 4]) > 0.1 and abs(A0[0, 4]) == 0.0
+    d = np.r_[theta.atVector(K.M_BV) - est.atVector(K.M_BV), theta.atVector(K.SLIP) - est.atVector(K.SLIP),
+              theta.atDouble(K.S) - est.atDouble(K.S)]
+    np.testing.assert_allclose(-b, -bx + Ax[:, 3:] @ d, atol=1e-14)
+
+
+def _theta_only(theta):
+    """The wide keys of ``theta`` as an anchor (anchored where it already is)."""
+    a = gtsam.Values()
+    for key in (K.M_BV, K.SLIP):
+        a.insert(key, theta.atVector(key))
+    a.insert(K.S, theta.atDouble(K.S))
+    return a

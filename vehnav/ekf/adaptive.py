@@ -43,12 +43,12 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
 
     def residual(self, est: S.Estimate, v_wss_mps: float, gyro_raw_radps, f_b_mps2):
         """The three rows' residual at ``est`` (`vehnav.models.slip_compliance`) and the
-        model's Jacobians; the body rate is the raw gyro rate corrected by ``est``'s bias."""
+        model's Jacobians; the body rate is the raw gyro rate corrected by ``est``'s bias,
+        ``f_b_mps2`` the step's bias-corrected specific force (rotated by ``est``'s b-v angles)."""
         nav = est.nav
         w_eb = W.omega_eb_b(np.asarray(gyro_raw_radps) - est.gyro_bias_radps, nav.R_e_b)
         if self.oracle_slip is None:
-            f_v = SC.specific_force_v(f_b_mps2, est.bv_rad)
-            return SC.compliant_residual(est.wss_scale, v_wss_mps, est.slip_k, f_v, est.bv_rad, nav.R_e_b, nav.v_e,
+            return SC.compliant_residual(est.wss_scale, v_wss_mps, est.slip_k, f_b_mps2, est.bv_rad, nav.R_e_b, nav.v_e,
                                          w_eb, self.lever_rear_b,
                                          SC.road_load_mps2(self.opt.slip_road_load_mps2, self.opt.slip_road_drag_per_m,
                                                            v_wss_mps))

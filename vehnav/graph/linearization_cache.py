@@ -75,3 +75,74 @@ def cache_python_factors(factors, skip=()):
         f = factors.at(i)
         out.add(cached_linearization(f) if isinstance(f, gtsam.CustomFactor) and i not in skip else f)
     return out
+
+
+def _insert_from(out: gtsam.Values, key: int, src: gtsam.Values) -> None:
+    """Copy one variable from ``src`` into ``out`` (types as `_key_reader`)."""
+    c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
+    if c == "x":
+        out.insert(key, src.atPose3(key))
+    elif c == "b":
+        out.insert(key, src.atConstantBias(key))
+    elif c in "nop" or (c == "c" and i == 0):
+        out.insert(key, src.atDouble(key))
+    else:
+        out.insert(key, np.asarray(src.atVector(key), float))
+
+
+def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
+    """``factor`` (whitened, as `cached_linearization`, and remembering its last point)
+    linearized with the variables in ``anchor`` (vector or scalar variables) at their
+    ``anchor`` values instead of the solver's linearization point ``theta``, shifted back to
+    ``theta`` to first order: residual ``e(x') + A_a (theta_a - anchor_a)``, Jacobians
+    ``A(x')``, with ``x'`` = ``theta`` with the anchored variables replaced.
+
+    Why: iSAM2's `marginalizeLeaves` fixes the linearization point of every variable the
+    marginal factor touches, so in the fixed-lag smoother the drive-wide calibration
+    variables keep their values of the first marginalization for the whole drive and
+    every new factor is linearized there. Anchored at the current estimate (the filter's
+    choice: each H at the state of its epoch), a factor's Jacobians see the calibration
+    as it is now (docs/design.md, "Fixed linearization points")."""
+    keys = list(factor.keys())
+    anchored = [j for j, k in enumerate(keys) if anchor.exists(k)]
+    a_vals = [np.atleast_1d(anchor.atDouble(keys[j]) if _is_scalar(keys[j]) else anchor.atVector(keys[j]))
+              for j in anchored]
+    readers = [_key_reader(k) for k in keys]
+    state = {"x": None}
+
+    def error(this, values, H):
+        x = [r(values) for r in readers]
+        if x != state["x"]:
+            vals = gtsam.Values()
+            for j, k in enumerate(keys):
+                _insert_from(vals, k, anchor if j in anchored else values)
+            lin = factor.linearize(vals)
+            A, b = lin.jacobian()
+            cols, c0 = [], 0
+            for k in keys:
+                d = _dim(vals, k)
+                cols.append(slice(c0, c0 + d))
+                c0 += d
+            e = -np.asarray(b, float)
+            for j, a in zip(anchored, a_vals):
+                theta = np.atleast_1d(values.atDouble(keys[j]) if _is_scalar(keys[j]) else values.atVector(keys[j]))
+                e = e + A[:, cols[j]] @ (theta - a)
+            state.update(x=x, e=e, blocks=[A[:, s] for s in cols])
+        if H is not None:
+            for i, blk in enumerate(state["blocks"]):
+                H[i] = blk
+        return state["e"]
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(factor.dim()), keys, error)
+
+
+def _is_scalar(key: int) -> bool:
+    c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
+    return c in "nop" or (c == "c" and i == 0)
+
+
+def _dim(values: gtsam.Values, key: int) -> int:
+    c = chr(gtsam.Symbol(key).chr())
+    if c in "xb":
+        return 6
+    return 1 if _is_scalar(key) else int(np.asarray(values.atVector(key)).size)

@@ -58,7 +58,7 @@ from vehnav.factors.gnss_fix import huber_k
 from vehnav.gnss.loose import fix_status
 from vehnav.models import violation
 from vehnav.solution import SLIP_COLUMNS
-from vehnav.graph.linearization_cache import SELF_CACHING, cache_python_factors
+from vehnav.graph.linearization_cache import SELF_CACHING, anchored_linearization, cache_python_factors
 from vehnav.options import AmbiguityOptions, IncrementalOptions, Options
 
 log = logging.getLogger(__name__)
@@ -478,6 +478,8 @@ class _Feeder:
         """The builder's new factors (linearization cached) and values for the solver."""
         b, veh = self.builder, self.vehicle
         factors, values = b.new_factors()
+        if k and self.opt.anchor_wide_keys and self.wide_keys:
+            factors = self._anchored(factors)
         if self.opt.cache_linearization:
             n0 = b.graph.size() - factors.size()      # the new factors' graph indices
             own = set() if veh is None else {
@@ -492,6 +494,23 @@ class _Feeder:
             if veh is not None:
                 values.update(K.G(k), self.g_prev)
         return factors, values
+
+    def _anchored(self, factors):
+        """``factors`` with each Python factor on a drive-wide key linearized at the wide
+        keys' current estimates (the builder's initial values, `_predict`) by
+        `vehnav.graph.linearization_cache.anchored_linearization`: iSAM2 has fixed the
+        wide keys' own linearization point at the first marginalization."""
+        anchor = gtsam.Values()
+        for key in self.wide_keys:
+            _insert_wide(anchor, key, self.builder.initial)
+        out = gtsam.NonlinearFactorGraph()
+        wide = set(self.wide_keys)
+        for i in range(factors.size()):
+            f = factors.at(i)
+            if isinstance(f, gtsam.CustomFactor) and wide.intersection(f.keys()):
+                f = anchored_linearization(f, anchor)
+            out.add(f)
+        return out
 
     def _fix(self, t: float, ep) -> None:
         """Ambiguity fixing at a GNSS epoch (the filter's), the accepted combinations held."""
@@ -576,6 +595,11 @@ class _Feeder:
         if self.vehicle is not None and self.vehicle.adaptive:
             info["vehicle_rejections"] = self.vehicle.rejections.summary()
         return info
+
+
+def _insert_wide(out, key: int, src) -> None:
+    """Copy a drive-wide key (``S`` a scalar, the others vectors) from ``src`` to ``out``."""
+    out.insert(key, src.atDouble(key) if key == K.S else np.asarray(src.atVector(key), float))
 
 
 def _with_full_first_pose_prior(factors, T0, cov):

@@ -110,22 +110,25 @@ class VehicleFactors:
         return self._acc[i] - acc_bias_mps2
 
     def _slip_inputs(self, t, ang, v, acc_bias_mps2=None):
-        """``(f^v, var_rows)`` of strategy 5's rows at ``t``: the specific force in v with the
-        b-v angles ``ang`` (`vehnav.models.slip_compliance`) and the rows' variances."""
-        f_v = slip_model.specific_force_v(self.acc_at(t, acc_bias_mps2), ang)
+        """``(f^b, var_rows)`` of strategy 5's rows at ``t``: the bias-corrected specific
+        force in b (the factor rotates it by its ``M_BV``) and the rows' variances, with the
+        force in v at the b-v angles ``ang`` (`vehnav.models.slip_compliance`)."""
+        f_b = self.acc_at(t, acc_bias_mps2)
+        f_v = slip_model.specific_force_v(f_b, ang)
         o = self.opt
         var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, o.adaptive_vertical_sigma_mps,
                                             self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
                                              o.slip_model_forward_sigma_per_mps2))
-        return f_v, var_rows
+        return f_b, var_rows
 
     def _slip_wss_factor(self, k, values, v):
         """Strategy 5 at node k: the rows of the slip-compliant case I that hold
         (`vehnav.factors.slip_wss`, `vehnav.models.violation`); None when none holds."""
         t = self.b.t_nodes[k]
         ang = np.asarray(values.atVector(K.M_BV), float)
-        f_v, var_rows = self._slip_inputs(t, ang, v)
+        acc_bias = values.atConstantBias(K.B(k)).accelerometer() if values.exists(K.B(k)) else None
+        f_b, var_rows = self._slip_inputs(t, ang, v, acc_bias)
         o = self.opt
         gyro = self.gyro_at(t)
         road = slip_model.road_load_mps2(o.slip_road_load_mps2, o.slip_road_drag_per_m, v)
@@ -137,14 +140,14 @@ class VehicleFactors:
         if self.slip_gate is not None:
             R = values.atPose3(K.X(k)).rotation().matrix()
             z, J = fslip.slip_wss_linearized(R, values.atVector(K.V(k)), values.atDouble(K.S), ang,
-                                             values.atVector(K.SLIP), v, f_v, self.lever_ra, gyro,
+                                             values.atVector(K.SLIP), v, f_b, self.lever_ra, gyro,
                                              road, given)
             ok = np.asarray(self.slip_gate(k, z, J, var_rows), bool)
         self.rejections.add(t, ~ok)
         if not ok.any():
             return None
         return FactorSpec("slip_wss", dict(pose_key=K.X(k), vel_key=K.V(k), scale_key=K.S, mount_key=K.M_BV,
-                                           slip_key=K.SLIP, v_wss_mps=v, f_v_mps2=f_v, var_rows=var_rows,
+                                           slip_key=K.SLIP, v_wss_mps=v, f_b_mps2=f_b, var_rows=var_rows,
                                            rows=tuple(int(i) for i in np.flatnonzero(ok)), lever_b=self.lever_ra,
                                            gyro_radps=gyro, robust_k=self.slip_robust_k,
                                            road_load_mps2=road, given_slip=given))
@@ -155,10 +158,8 @@ class VehicleFactors:
         uncertainty, cm/s, left out), violated rows dropped, Gaussian noise; the factors
         replaced in the graph and the rejections counted anew. A node with no row left
         keeps its forward row with a 1e6 variance (a factor needs a row; no information).
-        The rows' input ``f^v`` is recomputed about ``values`` too, with their b-v angles and
-        the node's accelerometer bias, as the filter rotates by its current angles (the
-        first pass's came from the GNSS/INS solution's prior angles; why it matters:
-        docs/results.md, "Then the batch's -1.5e-3, found")."""
+        The rows' input ``f^b`` is recomputed with the node's accelerometer bias in
+        ``values`` and their variances with its b-v angles."""
         self.rejections = Rejections(self.cfg.outages)
         for k, idx in self.wss_index.items():
             spec, _ = self.specs[idx]
@@ -168,10 +169,10 @@ class VehicleFactors:
                 continue
             if spec.kwargs["v_wss_mps"] == 0.0:
                 self.rejections.refuse_standstill(self.b.t_nodes[k])    # refused by `_standstill_confirmed`
-            f_v, var_rows = self._slip_inputs(self.b.t_nodes[k], np.asarray(values.atVector(K.M_BV), float),
+            f_b, var_rows = self._slip_inputs(self.b.t_nodes[k], np.asarray(values.atVector(K.M_BV), float),
                                               spec.kwargs["v_wss_mps"],
                                               values.atConstantBias(K.B(k)).accelerometer())
-            a = dict(spec.kwargs, f_v_mps2=f_v, var_rows=var_rows, rows=(0, 1, 2), robust_k=None)
+            a = dict(spec.kwargs, f_b_mps2=f_b, var_rows=var_rows, rows=(0, 1, 2), robust_k=None)
             z = np.asarray(fslip.slip_wss_factor(**a).unwhitenedError(values))
             no_prediction = np.zeros((3, 1)), np.zeros((1, 1))          # J C J^T = 0: the noise alone
             ok = violation.rows_that_hold(z, *no_prediction, a["var_rows"], gate_sigma)

@@ -30,8 +30,12 @@ lever_b)`` (eq (22)), in the paper's form of eq (24)::
     z_z = - pred_z
 
 It vanishes at the truth in the linear tyre range; with ``k = 0`` it is eq (24) of case I
-exactly. ``k = (k_lat, k_drive, k_brake)``: rad per m/s^2, then 1 per m/s^2. ``f^v`` is a measured input (the IMU's bias-corrected specific
-force rotated by the estimated ``R_v_b``), not differentiated.
+exactly. ``k = (k_lat, k_drive, k_brake)``: rad per m/s^2, then 1 per m/s^2. ``f^v = R_v_b f^b``
+with ``f^b`` the IMU's bias-corrected specific force (a measured input) and ``R_v_b`` the
+estimated b-v angles, differentiated with them: a b-v roll error ``d_beta`` puts
+``g d_beta`` into ``f_x^v`` and a side slip ``k_lat g d_beta v`` into the lateral row, the
+signature of a b-v heading error (``d_gamma v``), so the two angles trade off through
+``k_lat`` and the heading's sigma must carry the roll's.
 """
 
 from __future__ import annotations
@@ -100,18 +104,33 @@ def row_variances(lateral_sigma_mps: float, vertical_sigma_mps: float, wheel_var
                      vertical_sigma_mps**2])
 
 
-def compliant_residual(S, v_wss_mps, k, f_v_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
+def slip_force_derivatives(f_v_mps2, k, road_load_mps2: float = 0.0) -> np.ndarray:
+    """``d (k_lat f_x, kappa) / d f^v`` (2, 3) at the compliances ``k`` (`regressors`'
+    rows times ``k``; at ``g = 0`` the traction side)."""
+    f = np.asarray(f_v_mps2, float)
+    k = np.asarray(k, float)
+    g = f[1] + road_load_mps2
+    return np.array([[k[0], 0.0, 0.0], [0.0, k[1] if g >= 0.0 else k[2], 0.0]])
+
+
+def compliant_residual(S, v_wss_mps, k, f_b_mps2, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps=None,
                        lever_b_m=None, road_load_mps2: float = 0.0):
     """Case I residual with the slip compliances ``k = (k_lat, k_drive, k_brake)``
-    (module docstring) and its Jacobians.
+    (module docstring) and its Jacobians; ``f_b_mps2``: the bias-corrected specific force
+    in b, rotated into v by ``angles_bv_rad`` (`specific_force_v`).
 
     Returns ``(z, J)``; ``J`` holds the derivatives of ``z`` w.r.t. a perturbation of each
     argument, as `vehnav.models.wss.wss_residual`: ``v_e``, ``eps_e`` (left, in e),
-    ``angles_bv`` [, ``omega_eb_b``] (3x3), ``S`` (3,) and ``k`` (3x3). It is
-    `given_slip_residual` with the modelled side slip (small angle) and slip ratio.
+    ``angles_bv`` (the rotation of ``f^b`` included) [, ``omega_eb_b``] (3x3), ``S`` (3,)
+    and ``k`` (3x3). It is `given_slip_residual` with the modelled side slip (small angle)
+    and slip ratio.
     """
-    A = regressors(f_v_mps2, road_load_mps2)
+    f_b = np.asarray(f_b_mps2, float)
+    f_v = specific_force_v(f_b, angles_bv_rad)
+    A = regressors(f_v, road_load_mps2)
     beta, kappa = A @ np.asarray(k, float)
     z, J, pred = _residual(S, v_wss_mps, beta, kappa, angles_bv_rad, R_e_b, v_e, omega_eb_b_radps, lever_b_m)
     J["k"] = np.vstack([pred[1] * A[0], -pred[1] * A[1], np.zeros(3)])
+    dslip_dang = slip_force_derivatives(f_v, k, road_load_mps2) @ misalignment.rotate_jacobian(angles_bv_rad, f_b)
+    J["angles_bv"] = J["angles_bv"] + np.vstack([pred[1] * dslip_dang[0], -pred[1] * dslip_dang[1], np.zeros(3)])
     return z, J
