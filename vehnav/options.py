@@ -195,16 +195,16 @@ class VehicleOptions(_Checked):
     zupt_at_standstill: bool = _opt(True, "filter: both rear wheels at 0 -> zero-velocity update")
     gate_sigma: float = _opt(5.0, "strategy 5: a constraint row whose innovation exceeds this many predicted "
                              "sigmas is violated and left out (filter, incremental, batch alike)", positive=True)
-    adaptive_nhc_sigma_mps: float = _opt(0.03, "strategy 5: sigma of its lateral row at the rear axle, the slip "
+    adaptive_nhc_sigma_mps: float = _opt(0.01, "strategy 5: sigma of its lateral row at the rear axle, the slip "
                                          "compliance's model error aside [m/s]", positive=True)
     adaptive_vertical_sigma_mps: float = _opt(0.1, "strategy 5: sigma of its vertical row at the rear axle "
                                               "(the body's motion on its suspension) [m/s]", positive=True)
     slip_model_lateral_sigma_rad_per_mps2: float = _opt(
-        0.0015, "strategy 5: model error of the lateral compliance (its rear slip angle's sigma per m/s^2 of "
-        "lateral specific force, ~30 % of a car's): adds (this |f_x| v)^2 to the lateral row's variance")
+        0.00075, "strategy 5: model error of the lateral compliance (its rear slip angle's sigma per m/s^2 of "
+        "lateral specific force, ~15 % of a car's): adds (this |f_x| v)^2 to the lateral row's variance")
     slip_model_forward_sigma_per_mps2: float = _opt(
-        0.003, "strategy 5: model error of the longitudinal compliance (slip ratio sigma per m/s^2 of "
-        "traction or braking, ~25 % of a driven wheel's): adds (this |f_y| v)^2 to the forward row's variance")
+        0.0015, "strategy 5: model error of the longitudinal compliance (slip ratio sigma per m/s^2 of "
+        "traction or braking, ~12 % of a driven wheel's): adds (this |f_y| v)^2 to the forward row's variance")
     slip_road_load_mps2: float = _opt(0.12, "strategy 5: rolling resistance as a specific force (c_rr g; cars "
                                       "0.08-0.15), carried by the driven wheels with the drag (slip_road_drag_per_m) "
                                       "and not seen by the IMU: the slip ratio's traction is f_y + this + the drag "

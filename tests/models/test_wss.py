@@ -226,3 +226,20 @@ def test_constraint_rows_do_not_depend_on_the_scale(form):
     if form == "divided":
         zu, _ = wss.wss_residual(S=0.98, **args)
         assert abs(zu[0] - z1[0]) > 1e-4
+
+
+def test_interpolated_wheel_speed_variance_by_monte_carlo():
+    """The variance of the interpolation between two noisy wheel samples: w^2 + (1 - w)^2
+    of the sample's (1/2 midway, where the 1-Hz nodes fall between 20-Hz mid-interval
+    times), against the scatter of 200000 draws; 1 at a sample and outside the stream."""
+    rng = np.random.default_rng(3)
+    t_mid = np.arange(40) * 0.05 + 0.025
+    for t, w in ((1.0, 0.5), (1.035, 0.2), (1.075, 0.0)):
+        f = wss.interpolation_variance_factor(t, t_mid)
+        np.testing.assert_allclose(f, w * w + (1 - w) ** 2, atol=1e-12)
+        y = rng.normal(0.0, 0.05, (200000, t_mid.size))
+        i = int(np.searchsorted(t_mid, t, side="right"))
+        draws = y[:, i - 1] + (t - t_mid[i - 1]) / 0.05 * (y[:, i] - y[:, i - 1])
+        np.testing.assert_allclose(np.var(draws) / 0.05**2, f, rtol=0.02)
+    assert wss.interpolation_variance_factor(-1.0, t_mid) == 1.0
+    assert wss.interpolation_variance_factor(10.0, t_mid) == 1.0

@@ -40,6 +40,7 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         self.rejections = Rejections(outages)
         self.oracle_slip = oracle_slip
         self._model_sigma = (self.opt.slip_model_lateral_sigma_rad_per_mps2, self.opt.slip_model_forward_sigma_per_mps2)
+        self.var_wss_sample = self.var_wss           # eq (9) of two samples; `wss_update` scales it
 
     def residual(self, est: S.Estimate, v_wss_mps: float, gyro_raw_radps, f_b_mps2):
         """The three rows' residual at ``est`` (`vehnav.models.slip_compliance`) and the
@@ -83,8 +84,11 @@ class AdaptiveVehicleUpdater(VehicleUpdater):
         kf.propagate_covariance()
         return standstill_holds(z, self._rear_axle_design(J, e), kf.P, np.diag(R_zupt), self.opt.gate_sigma)
 
-    def wss_update(self, v_rl_mps: float, v_rr_mps: float):
-        """Strategy 5's constraint update at the current state (module docstring)."""
+    def wss_update(self, v_rl_mps: float, v_rr_mps: float, var_factor: float = 1.0):
+        """Strategy 5's constraint update at the current state (module docstring); the wheel
+        speeds interpolated between samples, their noise ``var_factor`` times a sample's
+        (`vehnav.models.wss.interpolation_variance_factor`)."""
+        self.var_wss = self.var_wss_sample * float(var_factor)
         kf = self.kf
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)

@@ -25,6 +25,7 @@ from vehnav.ekf.adaptive import AdaptiveVehicleUpdater
 from vehnav.ekf.updates import VehicleUpdater
 from vehnav.gnss.frontend import GnssData, in_outage, load_gnss  # noqa: F401  (GnssData: callers' type)
 from vehnav.gnss.loose import LooseData, coupling, load_loose
+from vehnav.models import wss as W
 from vehnav.options import Options
 from vehnav.solution import SLIP_COLUMNS, Solution
 from vehnav.strategies import is_constraint, label, speed_channels, uses_wheels, wheel_stream
@@ -267,7 +268,7 @@ def _vehicle_update(veh: VehicleUpdater, drive: Drive, t_v0: float, t_now: float
         # convention): they are values at mid-interval
         v_rl = np.interp(t_now, t_wheel_mid, wh.speed_mps[:, 2])
         v_rr = np.interp(t_now, t_wheel_mid, wh.speed_mps[:, 3])
-        veh.wss_update(v_rl, v_rr)
+        veh.wss_update(v_rl, v_rr, W.interpolation_variance_factor(t_now, t_wheel_mid))
         beta = veh.last.get("beta_r", np.nan)
     veh.start_interval()
     return beta

@@ -278,8 +278,10 @@ class VehicleUpdater:
         return W.wss_residual(est.wss_scale, V_WSS, est.bv_rad, nav.R_e_b, nav.v_e, w_eb, self.lever_rear_b, "paper",
                               lateral_from_wheels=(self.case != 2))
 
-    def wss_update(self, v_rl_mps: float, v_rr_mps: float):
-        """Eq (24) update at the current state, V_WSS by the strategy's case."""
+    def wss_update(self, v_rl_mps: float, v_rr_mps: float, var_factor: float = 1.0):
+        """Eq (24) update at the current state, V_WSS by the strategy's case. ``var_factor``
+        (the interpolated wheel speeds' noise over a sample's) is not used: the paper's
+        strategies keep eq (9)'s variance of two samples (strategy 5 uses it)."""
         kf = self.kf
         e = kf.est
         v_wss = float(W.rear_wheel_average(v_rl_mps, v_rr_mps))                          # eq (9)

@@ -117,7 +117,7 @@ class VehicleFactors:
         f_v = slip_model.specific_force_v(f_b, ang)
         o = self.opt
         var_rows = slip_model.row_variances(o.adaptive_nhc_sigma_mps, o.adaptive_vertical_sigma_mps,
-                                            self.cfg.wheels.sigma_mps**2 / 2.0, f_v, v,
+                                            self._var_wss(t), f_v, v,
                                             (o.slip_model_lateral_sigma_rad_per_mps2,
                                              o.slip_model_forward_sigma_per_mps2))
         return f_b, var_rows
@@ -210,6 +210,13 @@ class VehicleFactors:
             return None
         sp = self.wheels.speed_mps
         return float(mwss.rear_wheel_average(np.interp(t, mid, sp[:, 2]), np.interp(t, mid, sp[:, 3])))
+
+    def _var_wss(self, t) -> float:
+        """The noise variance of `_v_wss` at ``t`` [m^2/s^2]: eq (9) of two wheel samples
+        times the interpolation's factor (`vehnav.models.wss.interpolation_variance_factor`),
+        strategy 5's (as its filter, `vehnav.ekf.adaptive`)."""
+        mid = self.wheels.t_gps_s - 0.5 * self._wheel_dt
+        return self.cfg.wheels.sigma_mps**2 / 2.0 * mwss.interpolation_variance_factor(t, mid)
 
     def add(self, k: int, values) -> None:
         """Vehicle factors of node k (GL/YRS from k-1, WSS at k) about ``values``."""
@@ -345,8 +352,9 @@ class VehicleFactors:
         v = self._v_wss(t)
         if v is None:
             return None
-        ws = self.cfg.wheels
-        var_wss = ws.sigma_mps**2 / 2.0          # mean of two rear wheels
+        # mean of two rear wheels: strategy 5 with the interpolation's variance (as its filter),
+        # the paper's strategies with eq (9)'s of two samples
+        var_wss = self._var_wss(t) if self.adaptive else self.cfg.wheels.sigma_mps**2 / 2.0
         var_z = self.opt.vertical_sigma_mps**2
         if self.case == 1:
             V_WSS = mwss.wss_vector_case1(v)

@@ -35,6 +35,20 @@ def rear_wheel_average(v_rl_mps, v_rr_mps):
     return 0.5 * (np.asarray(v_rl_mps, dtype=float) + np.asarray(v_rr_mps, dtype=float))
 
 
+def interpolation_variance_factor(t_s: float, t_samples_s) -> float:
+    """Variance of a linear interpolation at ``t_s`` between two samples with independent
+    noise of one variance, over that variance: ``w^2 + (1 - w)^2`` for the weight ``w`` of
+    the later sample (1 at a sample or outside ``t_samples_s``; 1/2 midway). The wheel
+    speed at a node or filter epoch is interpolated between two wheel samples (eq (9)'s
+    ``V_RL``, ``V_RR``), so its noise variance is the sample's times this."""
+    t = np.asarray(t_samples_s, dtype=float)
+    i = int(np.searchsorted(t, t_s, side="right"))
+    if i == 0 or i >= t.size:
+        return 1.0
+    w = float(np.clip((t_s - t[i - 1]) / (t[i] - t[i - 1]), 0.0, 1.0))
+    return w * w + (1.0 - w) * (1.0 - w)
+
+
 # --- eqs (10)(11) ------------------------------------------------------------------------
 def gy_velocity_in_v(V_GY, angles_bv_rad, angles_bGY_rad):
     """Eq. (10): ``V_GY^v = R_v_b R_GY_b^T V^GY`` (..., 3)."""
