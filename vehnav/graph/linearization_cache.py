@@ -77,8 +77,8 @@ def cache_python_factors(factors, skip=()):
     return out
 
 
-def _insert_from(out: gtsam.Values, key: int, src: gtsam.Values) -> None:
-    """Copy one variable from ``src`` into ``out`` (types as `_key_reader`)."""
+def copy_variable(out: gtsam.Values, key: int, src: gtsam.Values) -> None:
+    """Insert variable ``key`` of ``src`` into ``out`` (types as `_key_reader`)."""
     c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
     if c == "x":
         out.insert(key, src.atPose3(key))
@@ -115,7 +115,7 @@ def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
         if x != state["x"]:
             vals = gtsam.Values()
             for j, k in enumerate(keys):
-                _insert_from(vals, k, anchor if j in anchored else values)
+                copy_variable(vals, k, anchor if j in anchored else values)
             lin = factor.linearize(vals)
             A, b = lin.jacobian()
             cols, c0 = [], 0

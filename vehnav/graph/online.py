@@ -58,7 +58,8 @@ from vehnav.factors.gnss_fix import huber_k
 from vehnav.gnss.loose import fix_status
 from vehnav.models import violation
 from vehnav.solution import SLIP_COLUMNS
-from vehnav.graph.linearization_cache import SELF_CACHING, anchored_linearization, cache_python_factors
+from vehnav.graph.linearization_cache import (SELF_CACHING, anchored_linearization, cache_python_factors,
+                                              copy_variable)
 from vehnav.options import AmbiguityOptions, IncrementalOptions, Options
 
 log = logging.getLogger(__name__)
@@ -478,14 +479,15 @@ class _Feeder:
         """The builder's new factors (linearization cached) and values for the solver."""
         b, veh = self.builder, self.vehicle
         factors, values = b.new_factors()
+        anchored = set()
         if k and self.opt.anchor_wide_keys and self.wide_keys:
-            factors = self._anchored(factors)
+            factors, anchored = self._anchored(factors)
         if self.opt.cache_linearization:
             n0 = b.graph.size() - factors.size()      # the new factors' graph indices
             own = set() if veh is None else {
                 i for i in range(factors.size())
                 if veh.specs.get(n0 + i, (None,))[0] is not None and veh.specs[n0 + i][0].kind in SELF_CACHING}
-            factors = cache_python_factors(factors, own)
+            factors = cache_python_factors(factors, own | anchored)       # anchored ones cache themselves
         if k == 0:
             factors = _with_full_first_pose_prior(factors, self.T_prev, self.pose_cov0)
         else:
@@ -496,21 +498,22 @@ class _Feeder:
         return factors, values
 
     def _anchored(self, factors):
-        """``factors`` with each Python factor on a drive-wide key linearized at the wide
-        keys' current estimates (the builder's initial values, `_predict`) by
-        `vehnav.graph.linearization_cache.anchored_linearization`: iSAM2 has fixed the
-        wide keys' own linearization point at the first marginalization."""
+        """``(factors, indices)``: each Python factor on a drive-wide key linearized at the
+        wide keys' current estimates (the builder's initial values, `_predict`) by
+        `vehnav.graph.linearization_cache.anchored_linearization`, and their indices: iSAM2
+        has fixed the wide keys' own linearization point at the first marginalization."""
         anchor = gtsam.Values()
         for key in self.wide_keys:
-            _insert_wide(anchor, key, self.builder.initial)
-        out = gtsam.NonlinearFactorGraph()
+            copy_variable(anchor, key, self.builder.initial)
+        out, indices = gtsam.NonlinearFactorGraph(), set()
         wide = set(self.wide_keys)
         for i in range(factors.size()):
             f = factors.at(i)
             if isinstance(f, gtsam.CustomFactor) and wide.intersection(f.keys()):
                 f = anchored_linearization(f, anchor)
+                indices.add(i)
             out.add(f)
-        return out
+        return out, indices
 
     def _fix(self, t: float, ep) -> None:
         """Ambiguity fixing at a GNSS epoch (the filter's), the accepted combinations held."""
@@ -595,11 +598,6 @@ class _Feeder:
         if self.vehicle is not None and self.vehicle.adaptive:
             info["vehicle_rejections"] = self.vehicle.rejections.summary()
         return info
-
-
-def _insert_wide(out, key: int, src) -> None:
-    """Copy a drive-wide key (``S`` a scalar, the others vectors) from ``src`` to ``out``."""
-    out.insert(key, src.atDouble(key) if key == K.S else np.asarray(src.atVector(key), float))
 
 
 def _with_full_first_pose_prior(factors, T0, cov):
