@@ -19,12 +19,12 @@ def _key_reader(key):
     """Function reading a key's value from a `gtsam.Values` exactly, as the bytes of its
     flat float64 array or the hex string of a double (keys.py types): equal results,
     bit-identical values (cheaper to compare than arrays: ~0.1 us vs 5 us)."""
-    c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
+    c = chr(gtsam.Symbol(key).chr())
     if c == "x":
         return lambda v: v.atPose3(key).matrix().tobytes()
     if c == "b":
         return lambda v: v.atConstantBias(key).vector().tobytes()
-    if c in "nop" or (c == "c" and i == 0):
+    if _is_scalar(key):
         return lambda v: v.atDouble(key).hex()
     return lambda v: np.asarray(v.atVector(key), float).tobytes()
 
@@ -79,12 +79,12 @@ def cache_python_factors(factors, skip=()):
 
 def copy_variable(out: gtsam.Values, key: int, src: gtsam.Values) -> None:
     """Insert variable ``key`` of ``src`` into ``out`` (types as `_key_reader`)."""
-    c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
+    c = chr(gtsam.Symbol(key).chr())
     if c == "x":
         out.insert(key, src.atPose3(key))
     elif c == "b":
         out.insert(key, src.atConstantBias(key))
-    elif c in "nop" or (c == "c" and i == 0):
+    elif _is_scalar(key):
         out.insert(key, src.atDouble(key))
     else:
         out.insert(key, np.asarray(src.atVector(key), float))
@@ -108,7 +108,7 @@ def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
     a_vals = [np.atleast_1d(anchor.atDouble(keys[j]) if _is_scalar(keys[j]) else anchor.atVector(keys[j]))
               for j in anchored]
     readers = [_key_reader(k) for k in keys]
-    state = {"x": None}
+    state = {"x": None, "cols": None}
 
     def error(this, values, H):
         x = [r(values) for r in readers]
@@ -116,13 +116,15 @@ def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
             vals = gtsam.Values()
             for j, k in enumerate(keys):
                 copy_variable(vals, k, anchor if j in anchored else values)
-            lin = factor.linearize(vals)
-            A, b = lin.jacobian()
-            cols, c0 = [], 0
-            for k in keys:
-                d = _dim(vals, k)
-                cols.append(slice(c0, c0 + d))
-                c0 += d
+            A, b = factor.linearize(vals).jacobian()
+            if state["cols"] is None:                 # the keys' tangent dimensions, once
+                zero, c0, cols = vals.zeroVectors(), 0, []
+                for k in keys:
+                    d = zero.at(k).size
+                    cols.append(slice(c0, c0 + d))
+                    c0 += d
+                state["cols"] = cols
+            cols = state["cols"]
             e = -np.asarray(b, float)
             for j, a in zip(anchored, a_vals):
                 theta = np.atleast_1d(values.atDouble(keys[j]) if _is_scalar(keys[j]) else values.atVector(keys[j]))
@@ -137,12 +139,6 @@ def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
 
 
 def _is_scalar(key: int) -> bool:
+    """A double in the graph (keys.py): the ambiguities and the WSS scale ``S``."""
     c, i = chr(gtsam.Symbol(key).chr()), gtsam.Symbol(key).index()
     return c in "nop" or (c == "c" and i == 0)
-
-
-def _dim(values: gtsam.Values, key: int) -> int:
-    c = chr(gtsam.Symbol(key).chr())
-    if c in "xb":
-        return 6
-    return 1 if _is_scalar(key) else int(np.asarray(values.atVector(key)).size)

@@ -92,6 +92,7 @@ class VehicleFactors:
         self._inputs_cache: dict[int, tuple] = {}
         self._expansion_cache: dict[int, tuple] = {}
         self._wheel_dt = float(np.median(np.diff(self.wheels.t_gps_s))) if self.wheels.t_gps_s.size > 1 else 0.0
+        self._wheel_mid = self.wheels.t_gps_s - 0.5 * self._wheel_dt     # the samples' mid-interval times
         imu = builder.imu
         self._imu_t = imu.t
         self._gyro = imu.gyro
@@ -205,7 +206,7 @@ class VehicleFactors:
         wt = self.wheels.t_gps_s
         if wt.size < 2:
             return None
-        mid = wt - 0.5 * self._wheel_dt
+        mid = self._wheel_mid
         if t < mid[0] - 1e-9 or t > mid[-1] + 1e-9:
             return None
         sp = self.wheels.speed_mps
@@ -215,7 +216,7 @@ class VehicleFactors:
         """The noise variance of `_v_wss` at ``t`` [m^2/s^2]: eq (9) of two wheel samples
         times the interpolation's factor (`vehnav.models.wss.interpolation_variance_factor`),
         strategy 5's (as its filter, `vehnav.ekf.adaptive`)."""
-        mid = self.wheels.t_gps_s - 0.5 * self._wheel_dt
+        mid = self._wheel_mid
         return self.cfg.wheels.sigma_mps**2 / 2.0 * mwss.interpolation_variance_factor(t, mid)
 
     def add(self, k: int, values) -> None:
