@@ -29,6 +29,16 @@ def _key_reader(key):
     return lambda v: np.asarray(v.atVector(key), float).tobytes()
 
 
+def _tangent_slices(values: gtsam.Values, keys) -> list[slice]:
+    """The column range of each of ``keys`` in a Jacobian over them, in order."""
+    zero, col, out = values.zeroVectors(), 0, []
+    for k in keys:
+        d = zero.at(k).size
+        out.append(slice(col, col + d))
+        col += d
+    return out
+
+
 def cached_linearization(factor) -> gtsam.CustomFactor:
     """The same factor (whitened: unit noise, whitened residual and Jacobians of
     ``factor.linearize``), remembering its last linearization point.
@@ -47,12 +57,7 @@ def cached_linearization(factor) -> gtsam.CustomFactor:
         if x != state["x"]:
             A, b = factor.linearize(values).jacobian()
             if state["slices"] is None:           # the keys' tangent dimensions, once
-                zero, col, sl = values.zeroVectors(), 0, []
-                for k in keys:
-                    d = zero.at(k).size
-                    sl.append(slice(col, col + d))
-                    col += d
-                state["slices"] = sl
+                state["slices"] = _tangent_slices(values, keys)
             state.update(x=x, e=-b, blocks=[A[:, s] for s in state["slices"]])
         if H is not None:
             for i, blk in enumerate(state["blocks"]):
@@ -118,12 +123,7 @@ def anchored_linearization(factor, anchor: gtsam.Values) -> gtsam.CustomFactor:
                 copy_variable(vals, k, anchor if j in anchored else values)
             A, b = factor.linearize(vals).jacobian()
             if state["cols"] is None:                 # the keys' tangent dimensions, once
-                zero, c0, cols = vals.zeroVectors(), 0, []
-                for k in keys:
-                    d = zero.at(k).size
-                    cols.append(slice(c0, c0 + d))
-                    c0 += d
-                state["cols"] = cols
+                state["cols"] = _tangent_slices(vals, keys)
             cols = state["cols"]
             e = -np.asarray(b, float)
             for j, a in zip(anchored, a_vals):
