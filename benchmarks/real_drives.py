@@ -16,7 +16,11 @@ ellipses (axis-aligned E/N; 39 / 86 / 99 % if honest), with GNSS and inside the 
 (on drive 0708 only the latter is a test of sigma: with GNSS the reference is the fix the
 estimator was fed, whose difference from the estimate has the covariance R - Sigma). Nothing is tuned here. First (unless ``--no-time-offset``) the loose batch
 smoother's estimate of the IMU-GNSS time offset, with the outages dropped, is added to
-``[imu] time_offset_s`` for every run, as its log message asks a user to do.
+``[imu] time_offset_s`` for every run, as its log message asks a user to do. A reference
+with its own clock (the RAV4's ``[truth] time_offset_s``, measured by the importer from the
+fixes: `vehnav.io.importers.reference_clock`) is compared on the fixes' clock, the
+solutions'; the same numbers on the publisher's stamps are printed beside them
+(``publisher_clock`` in the results file).
 """
 
 from __future__ import annotations
@@ -85,6 +89,8 @@ def _with_time_offset(drive, name):
 def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
     full = read_drive(root, with_truth=True)
     truth = full.truth
+    truth_dt = full.config.truth.time_offset_s if full.config.truth is not None else 0.0
+    truth_pub = dataclasses.replace(truth, t_gps_s=truth.t_gps_s - truth_dt) if truth_dt and truth is not None else None
     drive = _with_outages(dataclasses.replace(full, truth=None), plan)
     offset = {}
     if time_offset:
@@ -103,13 +109,23 @@ def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
             t, enu, sig = e.t_gps_s, e.enu_m, e.sigma_enu_m
             m = _metrics(t, enu, sig, drive.config.outages)
             m.update(drive=name, mode=mode, strategy=st, x_realtime=res.info["x_realtime"], wall_s=wall, **offset)
+            _print(name, mode, st, m)
+            if reference == "truth" and truth_pub is not None:
+                e = position_errors(sol, truth_pub)
+                m["publisher_clock"] = {"truth_time_offset_s": truth_dt,
+                                        **_metrics(e.t_gps_s, e.enu_m, e.sigma_enu_m, drive.config.outages)}
+                _print(name, "  (publisher's stamps)", "", m["publisher_clock"])
             out.append(m)
-            ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
-            print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
-                  f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])} "
-                  f"(in outages {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares_in_outages'])})  "
-                  f"{m['x_realtime']:5.0f}x  outages end/max [m]: {ends}", flush=True)
     return out
+
+
+def _print(name, mode, st, m):
+    ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
+    rt = f"{m['x_realtime']:5.0f}x" if "x_realtime" in m else "      "
+    print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
+          f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])} "
+          f"(in outages {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares_in_outages'])})  "
+          f"{rt}  outages end/max [m]: {ends}", flush=True)
 
 
 def plot_tracks(drives, path):

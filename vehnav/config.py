@@ -19,6 +19,8 @@ Tables (all keys listed in `SCHEMA`)::
     [glyrs]     rate, Table 1 per-sample sigmas, Gauss-Markov biases, lever arm, mounting
     [wheels]    rate, Table 1 sigma, scale prior, rear-axle lever arm, mounting
     [gnss]      antenna lever arm, base position, mask, observation sigmas, rates
+    [vehicle]   b -> v mounting and constraint point (the constraint strategies without wheels)
+    [truth]     time_offset_s (the reference's clock onto the fixes'; evaluation only)
     [[outage]]  start_gps_s, end_gps_s, label      (GNSS dropped by the estimators inside)
     [estimator] node rate, GL/YRS update interval, and the option sub-tables [estimator.*]
                 (`vehnav.options`)
@@ -197,6 +199,16 @@ class GnssSpec:
 
 
 @dataclass(frozen=True)
+class TruthSpec:
+    """The reference (truth.csv) of a real drive: ``time_offset_s`` is added to its stamps
+    on reading (`vehnav.io.drive_dir.read_drive`), putting a reference that runs on its own
+    clock onto the GNSS fixes' clock, the clock of every solution. Evaluation only: no
+    estimator reads truth.csv. The comma2k19 importer measures it (`docs/importers.md`)."""
+
+    time_offset_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class Outage:
     start_gps_s: float
     end_gps_s: float
@@ -213,6 +225,7 @@ class DriveConfig:
     wheels: WheelSpec | None = None
     gnss: GnssSpec | None = None
     vehicle: VehicleSpec | None = None
+    truth: TruthSpec | None = None
     outages: tuple[Outage, ...] = ()
     estimator: Options = Options()
     source: str = field(default="", compare=False)  # the file it was read from, for messages
@@ -259,6 +272,7 @@ MIN_CODE_SIGMA_M = 0.01     # below the code noise of any receiver (carrier-smoo
 MIN_PHASE_SIGMA_M = 1e-4    # 0.1 mm: 1/2000 cycle, 10x below a geodetic receiver's phase noise (~1 mm)
 MIN_DOPPLER_SIGMA_HZ = 1e-3  # 0.2 mm/s: below the Doppler noise of geodetic receivers (~0.01 Hz)
 BASE_HEIGHT_BAND_M = 10_000.0  # a base station is within 10 km of the WGS84 ellipsoid (|h| <= 10 km)
+MAX_TRUTH_OFFSET_S = 10.0   # [truth] time_offset_s: within 10 s (leap seconds are 18 s)
 WHEEL_SCALE_RANGE = (0.5, 1.5)  # a WSS scale that far from 1 is a unit slip (km/h for m/s is 3.6), not a tyre
 
 
@@ -385,6 +399,10 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         Key("nhc_lever_b_m", "nhc_lever_b_m", "vec3", "m, [x, y, z] in b", False, max_norm=MAX_LEVER_M,
             why="a lever arm on a road vehicle is shorter (mm or cm instead of m?)"),
     ]),
+    ("truth", TruthSpec, [
+        Key("time_offset_s", "time_offset_s", "float", "s, added to truth.csv's stamps", False, lo=-MAX_TRUTH_OFFSET_S,
+            hi=MAX_TRUTH_OFFSET_S, why="a reference clock that far off is a time-system slip (leap seconds, UTC?)"),
+    ]),
     ("outage", Outage, [
         Key("start_gps_s", "start_gps_s", "float", "s of GPS time"),
         Key("end_gps_s", "end_gps_s", "float", "s of GPS time"),
@@ -510,6 +528,8 @@ def parse_config(text: str, path: str = "<drive.toml>") -> DriveConfig:
             raise ctx.fail("vehicle", None, "[vehicle] is for drives without wheels: with [wheels] the b-v mounting "
                            "and the rear-axle lever arm are [wheels] mount_deg and rear_axle_lever_b_m")
         parts["vehicle"] = _build(ctx, "vehicle", raw["vehicle"])
+    if "truth" in raw:
+        parts["truth"] = _build(ctx, "truth", raw["truth"])
     if "outage" in raw:
         if not isinstance(raw["outage"], list):
             raise ctx.fail("outage", None, "must be an array of tables, written [[outage]]")
@@ -549,7 +569,7 @@ def config_to_dict(cfg: DriveConfig) -> dict[str, Any]:
             d[k.toml] = v
         return d
 
-    for name in ("drive", "files", "sensors", "imu", "glyrs", "wheels", "gnss", "vehicle"):
+    for name in ("drive", "files", "sensors", "imu", "glyrs", "wheels", "gnss", "vehicle", "truth"):
         obj = getattr(cfg, name)
         if obj is not None:
             out[name] = table(name, obj)

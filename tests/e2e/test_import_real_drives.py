@@ -83,5 +83,11 @@ def test_comma2k19_rav4_segment(tmp_path, capsys):
     assert truth.t_gps_s.size == 1200 and abs(_rate(truth.t_gps_s) - 20.0) < 0.01
     fix = read_table(out / "gnss_fix.csv", fixes_mod.REQUIRED, allow_extra=True)
     assert fix["t_gps_s"].size == 579 and np.all(fix["quality"] == 5)
+    # the reference runs 0.12 s off the fixes' clock (docs/importers.md): 2.1 m -> 0.4 m once shifted
+    m = re.search(r"the u-blox fixes match global_pose ([+-][\d.]+) s later \(horizontal RMS of fix minus "
+                  r"reference ([\d.]+) m at the stamps, ([\d.]+) m shifted", text)
+    assert 0.10 < float(m.group(1)) < 0.14 and float(m.group(2)) > 1.5 and float(m.group(3)) < 0.6
     d = _check_read_drive(tmp_path, out)
     assert d.truth is not None and d.wheels is not None
+    assert d.config.truth.time_offset_s == pytest.approx(-float(m.group(1)), abs=6e-4)
+    np.testing.assert_allclose(d.truth.t_gps_s, truth.t_gps_s + d.config.truth.time_offset_s, rtol=0, atol=1e-6)

@@ -75,6 +75,8 @@ def test_rav4_segment(rav4, mode, strategy):
     rms = float(np.sqrt(np.mean(err.horizontal_m[5:] ** 2)))
     print(f"rav4 {mode} {strategy}: horizontal RMS against the reference {rms:.2f} m")
     assert rms < 4.0
+    if mode == "batch":    # on the fixes' clock ([truth] time_offset_s); 2.0 m on the publisher's stamps
+        assert rms < 1.0
     if strategy != 1:
         assert "wss_scale" in res.solution.calibration
 

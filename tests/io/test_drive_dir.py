@@ -95,6 +95,30 @@ def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
     np.testing.assert_allclose(read_imu(tmp_path / "moved" / "imu.csv").t_gps_s, d.imu.t_gps_s, rtol=0, atol=1e-6)
 
 
+def test_truth_time_offset_moves_the_truth_stamps_only(tmp_path):
+    """[truth] time_offset_s is added to truth.csv's stamps on reading (a reference on its
+    own clock put on the fixes'), no stream moves, truth.csv keeps the publisher's stamps,
+    and a drive written back does not add it twice; out of its bounds it is a ConfigError."""
+    from vehnav.config import TruthSpec
+    from vehnav.io.drive_dir import read_truth
+
+    d = make_drive()
+    cfg = dataclasses.replace(d.config, truth=TruthSpec(time_offset_s=-0.12))
+    write_drive(dataclasses.replace(d, config=cfg, truth=dataclasses.replace(d.truth, t_gps_s=d.truth.t_gps_s - 0.12)),
+                tmp_path / "d")
+    np.testing.assert_allclose(read_truth(tmp_path / "d" / "truth.csv").t_gps_s, d.truth.t_gps_s, rtol=0, atol=1e-6)
+    r = read_drive(tmp_path / "d")
+    assert r.config.truth.time_offset_s == -0.12
+    np.testing.assert_allclose(r.truth.t_gps_s, d.truth.t_gps_s - 0.12, rtol=0, atol=1e-6)
+    assert np.array_equal(r.imu.t_gps_s, d.imu.t_gps_s) and np.array_equal(r.gnss_fix.t_gps_s, d.gnss_fix.t_gps_s)
+    again = read_drive(write_drive(r, tmp_path / "again"))
+    np.testing.assert_allclose(again.truth.t_gps_s, r.truth.t_gps_s, rtol=0, atol=1e-6)
+    text = (tmp_path / "d" / "drive.toml").read_text()
+    (tmp_path / "d" / "drive.toml").write_text(text.replace("time_offset_s = -0.12", "time_offset_s = 18.0"))
+    with pytest.raises(ConfigError, match=r"\[truth\].*time_offset_s.*must be within \[-10, 10\].*time-system slip"):
+        read_drive(tmp_path / "d")
+
+
 @pytest.fixture()
 def drive_dir(tmp_path) -> Path:
     return write_drive(make_drive(n_imu=50), tmp_path / "d")

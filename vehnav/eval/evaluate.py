@@ -59,6 +59,9 @@ def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_
     if drv.truth is None:
         raise EvaluationError(f"{root}: no truth.csv: nothing to evaluate against")
     solutions = [solutions] if isinstance(solutions, (str, Path)) else list(solutions)
+    if drv.config.truth is not None and drv.config.truth.time_offset_s:
+        say(f"{root}: truth.csv compared with its stamps moved by [truth] time_offset_s = "
+            f"{drv.config.truth.time_offset_s:+.4f} s (onto the GNSS fixes' clock; 0 compares on its own stamps)")
     truth_toml = root / "truth.toml"
     if not truth_toml.is_file():
         say(f"{root}: no truth.toml (not a simulated drive): the calibration is not evaluated")

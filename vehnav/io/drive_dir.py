@@ -168,7 +168,10 @@ def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "re
         imu = kw["imu"]   # [imu] time_offset_s: the IMU's stamps in GPST (the importers measure it)
         kw["imu"] = dataclasses.replace(imu, t_gps_s=imu.t_gps_s + cfg.imu.time_offset_s)
     if with_truth and (root / f.truth).is_file():
-        kw["truth"] = read_truth(root / f.truth)
+        truth = read_truth(root / f.truth)
+        if cfg.truth is not None and cfg.truth.time_offset_s != 0.0:   # [truth] time_offset_s: onto the fixes' clock
+            truth = dataclasses.replace(truth, t_gps_s=truth.t_gps_s + cfg.truth.time_offset_s)
+        kw["truth"] = truth
     drive = Drive(config=cfg, root=root, **kw)
     check_drive(drive, paths, imu_gaps)   # rates, IMU gaps and units, wheel speeds, outage windows (`vehnav.io.plausibility`)
     return drive
@@ -199,8 +202,9 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
     if drive.truth is not None:
         t = drive.truth
         extra = sorted(t.extras)
+        stamp_s = t.t_gps_s - (cfg.truth.time_offset_s if cfg.truth is not None else 0.0)   # undo [truth] time_offset_s
         write_table(root / f.truth, TRUTH_COLUMNS + tuple(extra),
-                    [t.t_gps_s, *t.r_e.T, *t.v_e.T, *t.q_e_b.T, *(t.extras[k] for k in extra)])
+                    [stamp_s, *t.r_e.T, *t.v_e.T, *t.q_e_b.T, *(t.extras[k] for k in extra)])
     for attr, fname in (("rover_obs", f.rover_obs), ("base_obs", f.base_obs), ("nav", f.nav)):
         src = getattr(drive, attr)
         if src is not None and Path(src).resolve() != (root / fname).resolve():

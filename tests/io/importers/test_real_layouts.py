@@ -10,7 +10,7 @@ import pytest
 
 from tests.io.importers.conftest import DATA
 from vehnav import frames
-from vehnav.io.drive_dir import read_imu, read_truth, read_wheels
+from vehnav.io.drive_dir import read_drive, read_imu, read_truth, read_wheels
 from vehnav.io.importers import comma2k19, gnss_imu, timebase
 from vehnav.io.importers.errors import ImportInputError
 from vehnav.io.importers.write import write_imported
@@ -48,6 +48,15 @@ def test_comma2k19_cut(tmp_path):
     text = (out / "drive.toml").read_text()
     assert "rear_axle_lever_b_m = [0.0, 0.0, 0.0]        # unknown: 0 assumed" in text
     assert "antenna_lever_b_m = [0.0, 0.0, 0.0]          # unknown: 0 assumed" in text
+    # the reference's clock: measured against the fixes, written as [truth] time_offset_s, applied on reading
+    line = next(r for r in imp.report if "match global_pose" in r)
+    delta = float(line.split("match global_pose ")[1].split(" s later")[0])
+    assert f"time_offset_s = {round(-delta, 4)}" in text
+    rd = read_drive(out)
+    np.testing.assert_allclose(rd.truth.t_gps_s, tt - delta, rtol=0, atol=1e-4)
+    shifted = np.column_stack([np.interp(imp.fixes.t_gps_s + delta, tt, r[:, j]) for j in range(3)])
+    assert (np.median(np.linalg.norm(frames.llh_to_ecef(llh) - shifted, axis=1))
+            < np.median(np.linalg.norm(frames.llh_to_ecef(llh) - r_fix, axis=1)))
 
 
 @pytest.mark.parametrize("settings, pattern", [
@@ -55,7 +64,10 @@ def test_comma2k19_cut(tmp_path):
                                        r"force .* along b's -Z: the up axis is wrong"),
     ('[wheels]\nunit = "km/h"\n', r"wheel_speed/value: wheel-speed check: the median wheel speed is "
                                     r"0\.27\d* x the GNSS speed while moving, expected 0\.8-1\.25: not m/s\?"),
-], ids=["axes_FLU_is_the_gravity_error", "km_per_h_wheels_is_the_wheel_error"])
+    ('[reference]\nmax_clock_offset_s = 0.05\n', r"global_pose/frame_gps_times: clock check: the u-blox fixes match "
+                                                  r"global_pose \+0\.\d+ s later .* more than \[reference\] "
+                                                  r"max_clock_offset_s = 0\.05 s"),
+], ids=["axes_FLU_is_the_gravity_error", "km_per_h_wheels_is_the_wheel_error", "clock_offset_over_the_limit"])
 def test_comma2k19_wrong_setting_is_the_check_that_names_it(tmp_path, settings, pattern):
     (tmp_path / "s.toml").write_text(settings)
     with pytest.raises(ImportInputError, match=pattern):

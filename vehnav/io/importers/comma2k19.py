@@ -17,6 +17,11 @@ ECEF position, velocity, the quaternion camera -> ECEF, boot and GPS times).
 * ``global_pose`` -> truth.csv of the IMU point: the device holds both camera and IMU (lever
   unknown, 0 assumed); its frame is checked to be the IMU's (angular rate from the
   quaternions against the gyro) and rotated to b.
+* The reference's clock against the fixes' (`vehnav.io.importers.reference_clock`): the
+  fixes match ``global_pose`` ``delta`` later (segment 40: +0.12 s, 2.1 m -> 0.4 m RMS);
+  ``[truth] time_offset_s = -delta`` puts the reference on the fixes' clock, the
+  solutions' (``[reference] align_clock``; more than ``max_clock_offset_s`` is an error).
+  Evaluation only: the IMU and the fixes are written as stamped.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.io.importers import axes as axes_mod
-from vehnav.io.importers import checks, timebase
+from vehnav.io.importers import checks, reference_clock, timebase
 from vehnav.io.importers.errors import ImportInputError
 from vehnav.io.importers.fixes import Fixes, estimator_rows
 from vehnav.io.importers.imu_csv import SCHEMA as IMU_SCHEMA
@@ -50,6 +55,8 @@ SCHEMA = {
               "sigma_u_m": Setting("float", 4.2, "assumed vertical sigma [m] (twice the horizontal)", _pos),
               "max_height_diff_m": Setting("float", 10.0, "altitude vs global_pose height: more is MSL, not ellipsoidal",
                                            _pos)},
+    "reference": {"align_clock": Setting("bool", True, "put global_pose on the fixes' clock ([truth] time_offset_s)"),
+                  "max_clock_offset_s": Setting("float", 1.0, "a larger fixes-vs-global_pose clock offset is an error", _pos)},
     "wheels": {"unit": Setting("str", "m/s", "wheel speed unit: m/s or km/h",
                                lambda v: None if v in ("m/s", "km/h") else "must be 'm/s' or 'km/h'"),
                "sigma_mps": Setting("float", 0.05, "assumed per-sample sigma [m/s] (CAN quantum ~0.003 m/s)", _pos)},
@@ -176,10 +183,33 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
     q_e_b = frames.quat_from_dcm(frames.dcm_from_quat(q_dev) @ R_dev_b)
     q_e_b /= np.linalg.norm(q_e_b, axis=1, keepdims=True)
     report.append(f"global_pose: {t_p.size} poses -> truth.csv (the IMU point, lever camera -> IMU unknown, 0 assumed)")
-    return _assemble(src, s, (t_imu, gyro_b, acc_b), (tw, w), fixes, (t_p, r_p, v_p, q_e_b), report, offset)
+    truth_offset = _reference_clock(src, s, fixes, (t_p, r_p, v_p), report)
+    return _assemble(src, s, (t_imu, gyro_b, acc_b), (tw, w), fixes, (t_p, r_p, v_p, q_e_b), report, offset,
+                     truth_offset)
 
 
-def _assemble(src, s, imu, wheels, fixes, truth, report, offset) -> ImportedDrive:
+def _reference_clock(src: Path, s: dict, fixes: Fixes, pose, report: list[str]) -> float | None:
+    """``[truth] time_offset_s`` (None: not written) from the fixes against global_pose."""
+    r_fix = frames.llh_to_ecef(np.column_stack([np.radians(fixes.lat_deg), np.radians(fixes.lon_deg), fixes.h_m]))
+    fit = reference_clock.fit_clock_offset(fixes.t_gps_s, r_fix, *pose)
+    path = src / "global_pose/frame_gps_times"
+    if fit.delta_s is None:
+        report.append(f"{path}: clock against the u-blox fixes not measured ({fit.why}): [truth] time_offset_s 0")
+        return None
+    lim = s["reference"]["max_clock_offset_s"]
+    if abs(fit.delta_s) > lim:
+        raise ImportInputError(path, None, f"clock check: the u-blox fixes match global_pose {fit.delta_s:+.3f} s later "
+                               f"(horizontal RMS {fit.rms_before_m:.2f} -> {fit.rms_after_m:.2f} m), more than "
+                               f"[reference] max_clock_offset_s = {lim:g} s: a time base (leap seconds, boot offset) is wrong")
+    applied = s["reference"]["align_clock"]
+    report.append(f"{path}: the u-blox fixes match global_pose {fit.delta_s:+.3f} s later (horizontal RMS of fix minus "
+                  f"reference {fit.rms_before_m:.2f} m at the stamps, {fit.rms_after_m:.2f} m shifted; {fit.n_fixes} fixes): "
+                  + ("[truth] time_offset_s puts the reference on the fixes' clock" if applied
+                     else "not applied ([reference] align_clock = false)"))
+    return -fit.delta_s if applied else None
+
+
+def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=None) -> ImportedDrive:
     from vehnav.io.importers.imu_csv import imu_table
 
     zero = [0.0, 0.0, 0.0]
@@ -197,6 +227,10 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset) -> ImportedDriv
         "gnss": [("antenna_lever_b_m", zero, "unknown: 0 assumed (u-blox antenna position not published)")],
         "estimator": estimator_rows(fixes),
     }
+    if truth_offset is not None:
+        tables["truth"] = [("time_offset_s", round(truth_offset, 4),
+                            "measured: global_pose's stamps onto the u-blox fixes' clock (evaluation only; 0 compares "
+                            "on the publisher's stamps)")]
     assumptions = [
         f"IMU axes \"{s['axes']['convention']}\" (device forward, right, down) rotated into b = X right, Y forward, Z up",
         f"boot time + {offset:.6f} s = GPST (measured from global_pose); u-blox UTC + leap seconds = GPST",
@@ -208,6 +242,8 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset) -> ImportedDriv
         "lever arms IMU -> antenna and IMU -> rear axle unknown: 0 assumed",
         "the device is mounted 2-4 deg nose down against the direction of travel (data README)",
         "truth.csv is comma.ai's fused pose (GNSS + IMU + camera), not an independent truth; camera = IMU point",
+        "the solutions are on the u-blox fixes' clock: truth.csv (global_pose's stamps) is compared on it "
+        "([truth] time_offset_s, measured from the fixes; a constant lever arm along the car is part of it)",
     ]
     return ImportedDrive("comma2k19", src, tables, assumptions, report, imu=imu, wheels=wheels, fixes=fixes,
                          truth=truth, schema=SCHEMA, settings=s)
