@@ -20,7 +20,10 @@ smoother's estimate of the IMU-GNSS time offset, with the outages dropped, is ad
 with its own clock (the RAV4's ``[truth] time_offset_s``, measured by the importer from the
 fixes: `vehnav.io.importers.reference_clock`) is compared on the fixes' clock, the
 solutions'; the same numbers on the publisher's stamps are printed beside them
-(``publisher_clock`` in the results file).
+(``publisher_clock`` in the results file). The RAV4 runs twice: with the u-blox east/north
+velocity its importer writes ("rav4") and with the position fixes alone ("rav4-pos",
+``--no-rav4-pos`` leaves it out): the receiver's velocity makes GPS/INS alone much better,
+so the vehicle sensors' gain is shown against both.
 """
 
 from __future__ import annotations
@@ -81,13 +84,16 @@ def _with_time_offset(drive, name):
     res = vehnav.solve(drive, "batch", 1)
     tau, s_tau = res.info["imu_time_offset_s"], res.info["imu_time_offset_sigma_s"]   # 0 when not determined
     spec = drive.config.imu
-    print(f"{name:6s} time offset from the batch smoother: {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
+    print(f"{name:8s} time offset from the batch smoother: {1e3 * tau:+.1f} +- {1e3 * s_tau:.1f} ms, "
           f"[imu] time_offset_s {spec.time_offset_s:g} -> {spec.time_offset_s + tau:.4f} s", flush=True)
     return drive.with_imu_time_offset(tau), {"imu_time_offset_s": tau, "imu_time_offset_sigma_s": s_tau}
 
 
-def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
+def run_drive(name, root, plan, modes, strategies, reference, time_offset=True, fix_velocity=True):
     full = read_drive(root, with_truth=True)
+    if not fix_velocity:       # the position fixes alone
+        full = dataclasses.replace(full, gnss_fix=dataclasses.replace(full.gnss_fix, vel_enu_mps=None,
+                                                                      sigma_vel_enu_mps=None))
     truth = full.truth
     truth_dt = full.config.truth.time_offset_s if full.config.truth is not None else 0.0
     truth_pub = dataclasses.replace(truth, t_gps_s=truth.t_gps_s - truth_dt) if truth_dt and truth is not None else None
@@ -122,7 +128,7 @@ def run_drive(name, root, plan, modes, strategies, reference, time_offset=True):
 def _print(name, mode, st, m):
     ends = " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"])
     rt = f"{m['x_realtime']:5.0f}x" if "x_realtime" in m else "      "
-    print(f"{name:6s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
+    print(f"{name:8s} {mode:11s} {str(st):10s} RMS {100 * m['rms_h_with_gnss_m']:6.1f} cm  "
           f"1/2/3 sigma {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares'])} "
           f"(in outages {' '.join(f'{100 * s:3.0f}%' for s in m['sigma_shares_in_outages'])})  "
           f"{rt}  outages end/max [m]: {ends}", flush=True)
@@ -162,6 +168,7 @@ def main(argv=None):
     p.add_argument("--modes", default="ekf,incremental,batch")
     p.add_argument("--out", default="benchmarks/results/real_drives.json")
     p.add_argument("--plot", default=None, help="also write each drive's track with its outages (PNG)")
+    p.add_argument("--no-rav4-pos", action="store_true", help="leave out the RAV4 run on its position fixes alone")
     p.add_argument("--no-time-offset", action="store_true",
                    help="run on drive.toml's [imu] time_offset_s (default: add the batch smoother's estimate first)")
     a = p.parse_args(argv)
@@ -176,6 +183,9 @@ def main(argv=None):
         rows += run_drive("0708", a.d0708, PLAN_0708, modes, [1, "nhc"], "fixes", not a.no_time_offset)
     if a.rav4:
         rows += run_drive("rav4", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth", not a.no_time_offset)
+        if not a.no_rav4_pos:
+            rows += run_drive("rav4-pos", a.rav4, PLAN_RAV4, modes, [1, "nhc", "nhc+wheels"], "truth",
+                              not a.no_time_offset, fix_velocity=False)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text(out, json.dumps(rows, indent=1))

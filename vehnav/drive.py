@@ -103,7 +103,9 @@ class GnssFixStream:
 
     Optional (None when the file has no such column): ``quality`` (int, RTKLIB's Q,
     `FIX_QUALITY`), ``n_sat`` (satellites used), and the antenna velocity in east, north,
-    up [m/s] with its 1-sigma (``vel_enu_mps`` and ``sigma_vel_enu_mps`` both or neither).
+    up [m/s] with its 1-sigma (``vel_enu_mps`` and ``sigma_vel_enu_mps`` both or neither),
+    or east and north only ((n, 2): a receiver that gives speed and course, no vertical
+    velocity; `horizontal_velocity_only`).
     """
 
     t_gps_s: np.ndarray
@@ -113,8 +115,8 @@ class GnssFixStream:
     sigma_enu_m: np.ndarray  # (n, 3)
     quality: np.ndarray | None = None            # (n,) int, RTKLIB Q
     n_sat: np.ndarray | None = None              # (n,) int
-    vel_enu_mps: np.ndarray | None = None        # (n, 3)
-    sigma_vel_enu_mps: np.ndarray | None = None  # (n, 3)
+    vel_enu_mps: np.ndarray | None = None        # (n, 3), or (n, 2): east, north only
+    sigma_vel_enu_mps: np.ndarray | None = None  # the same shape
 
     def __post_init__(self):
         t = _check_time("gnss_fix", self.t_gps_s)
@@ -134,9 +136,15 @@ class GnssFixStream:
         if (self.vel_enu_mps is None) != (self.sigma_vel_enu_mps is None):
             raise ValueError("gnss_fix: velocity and its sigma come together (vel_enu_mps and sigma_vel_enu_mps)")
         if self.vel_enu_mps is not None:
-            object.__setattr__(self, "vel_enu_mps", _as_rows("gnss_fix.vel_enu_mps", self.vel_enu_mps, n, 3))
+            width = np.shape(self.vel_enu_mps)[1] if np.ndim(self.vel_enu_mps) == 2 and np.shape(self.vel_enu_mps)[1] == 2 else 3
+            object.__setattr__(self, "vel_enu_mps", _as_rows("gnss_fix.vel_enu_mps", self.vel_enu_mps, n, width))
             object.__setattr__(self, "sigma_vel_enu_mps",
-                               _as_rows("gnss_fix.sigma_vel_enu_mps", self.sigma_vel_enu_mps, n, 3))
+                               _as_rows("gnss_fix.sigma_vel_enu_mps", self.sigma_vel_enu_mps, n, width))
+
+    @property
+    def horizontal_velocity_only(self) -> bool:
+        """The file's velocity is east and north only (no vertical velocity)."""
+        return self.vel_enu_mps is not None and self.vel_enu_mps.shape[1] == 2
 
     @property
     def llh(self) -> np.ndarray:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import vehnav
+from vehnav import frames
 from vehnav.eval.metrics import in_any_outage, position_errors
 from tests.helpers.loose_sim import simulate_loose
 from vehnav.io.drive_dir import read_drive, read_truth
@@ -135,3 +136,53 @@ def test_batch_estimates_a_late_imu_clock(loose_drive):
     off = dataclasses.replace(opts, batch=dataclasses.replace(opts.batch, loose_time_offset_sigma_s=0.0))
     err0 = position_errors(vehnav.solve(late, "batch", 1, options=off).solution, truth)
     assert float(np.sqrt(np.mean(err0.horizontal_m[keep] ** 2))) > 2.5 * rms
+
+
+def _with_fix_velocity(drive, truth, horizontal_only: bool, sigma_mps=0.05, seed=5):
+    """The drive's fixes with the antenna velocity of the truth (+ white noise), at the fix
+    stamps ("stamp" convention); east/north only when ``horizontal_only``."""
+    fx = drive.gnss_fix
+    t = fx.t_gps_s
+    idx = np.clip(np.searchsorted(truth.t_gps_s, t), 1, truth.t_gps_s.size - 2)
+    R = frames.dcm_from_quat(truth.q_e_b)
+    dt = truth.t_gps_s[idx + 1] - truth.t_gps_s[idx - 1]
+    dR = np.einsum("nji,njk->nik", R[idx - 1], R[idx + 1])          # R(k-1)^T R(k+1)
+    w_eb_b = 0.5 * np.stack([dR[:, 2, 1] - dR[:, 1, 2], dR[:, 0, 2] - dR[:, 2, 0], dR[:, 1, 0] - dR[:, 0, 1]], 1) / dt[:, None]
+    v = np.column_stack([np.interp(t, truth.t_gps_s, truth.v_e[:, j]) for j in range(3)])
+    lever = np.asarray(drive.config.gnss.antenna_lever_b_m)
+    v_ant_e = v + np.einsum("nij,nj->ni", R[idx], np.cross(w_eb_b, lever))
+    llh = fx.llh
+    v_enu = np.einsum("nji,nj->ni", frames.R_e_n(llh[:, 0], llh[:, 1]), v_ant_e)
+    v_enu += np.random.default_rng(seed).normal(0.0, sigma_mps, v_enu.shape)
+    k = 2 if horizontal_only else 3
+    fx = dataclasses.replace(fx, vel_enu_mps=v_enu[:, :k], sigma_vel_enu_mps=np.full((t.size, k), sigma_mps))
+    opts = drive.config.estimator
+    opts = dataclasses.replace(opts, gnss=dataclasses.replace(opts.gnss, loose_velocity_time="stamp"))
+    return dataclasses.replace(drive, gnss_fix=fx, config=dataclasses.replace(drive.config, estimator=opts))
+
+
+def test_east_north_velocity_without_vertical(loose_drive):
+    """Fixes with east/north velocity only (a receiver's speed and course): each loose epoch
+    has the two rows P = (E, N) in e with z = P v_fix and a 2x2 covariance, and the filter
+    and the batch smoother solve with them, consistent and at the fixes' centimetres, the
+    filter rejecting none (its gate on 2 rows)."""
+    from vehnav.gnss.loose import load_loose
+
+    drive, truth = loose_drive
+    d2 = _with_fix_velocity(drive, truth, horizontal_only=True)
+    assert d2.gnss_fix.horizontal_velocity_only
+    ep = load_loose(d2).epochs[10]
+    P, z, R = ep.velocity_rows()
+    llh = frames.ecef_to_llh(ep.r_ant_e)
+    np.testing.assert_allclose(P, frames.R_e_n(llh[0], llh[1])[:, :2].T, atol=1e-6)
+    assert R.shape == (2, 2) and z.shape == (2,) and np.allclose(np.diag(R), 0.05 ** 2)
+    for mode in ("ekf", "batch"):
+        res = vehnav.solve(d2, mode, 1)
+        err = position_errors(res.solution, truth)
+        keep = (err.t_gps_s > err.t_gps_s[0] + 60.0) & ~in_any_outage(err.t_gps_s, drive.config.outages)
+        nees = np.mean((err.enu_m[keep] / err.sigma_enu_m[keep]) ** 2, axis=0)
+        rms_h = float(np.sqrt(np.mean(err.horizontal_m[keep] ** 2)))
+        print(f"{mode}, east/north velocity: horizontal RMS {100 * rms_h:.2f} cm, NEES E N U {np.round(nees, 2)}")
+        assert rms_h < 0.04 and 0.5 < float(np.mean(nees[:2])) < 2.0, nees
+        if mode == "ekf":
+            assert res.info["rejected"] == 0 and res.info.get("rejected_velocity", 0) == 0

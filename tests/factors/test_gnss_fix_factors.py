@@ -101,3 +101,31 @@ def test_filter_loose_design_matches_numerical(seed):
             d[j] = step
             num[:, j] = (h(S.retract(est, d, nb)) - h(S.retract(est, -d, nb))) / (2 * step)
         assert np.max(np.abs(num - H)) < 1e-5, np.max(np.abs(num - H))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_velocity_factor_east_north_rows(seed):
+    """A fix without vertical velocity: the factor has the two rows P = (E, N) in e, zero at
+    truth whatever the missing vertical, analytic == numerical Jacobians, and its error is
+    the 3-row factor's east and north components; the Huber threshold of the same gate."""
+    rng = np.random.default_rng(seed)
+    r, R, v, w = _state(rng)
+    llh = frames.ecef_to_llh(r)
+    P = frames.R_e_n(llh[0], llh[1])[:, :2].T
+    v_ant = v + R @ np.cross(w, LEVER) - np.cross(frames.earth_rate_e(), R @ LEVER)
+    up = frames.R_e_n(llh[0], llh[1])[:, 2]
+    meas = v_ant + 5.0 * up                                      # a wrong vertical: not seen by the two rows
+    f2 = fgf.velocity_fix_factor(X0, V0, meas, np.eye(2) * 0.05 ** 2, LEVER, w, None, rows_e=P)
+    vals = gtsam.Values()
+    vals.insert(X0, gtsam.Pose3(gtsam.Rot3(R), r))
+    vals.insert(V0, v)
+    assert f2.dim() == 2 and np.max(np.abs(f2.unwhitenedError(vals))) < 1e-9
+    vals2 = gtsam.Values()
+    vals2.insert(X0, gtsam.Pose3(gtsam.Rot3(R @ frames.R3(0.2)), r + 1.0))
+    vals2.insert(V0, v + 0.3)
+    f3 = fgf.velocity_fix_factor(X0, V0, meas, np.eye(3) * 0.05 ** 2, LEVER, w, None)
+    np.testing.assert_allclose(f2.unwhitenedError(vals2), P @ f3.unwhitenedError(vals2), atol=1e-12)
+    assert worst_relative_difference(f2, vals2, step=1e-6) < 1e-6
+    from scipy.stats import chi2
+    k2 = fgf.huber_k_rows(fgf.huber_k(0.999), 2)
+    assert k2 == pytest.approx(fgf.huber_k(0.999, 2)) and chi2.cdf(k2 ** 2, 2) == pytest.approx(0.999)

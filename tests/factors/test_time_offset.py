@@ -64,3 +64,22 @@ def test_velocity_zero_at_truth_and_jacobian(seed):
     assert np.max(np.abs(f.unwhitenedError(vals))) < 1e-9
     for vv in (vals, _values(gtsam.Pose3(gtsam.Rot3(R @ frames.R3(0.2)), r + 1.0), v + 0.3, 0.1)):
         assert worst_relative_difference(f, vv, step=1e-6) < 1e-6
+
+
+def test_velocity_east_north_rows_zero_at_truth_and_jacobian():
+    """The time-offset velocity factor with two rows (no vertical velocity in the fix)."""
+    rng = np.random.default_rng(7)
+    r, R, v, w, a = _state(rng)
+    tau = 0.04
+    g_e = frames.normal_gravity_e(r)
+    f_b = R.T @ (a - g_e)
+    llh = frames.ecef_to_llh(r)
+    E = frames.R_e_n(llh[0], llh[1])
+    v_ant = v + R @ np.cross(w, LEVER) - np.cross(frames.earth_rate_e(), R @ LEVER)
+    meas = v_ant - a * tau - 3.0 * E[:, 2]                      # a wrong vertical, not seen
+    f = fto.velocity_fix_offset_factor(X0, V0, T0, meas, np.eye(2) * 0.05 ** 2, LEVER, w, f_b, g_e, None,
+                                       rows_e=E[:, :2].T)
+    vals = _values(gtsam.Pose3(gtsam.Rot3(R), r), v, tau)
+    assert f.dim() == 2 and np.max(np.abs(f.unwhitenedError(vals))) < 1e-9
+    for vv in (vals, _values(gtsam.Pose3(gtsam.Rot3(R @ frames.R3(0.2)), r + 1.0), v + 0.3, 0.1)):
+        assert worst_relative_difference(f, vv, step=1e-6) < 1e-6

@@ -28,6 +28,20 @@ def test_round_trip_with_every_optional_column(tmp_path):
     assert g.quality.dtype == np.int64
 
 
+def test_round_trip_with_east_north_velocity_only(tmp_path):
+    """A receiver's speed and course: the four horizontal velocity columns, read as (n, 2)."""
+    f3 = _fix()
+    f = GnssFixStream(f3.t_gps_s, f3.lat_deg, f3.lon_deg, f3.h_m, f3.sigma_enu_m, f3.quality, f3.n_sat,
+                      f3.vel_enu_mps[:, :2], f3.sigma_vel_enu_mps[:, :2])
+    assert f.horizontal_velocity_only and not f3.horizontal_velocity_only
+    write_gnss_fix(f, tmp_path / "gnss_fix.csv")
+    header = (tmp_path / "gnss_fix.csv").read_text().splitlines()[0]
+    assert header.endswith("vel_e_mps,vel_n_mps,sigma_vel_e_mps,sigma_vel_n_mps")
+    g = read_gnss_fix(tmp_path / "gnss_fix.csv")
+    assert g.horizontal_velocity_only
+    assert np.array_equal(g.vel_enu_mps, f.vel_enu_mps) and np.array_equal(g.sigma_vel_enu_mps, f.sigma_vel_enu_mps)
+
+
 def test_old_file_without_optional_columns(tmp_path):
     p = tmp_path / "gnss_fix.csv"
     p.write_text(",".join(GNSS_FIX_COLUMNS) + "\n1e9,40,-105,1600,0.01,0.01,0.02\n1000000001,40,-105,1600,0.01,0.01,0.02\n")
@@ -36,7 +50,11 @@ def test_old_file_without_optional_columns(tmp_path):
 
 
 @pytest.mark.parametrize("header_extra, row_extra, message", [
-    (",vel_e_mps,vel_n_mps", ",0,0", "line 1: velocity columns come all or none: missing vel_u_mps"),
+    (",vel_e_mps,vel_n_mps", ",0,0", "line 1: velocity columns come as all six, as the four horizontal ones "
+     "(vel_e_mps, vel_n_mps, sigma_vel_e_mps, sigma_vel_n_mps) or none: missing sigma_vel_e_mps, sigma_vel_n_mps"),
+    (",vel_e_mps,vel_n_mps,vel_u_mps,sigma_vel_e_mps,sigma_vel_n_mps", ",0,0,0,1,1",
+     "line 1: velocity columns come as all six, .* or none: missing sigma_vel_u_mps"),
+    (",vel_e_mps,vel_n_mps,sigma_vel_e_mps,sigma_vel_n_mps", ",0,0,0,1", "line 2: sigma_vel_e_mps must be > 0, got 0.0"),
     (",quality", ",7", "line 2: quality must be an integer within [1, 6], got 7.0"),
     (",quality", ",1.5", "line 2: quality must be an integer within [1, 6], got 1.5"),
     (",speed", ",3", "line 1: unexpected column(s) speed"),
@@ -44,6 +62,6 @@ def test_old_file_without_optional_columns(tmp_path):
 def test_bad_optional_columns(tmp_path, header_extra, row_extra, message):
     p = tmp_path / "gnss_fix.csv"
     p.write_text(",".join(GNSS_FIX_COLUMNS) + header_extra + "\n1e9,40,-105,1600,0.01,0.01,0.02" + row_extra + "\n")
-    with pytest.raises(DriveFormatError, match=message.replace("[", r"\[").replace("]", r"\]").replace("(", r"\(")
-                       .replace(")", r"\)")):
+    pattern = message.replace("[", r"\[").replace("]", r"\]").replace("(", r"\(").replace(")", r"\)")
+    with pytest.raises(DriveFormatError, match=pattern):
         read_gnss_fix(p)

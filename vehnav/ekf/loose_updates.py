@@ -12,7 +12,10 @@ dx)) = h(x) + H dx``::
     H_pos = [-I, -I dt, [(R l) x], 0, 0]
     H_vel = [0, -I, [R (w x l) x] - [w_ie x][(R l) x], 0, R [l x]]    (r, v, eps, b_a, b_g)
 
-Gate: the normalized innovation squared against ``chi2(loose_gate_prob, 3)``. A fix beyond
+Velocity without a vertical component (`LooseFix.velocity_rows`): the east and north rows
+``P`` of the above, ``z = P v_fix - P v_ant``, ``H = P H_vel``.
+
+Gate: the normalized innovation squared against ``chi2(loose_gate_prob, m)``, ``m`` its rows. A fix beyond
 it while the filter is tracking (the previous fix accepted, at most
 ``[estimator.gnss] loose_tracking_gap_intervals / node_rate_hz``
 ago) is a blunder: rejected and counted. Beyond it after a gap (an outage, a rejected fix
@@ -77,7 +80,7 @@ class LooseProcessor:
     def __init__(self, kf: ErrorStateEKF, lever_b, gate_prob: float, gate_reset: int, tracking_gap_s: float = 2.5):
         self.kf = kf
         self.lever_b = np.asarray(lever_b, float)
-        self.gate = float(chi2.ppf(gate_prob, 3))
+        self.gate = {m: float(chi2.ppf(gate_prob, m)) for m in (2, 3)}   # by rows: 3, or a velocity's east/north
         self.gate_reset = int(gate_reset)
         self.tracking_gap_s = float(tracking_gap_s)
         self.rejected = 0            # position fixes rejected by the gate (blunders)
@@ -96,7 +99,7 @@ class LooseProcessor:
         self.nis[kind].append(nis / z.size)
         if kind == "pos" and self.nis_sink is not None:
             self.nis_sink.append((t_s, nis / z.size))
-        if nis > self.gate:
+        if nis > self.gate[z.size]:
             tracking = self._in_row[kind] < self.gate_reset and t_s - self._last_ok[kind] <= self.tracking_gap_s
             if tracking:
                 self._in_row[kind] += 1
@@ -122,6 +125,7 @@ class LooseProcessor:
             self.rejected += 1
         if ep.v_ant_e is not None:
             pred_v, Hv = velocity_model(kf.est, self.lever_b, kf.last_gyro_raw_radps, kf.n, dt_s, kf.last_f_b_mps2)
-            if not self._update(ep.v_ant_e - pred_v, Hv, ep.cov_v_e_m2, "vel", ep.t_gps_s):
+            P, z_v, R_v = ep.velocity_rows()          # 3 rows, or east and north only
+            if not self._update(z_v - P @ pred_v, P @ Hv, R_v, "vel", ep.t_gps_s):
                 self.rejected_velocity += 1
         return {"n_dd": max(ep.n_sat - 1, 0), "fixed": fix_status(ep) == 2 and ok, "ratio": 0.0, "used": ok}

@@ -12,6 +12,9 @@ Velocity (vehnav's, no GTSAM factor has the lever-arm velocity), on ``X(k), V(k)
 
     d e / d theta = -R [(w x l) x] + [w_ie x] R [l x],   d e / d t = 0,   d e / d v = I
 
+A fix without vertical velocity (speed and course) has two rows: ``P e`` and ``P J`` with
+``P`` the east and north axes in e (`vehnav.gnss.loose.LooseFix.velocity_rows`).
+
 Blunders: both noise models are GTSAM's Huber M-estimator over the fix's covariance, with
 the threshold ``k = sqrt(chi2(loose_gate_prob, 3))`` on the whitened error norm: inside
 the filter's gate the factor is exactly Gaussian, beyond it its weight falls as ``k / |e|``
@@ -36,8 +39,15 @@ def huber_k(gate_prob: float, dof: int = 3) -> float:
     return float(np.sqrt(chi2.ppf(gate_prob, dof)))
 
 
+def huber_k_rows(k3: float | None, rows: int) -> float | None:
+    """The Huber threshold of the same gate probability as ``k3`` (3 rows) for ``rows`` rows."""
+    if k3 is None or rows == 3:
+        return k3
+    return float(np.sqrt(chi2.ppf(chi2.cdf(k3 * k3, 3), rows)))
+
+
 def fix_noise(cov, k: float | None):
-    """Gaussian noise with covariance ``cov`` (3x3), inside a Huber kernel unless ``k`` is None."""
+    """Gaussian noise with covariance ``cov`` (3x3 or 2x2), inside a Huber kernel unless ``k`` is None."""
     base = gtsam.noiseModel.Gaussian.Covariance(0.5 * (np.asarray(cov, float) + np.asarray(cov, float).T))
     if k is None:
         return base
@@ -61,8 +71,10 @@ def antenna_velocity(T_e_b: gtsam.Pose3, v_e, lever_b, w_ib_b):
 
 
 def velocity_fix_factor(pose_key: int, vel_key: int, v_ant_e, cov_v_e, lever_b, w_ib_b,
-                        k: float | None) -> gtsam.CustomFactor:
-    """The antenna velocity of ``X(k), V(k)`` at the fix ``v_ant_e`` (module docstring)."""
+                        k: float | None, rows_e=None) -> gtsam.CustomFactor:
+    """The antenna velocity of ``X(k), V(k)`` at the fix ``v_ant_e`` (module docstring);
+    ``rows_e``: the (2, 3) east and north rows ``P`` (``cov_v_e`` then 2x2), None: all three."""
+    P = np.eye(3) if rows_e is None else np.asarray(rows_e, float).copy()
     meas = np.asarray(v_ant_e, float).copy()
     lever = np.asarray(lever_b, float).copy()
     w = np.asarray(w_ib_b, float).copy()
@@ -74,8 +86,8 @@ def velocity_fix_factor(pose_key: int, vel_key: int, v_ant_e, cov_v_e, lever_b, 
         if jacobians is not None:
             J = np.zeros((3, 6))
             J[:, :3] = J_theta
-            jacobians[0] = J
-            jacobians[1] = np.eye(3)
-        return pred - meas
+            jacobians[0] = P @ J
+            jacobians[1] = P.copy()
+        return P @ (pred - meas)
 
     return gtsam.CustomFactor(fix_noise(cov_v_e, k), [pose_key, vel_key], error)

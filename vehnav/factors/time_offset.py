@@ -57,9 +57,11 @@ def position_fix_offset_factor(pose_key: int, vel_key: int, tau_key: int, r_ant_
 
 
 def velocity_fix_offset_factor(pose_key: int, vel_key: int, tau_key: int, v_ant_e, cov_v_e, lever_b, w_ib_b,
-                               f_ib_b, g_e, k: float | None) -> gtsam.CustomFactor:
+                               f_ib_b, g_e, k: float | None, rows_e=None) -> gtsam.CustomFactor:
     """The antenna velocity of ``X(k), V(k)`` at the fix, ``tau`` earlier (module docstring;
-    ``g_e``: normal gravity at the node, a constant of the factor)."""
+    ``g_e``: normal gravity at the node, a constant of the factor; ``rows_e``: as
+    `vehnav.factors.gnss_fix.velocity_fix_factor`'s, the east and north rows only)."""
+    P = np.eye(3) if rows_e is None else np.asarray(rows_e, float).copy()
     meas = np.asarray(v_ant_e, float).copy()
     lever = np.asarray(lever_b, float).copy()
     w = np.asarray(w_ib_b, float).copy()
@@ -77,9 +79,9 @@ def velocity_fix_offset_factor(pose_key: int, vel_key: int, tau_key: int, v_ant_
         if jacobians is not None:
             J = np.zeros((3, 6))
             J[:, :3] = J_theta + tau * R @ F
-            jacobians[0] = J
-            jacobians[1] = np.eye(3)
-            jacobians[2] = -acc_e.reshape(3, 1)
-        return pred - acc_e * tau - meas
+            jacobians[0] = P @ J
+            jacobians[1] = P.copy()
+            jacobians[2] = -(P @ acc_e).reshape(-1, 1)
+        return P @ (pred - acc_e * tau - meas)
 
     return gtsam.CustomFactor(fix_noise(cov_v_e, k), [pose_key, vel_key, tau_key], error)

@@ -13,6 +13,8 @@ solutions (RTKLIB ``.pos``, u-blox fixes, ...). `load_loose` turns the drive's
   rotated from ENU into e;
 * **velocity**: the file's, taken as the mean over the interval ending at the stamp
   (``loose_velocity_time``), interpolated to the stamps; the last stamp's from the last mean;
+  a file with east and north velocity only (speed and course) gives two rows, east and
+  north (`LooseFix.velocity_rows`), no vertical information;
 * **time**: every fix is moved to the nearest IMU stamp (the graph's nodes and the
   filter's steps are on IMU stamps), its position by ``v * dt`` with the fix velocity, or
   the central difference of the fixes where the file has none (``|dt|`` <= half an IMU
@@ -46,11 +48,19 @@ class LooseFix:
     r_ant_e: np.ndarray             # (3,) antenna position in e [m]
     cov_e_m2: np.ndarray            # (3, 3) its covariance in e [m^2]
     v_ant_e: np.ndarray | None      # (3,) antenna velocity in e [m/s], or None
-    cov_v_e_m2: np.ndarray | None   # (3, 3) [m^2/s^2]
+    cov_v_e_m2: np.ndarray | None   # (3, 3) [m^2/s^2]; (2, 2) of the rows ``vel_rows_e``
     quality: int                    # RTKLIB Q (1 when the file has no quality column)
     n_sat: int                      # satellites used (0 when unknown)
     t_fix_gps_s: float              # the fix's own stamp [GPS s]
     loose: bool = True              # tells the graph builder this is not a DD epoch
+    vel_rows_e: np.ndarray | None = None   # (2, 3): east and north in e, when the file has no vertical velocity
+
+    def velocity_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The velocity measurement as rows of the antenna velocity in e: ``(P, z, R)``
+        with ``z = P v_fix`` and covariance ``R``; ``P`` is I (3 rows) or the east and
+        north axes (2 rows: the file has no vertical velocity)."""
+        P = np.eye(3) if self.vel_rows_e is None else self.vel_rows_e
+        return P, P @ self.v_ant_e, self.cov_v_e_m2
 
 
 @dataclass
@@ -108,7 +118,9 @@ def _fix_velocity_e(fix, r_e: np.ndarray, R_e_n: np.ndarray, interval: bool = Tr
     over the interval ending at its stamp, i.e. at mid-interval, interpolated back to the
     stamps), else central differences of the positions."""
     if fix.vel_enu_mps is not None:
-        v_e = np.einsum("nij,nj->ni", R_e_n, fix.vel_enu_mps)
+        v_enu = fix.vel_enu_mps if not fix.horizontal_velocity_only else np.column_stack(
+            [fix.vel_enu_mps, np.zeros(fix.t_gps_s.size)])   # no vertical velocity: 0 here, not used (two rows)
+        v_e = np.einsum("nij,nj->ni", R_e_n, v_enu)
         if interval and fix.t_gps_s.size > 1:
             t = fix.t_gps_s
             t_mid = t - 0.5 * np.r_[np.median(np.diff(t)), np.diff(t)]
@@ -176,10 +188,14 @@ def load_loose(drive, options=None, smoother: bool = False) -> LooseData:
     report["variance_scale"] = var_scale
     cov = enu_cov_to_e(R_e_n, sig) * var_scale
     use_vel = fix.vel_enu_mps is not None and g.loose_use_velocity
-    cov_v = None
+    cov_v = rows_v = None
     if use_vel:
         sig_v = np.maximum(fix.sigma_vel_enu_mps * scale[:, None], g.loose_vel_sigma_floor_mps)
-        cov_v = enu_cov_to_e(R_e_n, sig_v)
+        if fix.horizontal_velocity_only:       # two rows, east and north: P = (R_e_n's E, N columns)^T
+            rows_v = np.transpose(R_e_n[:, :, :2], (0, 2, 1))
+            cov_v = np.einsum("nj,jk->njk", sig_v ** 2, np.eye(2))
+        else:
+            cov_v = enu_cov_to_e(R_e_n, sig_v)
     # the IMU stamps must stay unique (two fixes on one stamp: keep the first)
     uniq = np.r_[True, np.diff(t_node) > 0]
     report["same_imu_stamp"] = int(np.sum(~uniq))
@@ -194,7 +210,8 @@ def load_loose(drive, options=None, smoother: bool = False) -> LooseData:
     report["used"] = int(sel.size)
     n_sat = fix.n_sat if fix.n_sat is not None else np.zeros(fix.t_gps_s.size, dtype=np.int64)
     epochs = [LooseFix(float(t_node[j]), r_node[j].copy(), cov[j].copy(), v_e[j].copy() if use_vel else None,
-                       cov_v[j].copy() if use_vel else None, int(q[j]), int(n_sat[j]), float(fix.t_gps_s[j]))
+                       cov_v[j].copy() if use_vel else None, int(q[j]), int(n_sat[j]), float(fix.t_gps_s[j]),
+                       vel_rows_e=rows_v[j].copy() if rows_v is not None else None)
               for j in sel]
     log.info("loose GNSS: %s", report)
     return LooseData(epochs, t_node[ok].copy(), r_node[ok].copy(), v_e[ok].copy() if use_vel else None, report)

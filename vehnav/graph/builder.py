@@ -256,6 +256,7 @@ class GraphBuilder:
         else:
             self._add(fgf.position_fix_factor(K.X(k), fix.r_ant_e, fix.cov_e_m2, self.lever_ant_b, hk))
         if fix.v_ant_e is not None:
+            hk_v = fgf.huber_k_rows(hk, 3 if fix.vel_rows_e is None else fix.vel_rows_e.shape[0])
             i = int(np.clip(np.searchsorted(self.imu.t, self.t_nodes[k] - 1e-7), 0, self.imu.t.size - 1))
             b = bias or gtsam.imuBias.ConstantBias()
             w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray(b.gyroscope())
@@ -263,10 +264,10 @@ class GraphBuilder:
                 f_ib_b = np.asarray(self.imu.acc[i], float) - np.asarray(b.accelerometer())
                 self._add(fto.velocity_fix_offset_factor(K.X(k), K.V(k), K.TAU, fix.v_ant_e, fix.cov_v_e_m2,
                                                          self.lever_ant_b, w_ib_b, f_ib_b,
-                                                         frames.normal_gravity_e(fix.r_ant_e), hk))
+                                                         frames.normal_gravity_e(fix.r_ant_e), hk_v, fix.vel_rows_e))
             else:
                 self._add(fgf.velocity_fix_factor(K.X(k), K.V(k), fix.v_ant_e, fix.cov_v_e_m2, self.lever_ant_b,
-                                                  w_ib_b, hk))
+                                                  w_ib_b, hk_v, fix.vel_rows_e))
 
     def add_nodes(self, t_gps_s, T_e_b, v_e, dd_epochs) -> None:
         """`add_node` for a whole sequence (batch): the same graph, with the IMU

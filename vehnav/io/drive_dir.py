@@ -35,6 +35,7 @@ GLYRS_COLUMNS = ("t_gps_s", "gl1_mps2", "gl2_mps2", "yaw_rate_radps")
 SPEED_COLUMNS = ("t_gps_s", "speed_mps")
 GNSS_FIX_COLUMNS = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
 GNSS_FIX_VEL_COLUMNS = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
+GNSS_FIX_HVEL_COLUMNS = ("vel_e_mps", "vel_n_mps", "sigma_vel_e_mps", "sigma_vel_n_mps")   # no vertical velocity
 GNSS_FIX_OPTIONAL = ("quality", "n_sat", *GNSS_FIX_VEL_COLUMNS)
 TRUTH_COLUMNS = ("t_gps_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "qw", "qx", "qy", "qz")
 CONFIG_NAME = "drive.toml"
@@ -82,14 +83,18 @@ def read_gnss_fix(path) -> GnssFixStream:
         raise DriveFormatError(path, 1, f"unexpected column(s) {', '.join(extra)}; optional columns are "
                                f"{', '.join(GNSS_FIX_OPTIONAL)}")
     vel = [c for c in GNSS_FIX_VEL_COLUMNS if c in t]
-    if vel and len(vel) != len(GNSS_FIX_VEL_COLUMNS):
-        missing = [c for c in GNSS_FIX_VEL_COLUMNS if c not in t]
-        raise DriveFormatError(path, 1, f"velocity columns come all or none: missing {', '.join(missing)}")
-    sigmas = ["sigma_e_m", "sigma_n_m", "sigma_u_m"] + (list(GNSS_FIX_VEL_COLUMNS[3:]) if vel else [])
+    if vel and set(vel) != set(GNSS_FIX_VEL_COLUMNS) and set(vel) != set(GNSS_FIX_HVEL_COLUMNS):
+        missing = [c for c in (GNSS_FIX_HVEL_COLUMNS if "vel_u_mps" not in vel and "sigma_vel_u_mps" not in vel
+                               else GNSS_FIX_VEL_COLUMNS) if c not in t]
+        raise DriveFormatError(path, 1, f"velocity columns come as all six, as the four horizontal ones "
+                               f"({', '.join(GNSS_FIX_HVEL_COLUMNS)}) or none: missing {', '.join(missing)}")
+    vcols = (GNSS_FIX_VEL_COLUMNS if len(vel) == 6 else GNSS_FIX_HVEL_COLUMNS) if vel else ()
+    nv = len(vcols) // 2
+    sigmas = ["sigma_e_m", "sigma_n_m", "sigma_u_m"] + list(vcols[nv:])
     for c in sigmas:
         bad = np.nonzero(~(t[c] > 0))[0]
         if bad.size:
-            raise DriveFormatError(path, int(bad[0]) + 2, f"{c} must be > 0, got {t[c][bad[0]]!r}")
+            raise DriveFormatError(path, int(bad[0]) + 2, f"{c} must be > 0, got {float(t[c][bad[0]])!r}")
     bad = np.nonzero(np.abs(t["lat_deg"]) > 90)[0]
     if bad.size:
         raise DriveFormatError(path, int(bad[0]) + 2, f"lat_deg must be within [-90, 90], got {t['lat_deg'][bad[0]]!r}")
@@ -102,8 +107,8 @@ def read_gnss_fix(path) -> GnssFixStream:
     return GnssFixStream(t["t_gps_s"], t["lat_deg"], t["lon_deg"], t["h_m"],
                          np.column_stack([t["sigma_e_m"], t["sigma_n_m"], t["sigma_u_m"]]),
                          t.get("quality"), t.get("n_sat"),
-                         np.column_stack([t[c] for c in GNSS_FIX_VEL_COLUMNS[:3]]) if vel else None,
-                         np.column_stack([t[c] for c in GNSS_FIX_VEL_COLUMNS[3:]]) if vel else None)
+                         np.column_stack([t[c] for c in vcols[:nv]]) if vel else None,
+                         np.column_stack([t[c] for c in vcols[nv:]]) if vel else None)
 
 
 def write_gnss_fix(fix: GnssFixStream, path) -> None:
@@ -114,7 +119,7 @@ def write_gnss_fix(fix: GnssFixStream, path) -> None:
             cols.append(name)
             arrs.append(getattr(fix, name))
     if fix.vel_enu_mps is not None:
-        cols += GNSS_FIX_VEL_COLUMNS
+        cols += GNSS_FIX_HVEL_COLUMNS if fix.horizontal_velocity_only else GNSS_FIX_VEL_COLUMNS
         arrs += [*fix.vel_enu_mps.T, *fix.sigma_vel_enu_mps.T]
     write_table(path, cols, arrs)
 

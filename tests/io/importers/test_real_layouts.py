@@ -33,6 +33,11 @@ def test_comma2k19_cut(tmp_path):
     ub = np.load(COMMA / "processed_log/GNSS/live_gnss_ublox/value")
     np.testing.assert_allclose(imp.fixes.t_gps_s, ub[:, 3] / 1000 - timebase.UNIX_TO_GPS_S + 18.0, atol=1e-6)
     assert imp.fixes.quality_counts() == {"single": ub.shape[0]}
+    # velocity: east/north from the speed and the bearing (clockwise from north), no vertical
+    ve, vn = imp.fixes.vel_enu_mps.T
+    np.testing.assert_allclose(np.hypot(ve, vn), ub[:, 2], rtol=1e-12)
+    np.testing.assert_allclose(np.degrees(np.arctan2(ve, vn)) % 360.0, ub[:, 5] % 360.0, atol=1e-9)
+    assert imp.fixes.sigma_vel_enu_mps.shape == (ub.shape[0], 2)
     # truth: the forward axis of R_e_b along the reference velocity, the fixes within metres of it
     tt, r, v, q = imp.truth
     fwd = np.einsum("kij,j->ki", frames.dcm_from_quat(q), np.array([0.0, 1.0, 0.0]))

@@ -53,6 +53,9 @@ SCHEMA = {
                                    axes_mod.axes_problem)},
     "ublox": {"sigma_h_m": Setting("float", 2.1, "assumed per-axis horizontal sigma [m] (M8: 2.5 m CEP / 1.18)", _pos),
               "sigma_u_m": Setting("float", 4.2, "assumed vertical sigma [m] (twice the horizontal)", _pos),
+              "sigma_vel_mps": Setting("float", 0.07, "assumed per-axis sigma of the speed-and-bearing velocity [m/s] "
+                                       "(M8: 0.05 m/s at 50 %)", _pos),
+              "velocity": Setting("bool", True, "write the east/north velocity from speed and bearing"),
               "max_height_diff_m": Setting("float", 10.0, "altitude vs global_pose height: more is MSL, not ellipsoidal",
                                            _pos)},
     "reference": {"align_clock": Setting("bool", True, "put global_pose on the fixes' clock ([truth] time_offset_s)"),
@@ -127,7 +130,12 @@ def _fixes(src: Path, s: dict, offset_s: float, pose, report: list[str]) -> Fixe
                   f"altitude {dh:+.2f} m from global_pose's ellipsoidal height (median)")
     n = t.size
     sig = np.column_stack([np.full(n, s["ublox"]["sigma_h_m"])] * 2 + [np.full(n, s["ublox"]["sigma_u_m"])])
-    return Fixes(t, v[:, 0], v[:, 1], v[:, 4], sig, quality=np.full(n, 5))
+    if not s["ublox"]["velocity"]:
+        return Fixes(t, v[:, 0], v[:, 1], v[:, 4], sig, quality=np.full(n, 5))
+    bearing = np.radians(v[:, 5])                 # clockwise from north
+    vel = np.column_stack([v[:, 2] * np.sin(bearing), v[:, 2] * np.cos(bearing)])   # east, north: no vertical
+    return Fixes(t, v[:, 0], v[:, 1], v[:, 4], sig, quality=np.full(n, 5), vel_enu_mps=vel,
+                 sigma_vel_enu_mps=np.full((n, 2), s["ublox"]["sigma_vel_mps"]))
 
 
 def _truth(src: Path, offset_s: float, report: list[str]):
@@ -237,8 +245,11 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=No
         "IMU samples taken as averages over the interval ending at their stamp (a phone IMU's are filtered samples)",
         f"IMU noise: {s['imu']['source']}",
         f"u-blox fixes: no sigmas in the data, assumed {s['ublox']['sigma_h_m']:g} m horizontal and "
-        f"{s['ublox']['sigma_u_m']:g} m vertical per axis; quality single (5); no velocity written (the file has "
-        "speed and bearing but no vertical velocity)",
+        f"{s['ublox']['sigma_u_m']:g} m vertical per axis; quality single (5); "
+        + (f"east/north velocity from speed and bearing, sigma {s['ublox']['sigma_vel_mps']:g} m/s assumed, no vertical "
+           "velocity in the file (taken as the mean over the 0.1 s ending at the stamp: the u-blox speed lags the "
+           "fixes' position-differenced speed by ~55 ms on segment 40)" if s["ublox"]["velocity"] else
+           "no velocity written ([ublox] velocity = false)"),
         "lever arms IMU -> antenna and IMU -> rear axle unknown: 0 assumed",
         "the device is mounted 2-4 deg nose down against the direction of travel (data README)",
         "truth.csv is comma.ai's fused pose (GNSS + IMU + camera), not an independent truth; camera = IMU point",

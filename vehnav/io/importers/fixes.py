@@ -4,7 +4,8 @@ Required (every file): ``t_gps_s, lat_deg, lon_deg, h_m, sigma_e_m, sigma_n_m, s
 (the antenna's position, WGS84 ellipsoidal height, 1-sigma per ENU axis). Optional:
 ``quality`` (RTKLIB Q: 1 fixed, 2 float, 3 sbas, 4 dgps, 5 single, 6 ppp), ``n_sat``, and
 the velocity block ``vel_e_mps, vel_n_mps, vel_u_mps, sigma_vel_e_mps, sigma_vel_n_mps,
-sigma_vel_u_mps`` (all six or none). The reader is `vehnav.io.drive_dir.read_gnss_fix`.
+sigma_vel_u_mps`` (all six, or the four east/north ones when the source has no vertical
+velocity, or none). The reader is `vehnav.io.drive_dir.read_gnss_fix`.
 """
 
 from __future__ import annotations
@@ -20,13 +21,15 @@ REQUIRED = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "s
 QUALITY = ("quality",)
 N_SAT = ("n_sat",)
 VELOCITY = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
+HVELOCITY = ("vel_e_mps", "vel_n_mps", "sigma_vel_e_mps", "sigma_vel_n_mps")   # (n, 2) velocity: no vertical
 QUALITY_NAMES = {1: "fixed", 2: "float", 3: "sbas", 4: "dgps", 5: "single", 6: "ppp"}
 
 
 @dataclass(frozen=True, eq=False)
 class Fixes:
     """GNSS fixes of the antenna: times [GPS s], geodetic position, ENU sigmas (n, 3) [m],
-    optional quality (int), satellite count, ENU velocity and its sigmas (n, 3) [m/s]."""
+    optional quality (int), satellite count, ENU velocity and its sigmas (n, 3) [m/s] (or
+    (n, 2): east and north only)."""
 
     t_gps_s: np.ndarray
     lat_deg: np.ndarray
@@ -59,7 +62,7 @@ class Fixes:
             names += N_SAT
             cols.append(np.asarray(self.n_sat, dtype=float))
         if self.vel_enu_mps is not None:
-            names += VELOCITY
+            names += HVELOCITY if self.vel_enu_mps.shape[1] == 2 else VELOCITY
             cols += [*self.vel_enu_mps.T, *self.sigma_vel_enu_mps.T]
         return tuple(names), cols
 
