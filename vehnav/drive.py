@@ -136,7 +136,8 @@ class GnssFixStream:
         if (self.vel_enu_mps is None) != (self.sigma_vel_enu_mps is None):
             raise ValueError("gnss_fix: velocity and its sigma come together (vel_enu_mps and sigma_vel_enu_mps)")
         if self.vel_enu_mps is not None:
-            width = np.shape(self.vel_enu_mps)[1] if np.ndim(self.vel_enu_mps) == 2 and np.shape(self.vel_enu_mps)[1] == 2 else 3
+            shape = np.shape(self.vel_enu_mps)
+            width = 2 if len(shape) == 2 and shape[1] == 2 else 3      # east/north only, or all three
             object.__setattr__(self, "vel_enu_mps", _as_rows("gnss_fix.vel_enu_mps", self.vel_enu_mps, n, width))
             object.__setattr__(self, "sigma_vel_enu_mps",
                                _as_rows("gnss_fix.sigma_vel_enu_mps", self.sigma_vel_enu_mps, n, width))
