@@ -23,7 +23,8 @@ solutions'; the same numbers on the publisher's stamps are printed beside them
 (``publisher_clock`` in the results file). The RAV4 runs twice: with the u-blox east/north
 velocity its importer writes ("rav4") and with the position fixes alone ("rav4-pos",
 ``--no-rav4-pos`` leaves it out): the receiver's velocity makes GPS/INS alone much better,
-so the vehicle sensors' gain is shown against both.
+so the vehicle sensors' gain is shown against both. At the end the issue's targets are
+checked against the rows and printed (`targets`; also ``OUT.targets.txt``).
 """
 
 from __future__ import annotations
@@ -161,6 +162,59 @@ def plot_tracks(drives, path):
     plt.close(fig)
 
 
+SIGMA_BAND = (0.70, 0.99)      # the issue's 2-sigma share band on real data
+
+
+def targets(rows) -> list[str]:
+    """The issue's must-show checks (issue 19) against the rows, one line each: the batch
+    smoother's RMS with GNSS on drive 0708, its maximum inside each outage against half the
+    filter's end (per drive and strategy), the constraints' cut of the filter's drift (0708:
+    NHC + ZUPT on the 15-s outages, 2x; RAV4: the wheels + NHC, 5x), the 2-sigma share in
+    the band (0708: inside the outages, where the dropped fix is independent of the
+    estimate; RAV4: with GNSS and inside the outage) and the speed on drive 0708."""
+    by = {(r["drive"], r["mode"], str(r["strategy"])): r for r in rows}
+    out = []
+
+    def mark(ok):
+        return "met" if ok else "NOT met"
+
+    for drive in dict.fromkeys(r["drive"] for r in rows):
+        rs = [r for r in rows if r["drive"] == drive]
+        b1 = by.get((drive, "batch", "1"))
+        if drive == "0708" and b1:
+            out.append(f"{drive}: batch RMS with GNSS {100 * b1['rms_h_with_gnss_m']:.1f} cm (<= 2 cm): "
+                       f"{mark(b1['rms_h_with_gnss_m'] <= 0.02)}")
+        for st in dict.fromkeys(str(r["strategy"]) for r in rs):
+            b, e = by.get((drive, "batch", st)), by.get((drive, "ekf", st))
+            if b and e:
+                pairs = [(x["max_m"], y["end_m"]) for x, y in zip(b["outages"], e["outages"])]
+                n_ok = sum(bm <= 0.5 * fe for bm, fe in pairs)
+                worst = max(pairs, key=lambda p: p[0] / p[1])
+                out.append(f"{drive} {st}: batch max <= filter end / 2 in {n_ok} of {len(pairs)} outages "
+                           f"(worst {worst[0]:.2f} against {worst[1]:.2f} / 2): {mark(n_ok == len(pairs))}")
+        s1 = by.get((drive, "ekf", "1"))
+        aided, need = (("nhc", 2.0) if drive == "0708" else ("nhc+wheels", 5.0))
+        ea = by.get((drive, "ekf", aided))
+        if s1 and ea:
+            keep = [i for i, o in enumerate(s1["outages"]) if drive != "0708" or o["outage"].startswith("15 s")]
+            m1 = float(np.mean([s1["outages"][i]["end_m"] for i in keep]))
+            ma = float(np.mean([ea["outages"][i]["end_m"] for i in keep]))
+            out.append(f"{drive}: filter {aided} against S1, mean end {m1:.2f} -> {ma:.2f} m, {m1 / ma:.1f}x "
+                       f"(>= {need:g}x): {mark(m1 / ma >= need)}")
+        shares = []
+        for r in rs:
+            sh = [r["sigma_shares_in_outages"][1]] + ([] if drive == "0708" else [r["sigma_shares"][1]])
+            shares += [(r["mode"], str(r["strategy"]), x) for x in sh]
+        inside = [x for x in shares if SIGMA_BAND[0] <= x[2] <= SIGMA_BAND[1]]
+        out.append(f"{drive}: 2-sigma share in [{SIGMA_BAND[0]:.0%}, {SIGMA_BAND[1]:.0%}] in {len(inside)} of "
+                   f"{len(shares)} ({', '.join(f'{100 * x[2]:.0f}' for x in shares)} %): "
+                   f"{mark(len(inside) == len(shares))}")
+        if drive == "0708":
+            out.append(f"{drive}: speed " + ", ".join(f"{r['mode']} {r['strategy']} {r['x_realtime']:.0f}x" for r in rs)
+                       + " real time")
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--d0708", help="drive directory of `vehnav import gnss-imu` of gnss-imu-drive-0708")
@@ -190,6 +244,10 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text(out, json.dumps(rows, indent=1))
     print(f"wrote {out}")
+    lines = targets(rows)
+    print("\nthe issue's targets:\n" + "\n".join(f"  {ln}" for ln in lines))
+    write_text(out.with_suffix(".targets.txt"), "\n".join(lines) + "\n")
+    print(f"wrote {out.with_suffix('.targets.txt')}")
     return 0
 
 
