@@ -6,8 +6,11 @@ the RAV4 segment (60 s) against comma.ai's reference pose.
 Measured (2026-12-21, this branch): 0708 cut, horizontal RMS of the antenna against the
 fixes: batch 3.1 cm, ekf 5.3, incremental 5.6 (S1; nhc the same within 0.3 cm); the MEMS IMU model, not the fixes, limits it:
 the IMU noise measured at rest is 3-4x the data sheet's and raised to it, and the IMU stamps
-fit the GNSS best moved by -0.07..-0.10 s); RAV4: about 2 m against the reference (u-blox
-single-point fixes, sigma 2.1 m): S1 2.5 / 2.5 / 2.1 m, nhc+wheels 1.9 / 1.8 / 2.1 m (ekf / incremental / batch)."""
+fit the GNSS best moved by -0.07..-0.10 s). RAV4 (2026-12-22), against the reference on the
+u-blox fixes' clock (`[truth] time_offset_s`, measured by the importer) with the u-blox
+east/north velocity: S1 0.50 / 0.46 / 0.45 m, nhc+wheels 0.61 / 0.55 / 0.48 m (ekf /
+incremental / batch); on the publisher's stamps about 2 m (the two clocks differ by 0.12 s,
+2 m along the track at 17 m/s)."""
 
 from __future__ import annotations
 
@@ -74,9 +77,7 @@ def test_rav4_segment(rav4, mode, strategy):
     err = position_errors(res.solution, rav4.truth)
     rms = float(np.sqrt(np.mean(err.horizontal_m[5:] ** 2)))
     print(f"rav4 {mode} {strategy}: horizontal RMS against the reference {rms:.2f} m")
-    assert rms < 4.0
-    if mode == "batch":    # on the fixes' clock ([truth] time_offset_s); 2.0 m on the publisher's stamps
-        assert rms < 1.0
+    assert rms < 1.0       # on the fixes' clock ([truth] time_offset_s); about 2 m on the publisher's stamps
     if strategy != 1:
         assert "wss_scale" in res.solution.calibration
 
