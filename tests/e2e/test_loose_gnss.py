@@ -186,3 +186,45 @@ def test_east_north_velocity_without_vertical(loose_drive):
         assert rms_h < 0.04 and 0.5 < float(np.mean(nees[:2])) < 2.0, nees
         if mode == "ekf":
             assert res.info["rejected"] == 0 and res.info.get("rejected_velocity", 0) == 0
+
+
+def test_evaluate_without_truth_uses_the_fixes(loose_drive, tmp_path, capsys):
+    """A drive with gnss_fix.csv and no truth.csv (a real drive with RTK fixes): `vehnav
+    evaluate` takes the fixes as the reference, says so, and gives the outage table; its
+    numbers are those of `antenna_errors_vs_fixes`; with neither file it is one error line."""
+    import json
+    import shutil
+
+    from vehnav import cli
+    from vehnav.eval.metrics import antenna_errors_vs_fixes
+    from vehnav.io.solution_csv import read_solution_csv
+
+    drive, _ = loose_drive
+    root = tmp_path / "d"
+    shutil.copytree(drive.root, root)
+    (root / "truth.csv").unlink()
+    (root / "truth.toml").unlink(missing_ok=True)
+    from vehnav.config import Outage, load_config, save_config
+
+    t0 = float(drive.imu.t_gps_s[0])
+    save_config(dataclasses.replace(load_config(root / "drive.toml"), outages=(Outage(t0 + 120, t0 + 135, "15 s"),)),
+                root / "drive.toml")
+    out = tmp_path / "sol"
+    assert cli.main(["solve", str(root), "--mode", "ekf", "-q", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(root), str(out / "solution.csv"), "--no-plot"]) == 0
+    assert "no truth.csv: each solution's antenna against gnss_fix.csv's fixes" in capsys.readouterr().out
+    rep = json.loads((out / "evaluation.json").read_text())["solution"]
+    sol = read_solution_csv(out / "solution.csv")
+    span = float(sol.t_gps_s[-1] - sol.t_gps_s[0])          # < 240 s: a quarter of it is left out
+    assert rep["reference"] == "gnss_fix" and rep["skip_start_s"] == pytest.approx(0.25 * span)
+    assert len(rep["outages"]) == 1 and rep["rms_horizontal_with_gnss_m"] < 0.05
+    err = antenna_errors_vs_fixes(sol, drive.gnss_fix, drive.config.gnss.antenna_lever_b_m)
+    o = Outage(t0 + 120, t0 + 135)
+    inside = (err.t_gps_s > o.start_gps_s) & (err.t_gps_s < o.end_gps_s)
+    assert rep["outages"][0]["max_error_m"] == pytest.approx(float(err.horizontal_m[inside].max()), rel=1e-9)
+    (root / "gnss_fix.csv").unlink()
+    cfg = (root / "drive.toml").read_text().replace("gnss_fix = true", "gnss_fix = false")
+    (root / "drive.toml").write_text(cfg)
+    assert cli.main(["evaluate", str(root), str(out / "solution.csv"), "--no-plot"]) == 2
+    assert "no truth.csv and no gnss_fix.csv: nothing to evaluate against" in capsys.readouterr().err

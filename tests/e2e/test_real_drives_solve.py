@@ -15,6 +15,7 @@ incremental / batch); on the publisher's stamps about 2 m (the two clocks differ
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -98,3 +99,29 @@ def test_drive_0708_innovations_raise_the_imu_noise(tmp_path):
     assert report["nis_per_dof"]["1"] > opts.alignment.innovation_nis_trigger
     assert 1.5 < report["scale"] < opts.alignment.max_innovation_noise_scale
     assert 0.8 < nis_ratio(raised, opts) < 1.2
+
+
+def test_vehnav_evaluate_on_both_real_drives(d0708, rav4, tmp_path, capsys):
+    """`vehnav evaluate` with its defaults on both real drives: drive 0708 (no truth.csv)
+    against its own RTK fixes, the 60-s RAV4 segment against the reference; the start left
+    out of the with-GNSS statistics is a quarter of these short solutions (60 s left nothing
+    of the RAV4's)."""
+    from vehnav.cli import main as cli_main
+    from vehnav.io.drive_dir import write_drive
+    from vehnav.io.solution_csv import read_solution_csv
+
+    root_0708 = write_drive(d0708, tmp_path / "d0708")
+    for name, root, tol in (("0708", root_0708, 0.15), ("rav4", rav4.root, 1.0)):
+        out = tmp_path / f"sol-{name}"
+        assert cli_main(["solve", str(root), "--mode", "ekf", "-q", "--out", str(out)]) == 0
+        assert cli_main(["evaluate", str(root), str(out / "solution.csv"), "--no-plot"]) == 0
+        rep = json.loads((out / "evaluation.json").read_text())["solution"]
+        text = capsys.readouterr().out
+        print(name, rep["reference"], rep["skip_start_s"], rep["rms_horizontal_with_gnss_m"])
+        if name == "0708":
+            assert rep["reference"] == "gnss_fix" and "against gnss_fix.csv's fixes" in text
+        else:
+            assert rep["reference"] == "truth" and "[truth] time_offset_s = -0.12" in text
+        t = read_solution_csv(out / "solution.csv").t_gps_s     # both solutions are shorter than 240 s
+        assert rep["skip_start_s"] == pytest.approx(0.25 * (t[-1] - t[0])) and rep["skip_start_s"] < 60.0
+        assert rep["rms_horizontal_with_gnss_m"] < tol

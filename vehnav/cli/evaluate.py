@@ -1,4 +1,5 @@
-"""``vehnav evaluate DRIVE SOLUTION.csv [...]``: errors against the drive's truth, the outage
+"""``vehnav evaluate DRIVE SOLUTION.csv [...]``: errors against the drive's truth (or, without
+truth.csv, against its gnss_fix.csv: a real drive's RTK fixes), the outage
 table (end-of-outage and maximum horizontal error), RMS with GNSS, NEES, a plot, and, for a
 simulated drive (``truth.toml``), the calibration at the solution's end against the truth
 (`vehnav.eval.calibration`; with ``--mode`` and ``--strategy`` also against the WSS model's
@@ -13,10 +14,12 @@ from vehnav.cli import UsageError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("drive", help="drive directory with truth.csv and the outage windows in drive.toml")
+    p.add_argument("drive", help="drive directory with truth.csv (else its gnss_fix.csv is the reference) and the "
+                                 "outage windows in drive.toml")
     p.add_argument("solutions", nargs="+", help="solution CSV file(s) written by vehnav solve")
     p.add_argument("--out", "-o", help="directory for evaluation.json and outages.png (default: next to the first solution)")
-    p.add_argument("--skip-start-s", type=float, default=60.0, help="initial seconds left out of the with-GNSS statistics (default 60)")
+    p.add_argument("--skip-start-s", type=float, default=None,
+                   help="initial seconds left out of the with-GNSS statistics (default 60, or a quarter of a shorter drive)")
     p.add_argument("--recovery-s", type=float, default=10.0, help="seconds after each outage left out of the with-GNSS statistics (default 10)")
     p.add_argument("--no-plot", action="store_true", help="do not write outages.png")
     p.add_argument("--mode", choices=["ekf", "incremental", "batch"],

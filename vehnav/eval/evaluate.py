@@ -1,5 +1,12 @@
 """Evaluate solutions against a drive's truth: `evaluate(drive, solutions) -> dict`.
 
+The reference is truth.csv (a simulated drive, or a real drive's reference pose, on the
+fixes' clock by ``[truth] time_offset_s``), else the drive's own gnss_fix.csv (a real drive
+with RTK fixes, drive 0708): the solution's antenna against the fixes
+(`vehnav.eval.metrics.antenna_errors_vs_fixes`). With GNSS those are the fixes the
+estimator was fed (their difference tests consistency, not accuracy); inside the
+``[[outage]]`` windows they were dropped and are an independent reference.
+
 Per solution: horizontal and 3-D RMS with GNSS, NEES per ENU axis, the outage table (end
 and maximum horizontal error), and on a simulated drive (``truth.toml``) the calibration
 at the solution's end against the truth (`vehnav.eval.calibration`) and against the WSS
@@ -40,24 +47,45 @@ def sidecar(solution_csv: str | Path) -> tuple[str | None, int | None, Options |
     return mode, (parse(strategy) if strategy is not None else None), opts
 
 
-def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_s: float = 60.0,
+SKIP_START_S = 60.0           # the default start left out of the with-GNSS statistics (convergence) ...
+SKIP_START_SHARE = 0.25       # ... at most this share of a shorter drive's span
+
+
+def default_skip_start_s(span_s: float) -> float:
+    """`SKIP_START_S`, or a quarter of a drive shorter than four times that (the 60-s RAV4 segment: 15 s)."""
+    return min(SKIP_START_S, SKIP_START_SHARE * span_s)
+
+
+def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_s: float | None = None,
              recovery_s: float = 10.0, plot: bool = True, mode: str | None = None, strategy: int | None = None,
              say: Callable[[str], None] = print) -> dict:
-    """Evaluate solution CSV files against ``drive`` (a directory with truth.csv).
+    """Evaluate solution CSV files against ``drive`` (a directory with truth.csv, or with
+    gnss_fix.csv as the reference: module docstring).
 
+    ``skip_start_s``: None is `default_skip_start_s` of each solution's span.
     ``mode``/``strategy``: the estimator that wrote them, for the WSS model's optimum
     (default: each solution's sidecar). Writes ``evaluation.json`` (and ``outages.png``
     unless ``plot`` is false) into ``out_dir`` (default: beside the first solution);
     ``say`` prints the report lines. Returns the report by solution label.
     """
-    from vehnav.eval.metrics import position_errors, summarize
+    from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors, summarize_errors
     from vehnav.io.drive_dir import read_drive
     from vehnav.io.solution_csv import read_solution_csv
 
     root = Path(drive)
     drv = read_drive(root)
-    if drv.truth is None:
-        raise EvaluationError(f"{root}: no truth.csv: nothing to evaluate against")
+    if drv.truth is None and drv.gnss_fix is None:
+        raise EvaluationError(f"{root}: no truth.csv and no gnss_fix.csv: nothing to evaluate against")
+    reference = "truth" if drv.truth is not None else "gnss_fix"
+    if reference == "gnss_fix":
+        say(f"{root}: no truth.csv: each solution's antenna against gnss_fix.csv's fixes (with GNSS the fixes it was "
+            f"fed: consistency, not accuracy; inside the [[outage]] windows an independent reference)")
+
+    def errors_of(sol):
+        if reference == "truth":
+            return position_errors(sol, drv.truth)
+        return antenna_errors_vs_fixes(sol, drv.gnss_fix, drv.config.gnss.antenna_lever_b_m)
+
     solutions = [solutions] if isinstance(solutions, (str, Path)) else list(solutions)
     if drv.config.truth is not None and drv.config.truth.time_offset_s:
         say(f"{root}: truth.csv compared with its stamps moved by [truth] time_offset_s = "
@@ -72,19 +100,24 @@ def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_
     for f in solutions:
         label = Path(f).stem if len(solutions) == 1 else f"{Path(f).resolve().parent.name}/{Path(f).stem}"
         sol = read_solution_csv(f, label=label)
-        _check_overlap(f, sol, drv.truth, root)
+        _check_overlap(f, sol, drv.truth.t_gps_s if reference == "truth" else drv.gnss_fix.t_gps_s, root, reference)
+        skip = default_skip_start_s(float(sol.t_gps_s[-1] - sol.t_gps_s[0])) if skip_start_s is None else skip_start_s
+        err = errors_of(sol)
         try:
-            s = summarize(sol, drv.truth, outages, skip_start_s=skip_start_s, recovery_s=recovery_s)
+            s = summarize_errors(err, outages, skip_start_s=skip, recovery_s=recovery_s)
         except ValueError as exc:
-            raise EvaluationError(f"{f}: {exc} (--skip-start-s {skip_start_s:g}, --recovery-s {recovery_s:g})") from None
-        errors[label] = position_errors(sol, drv.truth)
+            raise EvaluationError(f"{f}: {exc} (--skip-start-s {skip:g}, --recovery-s {recovery_s:g})") from None
+        errors[label] = err
         nees = "n/a" if s.nees_per_axis is None else " ".join(f"{x:.2f}" for x in s.nees_per_axis)
         say(f"{label}: {s.n_epochs} epochs; with GNSS: horizontal RMS {s.rms_horizontal_with_gnss_m * 100:.2f} cm, "
             f"3-D RMS {s.rms_3d_with_gnss_m * 100:.2f} cm, NEES E N U {nees}"
-            + (f"; {s.n_outside_truth} epochs outside the truth span (not evaluated)" if s.n_outside_truth else ""))
+            + (f"; {s.n_outside_truth} epochs " + ("outside the truth span" if reference == "truth" else
+                                                     "without a fix within 0.1 s") + " (not evaluated)"
+               if s.n_outside_truth else ""))
         for o in s.outages:
             say(f"  outage {o.label:>2s}: end {o.end_error_m:7.3f} m   max {o.max_error_m:7.3f} m")
-        r = {"rms_horizontal_with_gnss_m": s.rms_horizontal_with_gnss_m, "rms_3d_with_gnss_m": s.rms_3d_with_gnss_m,
+        r = {"reference": reference, "skip_start_s": skip,
+             "rms_horizontal_with_gnss_m": s.rms_horizontal_with_gnss_m, "rms_3d_with_gnss_m": s.rms_3d_with_gnss_m,
              "nees_per_axis_enu": s.nees_per_axis, "n_epochs": s.n_epochs, "outages": [o.__dict__ for o in s.outages]}
         m_side, s_side, opts = sidecar(f)
         m_used, s_used = mode or m_side, strategy or s_side
@@ -103,11 +136,12 @@ def evaluate(drive, solutions, out_dir: str | Path | None = None, *, skip_start_
     return report
 
 
-def _check_overlap(path, sol, truth, root) -> None:
-    t, tt = sol.t_gps_s, truth.t_gps_s
+def _check_overlap(path, sol, t_ref, root, reference="truth") -> None:
+    t, tt = sol.t_gps_s, t_ref
     if t.size == 0 or not np.any((t >= tt[0]) & (t <= tt[-1])):
         span = f"{t[0]:.1f}-{t[-1]:.1f}" if t.size else "no rows"
-        raise EvaluationError(f"{path}: no epoch inside the truth's span ({tt[0]:.1f}-{tt[-1]:.1f} GPS s) of {root} "
+        what = "the truth's" if reference == "truth" else "the fixes'"
+        raise EvaluationError(f"{path}: no epoch inside {what} span ({tt[0]:.1f}-{tt[-1]:.1f} GPS s) of {root} "
                               f"(the solution: {span}): is it this drive's solution?")
 
 

@@ -152,7 +152,12 @@ class Summary:
 def summarize(sol: Solution, truth: Truth, outages, *, skip_start_s: float = 0.0, recovery_s: float = 0.0) -> Summary:
     """Errors with GNSS (outside the outage windows, minus ``recovery_s`` after each and the
     first ``skip_start_s`` of the drive) and the per-outage Table 2 metrics."""
-    err = position_errors(sol, truth)
+    return summarize_errors(position_errors(sol, truth), outages, skip_start_s=skip_start_s, recovery_s=recovery_s)
+
+
+def summarize_errors(err: Errors, outages, *, skip_start_s: float = 0.0, recovery_s: float = 0.0) -> Summary:
+    """`summarize` of errors already computed (against truth, `position_errors`, or against
+    a real drive's fixes, `antenna_errors_vs_fixes`)."""
     t = err.t_gps_s
     excluded = in_any_outage(t, outages) | (t < t[0] + skip_start_s)
     for o in outages:

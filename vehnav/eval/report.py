@@ -18,7 +18,7 @@ def find_slip_column(truth: Truth) -> str | None:
     return (rear or cands or [None])[0]
 
 
-def plot_outages(errors: dict[str, Errors], truth: Truth, outages, path: str | Path, margin_s: float = 10.0) -> Path:
+def plot_outages(errors: dict[str, Errors], truth: Truth | None, outages, path: str | Path, margin_s: float = 10.0) -> Path:
     """One column per outage: horizontal error of each labelled solution (top) and the true
     rear side slip (bottom, when the truth has it). Writes a PNG and returns its path."""
     import matplotlib
@@ -27,7 +27,7 @@ def plot_outages(errors: dict[str, Errors], truth: Truth, outages, path: str | P
     import matplotlib.pyplot as plt
 
     path = Path(path)
-    slip_key = find_slip_column(truth)
+    slip_key = find_slip_column(truth) if truth is not None else None   # None: a real drive against its fixes
     n = max(1, len(outages))
     fig, axes = plt.subplots(2 if slip_key else 1, n, figsize=(4.2 * n, 6 if slip_key else 3.4), squeeze=False,
                              sharex="col")
