@@ -1,5 +1,6 @@
-"""Write the small cuts of the two real drives used by the importer tests (run once from
-the repository root: ``python tests/io/importers/data/make_cuts.py``). The sources are in
+"""Write the cuts of the two real drives used by the importer tests and by the solve tests
+that run without ../shared (run once from the repository root:
+``python tests/io/importers/data/make_cuts.py``). The sources are in
 ../shared/data/real (licences MIT and BSD-3, copied beside each cut)."""
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ REAL = Path(__file__).resolve().parents[5] / "shared" / "data" / "real"
 HERE = Path(__file__).resolve().parent
 
 
-def cut_gnss_imu(n_imu: int = 300, n_pos: int = 40) -> None:
-    src, out = REAL / "gnss-imu-drive-0708", HERE / "gnss-imu-cut"
+def cut_gnss_imu(n_imu: int = 300, n_pos: int = 40, name: str = "gnss-imu-cut") -> None:
+    src, out = REAL / "gnss-imu-drive-0708", HERE / name
     out.mkdir(exist_ok=True)
     shutil.copyfile(src / "LICENSE", out / "LICENSE")
     lines = (src / "imu_1934.csv").read_text().splitlines(keepends=True)[:n_imu]
@@ -29,8 +30,8 @@ def cut_gnss_imu(n_imu: int = 300, n_pos: int = 40) -> None:
     (out / "gnss_0001_sf.pos").write_text("".join(pos[:1 + n_pos]))
 
 
-def cut_comma(t0: float = 10.0, t1: float = 13.0) -> None:
-    src, out = REAL / "comma2k19-rav4-seg40", HERE / "comma2k19-cut"
+def cut_comma(t0: float = 10.0, t1: float = 13.0, name: str = "comma2k19-cut") -> None:
+    src, out = REAL / "comma2k19-rav4-seg40", HERE / name
     shutil.copyfile(src / "LICENSE", (out.mkdir(exist_ok=True), out / "LICENSE")[1])
     start = float(np.load(src / "global_pose/frame_times")[0])
     for d in ("processed_log/IMU/accelerometer", "processed_log/IMU/gyro", "processed_log/CAN/wheel_speed",
@@ -52,3 +53,7 @@ def cut_comma(t0: float = 10.0, t1: float = 13.0) -> None:
 if __name__ == "__main__":
     cut_gnss_imu()
     cut_comma()
+    # long enough to solve (tests/e2e/test_real_cuts.py): drive 0708's first 100 s (53 s at rest,
+    # then residential streets), the RAV4 segment's first 30 s
+    cut_gnss_imu(n_imu=10000, n_pos=400, name="gnss-imu-100s")
+    cut_comma(0.0, 30.0, name="comma2k19-30s")
