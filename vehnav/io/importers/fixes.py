@@ -16,12 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from vehnav.io.csvtable import write_table
+from vehnav.io.drive_dir import GNSS_FIX_COLUMNS, GNSS_FIX_HVEL_COLUMNS, GNSS_FIX_VEL_COLUMNS
 
-REQUIRED = ("t_gps_s", "lat_deg", "lon_deg", "h_m", "sigma_e_m", "sigma_n_m", "sigma_u_m")
+REQUIRED = GNSS_FIX_COLUMNS          # the reader's names (`vehnav.io.drive_dir`), written once there
 QUALITY = ("quality",)
 N_SAT = ("n_sat",)
-VELOCITY = ("vel_e_mps", "vel_n_mps", "vel_u_mps", "sigma_vel_e_mps", "sigma_vel_n_mps", "sigma_vel_u_mps")
-HVELOCITY = ("vel_e_mps", "vel_n_mps", "sigma_vel_e_mps", "sigma_vel_n_mps")   # (n, 2) velocity: no vertical
+VELOCITY = GNSS_FIX_VEL_COLUMNS
+HVELOCITY = GNSS_FIX_HVEL_COLUMNS    # (n, 2) velocity: no vertical
 QUALITY_NAMES = {1: "fixed", 2: "float", 3: "sbas", 4: "dgps", 5: "single", 6: "ppp"}
 
 
