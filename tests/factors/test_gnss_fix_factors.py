@@ -127,5 +127,5 @@ def test_velocity_factor_east_north_rows(seed):
     np.testing.assert_allclose(f2.unwhitenedError(vals2), P @ f3.unwhitenedError(vals2), atol=1e-12)
     assert worst_relative_difference(f2, vals2, step=1e-6) < 1e-6
     from scipy.stats import chi2
-    k2 = fgf.huber_k_rows(fgf.huber_k(0.999), 2)
-    assert k2 == pytest.approx(fgf.huber_k(0.999, 2)) and chi2.cdf(k2 ** 2, 2) == pytest.approx(0.999)
+    k2 = fgf.huber_k(0.999, 2)                                   # the builder's threshold for two rows
+    assert chi2.cdf(k2 ** 2, 2) == pytest.approx(0.999) and k2 < fgf.huber_k(0.999)

@@ -16,7 +16,8 @@ A fix without vertical velocity (speed and course) has two rows: ``P e`` and ``P
 ``P`` the east and north axes in e (`vehnav.gnss.loose.LooseFix.velocity_rows`).
 
 Blunders: both noise models are GTSAM's Huber M-estimator over the fix's covariance, with
-the threshold ``k = sqrt(chi2(loose_gate_prob, 3))`` on the whitened error norm: inside
+the threshold ``k = sqrt(chi2(loose_gate_prob, m))`` on the whitened error norm (``m`` the
+factor's rows: 3, or 2 for an east/north velocity): inside
 the filter's gate the factor is exactly Gaussian, beyond it its weight falls as ``k / |e|``
 (why Huber and not a hard gate: the batch smoother has no prediction to gate against, and
 a convex kernel cannot trap LM in a wrong minimum; `docs/design.md`).
@@ -37,13 +38,6 @@ _OMEGA = frames.skew(_W_IE)
 def huber_k(gate_prob: float, dof: int = 3) -> float:
     """The Huber threshold on the whitened error norm matching a chi-square gate."""
     return float(np.sqrt(chi2.ppf(gate_prob, dof)))
-
-
-def huber_k_rows(k3: float | None, rows: int) -> float | None:
-    """The Huber threshold of the same gate probability as ``k3`` (3 rows) for ``rows`` rows."""
-    if k3 is None or rows == 3:
-        return k3
-    return float(np.sqrt(chi2.ppf(chi2.cdf(k3 * k3, 3), rows)))
 
 
 def fix_noise(cov, k: float | None):

@@ -77,8 +77,9 @@ class BuildOptions:
     # iono_zenith_l1_m and iono_gradient_ppm (the magnitudes the DD covariance otherwise
     # carries as a bias); a table with both zero has no ionosphere to estimate
     estimate_iono: bool = False
-    # loose GNSS fixes (`add_loose_fix`): Huber threshold on the whitened error norm (None: Gaussian)
-    loose_huber_k: float | None = None
+    # loose GNSS fixes (`add_loose_fix`): the filter's gate probability, whose chi-square
+    # threshold for the factor's rows is the Huber kernel's on the whitened error norm (None: Gaussian)
+    loose_gate_prob: float | None = None
     # loose GNSS fixes with the IMU-GNSS time offset ``TAU`` estimated (`vehnav.factors.time_offset`):
     # its zero-mean prior sigma [s] (None: no offset variable, GTSAM's GPSFactorArm)
     loose_time_offset_sigma_s: float | None = None
@@ -236,13 +237,14 @@ class GraphBuilder:
     def add_loose_fix(self, k: int, fix, bias) -> None:
         """A loose GNSS fix (`vehnav.gnss.loose.LooseFix`) at node ``k``: GTSAM's
         ``GPSFactorArm`` and, when the fix has a velocity, the lever-arm velocity factor
-        (`vehnav.factors.gnss_fix`), both with the Huber kernel ``BuildOptions.loose_huber_k``."""
+        (`vehnav.factors.gnss_fix`), both with the Huber kernel at ``BuildOptions.loose_gate_prob`` for their rows."""
         from vehnav.factors import gnss_fix as fgf
 
         if abs(fix.t_gps_s - self.t_nodes[k]) > self.opt.epoch_match_tol_s:
             raise ValueError(f"loose fix at {fix.t_gps_s} given for node at {self.t_nodes[k]}")
         self.epoch_of_node[k] = fix
-        hk = self.opt.loose_huber_k
+        p = self.opt.loose_gate_prob
+        hk = None if p is None else fgf.huber_k(p, 3)
         tau = self.opt.loose_time_offset_sigma_s is not None
         if tau and not self.initial.exists(K.TAU):
             self._insert(K.TAU, np.zeros(1))
@@ -256,7 +258,7 @@ class GraphBuilder:
         else:
             self._add(fgf.position_fix_factor(K.X(k), fix.r_ant_e, fix.cov_e_m2, self.lever_ant_b, hk))
         if fix.v_ant_e is not None:
-            hk_v = fgf.huber_k_rows(hk, 3 if fix.vel_rows_e is None else fix.vel_rows_e.shape[0])
+            hk_v = None if p is None else fgf.huber_k(p, 3 if fix.vel_rows_e is None else fix.vel_rows_e.shape[0])
             i = int(np.clip(np.searchsorted(self.imu.t, self.t_nodes[k] - 1e-7), 0, self.imu.t.size - 1))
             b = bias or gtsam.imuBias.ConstantBias()
             w_ib_b = np.asarray(self.imu.gyro[i], float) - np.asarray(b.gyroscope())

@@ -106,7 +106,6 @@ def solve_batch_loose(drive, strategy, opts: Options, say, lm_params=None):
 def _solve_once(drive, strategy, opts: Options, say, lm_params, tau_sigma):
     """One pass of the loose batch smoother; ``tau_sigma``: the ``TAU`` prior sigma [s] (None: no ``TAU``)."""
     from vehnav.ekf.run import run_ekf
-    from vehnav.factors.gnss_fix import huber_k
     from vehnav.factors.imu import ImuData
     from vehnav.gnss.loose import load_loose
     from vehnav.graph import batch
@@ -130,7 +129,7 @@ def _solve_once(drive, strategy, opts: Options, say, lm_params, tau_sigma):
     Ts, vs = _initial_from_filter(ekf_sol, t_nodes)
     constraint = is_constraint(strategy)
     b = GraphBuilder(cfg, imu, data.base_r_e, BuildOptions(strategy=1 if constraint else strategy, use_doppler=False,
-                                                           loose_huber_k=huber_k(opts.gnss.loose_gate_prob),
+                                                           loose_gate_prob=opts.gnss.loose_gate_prob,
                                                            loose_time_offset_sigma_s=tau_sigma))
     if constraint:
         from vehnav.graph.constraints import ConstraintFactors

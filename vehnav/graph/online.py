@@ -54,7 +54,6 @@ import gtsam
 import numpy as np
 
 from vehnav.factors import keys as K
-from vehnav.factors.gnss_fix import huber_k
 from vehnav.gnss.loose import fix_status
 from vehnav.models import violation
 from vehnav.solution import SLIP_COLUMNS
@@ -353,7 +352,7 @@ class _Feeder:
         sig_pose, sig_v, self.pose_cov0 = _first_node_prior(R0, P0)
         bopt = BuildOptions(strategy=paper, first_pose_sigma=sig_pose, first_velocity_sigma_mps=sig_v,
                             ambiguity_pin_sigma_cyc=self.amb.pin_sigma_cyc, use_doppler=opt.use_doppler,
-                            loose_huber_k=huber_k(opts.gnss.loose_gate_prob) if self.loose else None)
+                            loose_gate_prob=opts.gnss.loose_gate_prob if self.loose else None)
         self.builder = GraphBuilder(cfg, imu, gnss.base_r_e, bopt)
         self.vehicle = None
         if constraint:
