@@ -1,0 +1,116 @@
+"""One-off diagnostics of the real drives behind docs/importers.md and docs/loose-and-constraints.md.
+
+    python studies/real_drive_diagnostics.py lags RAV4_DIR
+    python studies/real_drive_diagnostics.py perturb D0708_DIR MODE STRATEGY SPEC [SPEC ...]
+
+``lags``: on a `vehnav import comma2k19` drive, the time lags between its clocks: the fixes
+against the reference (`vehnav.io.importers.reference_clock`, publisher's stamps), the u-blox
+speed against the reference's speed, the u-blox position-differenced speed against its own
+speed, and the IMU's forward specific force against the time derivative of both speeds
+(least squares over a 5-ms lag grid; with 0.3-s and 1-s smoothing, to show how little the
+last pair is determined).
+
+``perturb``: drive 0708 with the benchmark's outages and its time offset (as
+`benchmarks/real_drives.py`), solved once per SPEC: ``lever:L`` (the constraint point
+``L`` m forward of the IMU, ``[vehicle] nhc_lever_b_m``), ``aJ:s`` / ``gJ:s`` (accelerometer /
+gyro axis J of b scaled by 1 + s), ``none``; prints each outage's end / max against the
+RTK fixes. Nothing here is used by an estimator: these are the checks the docs quote.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import vehnav  # noqa: E402
+from real_drives import PLAN_0708, _metrics, _with_outages, _with_time_offset  # noqa: E402
+from vehnav.config import VehicleSpec  # noqa: E402
+from vehnav.eval.metrics import antenna_errors_vs_fixes  # noqa: E402
+from vehnav.io.drive_dir import read_drive, read_truth  # noqa: E402
+from vehnav.io.importers.reference_clock import fit_clock_offset  # noqa: E402
+from vehnav.strategies import parse  # noqa: E402
+
+GRID_S = 0.01
+LAGS_S = np.arange(-0.4, 0.4001, 0.005)
+
+
+def _best_lag(ta, xa, tb, xb, t):
+    """The lag d minimizing mean((xa(t) - xb(t + d))^2) after removing each mean."""
+    a = np.interp(t, ta, xa)
+    cost = [np.mean(((a - a.mean()) - (b - b.mean())) ** 2) for b in (np.interp(t + d, tb, xb) for d in LAGS_S)]
+    return float(LAGS_S[int(np.argmin(cost))])
+
+
+def _smoothed_rate(t, x, width_s=1.0):
+    g = np.arange(t[0], t[-1], GRID_S)
+    k = int(width_s / GRID_S)
+    xs = np.convolve(np.interp(g, t, x), np.ones(k) / k, "same")
+    return g, np.gradient(xs, g)
+
+
+def lags(root: Path) -> None:
+    d = read_drive(root, with_truth=False)
+    tr = read_truth(root / d.config.files.truth)                    # the publisher's stamps
+    fx = d.gnss_fix
+    if fx.vel_enu_mps is None:
+        raise SystemExit(f"{root}: gnss_fix.csv has no velocity (import with [ublox] velocity = true)")
+    fit = fit_clock_offset(fx.t_gps_s, fx.r_e, tr.t_gps_s, tr.r_e, tr.v_e)
+    print(f"fixes match the reference {fit.delta_s:+.3f} s later (RMS {fit.rms_before_m:.2f} -> {fit.rms_after_m:.2f} m)")
+    sp_fix = np.hypot(fx.vel_enu_mps[:, 0], fx.vel_enu_mps[:, 1])
+    sp_ref = np.linalg.norm(tr.v_e, axis=1)
+    t = np.arange(max(fx.t_gps_s[0], tr.t_gps_s[0]) + 2, min(fx.t_gps_s[-1], tr.t_gps_s[-1]) - 2, GRID_S)
+    print(f"u-blox speed(t + d) = reference speed(t): d = {_best_lag(tr.t_gps_s, sp_ref, fx.t_gps_s, sp_fix, t):+.3f} s")
+    tm = 0.5 * (fx.t_gps_s[1:] + fx.t_gps_s[:-1])
+    sp_pos = np.linalg.norm(np.diff(fx.r_e, axis=0), axis=1) / np.diff(fx.t_gps_s)
+    print(f"u-blox speed(t + d) = its position-differenced speed(t): d = {_best_lag(tm, sp_pos, fx.t_gps_s, sp_fix, t):+.3f} s")
+    ti = d.imu.t_gps_s
+    gi = np.arange(ti[0], ti[-1], GRID_S)
+    for width in (0.3, 1.0):                                       # smoothing of both sides [s]
+        k = int(width / GRID_S)
+        fi = np.convolve(np.interp(gi, ti, d.imu.acc_mps2[:, 1]), np.ones(k) / k, "same")   # b: Y forward
+        for name, (ts, sp) in {"reference": (tr.t_gps_s, sp_ref), "u-blox": (fx.t_gps_s, sp_fix)}.items():
+            gr, dv = _smoothed_rate(ts, sp, width)
+            tt = t[(t > gr[0] + 1) & (t < gr[-1] - 1) & (t > gi[0] + 1) & (t < gi[-1] - 1)]
+            print(f"d({name} speed)/dt(t + d) = IMU forward specific force(t), {width:g}-s smoothing: "
+                  f"d = {_best_lag(gi, fi, gr, dv, tt):+.3f} s")
+
+
+def perturb(root: Path, mode: str, strategy: str, specs) -> None:
+    full = read_drive(root, with_truth=False)
+    base, _ = _with_time_offset(_with_outages(full, PLAN_0708), "0708")
+    for spec in specs:
+        d = base
+        if spec.startswith("lever:"):
+            v = d.config.vehicle or VehicleSpec()
+            lever = (0.0, float(spec.split(":")[1]), 0.0)
+            d = dataclasses.replace(d, config=dataclasses.replace(d.config, vehicle=dataclasses.replace(v, nhc_lever_b_m=lever)))
+        elif spec != "none":
+            axis, s = spec.split(":")
+            acc, gyro = d.imu.acc_mps2.copy(), d.imu.gyro_radps.copy()
+            (acc if axis[0] == "a" else gyro)[:, int(axis[1])] *= 1.0 + float(s)
+            d = dataclasses.replace(d, imu=dataclasses.replace(d.imu, acc_mps2=acc, gyro_radps=gyro))
+        res = vehnav.solve(d, mode, parse(strategy))
+        e = antenna_errors_vs_fixes(res.solution, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
+        m = _metrics(e.t_gps_s, e.enu_m, e.sigma_enu_m, d.config.outages)
+        print(f"{spec:10s} {mode} {strategy}: " + " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"]),
+              flush=True)
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) >= 2 and argv[0] == "lags":
+        lags(Path(argv[1]))
+    elif len(argv) >= 5 and argv[0] == "perturb":
+        perturb(Path(argv[1]), argv[2], argv[3], argv[4:])
+    else:
+        raise SystemExit(__doc__)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
