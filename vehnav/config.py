@@ -17,7 +17,7 @@ Tables (all keys listed in `SCHEMA`)::
     [sensors]   imu, wheels, glyrs, gnss, gnss_fix     (true/false: which streams exist)
     [imu]       rate, white noise (ARW, VRW), Gauss-Markov biases, optional scale factors
     [glyrs]     rate, Table 1 per-sample sigmas, Gauss-Markov biases, lever arm, mounting
-    [wheels]    rate, Table 1 sigma, scale prior, rear-axle lever arm, mounting
+    [wheels]    rate, Table 1 sigma, scale prior, rear-axle lever arm, mounting, time_offset_s
     [gnss]      antenna lever arm, base position, mask, observation sigmas, rates
     [vehicle]   b -> v mounting and constraint point (the constraint strategies without wheels)
     [truth]     time_offset_s (the reference's clock onto the fixes'; evaluation only)
@@ -136,6 +136,10 @@ class WheelSpec:
     drive_slip_compliance_sigma_per_mps2: float | None = None   # None: by drive_axle (set at construction)
     brake_slip_compliance_per_mps2: float = 0.0          # the same per m/s^2 of braking
     brake_slip_compliance_sigma_per_mps2: float = SLIP_SIGMA_DRIVEN
+    # the wheel speeds onto the GNSS fixes' clock: added to every wheels.csv (and speed.csv)
+    # stamp on reading; a logger's own clock or a CAN latency (the comma2k19 importer
+    # measures it against the fixes, `vehnav.io.importers.speed_lag`)
+    time_offset_s: float = 0.0
 
     def __post_init__(self):
         # k_drive's prior sigma by the drive axle unless given: the rear wheels (eq (9)'s)
@@ -272,6 +276,7 @@ MIN_CODE_SIGMA_M = 0.01     # below the code noise of any receiver (carrier-smoo
 MIN_PHASE_SIGMA_M = 1e-4    # 0.1 mm: 1/2000 cycle, 10x below a geodetic receiver's phase noise (~1 mm)
 MIN_DOPPLER_SIGMA_HZ = 1e-3  # 0.2 mm/s: below the Doppler noise of geodetic receivers (~0.01 Hz)
 BASE_HEIGHT_BAND_M = 10_000.0  # a base station is within 10 km of the WGS84 ellipsoid (|h| <= 10 km)
+MAX_WHEEL_OFFSET_S = 1.0    # [wheels] time_offset_s: CAN latencies are tens of ms
 MAX_TRUTH_OFFSET_S = 10.0   # [truth] time_offset_s: within 10 s (leap seconds are 18 s)
 WHEEL_SCALE_RANGE = (0.5, 1.5)  # a WSS scale that far from 1 is a unit slip (km/h for m/s is 3.6), not a tyre
 
@@ -365,6 +370,9 @@ _SCHEMA_LIST: list[tuple[str, type, list[Key]]] = [
         *[Key(f"{w}_slip_compliance{sfx}_per_mps2", f"{w}_slip_compliance{sfx}_per_mps2", "float", "1 per m/s^2",
               False, positive=bool(sfx), lo=None if sfx else -0.2, hi=0.2, why="cars: 0.007-0.02 per m/s^2")
           for w in ("drive", "brake") for sfx in ("", "_sigma")],
+        Key("time_offset_s", "time_offset_s", "float", "s, added to wheels.csv's (and speed.csv's) stamps", False,
+            lo=-MAX_WHEEL_OFFSET_S, hi=MAX_WHEEL_OFFSET_S, why="a wheel-speed delay that long is a time-base slip "
+            "(boot time, UTC?), not a CAN latency"),
     ]),
     ("gnss", GnssSpec, [
         _lever_key("antenna_lever_b_m"),

@@ -77,9 +77,9 @@ def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
     d = make_drive()
     write_drive(d, tmp_path / "d")
     cfg_path = tmp_path / "d" / "drive.toml"
-    text = cfg_path.read_text()
-    assert text.count("time_offset_s = 0.0\n") == 1
-    cfg_path.write_text(text.replace("time_offset_s = 0.0\n", "time_offset_s = -0.085\n"))
+    imu_part, wheels_part = cfg_path.read_text().split("[wheels]")     # [wheels] has its own time_offset_s
+    assert imu_part.count("time_offset_s = 0.0\n") == 1
+    cfg_path.write_text(imu_part.replace("time_offset_s = 0.0\n", "time_offset_s = -0.085\n") + "[wheels]" + wheels_part)
     r = read_drive(tmp_path / "d")
     assert r.config.imu.time_offset_s == -0.085
     np.testing.assert_allclose(r.imu.t_gps_s, d.imu.t_gps_s - 0.085, rtol=0, atol=1e-6)
@@ -116,6 +116,31 @@ def test_truth_time_offset_moves_the_truth_stamps_only(tmp_path):
     text = (tmp_path / "d" / "drive.toml").read_text()
     (tmp_path / "d" / "drive.toml").write_text(text.replace("time_offset_s = -0.12", "time_offset_s = 18.0"))
     with pytest.raises(ConfigError, match=r"\[truth\].*time_offset_s.*must be within \[-10, 10\].*time-system slip"):
+        read_drive(tmp_path / "d")
+
+
+def test_wheels_time_offset_moves_the_wheel_stamps_only(tmp_path):
+    """[wheels] time_offset_s is added to wheels.csv's stamps on reading (wheel speeds that
+    arrive late put on the fixes' clock), no other stream moves, wheels.csv keeps the logged
+    stamps, a drive written back does not add it twice; out of its bounds it is a ConfigError."""
+    from vehnav.io.drive_dir import read_wheels
+
+    d = make_drive()
+    cfg = dataclasses.replace(d.config, wheels=dataclasses.replace(d.config.wheels, time_offset_s=-0.11))
+    logged = dataclasses.replace(d.wheels, t_gps_s=d.wheels.t_gps_s + 0.11)          # 0.11 s late
+    write_drive(dataclasses.replace(d, config=cfg, wheels=dataclasses.replace(logged, t_gps_s=d.wheels.t_gps_s)),
+                tmp_path / "d")
+    np.testing.assert_allclose(read_wheels(tmp_path / "d" / "wheels.csv").t_gps_s, logged.t_gps_s, rtol=0, atol=1e-6)
+    r = read_drive(tmp_path / "d")
+    assert r.config.wheels.time_offset_s == -0.11
+    np.testing.assert_allclose(r.wheels.t_gps_s, d.wheels.t_gps_s, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(r.wheels.speed_mps, d.wheels.speed_mps)
+    assert np.array_equal(r.imu.t_gps_s, d.imu.t_gps_s) and np.array_equal(r.gnss_fix.t_gps_s, d.gnss_fix.t_gps_s)
+    again = read_drive(write_drive(r, tmp_path / "again"))
+    np.testing.assert_allclose(again.wheels.t_gps_s, r.wheels.t_gps_s, rtol=0, atol=1e-6)
+    text = (tmp_path / "d" / "drive.toml").read_text()
+    (tmp_path / "d" / "drive.toml").write_text(text.replace("time_offset_s = -0.11", "time_offset_s = 1.5"))
+    with pytest.raises(ConfigError, match=r"\[wheels\].*time_offset_s.*must be within \[-1, 1\].*time-base slip"):
         read_drive(tmp_path / "d")
 
 

@@ -172,6 +172,10 @@ def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "re
     if cfg.imu is not None and cfg.imu.time_offset_s != 0.0 and "imu" in kw:
         imu = kw["imu"]   # [imu] time_offset_s: the IMU's stamps in GPST (the importers measure it)
         kw["imu"] = dataclasses.replace(imu, t_gps_s=imu.t_gps_s + cfg.imu.time_offset_s)
+    dt_w = cfg.wheels.time_offset_s if cfg.wheels is not None else 0.0
+    for name in ("wheels", "speed"):   # [wheels] time_offset_s: the wheel speeds onto the fixes' clock
+        if dt_w != 0.0 and name in kw:
+            kw[name] = dataclasses.replace(kw[name], t_gps_s=kw[name].t_gps_s + dt_w)
     if with_truth and (root / f.truth).is_file():
         truth = read_truth(root / f.truth)
         if cfg.truth is not None and cfg.truth.time_offset_s != 0.0:   # [truth] time_offset_s: onto the fixes' clock
@@ -194,11 +198,12 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
         i = drive.imu
         stamp_s = i.t_gps_s - (cfg.imu.time_offset_s if cfg.imu is not None else 0.0)   # undo [imu] time_offset_s
         write_table(root / f.imu, IMU_COLUMNS, [stamp_s, *i.gyro_radps.T, *i.acc_mps2.T])
+    dt_w = cfg.wheels.time_offset_s if cfg.wheels is not None else 0.0   # undo [wheels] time_offset_s
     if drive.wheels is not None:
         w = drive.wheels
-        write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s, *w.speed_mps.T])
+        write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s - dt_w, *w.speed_mps.T])
     if drive.speed is not None:
-        write_table(root / f.speed, SPEED_COLUMNS, [drive.speed.t_gps_s, drive.speed.speed_mps[:, 2]])
+        write_table(root / f.speed, SPEED_COLUMNS, [drive.speed.t_gps_s - dt_w, drive.speed.speed_mps[:, 2]])
     if drive.glyrs is not None:
         g = drive.glyrs
         write_table(root / f.glyrs, GLYRS_COLUMNS, [g.t_gps_s, g.gl1_mps2, g.gl2_mps2, g.yaw_rate_radps])

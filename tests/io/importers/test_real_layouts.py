@@ -17,6 +17,7 @@ from vehnav.io.importers.write import write_imported
 from vehnav.io.output_dir import OutputError
 
 COMMA = DATA / "comma2k19-cut"
+COMMA_30S = DATA / "comma2k19-30s"
 GNSS_IMU = DATA / "gnss-imu-cut"
 
 
@@ -64,6 +65,37 @@ def test_comma2k19_cut(tmp_path):
             < np.median(np.linalg.norm(frames.llh_to_ecef(llh) - r_fix, axis=1)))
 
 
+def test_comma2k19_boot_clock_from_the_wheel_speeds(tmp_path):
+    """The first 30 s of segment 40 (8 -> 19 m/s): the wheel speeds match the fixes' speed
+    ~0.1 s later; the same offset is written for the boot-stamped IMU and wheels and applied
+    on reading (the files keep the logged stamps); about the reference's own clock offset
+    (+0.114 s on this cut); ``[clock] align_boot = false`` writes none. The 5-s cut (7
+    pairs of fixes while moving) is "not measured" and says so."""
+    imp = comma2k19.run(COMMA_30S)
+    line = next(r for r in imp.report if "wheel speeds (mean of four) match" in r)
+    lag = float(line.split("speed ")[1].split(" s later")[0])
+    assert 0.07 < lag < 0.13
+    ref = next(r for r in imp.report if "match global_pose" in r)
+    assert abs(lag - float(ref.split("match global_pose ")[1].split(" s later")[0])) < 0.04
+    key = dict((k, v) for k, v, _ in imp.tables["wheels"])["time_offset_s"]
+    assert key == pytest.approx(-lag, abs=5e-4)
+    out = write_imported(imp, tmp_path / "rav4")
+    text = (out / "drive.toml").read_text()
+    assert text.count(f"time_offset_s = {key} ") == 2           # [imu] and [wheels]
+    d = read_drive(out, with_truth=False)
+    assert d.config.imu.time_offset_s == d.config.wheels.time_offset_s == key
+    np.testing.assert_allclose(d.imu.t_gps_s, read_imu(out / "imu.csv").t_gps_s + key, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(d.wheels.t_gps_s, read_wheels(out / "wheels.csv").t_gps_s + key, rtol=0, atol=1e-6)
+    (tmp_path / "s.toml").write_text("[clock]\nalign_boot = false\n")
+    off = comma2k19.run(COMMA_30S, tmp_path / "s.toml")
+    assert any("not applied ([clock] align_boot = false)" in r for r in off.report)
+    assert dict((k, v) for k, v, _ in off.tables["imu"])["time_offset_s"] == 0.0
+    assert "time_offset_s" not in {k for k, _, _ in off.tables["wheels"]}
+    short = comma2k19.run(COMMA)
+    assert any("boot clock against the u-blox fixes not measured (7 pairs of fixes faster than 3 m/s" in r
+               for r in short.report)
+
+
 @pytest.mark.parametrize("settings, pattern", [
     ('[axes]\nconvention = "FLU"\n', r"accelerometer/value: gravity check: with axes = \"FLU\" the specific "
                                        r"force .* along b's -Z: the up axis is wrong"),
@@ -72,11 +104,14 @@ def test_comma2k19_cut(tmp_path):
     ('[reference]\nmax_clock_offset_s = 0.05\n', r"global_pose/frame_gps_times: clock check: the u-blox fixes match "
                                                   r"global_pose \+0\.\d+ s later .* more than \[reference\] "
                                                   r"max_clock_offset_s = 0\.05 s"),
-], ids=["axes_FLU_is_the_gravity_error", "km_per_h_wheels_is_the_wheel_error", "clock_offset_over_the_limit"])
+    ('[clock]\nmax_offset_s = 0.05\n', r"wheel_speed/value: clock check: the wheel speeds match the u-blox fixes' "
+                                        r"speed \+0\.\d+ s later, more than \[clock\] max_offset_s = 0\.05 s"),
+], ids=["axes_FLU_is_the_gravity_error", "km_per_h_wheels_is_the_wheel_error", "clock_offset_over_the_limit",
+        "boot_clock_over_the_limit"])
 def test_comma2k19_wrong_setting_is_the_check_that_names_it(tmp_path, settings, pattern):
     (tmp_path / "s.toml").write_text(settings)
     with pytest.raises(ImportInputError, match=pattern):
-        comma2k19.run(COMMA, tmp_path / "s.toml")
+        comma2k19.run(COMMA_30S if "[clock]" in settings else COMMA, tmp_path / "s.toml")
 
 
 def test_comma2k19_utc_off_by_a_second_is_the_time_error(tmp_path):

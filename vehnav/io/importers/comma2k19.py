@@ -22,6 +22,14 @@ ECEF position, velocity, the quaternion camera -> ECEF, boot and GPS times).
   ``[truth] time_offset_s = -delta`` puts the reference on the fixes' clock, the
   solutions' (``[reference] align_clock``; more than ``max_clock_offset_s`` is an error).
   Evaluation only: the IMU and the fixes are written as stamped.
+* The boot clock against the fixes' (`vehnav.io.importers.speed_lag`): the wheel speeds
+  (the mean of the four, one CAN frame) match the fixes' position-differenced speed ``lag``
+  later (segment 40: +0.10 s). The IMU and the wheels are stamped by the same boot clock
+  (and the same boot -> GPST mapping, global_pose's), and global_pose, stamped by it too,
+  is off the fixes by about the same (+0.120 s, above): the mapping, not a CAN latency. So
+  ``[imu] time_offset_s = [wheels] time_offset_s = -lag`` put both on the fixes' clock for
+  the estimators (``[clock] align_boot``; more than ``max_offset_s`` is an error). The
+  files keep the logged stamps.
 """
 
 from __future__ import annotations
@@ -32,7 +40,7 @@ import numpy as np
 
 from vehnav import frames
 from vehnav.io.importers import axes as axes_mod
-from vehnav.io.importers import checks, reference_clock, timebase
+from vehnav.io.importers import checks, reference_clock, speed_lag, timebase
 from vehnav.io.importers.errors import ImportInputError
 from vehnav.io.importers.fixes import Fixes, estimator_rows
 from vehnav.io.importers.imu_csv import SCHEMA as IMU_SCHEMA
@@ -63,6 +71,9 @@ SCHEMA = {
     "wheels": {"unit": Setting("str", "m/s", "wheel speed unit: m/s or km/h",
                                lambda v: None if v in ("m/s", "km/h") else "must be 'm/s' or 'km/h'"),
                "sigma_mps": Setting("float", 0.05, "assumed per-sample sigma [m/s] (CAN quantum ~0.003 m/s)", _pos)},
+    "clock": {"align_boot": Setting("bool", True, "put the boot-stamped IMU and wheel speeds on the fixes' clock "
+                                    "([imu] / [wheels] time_offset_s, from the wheel speeds' lag against the fixes)"),
+              "max_offset_s": Setting("float", 0.5, "a larger boot-clock offset against the fixes is an error", _pos)},
     "imu": {k: v for k, v in IMU_SCHEMA["imu"].items()},
     "drive": {"name": Setting("str", "comma2k19", "drive name")},
 }
@@ -191,15 +202,39 @@ def run(src: str | Path, settings_path: str | Path | None = None) -> ImportedDri
     q_e_b = frames.quat_from_dcm(frames.dcm_from_quat(q_dev) @ R_dev_b)
     q_e_b /= np.linalg.norm(q_e_b, axis=1, keepdims=True)
     report.append(f"global_pose: {t_p.size} poses -> truth.csv (the IMU point, lever camera -> IMU unknown, 0 assumed)")
-    truth_offset = _reference_clock(src, s, fixes, (t_p, r_p, v_p), report)
-    return _assemble(src, s, (t_imu, gyro_b, acc_b), (tw, w), fixes, (t_p, r_p, v_p, q_e_b), report, offset,
-                     truth_offset)
-
-
-def _reference_clock(src: Path, s: dict, fixes: Fixes, pose, report: list[str]) -> float | None:
-    """``[truth] time_offset_s`` (None: not written) from the fixes against global_pose."""
     r_fix = frames.llh_to_ecef(np.column_stack([np.radians(fixes.lat_deg), np.radians(fixes.lon_deg), fixes.h_m]))
-    fit = reference_clock.fit_clock_offset(fixes.t_gps_s, r_fix, *pose)
+    truth_offset = _reference_clock(src, s, fixes.t_gps_s, r_fix, (t_p, r_p, v_p), report)
+    boot_offset = _boot_clock(wpath, s, (tw, w), fixes.t_gps_s, r_fix, report)
+    return _assemble(src, s, (t_imu, gyro_b, acc_b), (tw, w), fixes, (t_p, r_p, v_p, q_e_b), report, offset,
+                     truth_offset, boot_offset)
+
+
+def _boot_clock(path: Path, s: dict, wheels, t_fix, r_fix, report: list[str]) -> float | None:
+    """``[imu]`` and ``[wheels] time_offset_s`` (None: not written) from the wheel speeds'
+    lag against the fixes (module docstring)."""
+    tw, w = wheels
+    fit = speed_lag.fit_speed_lag(tw, w.mean(axis=1), t_fix, r_fix)
+    if fit.lag_s is None:
+        report.append(f"{path}: boot clock against the u-blox fixes not measured ({fit.why}): "
+                      "[imu] and [wheels] time_offset_s 0")
+        return None
+    lim = s["clock"]["max_offset_s"]
+    if abs(fit.lag_s) > lim:
+        raise ImportInputError(path, None, f"clock check: the wheel speeds match the u-blox fixes' speed "
+                               f"{fit.lag_s:+.3f} s later, more than [clock] max_offset_s = {lim:g} s: a time base "
+                               "(boot offset, UTC) is wrong")
+    applied = s["clock"]["align_boot"]
+    report.append(f"{path}: the wheel speeds (mean of four) match the u-blox fixes' position-differenced speed "
+                  f"{fit.lag_s:+.3f} s later (formal sigma {fit.sigma_s:.3f} s; speed RMS {fit.rms_before_mps:.3f} -> "
+                  f"{fit.rms_after_mps:.3f} m/s, scale {fit.scale:.4f}; {fit.n_pairs} pairs of fixes): "
+                  + ("[imu] and [wheels] time_offset_s put the boot-stamped IMU and wheels on the fixes' clock"
+                     if applied else "not applied ([clock] align_boot = false)"))
+    return -fit.lag_s if applied else None
+
+
+def _reference_clock(src: Path, s: dict, t_fix, r_fix, pose, report: list[str]) -> float | None:
+    """``[truth] time_offset_s`` (None: not written) from the fixes against global_pose."""
+    fit = reference_clock.fit_clock_offset(t_fix, r_fix, *pose)
     path = src / "global_pose/frame_gps_times"
     if fit.delta_s is None:
         report.append(f"{path}: clock against the u-blox fixes not measured ({fit.why}): [truth] time_offset_s 0")
@@ -217,7 +252,7 @@ def _reference_clock(src: Path, s: dict, fixes: Fixes, pose, report: list[str]) 
     return -fit.delta_s if applied else None
 
 
-def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=None) -> ImportedDrive:
+def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=None, boot_offset=None) -> ImportedDrive:
     from vehnav.io.importers.imu_csv import imu_table
 
     zero = [0.0, 0.0, 0.0]
@@ -225,13 +260,16 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=No
         "drive": [("name", s["drive"]["name"], ""), ("description", f"comma2k19 segment {src.name}", "")],
         "sensors": [("imu", True, ""), ("wheels", True, "CAN wheel speeds fl fr rl rr"),
                     ("gnss_fix", True, "u-blox fixes (no RINEX: no base station for this day)")],
-        "imu": imu_table(s, median_rate_hz(imu[0])),
+        "imu": imu_table(s, median_rate_hz(imu[0]), boot_offset),
         "wheels": [("rate_hz", median_rate_hz(wheels[0]), "median of the data (CAN, irregular)"),
                    ("sigma_mps", s["wheels"]["sigma_mps"], "assumed"),
                    ("rear_axle_lever_b_m", zero, "unknown: 0 assumed"),
                    ("mount_deg", [3.0, 0.0, 0.0], "assumed: the device is 2-4 deg nose down (alpha = +3 deg, eq (1)); "
                     "heading misalignment unknown"),
-                   ("mount_sigma_deg", [2.0, 3.0, 3.0], "assumed")],
+                   ("mount_sigma_deg", [2.0, 3.0, 3.0], "assumed")]
+                  + ([("time_offset_s", round(float(boot_offset), 4), "measured: the boot clock onto the u-blox fixes' "
+                       "(the wheel speeds' lag against them), added to wheels.csv's stamps on reading")]
+                     if boot_offset is not None else []),
         "gnss": [("antenna_lever_b_m", zero, "unknown: 0 assumed (u-blox antenna position not published)")],
         "estimator": estimator_rows(fixes),
     }
@@ -251,6 +289,9 @@ def _assemble(src, s, imu, wheels, fixes, truth, report, offset, truth_offset=No
            "fixes' position-differenced speed by ~55 ms on segment 40)" if s["ublox"]["velocity"] else
            "no velocity written ([ublox] velocity = false)"),
         "lever arms IMU -> antenna and IMU -> rear axle unknown: 0 assumed",
+        "the IMU and the wheel speeds share the boot clock, whose offset against the u-blox fixes' GPS time is the "
+        "wheel speeds' lag against the fixes' position-differenced speed ([imu] / [wheels] time_offset_s; a CAN "
+        "latency would be part of it; seen in accelerations, so a steady drive leaves it 0)",
         "the device is mounted 2-4 deg nose down against the direction of travel (data README)",
         "truth.csv is comma.ai's fused pose (GNSS + IMU + camera), not an independent truth; camera = IMU point",
         "the solutions are on the u-blox fixes' clock: truth.csv (global_pose's stamps) is compared on it "

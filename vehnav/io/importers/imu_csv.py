@@ -236,15 +236,19 @@ def imu_checks(path: Path, imu: ImuData, s: dict, track: checks.Track | None) ->
     return out
 
 
-def imu_table(s: dict, rate_hz: float) -> list:
-    """drive.toml [imu] rows from the settings' noise values, and ``time_offset_s`` 0."""
+def imu_table(s: dict, rate_hz: float, time_offset_s: float | None = None) -> list:
+    """drive.toml [imu] rows from the settings' noise values, and ``time_offset_s`` (0 unless
+    an importer measured it)."""
     i = s["imu"]
     keys = ("gyro_arw_deg_per_sqrt_h", "acc_vrw_mps_per_sqrt_h", "gyro_bias_sigma_deg_per_h", "gyro_bias_tau_s",
             "acc_bias_sigma_mg", "acc_bias_tau_s")
     return [("rate_hz", rate_hz, "median of the data"),
             *((k, i[k], i["source"] if j == 0 else "same source") for j, k in enumerate(keys)),
             ("time_offset_s", 0.0, "added to the IMU stamps: the loose batch smoother estimates it (its "
-             "imu_time_offset_s column); enter that here for the filter and the incremental mode")]
+             "imu_time_offset_s column); enter that here for the filter and the incremental mode")
+            if time_offset_s is None else
+            ("time_offset_s", round(float(time_offset_s), 4), "measured: the boot clock onto the GNSS fixes' (see [wheels]); "
+             "the loose batch smoother's imu_time_offset_s is a correction on top")]
 
 
 def run(src: str | Path, settings_path: str | Path | None = None, base: dict | None = None,
