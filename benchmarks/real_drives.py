@@ -24,7 +24,9 @@ solutions'; the same numbers on the publisher's stamps are printed beside them
 velocity its importer writes ("rav4") and with the position fixes alone ("rav4-pos",
 ``--no-rav4-pos`` leaves it out): the receiver's velocity makes GPS/INS alone much better,
 so the vehicle sensors' gain is shown against both. At the end the issue's targets are
-checked against the rows and printed (`targets`; also ``OUT.targets.txt``).
+checked against the rows and printed (`targets`; also ``OUT.targets.txt``; ``--targets-of
+JSON`` prints them for a results file written earlier, ``--tables-of JSON`` its markdown
+tables, those of docs/loose-and-constraints.md).
 """
 
 from __future__ import annotations
@@ -190,8 +192,14 @@ def targets(rows) -> list[str]:
                 pairs = [(x["max_m"], y["end_m"]) for x, y in zip(b["outages"], e["outages"])]
                 n_ok = sum(bm <= 0.5 * fe for bm, fe in pairs)
                 worst = max(pairs, key=lambda p: p[0] / p[1])
+                # a filter end below the filter's own error with GNSS is inside the reference's
+                # agreement with the fixes: the ratio then tells little (said, not excused)
+                floor = e["rms_h_with_gnss_m"]
+                below = [fe for _, fe in pairs if fe < floor]
+                note = (f"; {len(below)} of the filter's ends below its own RMS with GNSS, {floor:.2f} m, against this "
+                        "reference" if below else "")
                 out.append(f"{drive} {st}: batch max <= filter end / 2 in {n_ok} of {len(pairs)} outages "
-                           f"(worst {worst[0]:.2f} against {worst[1]:.2f} / 2): {mark(n_ok == len(pairs))}")
+                           f"(worst {worst[0]:.2f} against {worst[1]:.2f} / 2{note}): {mark(n_ok == len(pairs))}")
         s1 = by.get((drive, "ekf", "1"))
         aided, need = (("nhc", 2.0) if drive == "0708" else ("nhc+wheels", 5.0))
         ea = by.get((drive, "ekf", aided))
@@ -215,6 +223,35 @@ def targets(rows) -> list[str]:
     return out
 
 
+def tables(rows) -> list[str]:
+    """The markdown tables of docs/loose-and-constraints.md from the rows: per drive, mode and
+    strategy the RMS with GNSS, the sigma shares, the real-time factor and each outage's
+    end / max; for a reference on its own clock the same on the publisher's stamps."""
+    def pct(xs):
+        return " / ".join(f"{100 * x:.0f} %" for x in xs)
+
+    out = []
+    for drive in dict.fromkeys(r["drive"] for r in rows):
+        rs = [r for r in rows if r["drive"] == drive]
+        labels = [o["outage"] for o in rs[0]["outages"]]
+        for clock in ("solutions", "publisher"):
+            if clock == "publisher" and "publisher_clock" not in rs[0]:
+                continue
+            sub = [r if clock == "solutions" else {**r["publisher_clock"], "mode": r["mode"],
+                                                    "strategy": r["strategy"]} for r in rs]
+            rt = clock == "solutions"
+            out += ["", f"{drive}" + (" (the reference on the publisher's stamps)" if not rt else ""),
+                    "| mode | strategy | RMS with GNSS | 1σ / 2σ / 3σ with GNSS | in the outages |"
+                    + (" x real time |" if rt else "") + "".join(f" {lb} |" for lb in labels),
+                    "|---" * (5 + rt + len(labels)) + "|"]
+            for r in sub:
+                out.append(f"| {r['mode']} | {r['strategy']} | {100 * r['rms_h_with_gnss_m']:.1f} cm | "
+                           f"{pct(r['sigma_shares'])} | {pct(r['sigma_shares_in_outages'])} |"
+                           + (f" {r['x_realtime']:.0f} |" if rt else "")
+                           + "".join(f" {o['end_m']:.2f} / {o['max_m']:.2f} |" for o in r["outages"]))
+    return out
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--d0708", help="drive directory of `vehnav import gnss-imu` of gnss-imu-drive-0708")
@@ -225,7 +262,13 @@ def main(argv=None):
     p.add_argument("--no-rav4-pos", action="store_true", help="leave out the RAV4 run on its position fixes alone")
     p.add_argument("--no-time-offset", action="store_true",
                    help="run on drive.toml's [imu] time_offset_s (default: add the batch smoother's estimate first)")
+    p.add_argument("--targets-of", metavar="JSON", help="only print the targets of a results file written earlier")
+    p.add_argument("--tables-of", metavar="JSON", help="only print the markdown tables of a results file")
     a = p.parse_args(argv)
+    if a.targets_of or a.tables_of:
+        print("\n".join(targets(json.loads(Path(a.targets_of).read_text())) if a.targets_of else
+                        tables(json.loads(Path(a.tables_of).read_text()))))
+        return 0
     if a.plot:
         drives = [(n, r, pl) for n, r, pl in (("drive 0708", a.d0708, PLAN_0708), ("RAV4 segment", a.rav4, PLAN_RAV4))
                   if r]

@@ -2,13 +2,20 @@
 
     python studies/real_drive_diagnostics.py lags RAV4_DIR
     python studies/real_drive_diagnostics.py perturb D0708_DIR MODE STRATEGY SPEC [SPEC ...]
+    python studies/real_drive_diagnostics.py outages DRIVE_DIR
 
 ``lags``: on a `vehnav import comma2k19` drive, the time lags between its clocks: the fixes
 against the reference (`vehnav.io.importers.reference_clock`, publisher's stamps), the u-blox
 speed against the reference's speed, the u-blox position-differenced speed against its own
-speed, and the IMU's forward specific force against the time derivative of both speeds
+speed, and the IMU's forward specific force (its stamps as logged, without ``[imu]
+time_offset_s``) against the time derivative of both speeds
 (least squares over a 5-ms lag grid; with 0.3-s and 1-s smoothing, to show how little the
-last pair is determined).
+last pair is determined); then the wheel speeds' lag against the fixes
+(`vehnav.io.importers.speed_lag`, the importer's fit) over the whole drive, its thirds and
+per axle, and the mean fix-minus-reference offset (east, north) on the fixes' clock.
+
+``outages``: the benchmark's outage windows of a drive (0708 or, with wheels.csv, the RAV4)
+with the fixes' speed and the course change over each (from the fixes' velocity).
 
 ``perturb``: drive 0708 with the benchmark's outages and its time offset (as
 `benchmarks/real_drives.py`), solved once per SPEC: ``lever:L`` (the constraint point
@@ -28,11 +35,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import vehnav  # noqa: E402
-from real_drives import PLAN_0708, _metrics, _with_outages, _with_time_offset  # noqa: E402
+from real_drives import PLAN_0708, PLAN_RAV4, _metrics, _with_outages, _with_time_offset  # noqa: E402
 from vehnav.config import VehicleSpec  # noqa: E402
 from vehnav.eval.metrics import antenna_errors_vs_fixes  # noqa: E402
 from vehnav.io.drive_dir import read_drive, read_truth  # noqa: E402
+from vehnav import frames  # noqa: E402
 from vehnav.io.importers.reference_clock import fit_clock_offset  # noqa: E402
+from vehnav.io.importers.speed_lag import fit_speed_lag  # noqa: E402
 from vehnav.strategies import parse  # noqa: E402
 
 GRID_S = 0.01
@@ -68,7 +77,7 @@ def lags(root: Path) -> None:
     tm = 0.5 * (fx.t_gps_s[1:] + fx.t_gps_s[:-1])
     sp_pos = np.linalg.norm(np.diff(fx.r_e, axis=0), axis=1) / np.diff(fx.t_gps_s)
     print(f"u-blox speed(t + d) = its position-differenced speed(t): d = {_best_lag(tm, sp_pos, fx.t_gps_s, sp_fix, t):+.3f} s")
-    ti = d.imu.t_gps_s
+    ti = d.imu.t_gps_s - d.config.imu.time_offset_s                 # the IMU as logged (boot clock)
     gi = np.arange(ti[0], ti[-1], GRID_S)
     for width in (0.3, 1.0):                                       # smoothing of both sides [s]
         k = int(width / GRID_S)
@@ -78,6 +87,39 @@ def lags(root: Path) -> None:
             tt = t[(t > gr[0] + 1) & (t < gr[-1] - 1) & (t > gi[0] + 1) & (t < gi[-1] - 1)]
             print(f"d({name} speed)/dt(t + d) = IMU forward specific force(t), {width:g}-s smoothing: "
                   f"d = {_best_lag(gi, fi, gr, dv, tt):+.3f} s")
+
+
+    w = read_drive(root, with_truth=False).wheels    # wheels.csv as logged, unless [wheels] time_offset_s
+    t_w = w.t_gps_s - d.config.wheels.time_offset_s                                 # ... undone
+    t0 = fx.t_gps_s[0]
+    for name, cols in (("four wheels", [0, 1, 2, 3]), ("rear axle", [2, 3]), ("front axle", [0, 1])):
+        v = w.speed_mps[:, cols].mean(axis=1)
+        parts = []
+        for lo, hi in ((0, 20), (20, 40), (40, 60)):
+            m = (fx.t_gps_s >= t0 + lo) & (fx.t_gps_s < t0 + hi)
+            parts.append(f"{fit_speed_lag(t_w, v, fx.t_gps_s[m], fx.r_e[m]).lag_s:+.3f}")
+        f = fit_speed_lag(t_w, v, fx.t_gps_s, fx.r_e)
+        print(f"wheel speeds ({name}) match the fixes' speed {f.lag_s:+.3f} +- {f.sigma_s:.3f} s later "
+              f"(thirds {' '.join(parts)} s)")
+    ref = np.column_stack([np.interp(fx.t_gps_s + fit.delta_s, tr.t_gps_s, tr.r_e[:, j]) for j in range(3)])
+    llh = frames.ecef_to_llh(ref[0])
+    d_n = (fx.r_e - ref) @ frames.R_e_n(llh[0], llh[1])
+    print(f"fixes minus reference on the fixes' clock: mean east {d_n[:, 0].mean():+.2f} m, north "
+          f"{d_n[:, 1].mean():+.2f} m")
+
+
+def outages(root: Path) -> None:
+    d = read_drive(root, with_truth=False)
+    plan = PLAN_RAV4 if d.wheels is not None else PLAN_0708
+    fx = d.gnss_fix
+    t = fx.t_gps_s - d.imu.t_gps_s[0]
+    course = np.unwrap(np.arctan2(fx.vel_enu_mps[:, 0], fx.vel_enu_mps[:, 1]))
+    speed = np.hypot(fx.vel_enu_mps[:, 0], fx.vel_enu_mps[:, 1])
+    for a, n in plan:
+        m = (t >= a) & (t < a + n)
+        turn = np.degrees(course[m] - course[m][0])
+        print(f"{n} s at +{a} s: speed {speed[m].min():.1f}-{speed[m].max():.1f} m/s, course change "
+              f"{turn[-1]:+.0f} deg (range {turn.min():+.0f} .. {turn.max():+.0f})")
 
 
 def perturb(root: Path, mode: str, strategy: str, specs) -> None:
@@ -105,6 +147,8 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) >= 2 and argv[0] == "lags":
         lags(Path(argv[1]))
+    elif len(argv) >= 2 and argv[0] == "outages":
+        outages(Path(argv[1]))
     elif len(argv) >= 5 and argv[0] == "perturb":
         perturb(Path(argv[1]), argv[2], argv[3], argv[4:])
     else:
