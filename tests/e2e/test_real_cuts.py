@@ -6,7 +6,8 @@ batch; the constraint strategy each drive's sensors allow) -> ``vehnav evaluate`
 
 Measured (2026-12-22): drive 0708 cut, nhc, horizontal RMS with GNSS 1.2 / 1.6 / 1.0 cm
 (ekf / incremental / batch; against the fixes the estimator was fed); RAV4 cut,
-nhc+wheels, 0.42 / 0.43 / 0.41 m against the reference."""
+nhc+wheels, 0.35 / 0.34 / 0.34 m against the reference (0.42 / 0.43 / 0.41 m before the
+importer's boot-clock offset, `[imu]` / `[wheels] time_offset_s` = -0.096 s on this cut)."""
 
 from __future__ import annotations
 

@@ -3,13 +3,15 @@ GNSS, the default for a drive with gnss_fix.csv and no RINEX) -> the errors: dri
 cut to its first 150 s (a standstill, then residential streets) against its own RTK fixes,
 the RAV4 segment (60 s) against comma.ai's reference pose.
 
-Measured (2026-12-21, this branch): 0708 cut, horizontal RMS of the antenna against the
-fixes: batch 3.1 cm, ekf 5.3, incremental 5.6 (S1; nhc the same within 0.3 cm); the MEMS IMU model, not the fixes, limits it:
+Measured (2026-12-22): 0708 cut, horizontal RMS of the antenna against the fixes: ekf 1.4,
+incremental 2.4, batch 2.0 cm (S1 and nhc alike; 5.3 / 5.6 / 3.1 cm when first measured,
+2026-12-21); the MEMS IMU model, not the fixes, limits it:
 the IMU noise measured at rest is 3-4x the data sheet's and raised to it, and the IMU stamps
 fit the GNSS best moved by -0.07..-0.10 s). RAV4 (2026-12-22), against the reference on the
 u-blox fixes' clock (`[truth] time_offset_s`, measured by the importer) with the u-blox
-east/north velocity: S1 0.50 / 0.46 / 0.45 m, nhc+wheels 0.61 / 0.55 / 0.48 m (ekf /
-incremental / batch); on the publisher's stamps about 2 m (the two clocks differ by 0.12 s,
+east/north velocity and the importer's boot-clock offset of the IMU and the wheels: S1
+0.53 / 0.50 / 0.44 m, nhc+wheels 0.56 / 0.51 / 0.43 m (ekf / incremental / batch); on the
+publisher's stamps about 2 m (the two clocks differ by 0.12 s,
 2 m along the track at 17 m/s)."""
 
 from __future__ import annotations

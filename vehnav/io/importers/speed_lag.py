@@ -19,7 +19,9 @@ interpolated noisy sample), with a free scale ``s`` (tyre radius). ``lag`` minim
 grid, refined by a parabola through the three best points; fixes where the vehicle is
 slower than `MOVING_MPS` are left out. The lag is determined by the accelerations: a
 drive at constant speed leaves it undetermined, hence "not measured" below
-`MIN_SPEED_SPREAD_MPS`. ``sigma_s`` is the least-squares formal sigma (white residuals
+`MIN_SPEED_SPREAD_MPS`. What else follows the acceleration is absorbed in the lag: tyre
+slip proportional to it reads as a lag of ``-k v`` (a simulated drive with slip and 20-Hz
+interval-averaged wheels fits -5 ms with the wheels on time, tests/e2e/test_wheel_lag.py). ``sigma_s`` is the least-squares formal sigma (white residuals
 assumed; the spread of the lag over parts of a drive is the better guide, see
 docs/importers.md).
 """
