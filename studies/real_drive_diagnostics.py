@@ -3,6 +3,7 @@
     python studies/real_drive_diagnostics.py lags RAV4_DIR
     python studies/real_drive_diagnostics.py perturb D0708_DIR MODE STRATEGY SPEC [SPEC ...]
     python studies/real_drive_diagnostics.py outages DRIVE_DIR
+    python studies/real_drive_diagnostics.py drift RAV4_DIR [MODES]
 
 ``lags``: on a `vehnav import comma2k19` drive, the time lags between its clocks: the fixes
 against the reference (`vehnav.io.importers.reference_clock`, publisher's stamps), the u-blox
@@ -16,6 +17,13 @@ per axle, and the mean fix-minus-reference offset (east, north) on the fixes' cl
 
 ``outages``: the benchmark's outage windows of a drive (0708 or, with wheels.csv, the RAV4)
 with the fixes' speed and the course change over each (from the fixes' velocity).
+
+``drift``: the RAV4 with the benchmark's outage, per mode (default ekf,incremental,batch)
+and strategy: the error's drift inside the outage (the error minus its value at the
+outage's first row) against the sigma's growth, ``sqrt(sigma(t)^2 - sigma(t0)^2)`` per
+axis, and the share of rows inside its 1/2/3-sigma ellipses -- sigma's honesty with the
+error the reference shares with the fixes taken out (approximately: the drift and the
+start error are treated as uncorrelated).
 
 ``perturb``: drive 0708 with the benchmark's outages and its time offset (as
 `benchmarks/real_drives.py`), solved once per SPEC: ``lever:L`` (the constraint point
@@ -37,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import vehnav  # noqa: E402
 from real_drives import PLAN_0708, PLAN_RAV4, _metrics, _with_outages, _with_time_offset  # noqa: E402
 from vehnav.config import VehicleSpec  # noqa: E402
-from vehnav.eval.metrics import antenna_errors_vs_fixes  # noqa: E402
+from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors  # noqa: E402
 from vehnav.io.drive_dir import read_drive, read_truth  # noqa: E402
 from vehnav import frames  # noqa: E402
 from vehnav.io.importers.reference_clock import fit_clock_offset  # noqa: E402
@@ -122,6 +130,25 @@ def outages(root: Path) -> None:
               f"{turn[-1]:+.0f} deg (range {turn.min():+.0f} .. {turn.max():+.0f})")
 
 
+def drift(root: Path, modes: str) -> None:
+    full = read_drive(root, with_truth=True)
+    base = _with_outages(dataclasses.replace(full, truth=None), PLAN_RAV4)
+    (o,) = base.config.outages
+    for mode in modes.split(","):
+        for st in (1, "nhc", "nhc+wheels"):
+            e = position_errors(vehnav.solve(base, mode, st).solution, full.truth)
+            inside = np.flatnonzero((e.t_gps_s >= o.start_gps_s) & (e.t_gps_s < o.end_gps_s))
+            de = e.enu_m[inside, :2] - e.enu_m[inside[0], :2]
+            s2 = e.sigma_enu_m[inside, :2] ** 2 - e.sigma_enu_m[inside[0], :2] ** 2
+            ok = np.all(s2 > 0, axis=1)
+            q = np.sum(de[ok] ** 2 / s2[ok], axis=1)
+            print(f"{mode:11s} {str(st):10s} drift at the end {np.hypot(*de[-1]):.2f} m (E {de[-1, 0]:+.2f}, N "
+                  f"{de[-1, 1]:+.2f}), sigma's growth E {np.sqrt(max(s2[-1, 0], 0)):.2f} N "
+                  f"{np.sqrt(max(s2[-1, 1], 0)):.2f} m (sigma at the start {e.sigma_enu_m[inside[0], 0]:.2f} m); "
+                  f"drift inside 1/2/3 sigma {' '.join(f'{100 * np.mean(q <= k * k):.0f}%' for k in (1, 2, 3))} "
+                  f"({ok.sum()} rows)", flush=True)
+
+
 def perturb(root: Path, mode: str, strategy: str, specs) -> None:
     full = read_drive(root, with_truth=False)
     base, _ = _with_time_offset(_with_outages(full, PLAN_0708), "0708")
@@ -147,6 +174,8 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) >= 2 and argv[0] == "lags":
         lags(Path(argv[1]))
+    elif len(argv) >= 2 and argv[0] == "drift":
+        drift(Path(argv[1]), argv[2] if len(argv) > 2 else "ekf,incremental,batch")
     elif len(argv) >= 2 and argv[0] == "outages":
         outages(Path(argv[1]))
     elif len(argv) >= 5 and argv[0] == "perturb":
