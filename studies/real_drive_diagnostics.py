@@ -27,7 +27,8 @@ start error are treated as uncorrelated).
 
 ``perturb``: drive 0708 with the benchmark's outages and its time offset (as
 `benchmarks/real_drives.py`), solved once per SPEC: ``lever:L`` (the constraint point
-``L`` m forward of the IMU, ``[vehicle] nhc_lever_b_m``), ``aJ:s`` / ``gJ:s`` (accelerometer /
+``L`` m forward of the IMU, ``[vehicle] nhc_lever_b_m``), ``ant:x,y,z`` (the IMU -> antenna
+lever arm in b, ``[gnss] antenna_lever_b_m``), ``aJ:s`` / ``gJ:s`` (accelerometer /
 gyro axis J of b scaled by 1 + s), ``none``; prints each outage's end / max against the
 RTK fixes. Nothing here is used by an estimator: these are the checks the docs quote.
 """
@@ -158,15 +159,20 @@ def perturb(root: Path, mode: str, strategy: str, specs) -> None:
             v = d.config.vehicle or VehicleSpec()
             lever = (0.0, float(spec.split(":")[1]), 0.0)
             d = dataclasses.replace(d, config=dataclasses.replace(d.config, vehicle=dataclasses.replace(v, nhc_lever_b_m=lever)))
+        elif spec.startswith("ant:"):         # the IMU -> antenna lever arm [x, y, z] in b [m]
+            lever = tuple(float(x) for x in spec.split(":")[1].split(","))
+            d = dataclasses.replace(d, config=dataclasses.replace(
+                d.config, gnss=dataclasses.replace(d.config.gnss, antenna_lever_b_m=lever)))
         elif spec != "none":
             axis, s = spec.split(":")
             acc, gyro = d.imu.acc_mps2.copy(), d.imu.gyro_radps.copy()
             (acc if axis[0] == "a" else gyro)[:, int(axis[1])] *= 1.0 + float(s)
             d = dataclasses.replace(d, imu=dataclasses.replace(d.imu, acc_mps2=acc, gyro_radps=gyro))
         res = vehnav.solve(d, mode, parse(strategy))
-        e = antenna_errors_vs_fixes(res.solution, full.gnss_fix, full.config.gnss.antenna_lever_b_m)
+        e = antenna_errors_vs_fixes(res.solution, full.gnss_fix, d.config.gnss.antenna_lever_b_m)
         m = _metrics(e.t_gps_s, e.enu_m, e.sigma_enu_m, d.config.outages)
-        print(f"{spec:10s} {mode} {strategy}: " + " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"]),
+        print(f"{spec:10s} {mode} {strategy}: RMS with GNSS {100 * m['rms_h_with_gnss_m']:.2f} cm; "
+              + " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"]),
               flush=True)
 
 
