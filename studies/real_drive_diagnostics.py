@@ -30,7 +30,8 @@ start error are treated as uncorrelated).
 ``L`` m forward of the IMU, ``[vehicle] nhc_lever_b_m``), ``ant:x,y,z`` (the IMU -> antenna
 lever arm in b, ``[gnss] antenna_lever_b_m``), ``aJ:s`` / ``gJ:s`` (accelerometer /
 gyro axis J of b scaled by 1 + s), ``none``; prints each outage's end / max against the
-RTK fixes. Nothing here is used by an estimator: these are the checks the docs quote.
+RTK fixes (and, for the filter, the mean NIS/dof of its fix innovations with GNSS). Nothing
+here is used by an estimator: these are the checks the docs quote.
 """
 
 from __future__ import annotations
@@ -171,7 +172,9 @@ def perturb(root: Path, mode: str, strategy: str, specs) -> None:
         res = vehnav.solve(d, mode, parse(strategy))
         e = antenna_errors_vs_fixes(res.solution, full.gnss_fix, d.config.gnss.antenna_lever_b_m)
         m = _metrics(e.t_gps_s, e.enu_m, e.sigma_enu_m, d.config.outages)
-        print(f"{spec:10s} {mode} {strategy}: RMS with GNSS {100 * m['rms_h_with_gnss_m']:.2f} cm; "
+        nis = res.info.get("nis_per_dof") or {}                  # the filter's fix innovations, NIS / dof
+        nis_txt = "".join(f"NIS/dof {k} {v['mean']:.3f} " for k, v in nis.items() if isinstance(v, dict) and "mean" in v)
+        print(f"{spec:10s} {mode} {strategy}: {nis_txt}RMS with GNSS {100 * m['rms_h_with_gnss_m']:.2f} cm; "
               + " ".join(f"{r['end_m']:.2f}/{r['max_m']:.2f}" for r in m["outages"]),
               flush=True)
 
