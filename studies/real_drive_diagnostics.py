@@ -28,7 +28,8 @@ start error are treated as uncorrelated).
 ``perturb``: drive 0708 with the benchmark's outages and its time offset (as
 `benchmarks/real_drives.py`), solved once per SPEC: ``lever:L`` (the constraint point
 ``L`` m forward of the IMU, ``[vehicle] nhc_lever_b_m``), ``ant:x,y,z`` (the IMU -> antenna
-lever arm in b, ``[gnss] antenna_lever_b_m``), ``aJ:s`` / ``gJ:s`` (accelerometer /
+lever arm in b, ``[gnss] antenna_lever_b_m``), ``dt:s`` (the IMU stamps moved by ``s``
+beyond the bench's time offset), ``aJ:s`` / ``gJ:s`` (accelerometer /
 gyro axis J of b scaled by 1 + s), ``none``; prints each outage's end / max against the
 RTK fixes (and, for the filter, the mean NIS/dof of its fix innovations with GNSS). Nothing
 here is used by an estimator: these are the checks the docs quote.
@@ -160,6 +161,8 @@ def perturb(root: Path, mode: str, strategy: str, specs) -> None:
             v = d.config.vehicle or VehicleSpec()
             lever = (0.0, float(spec.split(":")[1]), 0.0)
             d = dataclasses.replace(d, config=dataclasses.replace(d.config, vehicle=dataclasses.replace(v, nhc_lever_b_m=lever)))
+        elif spec.startswith("dt:"):          # the IMU stamps moved by dt [s] beyond the bench's offset
+            d = d.with_imu_time_offset(float(spec.split(":")[1]))
         elif spec.startswith("ant:"):         # the IMU -> antenna lever arm [x, y, z] in b [m]
             lever = tuple(float(x) for x in spec.split(":")[1].split(","))
             d = dataclasses.replace(d, config=dataclasses.replace(
