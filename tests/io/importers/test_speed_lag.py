@@ -39,14 +39,16 @@ def _drive(lag_s, speed, seed=4, wheel_scale=0.99):
     return t_w, np.round(v_w * 360.0) / 360.0, t_fix, r_fix
 
 
-ACCELERATING = staticmethod(lambda t: 14.0 + 5.0 * np.sin(2 * np.pi * (t - T0) / 20.0))
+def accelerating(t):
+    """14 +- 5 m/s with a 20-s period: up to 1.6 m/s^2."""
+    return 14.0 + 5.0 * np.sin(2 * np.pi * (t - T0) / 20.0)
 
 
 @pytest.mark.parametrize("lag_s", [0.11, -0.05, 0.0])
 def test_lag_recovered_from_noisy_quantized_speeds(lag_s):
     """The lag within 10 ms, the scale within 0.2 %, the residual down to the noise once
     shifted, and the formal sigma a few ms."""
-    t_w, v_w, t_fix, r_fix = _drive(lag_s, ACCELERATING.__func__)
+    t_w, v_w, t_fix, r_fix = _drive(lag_s, accelerating)
     fit = fit_speed_lag(t_w, v_w, t_fix, r_fix)
     assert fit.lag_s == pytest.approx(lag_s, abs=0.010)
     assert 1.0 / fit.scale == pytest.approx(0.99, rel=0.002)
@@ -61,11 +63,11 @@ def test_fix_speeds_are_the_track_speed_at_the_midpoints():
     is the speed at their midpoint (to s'(t) dt^2 / 24, 2e-4 m/s here)."""
     t = T0 + np.arange(0.0, 20.0, 0.1)
     w = 2 * np.pi / 20.0
-    dist = 14.0 * (t - T0) - 5.0 / w * np.cos(w * (t - T0))          # the integral of ACCELERATING
+    dist = 14.0 * (t - T0) - 5.0 / w * np.cos(w * (t - T0))          # the integral of accelerating
     r_e = frames.enu_to_ecef(np.column_stack([np.zeros_like(t), dist, np.zeros_like(t)]), LLH0)
     t_mid, sp = fix_speeds(t, r_e)
     np.testing.assert_allclose(t_mid, t[:-1] + 0.05, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(sp, ACCELERATING.__func__(t_mid), rtol=0, atol=5e-4)
+    np.testing.assert_allclose(sp, accelerating(t_mid), rtol=0, atol=5e-4)
 
 
 def test_not_measured_at_a_steady_speed_or_standing():
