@@ -49,7 +49,7 @@ import vehnav  # noqa: E402
 from real_drives import PLAN_0708, PLAN_RAV4, _metrics, _with_outages, _with_time_offset  # noqa: E402
 from vehnav.config import VehicleSpec  # noqa: E402
 from vehnav.eval.metrics import antenna_errors_vs_fixes, position_errors  # noqa: E402
-from vehnav.io.drive_dir import read_drive, read_truth  # noqa: E402
+from vehnav.io.drive_dir import read_drive, read_truth, time_offsets  # noqa: E402
 from vehnav import frames  # noqa: E402
 from vehnav.io.importers.reference_clock import fit_clock_offset  # noqa: E402
 from vehnav.io.importers.speed_lag import fit_speed_lag  # noqa: E402
@@ -88,7 +88,8 @@ def lags(root: Path) -> None:
     tm = 0.5 * (fx.t_gps_s[1:] + fx.t_gps_s[:-1])
     sp_pos = np.linalg.norm(np.diff(fx.r_e, axis=0), axis=1) / np.diff(fx.t_gps_s)
     print(f"u-blox speed(t + d) = its position-differenced speed(t): d = {_best_lag(tm, sp_pos, fx.t_gps_s, sp_fix, t):+.3f} s")
-    ti = d.imu.t_gps_s - d.config.imu.time_offset_s                 # the IMU as logged (boot clock)
+    logged = time_offsets(d.config)                                 # drive.toml's offsets, undone below
+    ti = d.imu.t_gps_s - logged["imu"]                              # the IMU as logged (boot clock)
     gi = np.arange(ti[0], ti[-1], GRID_S)
     for width in (0.3, 1.0):                                       # smoothing of both sides [s]
         k = int(width / GRID_S)
@@ -100,8 +101,8 @@ def lags(root: Path) -> None:
                   f"d = {_best_lag(gi, fi, gr, dv, tt):+.3f} s")
 
 
-    w = read_drive(root, with_truth=False).wheels    # wheels.csv as logged, unless [wheels] time_offset_s
-    t_w = w.t_gps_s - d.config.wheels.time_offset_s                                 # ... undone
+    w = d.wheels
+    t_w = w.t_gps_s - logged["wheels"]                              # wheels.csv as logged
     t0 = fx.t_gps_s[0]
     for name, cols in (("four wheels", [0, 1, 2, 3]), ("rear axle", [2, 3]), ("front axle", [0, 1])):
         v = w.speed_mps[:, cols].mean(axis=1)

@@ -9,7 +9,8 @@ Measured (2026-12-22, seed 6; seeds 12 and 33 looked at while writing it): the f
 modelled by the fit: tyre slip and the 20-Hz interval averages) and +0.095 +- 0.005 s for them 0.1 s late, a move of 0.100 s;
 the filter ends the outage at 0.063 m with the wheels on time, 0.553 m with them 0.1 s late,
 0.097 m with the measured offset in drive.toml (seed 12: 0.19 / 0.27 / 0.17 m, seed 33:
-0.06 / 0.49 / 0.04 m). ``pytest -s -n 0 tests/e2e/test_wheel_lag.py`` prints them.
+0.06 / 0.49 / 0.04 m, with the fixture's seed changed). ``pytest -s -n 0 tests/e2e/test_wheel_lag.py``
+prints them.
 """
 
 from __future__ import annotations

@@ -95,52 +95,36 @@ def test_imu_time_offset_moves_the_imu_stamps_only(tmp_path):
     np.testing.assert_allclose(read_imu(tmp_path / "moved" / "imu.csv").t_gps_s, d.imu.t_gps_s, rtol=0, atol=1e-6)
 
 
-def test_truth_time_offset_moves_the_truth_stamps_only(tmp_path):
-    """[truth] time_offset_s is added to truth.csv's stamps on reading (a reference on its
-    own clock put on the fixes'), no stream moves, truth.csv keeps the publisher's stamps,
-    and a drive written back does not add it twice; out of its bounds it is a ConfigError."""
+@pytest.mark.parametrize("table, stream, other, offset, bad, error", [
+    ("truth", "truth", "imu", -0.12, 18.0, r"\[truth\].*time_offset_s.*must be within \[-10, 10\].*time-system slip"),
+    ("wheels", "wheels", "imu", -0.11, 1.5, r"\[wheels\].*time_offset_s.*must be within \[-1, 1\].*time-base slip"),
+], ids=["truth", "wheels"])
+def test_table_time_offset_moves_its_stream_only(tmp_path, table, stream, other, offset, bad, error):
+    """``[truth]`` / ``[wheels] time_offset_s`` is added to truth.csv's / wheels.csv's stamps
+    on reading (a reference on its own clock, wheel speeds logged late: onto the fixes'
+    clock), no other stream moves, the file keeps the logged stamps, a drive written back
+    does not add it twice; out of its bounds it is a ConfigError naming the table."""
     from vehnav.config import TruthSpec
-    from vehnav.io.drive_dir import read_truth
+    from vehnav.io.drive_dir import read_truth, read_wheels
 
     d = make_drive()
-    cfg = dataclasses.replace(d.config, truth=TruthSpec(time_offset_s=-0.12))
-    write_drive(dataclasses.replace(d, config=cfg, truth=dataclasses.replace(d.truth, t_gps_s=d.truth.t_gps_s - 0.12)),
-                tmp_path / "d")
-    np.testing.assert_allclose(read_truth(tmp_path / "d" / "truth.csv").t_gps_s, d.truth.t_gps_s, rtol=0, atol=1e-6)
+    spec = TruthSpec(time_offset_s=offset) if table == "truth" else dataclasses.replace(d.config.wheels,
+                                                                                       time_offset_s=offset)
+    s0 = getattr(d, stream)
+    logged_t = s0.t_gps_s - offset                                   # the file's stamps
+    write_drive(dataclasses.replace(d, config=dataclasses.replace(d.config, **{table: spec})), tmp_path / "d")
+    reader = read_truth if stream == "truth" else read_wheels
+    np.testing.assert_allclose(reader(tmp_path / "d" / f"{stream}.csv").t_gps_s, logged_t, rtol=0, atol=1e-6)
     r = read_drive(tmp_path / "d")
-    assert r.config.truth.time_offset_s == -0.12
-    np.testing.assert_allclose(r.truth.t_gps_s, d.truth.t_gps_s - 0.12, rtol=0, atol=1e-6)
-    assert np.array_equal(r.imu.t_gps_s, d.imu.t_gps_s) and np.array_equal(r.gnss_fix.t_gps_s, d.gnss_fix.t_gps_s)
+    assert getattr(r.config, table).time_offset_s == offset
+    np.testing.assert_allclose(getattr(r, stream).t_gps_s, s0.t_gps_s, rtol=0, atol=1e-6)
+    for name in (other, "gnss_fix"):
+        assert np.array_equal(getattr(r, name).t_gps_s, getattr(d, name).t_gps_s)
     again = read_drive(write_drive(r, tmp_path / "again"))
-    np.testing.assert_allclose(again.truth.t_gps_s, r.truth.t_gps_s, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(getattr(again, stream).t_gps_s, s0.t_gps_s, rtol=0, atol=1e-6)
     text = (tmp_path / "d" / "drive.toml").read_text()
-    (tmp_path / "d" / "drive.toml").write_text(text.replace("time_offset_s = -0.12", "time_offset_s = 18.0"))
-    with pytest.raises(ConfigError, match=r"\[truth\].*time_offset_s.*must be within \[-10, 10\].*time-system slip"):
-        read_drive(tmp_path / "d")
-
-
-def test_wheels_time_offset_moves_the_wheel_stamps_only(tmp_path):
-    """[wheels] time_offset_s is added to wheels.csv's stamps on reading (wheel speeds that
-    arrive late put on the fixes' clock), no other stream moves, wheels.csv keeps the logged
-    stamps, a drive written back does not add it twice; out of its bounds it is a ConfigError."""
-    from vehnav.io.drive_dir import read_wheels
-
-    d = make_drive()
-    cfg = dataclasses.replace(d.config, wheels=dataclasses.replace(d.config.wheels, time_offset_s=-0.11))
-    logged = dataclasses.replace(d.wheels, t_gps_s=d.wheels.t_gps_s + 0.11)          # 0.11 s late
-    write_drive(dataclasses.replace(d, config=cfg, wheels=dataclasses.replace(logged, t_gps_s=d.wheels.t_gps_s)),
-                tmp_path / "d")
-    np.testing.assert_allclose(read_wheels(tmp_path / "d" / "wheels.csv").t_gps_s, logged.t_gps_s, rtol=0, atol=1e-6)
-    r = read_drive(tmp_path / "d")
-    assert r.config.wheels.time_offset_s == -0.11
-    np.testing.assert_allclose(r.wheels.t_gps_s, d.wheels.t_gps_s, rtol=0, atol=1e-6)
-    np.testing.assert_array_equal(r.wheels.speed_mps, d.wheels.speed_mps)
-    assert np.array_equal(r.imu.t_gps_s, d.imu.t_gps_s) and np.array_equal(r.gnss_fix.t_gps_s, d.gnss_fix.t_gps_s)
-    again = read_drive(write_drive(r, tmp_path / "again"))
-    np.testing.assert_allclose(again.wheels.t_gps_s, r.wheels.t_gps_s, rtol=0, atol=1e-6)
-    text = (tmp_path / "d" / "drive.toml").read_text()
-    (tmp_path / "d" / "drive.toml").write_text(text.replace("time_offset_s = -0.11", "time_offset_s = 1.5"))
-    with pytest.raises(ConfigError, match=r"\[wheels\].*time_offset_s.*must be within \[-1, 1\].*time-base slip"):
+    (tmp_path / "d" / "drive.toml").write_text(text.replace(f"time_offset_s = {offset}", f"time_offset_s = {bad}"))
+    with pytest.raises(ConfigError, match=error):
         read_drive(tmp_path / "d")
 
 

@@ -169,21 +169,25 @@ def read_drive(root: str | Path, *, with_truth: bool = True, imu_gaps: str = "re
         kw["rover_obs"] = need("gnss", f.rover_obs)
         kw["base_obs"] = need("gnss", f.base_obs)
         kw["nav"] = need("gnss", f.nav)
-    if cfg.imu is not None and cfg.imu.time_offset_s != 0.0 and "imu" in kw:
-        imu = kw["imu"]   # [imu] time_offset_s: the IMU's stamps in GPST (the importers measure it)
-        kw["imu"] = dataclasses.replace(imu, t_gps_s=imu.t_gps_s + cfg.imu.time_offset_s)
-    dt_w = cfg.wheels.time_offset_s if cfg.wheels is not None else 0.0
-    for name in ("wheels", "speed"):   # [wheels] time_offset_s: the wheel speeds onto the fixes' clock
-        if dt_w != 0.0 and name in kw:
-            kw[name] = dataclasses.replace(kw[name], t_gps_s=kw[name].t_gps_s + dt_w)
     if with_truth and (root / f.truth).is_file():
-        truth = read_truth(root / f.truth)
-        if cfg.truth is not None and cfg.truth.time_offset_s != 0.0:   # [truth] time_offset_s: onto the fixes' clock
-            truth = dataclasses.replace(truth, t_gps_s=truth.t_gps_s + cfg.truth.time_offset_s)
-        kw["truth"] = truth
+        kw["truth"] = read_truth(root / f.truth)
+    for name, dt in time_offsets(cfg).items():   # the streams' stamps onto GNSS (the fixes') time
+        if dt != 0.0 and name in kw:
+            kw[name] = dataclasses.replace(kw[name], t_gps_s=kw[name].t_gps_s + dt)
     drive = Drive(config=cfg, root=root, **kw)
     check_drive(drive, paths, imu_gaps)   # rates, IMU gaps and units, wheel speeds, outage windows (`vehnav.io.plausibility`)
     return drive
+
+
+def time_offsets(cfg: DriveConfig) -> dict[str, float]:
+    """drive.toml's time offsets [s] by stream, added to the file's stamps on reading
+    (`read_drive`) and taken off on writing (`write_drive`, so the files keep the logged
+    stamps): ``[imu]`` for imu.csv, ``[wheels]`` for wheels.csv and speed.csv, ``[truth]``
+    for truth.csv (evaluation only). A missing table is 0."""
+    def dt(spec) -> float:
+        return spec.time_offset_s if spec is not None else 0.0
+
+    return {"imu": dt(cfg.imu), "wheels": dt(cfg.wheels), "speed": dt(cfg.wheels), "truth": dt(cfg.truth)}
 
 
 def write_drive(drive: Drive, root: str | Path) -> Path:
@@ -193,17 +197,16 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     cfg: DriveConfig = drive.config
     f = cfg.files
+    dt = time_offsets(cfg)               # undone: the files keep the logged stamps
     save_config(cfg, root / CONFIG_NAME)
     if drive.imu is not None:
         i = drive.imu
-        stamp_s = i.t_gps_s - (cfg.imu.time_offset_s if cfg.imu is not None else 0.0)   # undo [imu] time_offset_s
-        write_table(root / f.imu, IMU_COLUMNS, [stamp_s, *i.gyro_radps.T, *i.acc_mps2.T])
-    dt_w = cfg.wheels.time_offset_s if cfg.wheels is not None else 0.0   # undo [wheels] time_offset_s
+        write_table(root / f.imu, IMU_COLUMNS, [i.t_gps_s - dt["imu"], *i.gyro_radps.T, *i.acc_mps2.T])
     if drive.wheels is not None:
         w = drive.wheels
-        write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s - dt_w, *w.speed_mps.T])
+        write_table(root / f.wheels, WHEEL_COLUMNS, [w.t_gps_s - dt["wheels"], *w.speed_mps.T])
     if drive.speed is not None:
-        write_table(root / f.speed, SPEED_COLUMNS, [drive.speed.t_gps_s - dt_w, drive.speed.speed_mps[:, 2]])
+        write_table(root / f.speed, SPEED_COLUMNS, [drive.speed.t_gps_s - dt["speed"], drive.speed.speed_mps[:, 2]])
     if drive.glyrs is not None:
         g = drive.glyrs
         write_table(root / f.glyrs, GLYRS_COLUMNS, [g.t_gps_s, g.gl1_mps2, g.gl2_mps2, g.yaw_rate_radps])
@@ -212,9 +215,8 @@ def write_drive(drive: Drive, root: str | Path) -> Path:
     if drive.truth is not None:
         t = drive.truth
         extra = sorted(t.extras)
-        stamp_s = t.t_gps_s - (cfg.truth.time_offset_s if cfg.truth is not None else 0.0)   # undo [truth] time_offset_s
         write_table(root / f.truth, TRUTH_COLUMNS + tuple(extra),
-                    [stamp_s, *t.r_e.T, *t.v_e.T, *t.q_e_b.T, *(t.extras[k] for k in extra)])
+                    [t.t_gps_s - dt["truth"], *t.r_e.T, *t.v_e.T, *t.q_e_b.T, *(t.extras[k] for k in extra)])
     for attr, fname in (("rover_obs", f.rover_obs), ("base_obs", f.base_obs), ("nav", f.nav)):
         src = getattr(drive, attr)
         if src is not None and Path(src).resolve() != (root / fname).resolve():
